@@ -1,0 +1,54 @@
+cmake_minimum_required(VERSION 3.18)
+project(scan2mesh VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
+
+option(SCAN2MESH_BUILD_TESTS "Build the unit tests" ON)
+option(SCAN2MESH_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" OFF)
+
+# CGAL: keep its own flags from forcing a build type on us.
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Ceres REQUIRED)
+find_package(CGAL REQUIRED)
+find_package(OpenMesh REQUIRED CONFIG)  # CONFIG: CGAL ships a FindOpenMesh module that fails on Debian
+find_package(FLANN REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(OpenMP REQUIRED)
+find_package(OpenSSL REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+if(SCAN2MESH_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+endif()
+
+# Ceres must have been built with SuiteSparse: the global relaxation stage relies on CHOLMOD.
+if(NOT Ceres_FOUND OR NOT CERES_LIBRARIES)
+  message(FATAL_ERROR "Ceres not found")
+endif()
+
+add_compile_options(-Wall -Wextra)
+
+# Program version recorded in the manifest: a stage produced by another version is stale.
+set(SCAN2MESH_VERSION_STRING "${PROJECT_VERSION}")
+configure_file(pipeline/core/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/scan2mesh/version.h @ONLY)
+
+add_subdirectory(pipeline/core)
+add_subdirectory(config)
+add_subdirectory(tools/simulator)
+add_subdirectory(stages)
+add_subdirectory(pipeline/app)
+
+if(SCAN2MESH_BUILD_TESTS)
+  enable_testing()
+  include(GoogleTest)
+  add_subdirectory(tests)
+endif()
+add_subdirectory(tools/config_doc)

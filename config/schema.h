@@ -1,0 +1,299 @@
+// Option declarations: each stage declares every option once (name, type, default, unit, range,
+// one-line doc) in a Schema bound to the fields of its Options struct. That one declaration
+// decodes YAML, validates it with FILE:LINE:COL messages, feeds docs/config.md, the `init`
+// template and the config digest that decides staleness.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <functional>
+#include <limits>
+#include <map>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "config/yaml_util.h"
+
+namespace s2m {
+
+// A length in the scans' units, or `auto`: a multiple of the measured scan resolution (median
+// nearest-neighbour spacing). In YAML: a number, `auto` (the option's default multiple) or
+// `auto*K` (K times the resolution).
+struct Length {
+  bool automatic = true;
+  double value = 1.0;  // automatic: multiple of the resolution; otherwise the length itself
+
+  static Length Auto(double multiple) { return Length{true, multiple}; }
+  static Length Absolute(double length) { return Length{false, length}; }
+  double resolve(double resolution) const { return automatic ? value * resolution : value; }
+  std::string text() const;  // "auto*1.5" or "0.002"
+  bool operator==(const Length& o) const { return automatic == o.automatic && value == o.value; }
+};
+
+// Allowed interval of a number (for a Length: of its absolute value or multiple).
+struct Range {
+  double min = -std::numeric_limits<double>::infinity();
+  double max = std::numeric_limits<double>::infinity();
+  bool min_open = false;
+  bool max_open = false;
+
+  static Range Any() { return {}; }
+  static Range AtLeast(double v) { return {v, std::numeric_limits<double>::infinity(), false, false}; }
+  static Range Positive() { return {0.0, std::numeric_limits<double>::infinity(), true, false}; }
+  static Range Closed(double lo, double hi) { return {lo, hi, false, false}; }
+  static Range OpenClosed(double lo, double hi) { return {lo, hi, true, false}; }
+  bool contains(double v) const;
+  std::string text() const;  // "> 0", "[0, 1]", "" for any
+};
+
+// "auto", "auto*K" or a number. Returns false with a reason on anything else.
+bool parse_length(const std::string& text, double default_multiple, Length* out, std::string* error);
+
+// How a node reads in an error message: 'text' for scalars, "a list", "a mapping", "nothing".
+std::string describe(const YAML::Node& node);
+
+// What the docs, `init` and `validate` know of one option.
+struct OptionDecl {
+  std::string name;
+  std::string type;     // bool, integer, number, length, string, choice, vector3
+  std::string default_text;
+  std::string unit;     // "" for dimensionless
+  std::string range;    // Range::text() or "a | b | c" for choices
+  std::string doc;      // one line
+};
+
+// The type-erased face of a Schema, so the engine can hold every stage's schema in one list.
+class SectionSchema {
+ public:
+  virtual ~SectionSchema() = default;
+  virtual const std::string& section() const = 0;  // e.g. "preprocess"
+  virtual const std::string& doc() const = 0;
+  virtual std::vector<OptionDecl> declarations() const = 0;
+  // Checks a section node (may be null: all defaults), appending issues; `path` names it in
+  // messages, e.g. "stages.preprocess".
+  virtual void validate(const YAML::Node& node, const std::string& path, IssueList* issues) const = 0;
+  // Decoded values as sorted "name=value" lines: equal for configs that mean the same, whatever
+  // comments, order or spelled-out defaults. Assumes validate passed.
+  virtual std::string canonical(const YAML::Node& node) const = 0;
+};
+
+template <class T>
+class Schema : public SectionSchema {
+ public:
+  Schema(std::string section, std::string doc) : section_(std::move(section)), doc_(std::move(doc)) {}
+
+  Schema& option(const char* name, int T::*m, const char* unit, Range range, const char* doc) {
+    return add(name, "integer", unit, range.text(), doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 long long v = 0;
+                 if (!n.IsScalar() || !parse_int(n.Scalar(), &v) || v < std::numeric_limits<int>::min() ||
+                     v > std::numeric_limits<int>::max()) {
+                   is->add(n, p + ": expected an integer, got " + describe(n));
+                 } else if (!range.contains(static_cast<double>(v))) {
+                   is->add(n, p + ": must be " + range.text() + ", got " + n.Scalar());
+                 } else {
+                   t.*m = static_cast<int>(v);
+                 }
+               },
+               [=](const T& t) { return std::to_string(t.*m); });
+  }
+
+  Schema& option(const char* name, double T::*m, const char* unit, Range range, const char* doc) {
+    return add(name, "number", unit, range.text(), doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 double v = 0;
+                 if (!n.IsScalar() || !parse_double(n.Scalar(), &v)) {
+                   is->add(n, p + ": expected a number, got " + describe(n));
+                 } else if (!range.contains(v)) {
+                   is->add(n, p + ": must be " + range.text() + ", got " + n.Scalar());
+                 } else {
+                   t.*m = v;
+                 }
+               },
+               [=](const T& t) { return format_number(t.*m); });
+  }
+
+  Schema& option(const char* name, bool T::*m, const char* doc) {
+    return add(name, "bool", "", "true | false", doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 bool v = false;
+                 if (!n.IsScalar() || !parse_bool(n.Scalar(), &v)) {
+                   is->add(n, p + ": expected true or false, got " + describe(n));
+                 } else {
+                   t.*m = v;
+                 }
+               },
+               [=](const T& t) { return std::string(t.*m ? "true" : "false"); });
+  }
+
+  Schema& option(const char* name, std::string T::*m, const char* doc) {
+    return add(name, "string", "", "", doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 if (!n.IsScalar()) {
+                   is->add(n, p + ": expected a string, got " + describe(n));
+                 } else {
+                   t.*m = n.Scalar();
+                 }
+               },
+               [=](const T& t) { return t.*m; });
+  }
+
+  // `range` applies to the absolute length and to the auto multiple alike.
+  Schema& option(const char* name, Length T::*m, Range range, const char* doc) {
+    const double default_multiple = (T{}.*m).automatic ? (T{}.*m).value : 1.0;
+    return add(name, "length", "scan units | auto", range.text(), doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 Length v;
+                 std::string error;
+                 if (!n.IsScalar() || !parse_length(n.Scalar(), default_multiple, &v, &error)) {
+                   is->add(n, p + ": expected a length (a number, 'auto' or 'auto*K'), got " + describe(n));
+                 } else if (!range.contains(v.value)) {
+                   is->add(n, p + ": must be " + range.text() + ", got " + n.Scalar());
+                 } else {
+                   t.*m = v;
+                 }
+               },
+               [=](const T& t) { return (t.*m).text(); });
+  }
+
+  Schema& option(const char* name, Eigen::Vector3d T::*m, const char* unit, const char* doc) {
+    return add(name, "vector3", unit, "", doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 Eigen::Vector3d v;
+                 bool ok = n.IsSequence() && n.size() == 3;
+                 for (size_t i = 0; ok && i < 3; ++i) ok = n[i].IsScalar() && parse_double(n[i].Scalar(), &v[i]);
+                 if (!ok) {
+                   is->add(n, p + ": expected a list of 3 numbers, got " + describe(n));
+                 } else {
+                   t.*m = v;
+                 }
+               },
+               [=](const T& t) {
+                 const auto& v = t.*m;
+                 return "[" + format_number(v.x()) + ", " + format_number(v.y()) + ", " + format_number(v.z()) + "]";
+               });
+  }
+
+  // An enumeration spelled by name in YAML.
+  template <class E>
+  Schema& choice(const char* name, E T::*m, std::vector<std::pair<std::string, E>> names, const char* doc) {
+    std::string choices;
+    std::vector<std::string> spelled;
+    for (const auto& [s, e] : names) {
+      choices += (choices.empty() ? "" : " | ") + s;
+      spelled.push_back(s);
+    }
+    return add(name, "choice", "", choices, doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 if (n.IsScalar()) {
+                   for (const auto& [s, e] : names) {
+                     if (s == n.Scalar()) {
+                       t.*m = e;
+                       return;
+                     }
+                   }
+                 }
+                 is->add(n, p + ": expected one of " + choices + ", got " + describe(n) +
+                                (n.IsScalar() ? did_you_mean(n.Scalar(), spelled) : ""));
+               },
+               [=](const T& t) {
+                 for (const auto& [s, e] : names)
+                   if (e == t.*m) return s;
+                 return std::string("?");
+               });
+  }
+
+  // Decodes a section; unknown keys and bad values are appended to `issues`, leaving defaults.
+  T decode(const YAML::Node& node, const std::string& path, IssueList* issues) const {
+    T t{};
+    if (!node || node.IsNull()) return t;
+    if (!node.IsMap()) {
+      issues->add(node, path + ": expected a mapping of options, got " + describe(node));
+      return t;
+    }
+    std::vector<std::string> names;
+    for (const auto& f : fields_) names.push_back(f.decl.name);
+    // yaml-cpp keeps repeated keys; the second would silently win, so it is an issue.
+    std::map<std::string, int> seen_at_line;
+    for (const auto& kv : node) {
+      const std::string key = kv.first.Scalar();
+      const auto [seen, first] = seen_at_line.emplace(key, kv.first.Mark().line + 1);
+      if (!first) {
+        issues->add(kv.first, "duplicate option '" + key + "' in " + path + " (also at line " +
+                                  std::to_string(seen->second) + ")");
+        continue;
+      }
+      const Field* field = find(key);
+      if (field == nullptr) {
+        issues->add(kv.first, "unknown option '" + key + "' in " + path + did_you_mean(key, names));
+        continue;
+      }
+      field->decode(t, kv.second, path + "." + key, issues);
+    }
+    return t;
+  }
+
+  // Decodes and throws ConfigError on any problem (for callers that hold an already validated node).
+  T decode_or_throw(const YAML::Node& node, const std::string& file) const {
+    IssueList issues(file);
+    T t = decode(node, "stages." + section_, &issues);
+    issues.throw_if_any();
+    return t;
+  }
+
+  std::string canonical_text(const T& t) const {
+    std::vector<std::string> lines;
+    for (const auto& f : fields_) lines.push_back(f.decl.name + "=" + f.text(t));
+    std::sort(lines.begin(), lines.end());
+    std::string out;
+    for (const auto& l : lines) out += l + "\n";
+    return out;
+  }
+
+  const std::string& section() const override { return section_; }
+  const std::string& doc() const override { return doc_; }
+  std::vector<OptionDecl> declarations() const override {
+    std::vector<OptionDecl> out;
+    for (const auto& f : fields_) out.push_back(f.decl);
+    return out;
+  }
+  void validate(const YAML::Node& node, const std::string& path, IssueList* issues) const override {
+    decode(node, path, issues);
+  }
+  std::string canonical(const YAML::Node& node) const override {
+    IssueList ignored("");
+    return canonical_text(decode(node, "stages." + section_, &ignored));
+  }
+
+ private:
+  struct Field {
+    OptionDecl decl;
+    std::function<void(T&, const YAML::Node&, const std::string&, IssueList*)> decode;
+    std::function<std::string(const T&)> text;
+  };
+
+  Schema& add(const char* name, const char* type, const char* unit, std::string range, const char* doc,
+              std::function<void(T&, const YAML::Node&, const std::string&, IssueList*)> decode,
+              std::function<std::string(const T&)> text) {
+    Field f{OptionDecl{name, type, text(T{}), unit, std::move(range), doc}, std::move(decode), std::move(text)};
+    fields_.push_back(std::move(f));
+    return *this;
+  }
+
+  const Field* find(const std::string& key) const {
+    for (const auto& f : fields_)
+      if (f.decl.name == key) return &f;
+    return nullptr;
+  }
+
+  std::string section_;
+  std::string doc_;
+  std::vector<Field> fields_;
+};
+
+
+}  // namespace s2m

@@ -1,0 +1,15 @@
+# The engine (manifest, runner) knows no stage; the app (registry, CLI) knows them all.
+add_library(s2m_engine
+  manifest.cpp
+  runner.cpp
+)
+target_link_libraries(s2m_engine PUBLIC s2m_config s2m_core yaml-cpp)
+
+add_library(s2m_app
+  cli.cpp
+  registry.cpp
+)
+target_link_libraries(s2m_app PUBLIC s2m_engine s2m_preprocess CLI11::CLI11)
+
+add_executable(scan2mesh main.cpp)
+target_link_libraries(scan2mesh PRIVATE s2m_app)

@@ -1,0 +1,247 @@
+#include "pipeline/app/cli.h"
+
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <sstream>
+
+#include "config/project.h"
+#include "pipeline/app/registry.h"
+#include "pipeline/app/runner.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "pipeline/core/scan_io.h"
+#include "scan2mesh/version.h"
+
+namespace fs = std::filesystem;
+
+namespace s2m {
+
+namespace {
+
+CancelToken g_cancel;
+volatile std::sig_atomic_t g_interrupts = 0;
+
+extern "C" void on_sigint(int) {
+  g_interrupts = g_interrupts + 1;
+  if (g_interrupts > 1) _exit(kExitInterrupted);
+  g_cancel.request();
+  const char msg[] = "\nscan2mesh: stopping at the next safe point (Ctrl-C again to abort now)\n";
+  ssize_t ignored = write(STDERR_FILENO, msg, sizeof msg - 1);
+  (void)ignored;
+}
+
+std::vector<const Stage*> stages_in_order() {
+  std::vector<const Stage*> out;
+  for (const auto& s : stage_registry()) out.push_back(s.get());
+  return out;
+}
+
+std::string format_seconds(double s) {
+  char buf[32];
+  if (s < 60) {
+    std::snprintf(buf, sizeof buf, "%.1f s", s);
+  } else {
+    std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
+  }
+  return buf;
+}
+
+// Renders progress: a redrawn bar on a terminal, a plain line at most once a second otherwise.
+class ProgressRenderer {
+ public:
+  explicit ProgressRenderer(bool quiet) : quiet_(quiet), tty_(isatty(STDERR_FILENO) != 0) {}
+
+  void operator()(const ProgressEvent& e) {
+    if (quiet_) return;
+    const auto now = std::chrono::steady_clock::now();
+    const bool finished = e.total > 0 && e.done >= e.total;
+    const double since = std::chrono::duration<double>(now - last_).count();
+    if (tty_) {
+      if (since < 0.1 && !finished) return;
+      last_ = now;
+      std::string bar;
+      if (e.total > 0) {
+        const int width = 30;
+        const int filled = static_cast<int>(width * static_cast<double>(e.done) / static_cast<double>(e.total));
+        bar = "[" + std::string(filled, '#') + std::string(width - filled, '.') + "] ";
+      }
+      std::fprintf(stderr, "\r  %-18s %s%zu/%zu %-24.24s", e.stage.c_str(), bar.c_str(), e.done, e.total, e.task.c_str());
+      std::fflush(stderr);
+      drawn_ = true;
+    } else {
+      if (since < 1.0 && !finished) return;
+      last_ = now;
+      std::fprintf(stderr, "  %s: %zu/%zu %s\n", e.stage.c_str(), e.done, e.total, e.task.c_str());
+    }
+  }
+
+  // Ends a drawn bar line before other output.
+  void clear() {
+    if (tty_ && drawn_) std::fprintf(stderr, "\r%-80s\r", "");
+    drawn_ = false;
+  }
+
+ private:
+  bool quiet_;
+  bool tty_;
+  bool drawn_ = false;
+  std::chrono::steady_clock::time_point last_{};
+};
+
+Project load(const std::string& path) { return load_project(path, stage_schemas()); }
+
+int cmd_validate(const std::string& path) {
+  const Project p = load(path);
+  std::printf("%s: valid: project '%s', %zu scans, workspace %s\n", path.c_str(), p.name.c_str(), p.scans.size(),
+              p.workspace.c_str());
+  return kExitOk;
+}
+
+int cmd_status(const std::string& path) {
+  const Project p = load(path);
+  const Manifest m = read_manifest(Workspace(p.workspace).manifest());
+  std::printf("project %s: %zu scans, workspace %s\n", p.name.c_str(), p.scans.size(), p.workspace.c_str());
+  for (const auto& s : stage_statuses(p, stages_in_order(), m)) {
+    std::string state = state_name(s.state);
+    if (s.state != StageState::kDone && s.state != StageState::kNotRun) state += " (" + s.reason + ")";
+    std::string time = s.record && s.record->status != "running" ? format_seconds(s.record->wall_seconds) : "";
+    std::printf("  %-18s %-10s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
+    if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale)) {
+      for (const auto& line : s.record->summary) std::printf("  %-18s %-10s   %s\n", "", "", line.c_str());
+    }
+  }
+  return kExitOk;
+}
+
+int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
+  const Project p = load(path);
+  std::printf("project %s: %zu scans, %d threads, workspace %s\n", p.name.c_str(), p.scans.size(),
+              resolve_threads(p, options.threads), p.workspace.c_str());
+  std::fflush(stdout);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  const auto events = [&](const RunnerEvent& e) {
+    renderer.clear();
+    switch (e.kind) {
+      case RunnerEvent::kSkip:
+        std::printf("  %-18s skipped: %s\n", e.stage.c_str(), e.reason.c_str());
+        break;
+      case RunnerEvent::kStart:
+        std::printf("  %-18s running: %s\n", e.stage.c_str(), e.reason.c_str());
+        break;
+      case RunnerEvent::kFinish:
+        std::printf("  %-18s done in %s\n", e.stage.c_str(), format_seconds(e.record->wall_seconds).c_str());
+        for (const auto& line : e.record->summary) std::printf("  %-18s   %s\n", "", line.c_str());
+        break;
+      case RunnerEvent::kFail:
+        std::fprintf(stderr, "scan2mesh: error: %s: %s\n", e.stage.c_str(), e.reason.c_str());
+        break;
+      case RunnerEvent::kNote:
+        std::printf("  %s\n", e.reason.c_str());
+        break;
+    }
+    std::fflush(stdout);
+  };
+  std::signal(SIGINT, on_sigint);
+  const RunReport report = run_pipeline(p, stages_in_order(), options, &sink, &g_cancel, events);
+  std::signal(SIGINT, SIG_DFL);
+  if (report.cancelled) return kExitInterrupted;
+  if (report.failed) return kExitFailure;
+  if (report.ran == 0) std::printf("nothing to do: every stage is up to date\n");
+  return kExitOk;
+}
+
+int cmd_init(const std::string& dir, std::string output, const std::string& initial_poses, std::string name,
+             bool force) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) throw IoError(dir, "not a folder");
+  std::vector<std::string> files;
+  for (const auto& entry : fs::directory_iterator(dir)) {
+    if (entry.is_regular_file() && is_point_cloud_file(entry.path().string())) files.push_back(entry.path().filename().string());
+  }
+  std::sort(files.begin(), files.end());
+  if (files.empty()) throw IoError(dir, "no scan files (.ply, .xyz, .pcd) in this folder");
+  if (output.empty()) output = (fs::path(dir) / "project.yaml").string();
+  if (file_exists(output) && !force) throw IoError(output, "exists already (use --force to overwrite)");
+  if (name.empty()) name = fs::absolute(dir).lexically_normal().filename().string();
+  if (name.empty()) name = "scans";
+  const fs::path out_dir = fs::absolute(output).parent_path();
+  const std::string scan_dir = fs::absolute(dir).lexically_normal().lexically_relative(out_dir).string();
+  std::string poses;
+  if (!initial_poses.empty()) poses = fs::absolute(initial_poses).lexically_normal().lexically_relative(out_dir).string();
+  atomic_write_text(output, project_template(name, scan_dir.empty() ? "." : scan_dir, files, poses, stage_schemas()));
+  std::printf("wrote %s: %zu scans from %s\n", output.c_str(), files.size(), dir.c_str());
+  return kExitOk;
+}
+
+}  // namespace
+
+int run_cli(int argc, char** argv) {
+  CLI::App app{"scan2mesh: overlapping 3D scans in, one clean triangle mesh out"};
+  app.set_version_flag("--version", std::string("scan2mesh ") + kVersion);
+  app.require_subcommand(1);
+
+  std::string project;
+  RunOptions run_options;
+  bool quiet = false;
+  auto* run = app.add_subcommand("run", "Run the stages that are missing or stale");
+  run->add_option("project", project, "Project file (YAML)")->required();
+  run->add_option("--from", run_options.from, "Run this stage and every later one, even if up to date");
+  run->add_option("--until", run_options.until, "Stop after this stage");
+  run->add_option("--only", run_options.only, "Run just this stage (its inputs must be up to date)");
+  run->add_flag("--force", run_options.force, "Run every selected stage even if up to date");
+  run->add_option("-j,--threads", run_options.threads, "Worker threads (default: the project's threads, else all cores)")
+      ->check(CLI::NonNegativeNumber);
+  run->add_flag("-q,--quiet", quiet, "No progress output");
+
+  auto* status = app.add_subcommand("status", "Show each stage: done, stale (why), not run or failed");
+  status->add_option("project", project, "Project file (YAML)")->required();
+
+  auto* validate = app.add_subcommand("validate", "Check a project file; list every problem as FILE:LINE:COL");
+  validate->add_option("project", project, "Project file (YAML)")->required();
+
+  std::string init_dir, init_output, init_poses, init_name;
+  bool init_force = false;
+  auto* init = app.add_subcommand("init", "Write a commented project file for the scans in a folder");
+  init->add_option("dir", init_dir, "Folder holding the scans")->required();
+  init->add_option("-o,--output", init_output, "Project file to write (default: DIR/project.yaml)");
+  init->add_option("--initial-poses", init_poses, "Stanford .conf to use as initial poses");
+  init->add_option("--name", init_name, "Project name (default: the folder's name)");
+  init->add_flag("--force", init_force, "Overwrite an existing project file");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitInvalid;
+  }
+
+  try {
+    if (*run) return cmd_run(project, run_options, quiet);
+    if (*status) return cmd_status(project);
+    if (*validate) return cmd_validate(project);
+    if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);
+  } catch (const ConfigError& e) {
+    for (const auto& issue : e.issues()) std::fprintf(stderr, "%s\n", issue.format().c_str());
+    std::fprintf(stderr, "scan2mesh: %zu problem(s) in the project; nothing was run\n", e.issues().size());
+    return kExitInvalid;
+  } catch (const Cancelled&) {
+    std::fprintf(stderr, "scan2mesh: interrupted\n");
+    return kExitInterrupted;
+  } catch (const Error& e) {
+    std::fprintf(stderr, "scan2mesh: error: %s\n", e.what());
+    return kExitFailure;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "scan2mesh: internal error: %s\n", e.what());
+    return kExitFailure;
+  }
+  return kExitInvalid;
+}
+
+}  // namespace s2m

@@ -1,0 +1,40 @@
+// workspace/manifest.yaml: what each stage produced, from what, with which config and program
+// version, how long it took and its key figures. The runner trusts a stage's outputs only through
+// this record; it is rewritten atomically after the outputs are in place.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace s2m {
+
+struct StageRecord {
+  std::string status;          // "running", "done" or "failed"
+  std::string version;         // program version that produced it
+  std::string config_digest;   // SHA-256 of the stage's canonical config
+  std::vector<std::pair<std::string, std::string>> inputs;   // path -> SHA-256 of content
+  std::vector<std::pair<std::string, std::string>> outputs;  // path -> SHA-256 of content
+  std::string started;         // UTC, ISO 8601
+  double wall_seconds = 0;
+  double cpu_seconds = 0;
+  std::vector<std::string> summary;  // one-line key figures
+  YAML::Node metrics;          // stage-specific figures
+  std::string message;         // why it failed
+};
+
+struct Manifest {
+  std::string project;
+  std::map<std::string, StageRecord> stages;
+
+  const StageRecord* find(const std::string& stage) const;
+};
+
+// A missing manifest reads as empty. Throws IoError for a file that is not a manifest.
+Manifest read_manifest(const std::string& path);
+void write_manifest(const std::string& path, const Manifest& manifest);
+
+}  // namespace s2m

@@ -1,0 +1,28 @@
+#include "pipeline/app/registry.h"
+
+#include "stages/preprocess/preprocess_stage.h"
+
+namespace s2m {
+
+const std::vector<std::unique_ptr<Stage>>& stage_registry() {
+  static const std::vector<std::unique_ptr<Stage>> stages = [] {
+    std::vector<std::unique_ptr<Stage>> s;
+    s.push_back(make_preprocess_stage());
+    return s;
+  }();
+  return stages;
+}
+
+std::vector<const SectionSchema*> stage_schemas() {
+  std::vector<const SectionSchema*> out;
+  for (const auto& s : stage_registry()) out.push_back(&s->schema());
+  return out;
+}
+
+const Stage* find_stage(const std::string& name) {
+  for (const auto& s : stage_registry())
+    if (s->name() == name) return s.get();
+  return nullptr;
+}
+
+}  // namespace s2m

@@ -1,0 +1,242 @@
+#include "pipeline/app/runner.h"
+
+#include <omp.h>
+
+#include <chrono>
+#include <ctime>
+#include <filesystem>
+#include <thread>
+
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "scan2mesh/version.h"
+
+namespace fs = std::filesystem;
+
+namespace s2m {
+
+namespace {
+
+// Paths inside the workspace are recorded relative to it, so a moved project stays valid.
+std::string record_path(const Workspace& ws, const std::string& path) {
+  const fs::path rel = fs::path(path).lexically_relative(ws.root());
+  if (!rel.empty() && rel.native().rfind("..", 0) != 0) return rel.string();
+  return path;
+}
+
+std::vector<std::pair<std::string, std::string>> digests(const Workspace& ws, const std::vector<std::string>& paths) {
+  std::vector<std::pair<std::string, std::string>> out;
+  for (const auto& p : paths) out.emplace_back(record_path(ws, p), sha256_file(p));
+  return out;
+}
+
+std::string utc_now() {
+  const std::time_t t = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&t, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+  return buf;
+}
+
+double process_cpu_seconds() {
+  return static_cast<double>(std::clock()) / CLOCKS_PER_SEC;
+}
+
+// Why the stage's recorded outputs cannot be trusted, or "" when they can.
+std::string stale_reason(const Project& project, const Workspace& ws, const Stage& stage, const StageRecord* r) {
+  if (r == nullptr) return "not run";
+  if (r->status == "failed") return "failed: " + r->message;
+  if (r->status != "done") return "interrupted";
+  if (r->version != kVersion) return "program version changed (" + r->version + " -> " + kVersion + ")";
+  if (r->config_digest != stage_config_digest(project, stage)) return "config changed";
+
+  const auto inputs = stage.inputs(project, ws);
+  if (inputs.size() != r->inputs.size()) return "inputs changed (" + std::to_string(inputs.size()) + " files, was " +
+                                                   std::to_string(r->inputs.size()) + ")";
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    const std::string rec = record_path(ws, inputs[i]);
+    if (rec != r->inputs[i].first) return "inputs changed (" + rec + ")";
+    if (!file_exists(inputs[i])) return "input missing: " + rec;
+    if (sha256_file(inputs[i]) != r->inputs[i].second) return "input changed: " + rec;
+  }
+  const auto outputs = stage.outputs(project, ws);
+  if (outputs.size() != r->outputs.size()) return "outputs changed";
+  for (size_t i = 0; i < outputs.size(); ++i) {
+    const std::string rec = record_path(ws, outputs[i]);
+    if (rec != r->outputs[i].first) return "outputs changed (" + rec + ")";
+    if (!file_exists(outputs[i])) return "output missing: " + rec;
+    if (sha256_file(outputs[i]) != r->outputs[i].second) return "output modified: " + rec;
+  }
+  return "";
+}
+
+StageState state_of(const StageRecord* r, const std::string& reason) {
+  if (reason.empty()) return StageState::kDone;
+  if (r == nullptr) return StageState::kNotRun;
+  if (r->status == "failed") return StageState::kFailed;
+  if (r->status == "running") return StageState::kRunning;
+  return StageState::kStale;
+}
+
+int stage_index(const std::vector<const Stage*>& stages, const std::string& name, const char* flag) {
+  for (size_t i = 0; i < stages.size(); ++i)
+    if (stages[i]->name() == name) return static_cast<int>(i);
+  std::string known;
+  for (const auto* s : stages) known += (known.empty() ? "" : ", ") + s->name();
+  throw StageError(name, std::string("unknown stage for ") + flag + " (stages: " + known + ")");
+}
+
+}  // namespace
+
+const char* state_name(StageState state) {
+  switch (state) {
+    case StageState::kDone: return "done";
+    case StageState::kStale: return "stale";
+    case StageState::kNotRun: return "not run";
+    case StageState::kFailed: return "failed";
+    case StageState::kRunning: return "interrupted";
+  }
+  return "?";
+}
+
+std::string stage_config_digest(const Project& project, const Stage& stage) {
+  std::string text = "stage=" + stage.name() + "\n";
+  text += "seed=" + std::to_string(project.seed) + "\n";
+  text += "units=" + project.units + "\n";
+  for (const auto& s : project.scans) text += "scan=" + s.name + "\n";
+  text += stage.schema().canonical(project.stage_section(stage.name()));
+  return sha256_text(text);
+}
+
+int resolve_threads(const Project& project, int requested) {
+  if (requested > 0) return requested;
+  if (project.threads > 0) return project.threads;
+  const unsigned hw = std::thread::hardware_concurrency();
+  return hw > 0 ? static_cast<int>(hw) : 1;
+}
+
+std::vector<StageStatus> stage_statuses(const Project& project, const std::vector<const Stage*>& stages,
+                                        const Manifest& manifest) {
+  const Workspace ws(project.workspace);
+  std::vector<StageStatus> out;
+  std::string blocked_by;
+  for (const Stage* stage : stages) {
+    StageStatus s;
+    s.stage = stage;
+    s.record = manifest.find(stage->name());
+    s.reason = stale_reason(project, ws, *stage, s.record);
+    s.state = state_of(s.record, s.reason);
+    if (s.state == StageState::kDone && !blocked_by.empty()) {
+      s.state = StageState::kStale;
+      s.reason = "after " + blocked_by;
+    }
+    if (s.state != StageState::kDone && blocked_by.empty()) blocked_by = stage->name();
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
+                       const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events) {
+  const Workspace ws(project.workspace);
+  int first = 0;
+  int last = static_cast<int>(stages.size()) - 1;
+  if (!options.only.empty()) {
+    if (!options.from.empty() || !options.until.empty()) throw StageError(options.only, "--only cannot be combined with --from/--until");
+    first = last = stage_index(stages, options.only, "--only");
+  }
+  if (!options.from.empty()) first = stage_index(stages, options.from, "--from");
+  if (!options.until.empty()) last = stage_index(stages, options.until, "--until");
+  if (first > last) throw StageError(options.from, "--from comes after --until");
+
+  Manifest manifest = read_manifest(ws.manifest());
+  if (!options.only.empty()) {
+    // A single-stage run must not consume stale or missing inputs.
+    const auto statuses = stage_statuses(project, stages, manifest);
+    for (int i = 0; i < first; ++i) {
+      if (statuses[i].state != StageState::kDone) {
+        throw StageError(options.only, "cannot run alone: input stage " + stages[i]->name() + " is " +
+                                           state_name(statuses[i].state) + " (" + statuses[i].reason +
+                                           "); run without --only, or with --until " + stages[i]->name());
+      }
+    }
+  }
+
+  fs::create_directories(ws.root());
+  const int removed = remove_temporaries(ws.root());
+  if (removed > 0 && events) {
+    events({RunnerEvent::kNote, "", "removed " + std::to_string(removed) + " temporary file(s) left by an interrupted run"});
+  }
+  manifest.project = project.name;
+
+  RunReport report;
+  const int threads = resolve_threads(project, options.threads);
+  for (int i = first; i <= last; ++i) {
+    const Stage& stage = *stages[i];
+    const StageRecord* old = manifest.find(stage.name());
+    std::string reason = stale_reason(project, ws, stage, old);
+    const bool forced = options.force || !options.only.empty() || (!options.from.empty() && i >= first);
+    if (reason.empty() && !forced) {
+      ++report.skipped;
+      if (events) events({RunnerEvent::kSkip, stage.name(), "up to date", old});
+      continue;
+    }
+    if (reason.empty()) reason = "forced";
+
+    // Mark the stage as running first: if we are killed, nothing of it is trusted next time.
+    StageRecord record;
+    record.status = "running";
+    record.version = kVersion;
+    record.config_digest = stage_config_digest(project, stage);
+    record.started = utc_now();
+    manifest.stages[stage.name()] = record;
+    write_manifest(ws.manifest(), manifest);
+    if (events) events({RunnerEvent::kStart, stage.name(), reason, nullptr});
+
+    StageContext ctx;
+    ctx.project = &project;
+    ctx.workspace = &ws;
+    ctx.threads = threads;
+    ctx.progress = progress;
+    ctx.cancel = cancel;
+    ctx.metrics = YAML::Node(YAML::NodeType::Map);
+    omp_set_num_threads(threads);
+    const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = process_cpu_seconds();
+    try {
+      record.inputs = digests(ws, stage.inputs(project, ws));
+      stage.run(ctx);
+      const auto outputs = stage.outputs(project, ws);
+      for (const auto& o : outputs) {
+        if (!file_exists(o)) throw StageError(stage.name(), "did not write its output " + o);
+      }
+      record.outputs = digests(ws, outputs);
+      record.status = "done";
+    } catch (const std::exception& e) {
+      record.status = "failed";
+      record.message = e.what();
+      if (dynamic_cast<const Cancelled*>(&e) != nullptr) record.message = "interrupted by the user";
+    }
+    record.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    record.cpu_seconds = process_cpu_seconds() - c0;
+    record.summary = ctx.summary;
+    record.metrics = ctx.metrics;
+    manifest.stages[stage.name()] = record;
+    write_manifest(ws.manifest(), manifest);
+
+    if (record.status != "done") {
+      if (events) events({RunnerEvent::kFail, stage.name(), record.message, &manifest.stages[stage.name()]});
+      report.failed = true;
+      if (cancel != nullptr && cancel->requested()) {
+        report.cancelled = true;
+      }
+      return report;
+    }
+    ++report.ran;
+    if (events) events({RunnerEvent::kFinish, stage.name(), "", &manifest.stages[stage.name()]});
+  }
+  return report;
+}
+
+}  // namespace s2m

@@ -1,0 +1,67 @@
+// Decides which stages are up to date, runs the rest in order and records each in the manifest.
+// Make-like: a stage is stale when it never ran or failed, when its config section, an input's
+// content, an output's content or the program version differs from what the manifest recorded.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pipeline/app/manifest.h"
+#include "pipeline/stage/stage.h"
+
+namespace s2m {
+
+enum class StageState { kDone, kStale, kNotRun, kFailed, kRunning };
+const char* state_name(StageState state);
+
+struct StageStatus {
+  const Stage* stage = nullptr;
+  StageState state = StageState::kNotRun;
+  std::string reason;                  // why not done, e.g. "config changed"
+  const StageRecord* record = nullptr;  // the manifest's record, if any
+};
+
+// The state of every stage against the workspace as it is now. A stage after one that is not
+// done is reported stale ("after <stage>") even when its own files still match.
+std::vector<StageStatus> stage_statuses(const Project& project, const std::vector<const Stage*>& stages,
+                                        const Manifest& manifest);
+
+struct RunOptions {
+  std::string from;   // run this stage and every later one, even if up to date
+  std::string until;  // stop after this stage
+  std::string only;   // run just this stage (its inputs must be up to date)
+  bool force = false;  // run every selected stage even if up to date
+  int threads = 0;    // 0 = the project's setting, else all cores
+};
+
+struct RunnerEvent {
+  enum Kind { kSkip, kStart, kFinish, kFail, kNote } kind;
+  std::string stage;
+  std::string reason;                 // kSkip: why; kStart: why it runs; kFail: the error
+  const StageRecord* record = nullptr;  // kFinish
+};
+using RunnerEventSink = std::function<void(const RunnerEvent&)>;
+
+struct RunReport {
+  int ran = 0;
+  int skipped = 0;
+  bool failed = false;
+  bool cancelled = false;
+};
+
+// Runs the selected stages in order. Throws StageError for impossible selections (unknown stage,
+// --only with a stale input) before touching anything. A stage that throws (including Cancelled)
+// is recorded in the manifest as failed with its message, reported through a kFail event, and
+// ends the run: the report says failed (and cancelled when the token was set).
+RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
+                       const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events);
+
+// The config digest of a stage: its canonical options plus the project settings every stage
+// depends on (seed, scan names).
+std::string stage_config_digest(const Project& project, const Stage& stage);
+
+// The number of worker threads for a run: options.threads, else the project's, else all cores.
+int resolve_threads(const Project& project, int requested);
+
+}  // namespace s2m

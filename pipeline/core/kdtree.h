@@ -1,0 +1,44 @@
+// Exact nearest-neighbour search over a cloud's points (FLANN single KD-tree), built once and
+// queried in batches: per-call overhead, not the tree, dominates single queries.
+#pragma once
+
+#include <Eigen/Core>
+#include <memory>
+#include <vector>
+
+namespace s2m {
+
+class KdTree {
+ public:
+  // The points must outlive the tree (it indexes them in place, no copy).
+  explicit KdTree(const std::vector<Eigen::Vector3f>& points);
+  ~KdTree();
+  KdTree(const KdTree&) = delete;
+  KdTree& operator=(const KdTree&) = delete;
+
+  size_t size() const { return size_; }
+
+  // k nearest neighbours of each query, row-major: indices[q * k + j], squared distances likewise,
+  // nearest first. Missing neighbours (k > size) are -1 / +inf. Parallel over queries with
+  // `threads` (0 = all); exact, so the result does not depend on the thread count.
+  void knn(const Eigen::Vector3f* queries, size_t count, int k, std::vector<int>* indices,
+           std::vector<float>* squared_distances, int threads = 1) const;
+
+  // Single-query conveniences (slower per query; for tests and small jobs).
+  int nearest(const Eigen::Vector3f& query, float* squared_distance = nullptr) const;
+
+  // All neighbours within radius of one query, nearest first.
+  void radius(const Eigen::Vector3f& query, float radius, std::vector<int>* indices,
+              std::vector<float>* squared_distances) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+  size_t size_ = 0;
+};
+
+// Median distance from each point to its nearest other point; the project's unit of "auto"
+// lengths. Uses at most `max_samples` evenly spaced points (0 = all). 0 for fewer than 2 points.
+double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_samples = 20000, int threads = 1);
+
+}  // namespace s2m

@@ -1,0 +1,43 @@
+// The in-memory scan: points with optional normals, colours, per-point scalars and, for organised
+// scans, the range grid that says where each point sits in the scanner's image.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace s2m {
+
+// Organised scan layout: index[row * cols + col] is the point index of that grid cell, or -1
+// when the scanner saw nothing there. Row 0 is the first row stored in the file.
+struct RangeGrid {
+  int rows = 0;
+  int cols = 0;
+  std::vector<int32_t> index;
+
+  int32_t at(int row, int col) const { return index[static_cast<size_t>(row) * cols + col]; }
+  bool empty() const { return rows == 0 || cols == 0; }
+};
+
+// What the file says about the scanner, when it says anything.
+struct SensorInfo {
+  std::optional<Eigen::Vector3d> origin;          // scanner position in the scan frame
+  std::optional<Eigen::Vector3d> view_direction;  // unit vector from the surface toward the scanner
+};
+
+struct PointCloud {
+  std::vector<Eigen::Vector3f> points;   // scan frame, file units
+  std::vector<Eigen::Vector3f> normals;  // empty, or one unit normal per point
+  std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // empty, or RGB per point
+  std::vector<float> intensity;          // empty, or one value per point (confidence/intensity)
+  std::optional<RangeGrid> grid;         // organised layout, when the format carries one
+  SensorInfo sensor;
+
+  size_t size() const { return points.size(); }
+  bool empty() const { return points.empty(); }
+  bool has_normals() const { return !normals.empty() && normals.size() == points.size(); }
+};
+
+}  // namespace s2m

@@ -1,0 +1,777 @@
+// PointCloud <-> files: PLY through the generic PLY table, ASCII XYZ and PCD (v0.7) parsed here.
+#include "pipeline/core/scan_io.h"
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <ostream>
+#include <string_view>
+
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+
+namespace s2m {
+
+namespace {
+
+std::string lower_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+
+bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+
+std::vector<std::string_view> split_words(std::string_view line) {
+  std::vector<std::string_view> words;
+  size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && is_space(line[i])) ++i;
+    const size_t start = i;
+    while (i < line.size() && !is_space(line[i])) ++i;
+    if (i > start) words.push_back(line.substr(start, i - start));
+  }
+  return words;
+}
+
+// A whole token as a number; false when it is not one (or has trailing characters).
+template <typename T>
+bool parse_number(std::string_view s, T* out) {
+  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
+  const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
+  return r.ec == std::errc() && r.ptr == s.data() + s.size();
+}
+
+// Iterates over lines (LF or CRLF), counting them from 1.
+class LineReader {
+ public:
+  explicit LineReader(std::string_view buf, size_t offset = 0) : buf_(buf), pos_(offset) {}
+  bool next(std::string_view* line) {
+    if (pos_ >= buf_.size()) return false;
+    size_t eol = buf_.find('\n', pos_);
+    const size_t next = eol == std::string_view::npos ? buf_.size() : eol + 1;
+    if (eol == std::string_view::npos) eol = buf_.size();
+    *line = buf_.substr(pos_, eol - pos_);
+    if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
+    pos_ = next;
+    ++line_no_;
+    return true;
+  }
+  long line_no() const { return line_no_; }
+  size_t position() const { return pos_; }
+
+ private:
+  std::string_view buf_;
+  size_t pos_;
+  long line_no_ = 0;
+};
+
+std::string vec_text(const Eigen::Vector3d& v) {
+  std::string s;
+  char buf[32];
+  for (int i = 0; i < 3; ++i) {
+    if (i) s.push_back(' ');
+    s.append(buf, std::to_chars(buf, buf + sizeof(buf), v[i]).ptr);
+  }
+  return s;
+}
+
+void append_float(std::string* out, float v) {
+  char buf[32];
+  out->append(buf, std::to_chars(buf, buf + sizeof(buf), v).ptr);
+}
+
+// Why a cloud cannot be written as it is, or "" when it can.
+std::string cloud_problem(const PointCloud& c) {
+  const size_t n = c.points.size();
+  auto count = [&](const char* what, size_t m) {
+    return std::string(what) + " has " + std::to_string(m) + " entries for " + std::to_string(n) + " points";
+  };
+  if (!c.normals.empty() && c.normals.size() != n) return count("normals", c.normals.size());
+  if (!c.colors.empty() && c.colors.size() != n) return count("colors", c.colors.size());
+  if (!c.intensity.empty() && c.intensity.size() != n) return count("intensity", c.intensity.size());
+  if (c.grid && !c.grid->empty()) {
+    const RangeGrid& g = *c.grid;
+    if (g.rows < 0 || g.cols < 0 ||
+        g.index.size() != static_cast<size_t>(g.rows) * static_cast<size_t>(g.cols)) {
+      return "range grid has " + std::to_string(g.index.size()) + " cells for " + std::to_string(g.rows) +
+             " x " + std::to_string(g.cols);
+    }
+    for (const int32_t i : g.index) {
+      if (i < -1 || (i >= 0 && static_cast<size_t>(i) >= n)) {
+        return "range grid cell refers to point " + std::to_string(i) + " of " + std::to_string(n);
+      }
+    }
+  }
+  return "";
+}
+
+// ---------------------------------------------------------------------------------------------
+// PLY mapping
+
+const PlyProperty* scalar(const PlyElement& e, const char* name, const std::string& path) {
+  const PlyProperty* p = e.find(name);
+  if (p && p->is_list)
+    throw IoError(path, std::string("vertex property '") + name + "' is a list, expected a scalar");
+  return p;
+}
+
+// "KEY v1 v2 v3" from obj_info, when present.
+bool obj_info_values(const PlyData& ply, std::string_view key, size_t n, std::vector<double>* out,
+                     const std::string& path) {
+  for (const std::string& info : ply.obj_info) {
+    const std::vector<std::string_view> w = split_words(info);
+    if (w.empty() || w[0] != key) continue;
+    if (w.size() != n + 1) {
+      throw IoError(
+          path, "obj_info " + std::string(key) + " needs " + std::to_string(n) + " value(s): '" + info + "'");
+    }
+    out->resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      if (!parse_number(w[i + 1], &(*out)[i]))
+        throw IoError(path, "obj_info " + std::string(key) + ": bad number '" + std::string(w[i + 1]) + "'");
+    }
+    return true;
+  }
+  return false;
+}
+
+RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vertex_count,
+                        const std::string& path) {
+  std::vector<double> cols, rows;
+  if (!obj_info_values(ply, "num_cols", 1, &cols, path) ||
+      !obj_info_values(ply, "num_rows", 1, &rows, path)) {
+    throw IoError(path, "element range_grid without obj_info num_cols and num_rows");
+  }
+  if (cols[0] < 0 || rows[0] < 0 || std::floor(cols[0]) != cols[0] || std::floor(rows[0]) != rows[0] ||
+      cols[0] * rows[0] > 4e9) {
+    throw IoError(path, "bad range grid size " + std::to_string(rows[0]) + " x " + std::to_string(cols[0]));
+  }
+  RangeGrid g;
+  g.rows = static_cast<int>(rows[0]);
+  g.cols = static_cast<int>(cols[0]);
+  const size_t n_cells = static_cast<size_t>(g.rows) * static_cast<size_t>(g.cols);
+  if (cells.count != n_cells) {
+    throw IoError(path, "range_grid has " + std::to_string(cells.count) +
+                            " cells, but num_rows x num_cols = " + std::to_string(g.rows) + " x " +
+                            std::to_string(g.cols) + " = " + std::to_string(n_cells));
+  }
+  const PlyProperty* list = nullptr;
+  for (const PlyProperty& p : cells.properties) {
+    if (p.is_list) {
+      list = &p;
+      break;
+    }
+  }
+  if (!list) throw IoError(path, "element range_grid has no list property of vertex indices");
+  g.index.assign(n_cells, -1);
+  for (size_t c = 0; c < n_cells; ++c) {
+    const uint32_t b = list->list_offsets[c], f = list->list_offsets[c + 1];
+    if (f - b > 1) {
+      throw IoError(path, "range_grid cell " + std::to_string(c) + " lists " + std::to_string(f - b) +
+                              " vertices (expected 0 or 1)");
+    }
+    if (f == b) continue;
+    const double v = list->values[b];
+    if (v < 0 || v >= static_cast<double>(vertex_count)) {
+      throw IoError(path, "range_grid cell " + std::to_string(c) + " refers to vertex " +
+                              std::to_string(static_cast<long long>(v)) + ", but there are " +
+                              std::to_string(vertex_count) + " vertices");
+    }
+    g.index[c] = static_cast<int32_t>(v);
+  }
+  return g;
+}
+
+uint8_t color_channel(double v, PlyType t) {
+  // Float colour channels are the 0..1 convention; integer ones are 0..255.
+  if (t == PlyType::kFloat32 || t == PlyType::kFloat64) v *= 255.0;
+  if (!(v > 0)) return 0;
+  if (v >= 255) return 255;
+  return static_cast<uint8_t>(std::lround(v));
+}
+
+PlyProperty scalar_property(const std::string& name, PlyType type, size_t n) {
+  PlyProperty p;
+  p.name = name;
+  p.type = type;
+  p.values.reserve(n);
+  return p;
+}
+
+// ---------------------------------------------------------------------------------------------
+// XYZ
+
+PointCloud read_xyz(const std::string& path) {
+  const std::string buf = read_text_file(path);
+  PointCloud cloud;
+  LineReader lines(buf);
+  std::string_view line;
+  size_t columns = 0;
+  long first_line = 0;
+  while (lines.next(&line)) {
+    const size_t hash = line.find('#');
+    if (hash != std::string_view::npos) line = line.substr(0, hash);
+    const std::vector<std::string_view> w = split_words(line);
+    if (w.empty()) continue;
+    if (w.size() != 3 && w.size() != 6) {
+      throw IoError(path,
+                    "expected 3 (x y z) or 6 (x y z nx ny nz) numbers, found " + std::to_string(w.size()),
+                    lines.line_no());
+    }
+    if (columns == 0) {
+      columns = w.size();
+      first_line = lines.line_no();
+    } else if (w.size() != columns) {
+      throw IoError(path,
+                    "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
+                        " has " + std::to_string(columns),
+                    lines.line_no());
+    }
+    float v[6];
+    for (size_t i = 0; i < w.size(); ++i) {
+      if (!parse_number(w[i], &v[i]))
+        throw IoError(path, "bad number '" + std::string(w[i]) + "'", lines.line_no());
+    }
+    cloud.points.emplace_back(v[0], v[1], v[2]);
+    if (columns == 6) cloud.normals.emplace_back(v[3], v[4], v[5]);
+  }
+  return cloud;
+}
+
+std::string encode_xyz(const PointCloud& cloud) {
+  std::string out;
+  out.reserve(cloud.size() * (cloud.has_normals() ? 60 : 30));
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (k) out.push_back(' ');
+      append_float(&out, cloud.points[i][k]);
+    }
+    if (cloud.has_normals()) {
+      for (int k = 0; k < 3; ++k) {
+        out.push_back(' ');
+        append_float(&out, cloud.normals[i][k]);
+      }
+    }
+    out.push_back('\n');
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// PCD
+
+struct PcdField {
+  std::string name;
+  char type = 'F';  // F, I or U
+  int size = 4;
+  int count = 1;
+  size_t offset = 0;  // byte offset within a binary point; token index within an ascii line
+};
+
+struct PcdHeader {
+  std::vector<PcdField> fields;
+  size_t width = 0, height = 0, points = 0;
+  bool have_viewpoint = false;
+  double viewpoint[7] = {0, 0, 0, 1, 0, 0, 0};
+  std::string data;
+  size_t data_offset = 0;
+  long lines = 0;
+  size_t point_bytes = 0;
+  size_t point_tokens = 0;
+};
+
+PcdHeader parse_pcd_header(const std::string& path, std::string_view buf) {
+  if (buf.empty()) throw IoError(path, "empty file");
+  PcdHeader h;
+  LineReader lines(buf);
+  std::string_view line;
+  bool have_size = false, have_type = false, have_count = false, have_width = false, have_height = false,
+       have_points = false, have_fields = false;
+  std::vector<std::string_view> sizes, types, counts;
+  while (h.data.empty()) {
+    if (!lines.next(&line)) throw IoError(path, "PCD header has no DATA line", lines.line_no());
+    const long ln = lines.line_no();
+    const std::vector<std::string_view> w = split_words(line);
+    if (w.empty() || w[0].front() == '#') continue;
+    const std::string_view key = w[0];
+    auto need_size = [&](size_t* out) {
+      unsigned long long v = 0;
+      if (w.size() != 2 || !parse_number(w[1], &v))
+        throw IoError(path, "bad " + std::string(key) + " line", ln);
+      *out = static_cast<size_t>(v);
+    };
+    if (key == "VERSION") {
+      // Every version from 0.5 on has the same layout for what we read.
+    } else if (key == "FIELDS" || key == "COLUMNS") {
+      for (size_t i = 1; i < w.size(); ++i) {
+        PcdField f;
+        f.name = std::string(w[i]);
+        h.fields.push_back(f);
+      }
+      have_fields = true;
+    } else if (key == "SIZE") {
+      sizes.assign(w.begin() + 1, w.end());
+      have_size = true;
+    } else if (key == "TYPE") {
+      types.assign(w.begin() + 1, w.end());
+      have_type = true;
+    } else if (key == "COUNT") {
+      counts.assign(w.begin() + 1, w.end());
+      have_count = true;
+    } else if (key == "WIDTH") {
+      need_size(&h.width);
+      have_width = true;
+    } else if (key == "HEIGHT") {
+      need_size(&h.height);
+      have_height = true;
+    } else if (key == "POINTS") {
+      need_size(&h.points);
+      have_points = true;
+    } else if (key == "VIEWPOINT") {
+      if (w.size() != 8) throw IoError(path, "VIEWPOINT needs 7 numbers (tx ty tz qw qx qy qz)", ln);
+      for (int i = 0; i < 7; ++i) {
+        if (!parse_number(w[i + 1], &h.viewpoint[i]))
+          throw IoError(path, "bad VIEWPOINT number '" + std::string(w[i + 1]) + "'", ln);
+      }
+      h.have_viewpoint = true;
+    } else if (key == "DATA") {
+      if (w.size() != 2) throw IoError(path, "bad DATA line", ln);
+      if (w[1] == "binary_compressed") {
+        throw IoError(path, "PCD DATA binary_compressed is unsupported (save it as binary or ascii)", ln);
+      }
+      if (w[1] != "ascii" && w[1] != "binary")
+        throw IoError(path, "unsupported PCD DATA '" + std::string(w[1]) + "'", ln);
+      h.data = std::string(w[1]);
+    } else {
+      throw IoError(path, "not a PCD file or unknown PCD header keyword '" + std::string(key) + "'", ln);
+    }
+  }
+  h.data_offset = lines.position();
+  h.lines = lines.line_no();
+  if (!have_fields || h.fields.empty()) throw IoError(path, "PCD header has no FIELDS line");
+  if (!have_size || !have_type) throw IoError(path, "PCD header needs SIZE and TYPE lines");
+  if (!have_width) throw IoError(path, "PCD header has no WIDTH line");
+  if (!have_height) h.height = 1;
+  const size_t n = h.fields.size();
+  if (sizes.size() != n || types.size() != n || (have_count && counts.size() != n)) {
+    throw IoError(path, "PCD header: FIELDS, SIZE, TYPE and COUNT must have the same number of entries");
+  }
+  for (size_t i = 0; i < n; ++i) {
+    PcdField& f = h.fields[i];
+    unsigned size = 0, count = 1;
+    if (!parse_number(sizes[i], &size) || (have_count && !parse_number(counts[i], &count))) {
+      throw IoError(path, "PCD header: bad SIZE or COUNT for field '" + f.name + "'");
+    }
+    if (types[i].size() != 1 || std::string_view("FIU").find(types[i][0]) == std::string_view::npos) {
+      throw IoError(path, "PCD header: bad TYPE '" + std::string(types[i]) + "' for field '" + f.name + "'");
+    }
+    f.type = types[i][0];
+    f.size = static_cast<int>(size);
+    f.count = static_cast<int>(count);
+    const bool ok =
+        f.type == 'F' ? (size == 4 || size == 8) : (size == 1 || size == 2 || size == 4 || size == 8);
+    if (!ok)
+      throw IoError(path, "PCD header: unsupported TYPE " + std::string(1, f.type) + " SIZE " +
+                              std::to_string(size) + " for field '" + f.name + "'");
+    f.offset = h.data == "binary" ? h.point_bytes : h.point_tokens;
+    h.point_bytes += static_cast<size_t>(size) * count;
+    h.point_tokens += count;
+  }
+  if (!have_points) h.points = h.width * h.height;
+  if (h.points != h.width * h.height) {
+    throw IoError(path, "PCD header: POINTS " + std::to_string(h.points) + " is not WIDTH x HEIGHT = " +
+                            std::to_string(h.width) + " x " + std::to_string(h.height));
+  }
+  return h;
+}
+
+double pcd_binary_value(const unsigned char* p, const PcdField& f) {
+  // PCD binary data is written in the writer's native order; every PCL platform is little-endian.
+  auto get = [&](auto v) {
+    std::memcpy(&v, p, sizeof(v));
+    return static_cast<double>(v);
+  };
+  switch (f.type) {
+    case 'F':
+      return f.size == 4 ? get(float()) : get(double());
+    case 'I':
+      return f.size == 1   ? get(int8_t())
+             : f.size == 2 ? get(int16_t())
+             : f.size == 4 ? get(int32_t())
+                           : get(int64_t());
+    default:
+      return f.size == 1   ? get(uint8_t())
+             : f.size == 2 ? get(uint16_t())
+             : f.size == 4 ? get(uint32_t())
+                           : get(uint64_t());
+  }
+}
+
+// Packed 0x00RRGGBB colour: PCL stores it in a float's bits (TYPE F) or as an unsigned int (TYPE U).
+uint32_t packed_rgb_binary(const unsigned char* p, const PcdField& f) {
+  uint32_t v = 0;
+  if (f.size == 4) std::memcpy(&v, p, 4);
+  return v;
+}
+
+PointCloud read_pcd(const std::string& path) {
+  const std::string buf = read_text_file(path);
+  const PcdHeader h = parse_pcd_header(path, buf);
+  auto field = [&](const char* name) -> const PcdField* {
+    for (const PcdField& f : h.fields) {
+      if (f.name == name) return &f;
+    }
+    return nullptr;
+  };
+  const PcdField* fx = field("x");
+  const PcdField* fy = field("y");
+  const PcdField* fz = field("z");
+  if (!fx || !fy || !fz) throw IoError(path, "PCD has no x, y and z fields");
+  const PcdField* fn[3] = {field("normal_x"), field("normal_y"), field("normal_z")};
+  const bool normals = fn[0] && fn[1] && fn[2];
+  const PcdField* frgb = field("rgb");
+  if (!frgb) frgb = field("rgba");
+  const PcdField* fint = field("intensity");
+  for (const PcdField* f : {fx, fy, fz, fn[0], fn[1], fn[2], frgb, fint}) {
+    if (f && f->count != 1)
+      throw IoError(path,
+                    "PCD field '" + f->name + "' has COUNT " + std::to_string(f->count) + ", expected 1");
+  }
+  if (frgb && frgb->size != 4)
+    throw IoError(path, "PCD field '" + frgb->name + "' must have SIZE 4 (packed colour)");
+
+  const bool organised = h.height > 1;
+  PointCloud cloud;
+  cloud.points.reserve(std::min(h.points, buf.size() / 3));
+  if (organised) {
+    RangeGrid g;
+    g.rows = static_cast<int>(h.height);
+    g.cols = static_cast<int>(h.width);
+    g.index.assign(h.points, -1);
+    cloud.grid = std::move(g);
+  }
+  if (h.have_viewpoint) cloud.sensor.origin = Eigen::Vector3d(h.viewpoint[0], h.viewpoint[1], h.viewpoint[2]);
+
+  // One point's values, whatever the encoding.
+  double xyz[3], nrm[3], inten = 0;
+  uint32_t rgb = 0;
+  auto add_point = [&](size_t i) {
+    if (organised && (std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]))) return;  // empty cell
+    if (organised) cloud.grid->index[i] = static_cast<int32_t>(cloud.points.size());
+    cloud.points.emplace_back(static_cast<float>(xyz[0]), static_cast<float>(xyz[1]),
+                              static_cast<float>(xyz[2]));
+    if (normals)
+      cloud.normals.emplace_back(static_cast<float>(nrm[0]), static_cast<float>(nrm[1]),
+                                 static_cast<float>(nrm[2]));
+    if (frgb) cloud.colors.emplace_back((rgb >> 16) & 0xff, (rgb >> 8) & 0xff, rgb & 0xff);
+    if (fint) cloud.intensity.push_back(static_cast<float>(inten));
+  };
+
+  if (h.data == "binary") {
+    const size_t available = buf.size() - h.data_offset;
+    const size_t need = h.points * h.point_bytes;
+    if (available < need) {
+      throw IoError(path,
+                    "truncated PCD data: " + std::to_string(h.point_bytes ? available / h.point_bytes : 0) +
+                        " of " + std::to_string(h.points) + " points");
+    }
+    if (available > need) {
+      throw IoError(path, "data after the last PCD point: " + std::to_string(available - need) +
+                              " bytes more than POINTS declares");
+    }
+    const unsigned char* base = reinterpret_cast<const unsigned char*>(buf.data()) + h.data_offset;
+    for (size_t i = 0; i < h.points; ++i) {
+      const unsigned char* p = base + i * h.point_bytes;
+      xyz[0] = pcd_binary_value(p + fx->offset, *fx);
+      xyz[1] = pcd_binary_value(p + fy->offset, *fy);
+      xyz[2] = pcd_binary_value(p + fz->offset, *fz);
+      if (normals) {
+        for (int k = 0; k < 3; ++k) nrm[k] = pcd_binary_value(p + fn[k]->offset, *fn[k]);
+      }
+      if (frgb) rgb = packed_rgb_binary(p + frgb->offset, *frgb);
+      if (fint) inten = pcd_binary_value(p + fint->offset, *fint);
+      add_point(i);
+    }
+    return cloud;
+  }
+
+  LineReader lines(buf, h.data_offset);
+  std::string_view line;
+  size_t i = 0;
+  std::vector<std::string_view> w;
+  auto number = [&](const PcdField& f) {
+    double v = 0;
+    if (!parse_number(w[f.offset], &v)) {
+      throw IoError(path, "bad number '" + std::string(w[f.offset]) + "' for field '" + f.name + "'",
+                    h.lines + lines.line_no());
+    }
+    return v;
+  };
+  while (lines.next(&line)) {
+    w = split_words(line);
+    if (w.empty()) continue;
+    const long ln = h.lines + lines.line_no();
+    if (i == h.points)
+      throw IoError(path, "data after the last PCD point (POINTS is " + std::to_string(h.points) + ")", ln);
+    if (w.size() != h.point_tokens) {
+      throw IoError(
+          path, "expected " + std::to_string(h.point_tokens) + " values, found " + std::to_string(w.size()),
+          ln);
+    }
+    xyz[0] = number(*fx);
+    xyz[1] = number(*fy);
+    xyz[2] = number(*fz);
+    if (normals) {
+      for (int k = 0; k < 3; ++k) nrm[k] = number(*fn[k]);
+    }
+    if (frgb) {
+      const std::string_view t = w[frgb->offset];
+      bool ok = false;
+      // PCL writes a packed colour as its integer even when TYPE is F; other writers print the float
+      // whose bits hold it. A plain integer token is the former.
+      const bool integer_token =
+          !t.empty() && std::all_of(t.begin(), t.end(), [](char c) { return c >= '0' && c <= '9'; });
+      if (frgb->type == 'F' && !integer_token) {
+        float f = 0;
+        ok = parse_number(t, &f);
+        std::memcpy(&rgb, &f, 4);
+      } else {
+        ok = parse_number(t, &rgb);
+      }
+      if (!ok) throw IoError(path, "bad colour value '" + std::string(t) + "'", ln);
+    }
+    if (fint) inten = number(*fint);
+    add_point(i);
+    ++i;
+  }
+  if (i < h.points)
+    throw IoError(path,
+                  "truncated PCD data: " + std::to_string(i) + " of " + std::to_string(h.points) + " points");
+  return cloud;
+}
+
+std::string encode_pcd(const PointCloud& cloud) {
+  const size_t n = cloud.size();
+  const bool normals = cloud.has_normals();
+  const bool colors = !cloud.colors.empty();
+  const bool inten = !cloud.intensity.empty();
+  // An organised PCD can hold a grid only when every point sits in exactly one cell.
+  bool organised = false;
+  if (cloud.grid && !cloud.grid->empty()) {
+    std::vector<char> seen(n, 0);
+    size_t filled = 0;
+    organised = true;
+    for (const int32_t i : cloud.grid->index) {
+      if (i < 0) continue;
+      if (seen[i]) organised = false;
+      seen[i] = 1;
+      ++filled;
+    }
+    organised = organised && filled == n;
+  }
+  std::string fields = "x y z", size = "4 4 4", type = "F F F", count = "1 1 1";
+  if (normals) {
+    fields += " normal_x normal_y normal_z";
+    size += " 4 4 4";
+    type += " F F F";
+    count += " 1 1 1";
+  }
+  if (colors) {
+    fields += " rgb";
+    size += " 4";
+    type += " F";
+    count += " 1";
+  }
+  if (inten) {
+    fields += " intensity";
+    size += " 4";
+    type += " F";
+    count += " 1";
+  }
+  const size_t width = organised ? static_cast<size_t>(cloud.grid->cols) : n;
+  const size_t height = organised ? static_cast<size_t>(cloud.grid->rows) : 1;
+  const Eigen::Vector3d origin = cloud.sensor.origin.value_or(Eigen::Vector3d::Zero());
+  std::string out = "# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\nFIELDS " + fields + "\nSIZE " +
+                    size + "\nTYPE " + type + "\nCOUNT " + count + "\nWIDTH " + std::to_string(width) +
+                    "\nHEIGHT " + std::to_string(height) + "\nVIEWPOINT " + vec_text(origin) +
+                    " 1 0 0 0\nPOINTS " + std::to_string(width * height) + "\nDATA binary\n";
+  auto put = [&](float v) { out.append(reinterpret_cast<const char*>(&v), 4); };
+  auto put_point = [&](size_t i) {
+    for (int k = 0; k < 3; ++k) put(cloud.points[i][k]);
+    if (normals) {
+      for (int k = 0; k < 3; ++k) put(cloud.normals[i][k]);
+    }
+    if (colors) {
+      const uint32_t rgb =
+          (uint32_t{cloud.colors[i][0]} << 16) | (uint32_t{cloud.colors[i][1]} << 8) | cloud.colors[i][2];
+      out.append(reinterpret_cast<const char*>(&rgb), 4);
+    }
+    if (inten) put(cloud.intensity[i]);
+  };
+  if (organised) {
+    const size_t fields_n = 3 + (normals ? 3 : 0) + (colors ? 1 : 0) + (inten ? 1 : 0);
+    for (const int32_t i : cloud.grid->index) {
+      if (i >= 0) {
+        put_point(static_cast<size_t>(i));
+      } else {
+        for (size_t k = 0; k < fields_n; ++k) put(std::numeric_limits<float>::quiet_NaN());
+      }
+    }
+  } else {
+    for (size_t i = 0; i < n; ++i) put_point(i);
+  }
+  return out;
+}
+
+void write_bytes(const std::string& path, const std::string& bytes) {
+  atomic_write(
+      path, [&](std::ostream& out) { out.write(bytes.data(), static_cast<std::streamsize>(bytes.size())); });
+}
+
+}  // namespace
+
+bool is_point_cloud_file(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  return ext == ".ply" || ext == ".xyz" || ext == ".pcd";
+}
+
+PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
+  const PlyElement* v = ply.find("vertex");
+  if (!v) throw IoError(path, "PLY has no vertex element");
+  const PlyProperty* x = scalar(*v, "x", path);
+  const PlyProperty* y = scalar(*v, "y", path);
+  const PlyProperty* z = scalar(*v, "z", path);
+  if (!x || !y || !z)
+    throw IoError(path, "vertex element lacks property " + std::string(!x ? "x" : !y ? "y" : "z"));
+  const size_t n = v->count;
+  PointCloud cloud;
+  cloud.points.resize(n);
+  for (size_t i = 0; i < n; ++i) {
+    cloud.points[i] = Eigen::Vector3f(static_cast<float>(x->values[i]), static_cast<float>(y->values[i]),
+                                      static_cast<float>(z->values[i]));
+  }
+  const PlyProperty* nx = scalar(*v, "nx", path);
+  const PlyProperty* ny = scalar(*v, "ny", path);
+  const PlyProperty* nz = scalar(*v, "nz", path);
+  if ((nx || ny || nz) && !(nx && ny && nz))
+    throw IoError(path, "vertex element has some but not all of nx ny nz");
+  if (nx) {
+    cloud.normals.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      cloud.normals[i] = Eigen::Vector3f(static_cast<float>(nx->values[i]), static_cast<float>(ny->values[i]),
+                                         static_cast<float>(nz->values[i]));
+    }
+  }
+  const PlyProperty* r = scalar(*v, "red", path);
+  const PlyProperty* g = scalar(*v, "green", path);
+  const PlyProperty* b = scalar(*v, "blue", path);
+  if (r && g && b) {
+    cloud.colors.resize(n);
+    for (size_t i = 0; i < n; ++i) {
+      cloud.colors[i] << color_channel(r->values[i], r->type), color_channel(g->values[i], g->type),
+          color_channel(b->values[i], b->type);
+    }
+  }
+  const PlyProperty* s = scalar(*v, "intensity", path);
+  if (!s) s = scalar(*v, "confidence", path);
+  if (s) {
+    cloud.intensity.resize(n);
+    for (size_t i = 0; i < n; ++i) cloud.intensity[i] = static_cast<float>(s->values[i]);
+  }
+  if (const PlyElement* cells = ply.find("range_grid")) cloud.grid = grid_from_ply(ply, *cells, n, path);
+  std::vector<double> vals;
+  if (obj_info_values(ply, "sensor_origin", 3, &vals, path))
+    cloud.sensor.origin = Eigen::Vector3d(vals[0], vals[1], vals[2]);
+  if (obj_info_values(ply, "view_direction", 3, &vals, path)) {
+    cloud.sensor.view_direction = Eigen::Vector3d(vals[0], vals[1], vals[2]);
+  }
+  return cloud;
+}
+
+PlyData cloud_to_ply(const PointCloud& cloud) {
+  if (const std::string problem = cloud_problem(cloud); !problem.empty())
+    throw Error("cloud_to_ply: " + problem);
+  const size_t n = cloud.size();
+  PlyData ply;
+  PlyElement v;
+  v.name = "vertex";
+  v.count = n;
+  auto add_vec = [&](const std::vector<Eigen::Vector3f>& src, const char* a, const char* b, const char* c) {
+    const char* names[3] = {a, b, c};
+    for (int k = 0; k < 3; ++k) {
+      PlyProperty p = scalar_property(names[k], PlyType::kFloat32, n);
+      for (const Eigen::Vector3f& q : src) p.values.push_back(q[k]);
+      v.properties.push_back(std::move(p));
+    }
+  };
+  add_vec(cloud.points, "x", "y", "z");
+  if (cloud.has_normals()) add_vec(cloud.normals, "nx", "ny", "nz");
+  if (!cloud.colors.empty()) {
+    const char* names[3] = {"red", "green", "blue"};
+    for (int k = 0; k < 3; ++k) {
+      PlyProperty p = scalar_property(names[k], PlyType::kUInt8, n);
+      for (const auto& c : cloud.colors) p.values.push_back(c[k]);
+      v.properties.push_back(std::move(p));
+    }
+  }
+  if (!cloud.intensity.empty()) {
+    PlyProperty p = scalar_property("intensity", PlyType::kFloat32, n);
+    p.values.assign(cloud.intensity.begin(), cloud.intensity.end());
+    v.properties.push_back(std::move(p));
+  }
+  ply.elements.push_back(std::move(v));
+  if (cloud.grid && !cloud.grid->empty()) {
+    const RangeGrid& g = *cloud.grid;
+    ply.obj_info.push_back("num_cols " + std::to_string(g.cols));
+    ply.obj_info.push_back("num_rows " + std::to_string(g.rows));
+    PlyElement cells;
+    cells.name = "range_grid";
+    cells.count = g.index.size();
+    PlyProperty p;
+    p.name = "vertex_indices";
+    p.type = PlyType::kInt32;
+    p.is_list = true;
+    p.count_type = PlyType::kUInt8;
+    p.list_offsets.reserve(cells.count + 1);
+    p.list_offsets.push_back(0);
+    for (const int32_t i : g.index) {
+      if (i >= 0) p.values.push_back(i);
+      p.list_offsets.push_back(static_cast<uint32_t>(p.values.size()));
+    }
+    cells.properties.push_back(std::move(p));
+    ply.elements.push_back(std::move(cells));
+  }
+  if (cloud.sensor.origin) ply.obj_info.push_back("sensor_origin " + vec_text(*cloud.sensor.origin));
+  if (cloud.sensor.view_direction)
+    ply.obj_info.push_back("view_direction " + vec_text(*cloud.sensor.view_direction));
+  return ply;
+}
+
+PointCloud read_point_cloud(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".ply") return cloud_from_ply(read_ply(path), path);
+  if (ext == ".xyz") return read_xyz(path);
+  if (ext == ".pcd") return read_pcd(path);
+  throw IoError(path, "unsupported point cloud format '" + ext + "' (expected .ply, .xyz or .pcd)");
+}
+
+void write_point_cloud(const std::string& path, const PointCloud& cloud, PlyFormat ply_format) {
+  if (const std::string problem = cloud_problem(cloud); !problem.empty()) throw IoError(path, problem);
+  const std::string ext = lower_extension(path);
+  if (ext == ".ply") {
+    write_ply(path, cloud_to_ply(cloud), ply_format);
+  } else if (ext == ".xyz") {
+    write_bytes(path, encode_xyz(cloud));
+  } else if (ext == ".pcd") {
+    write_bytes(path, encode_pcd(cloud));
+  } else {
+    throw IoError(path, "unsupported point cloud format '" + ext + "' (expected .ply, .xyz or .pcd)");
+  }
+}
+
+}  // namespace s2m

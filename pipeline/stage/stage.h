@@ -1,0 +1,52 @@
+// The stage contract: a stage names its config section, the files it reads and writes, and runs
+// over them. The runner (pipeline/app) decides when to run it and records it in the manifest.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <string>
+#include <vector>
+
+#include "config/project.h"
+#include "pipeline/core/progress.h"
+
+namespace s2m {
+
+// The workspace layout: one folder per stage under the project's workspace.
+class Workspace {
+ public:
+  explicit Workspace(std::string root) : root_(std::move(root)) {}
+  const std::string& root() const { return root_; }
+  std::string stage_dir(const std::string& stage) const { return root_ + "/" + stage; }
+  std::string file(const std::string& stage, const std::string& name) const { return stage_dir(stage) + "/" + name; }
+  std::string manifest() const { return root_ + "/manifest.yaml"; }
+
+ private:
+  std::string root_;
+};
+
+struct StageContext {
+  const Project* project = nullptr;
+  const Workspace* workspace = nullptr;
+  int threads = 1;                       // resolved worker count (>= 1)
+  const ProgressSink* progress = nullptr;
+  const CancelToken* cancel = nullptr;
+  YAML::Node metrics;                    // the stage fills in its key figures (recorded in the manifest)
+  std::vector<std::string> summary;      // one-line key figures for `status`, e.g. "10 scans, 412k -> 98k points"
+};
+
+class Stage {
+ public:
+  virtual ~Stage() = default;
+  virtual const std::string& name() const = 0;
+  virtual const SectionSchema& schema() const = 0;
+  // Files the stage reads (absolute): scan files, or outputs of earlier stages. Their content
+  // digests decide staleness. May depend on the project only, not on running anything.
+  virtual std::vector<std::string> inputs(const Project& project, const Workspace& ws) const = 0;
+  // Files the stage writes (absolute); all must exist after run().
+  virtual std::vector<std::string> outputs(const Project& project, const Workspace& ws) const = 0;
+  // Reads inputs, runs, writes every output atomically. Throws StageError/IoError/Cancelled.
+  virtual void run(StageContext& context) const = 0;
+};
+
+}  // namespace s2m

@@ -1,0 +1,2 @@
+# One folder per stage, in pipeline order.
+add_subdirectory(preprocess)

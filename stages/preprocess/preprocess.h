@@ -1,0 +1,173 @@
+// Preprocessing of one scan: drop invalid points, statistical outlier removal, range-grid normals,
+// voxel downsampling and PCA normals with a consistent orientation. Plain functions over PointCloud:
+// no files and no YAML (the stage adapter in preprocess_stage.h does that).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstddef>
+#include <string>
+#include <vector>
+
+#include "config/schema.h"
+#include "pipeline/core/point_cloud.h"
+#include "pipeline/core/progress.h"
+
+namespace s2m {
+
+// How the sign of each normal is decided (docs/stages/preprocess.md, "Orientation").
+enum class NormalOrientation {
+  kAuto,           // grid if the scan has one, else sensor origin if known, else view direction
+  kGrid,           // range-grid winding (needs a grid); points without a grid normal fall back as in kAuto
+  kSensor,         // toward the sensor origin stored in the scan (needs one)
+  kViewDirection,  // toward the view direction (the scan's own, else the option)
+};
+
+struct PreprocessOptions {
+  // Statistical outlier removal (as PCL's StatisticalOutlierRemoval): a point whose mean distance
+  // to its outlier_neighbors nearest neighbours exceeds mean + outlier_std_ratio * std of that
+  // distance over the scan is dropped.
+  bool remove_outliers = true;
+  int outlier_neighbors = 16;      // k of the mean neighbour distance (the point itself not counted)
+  double outlier_std_ratio = 3.0;  // threshold, in standard deviations above the scan's mean
+  // ...and only when that distance also exceeds outlier_min_ratio times the scan's median of it:
+  // the sparser points along a clean scan's borders (up to ~2x the median) are kept. 0 = PCL's rule.
+  double outlier_min_ratio = 3.0;
+  // Edge of the cubic downsampling voxels (points in a voxel -> their centroid); 0 keeps every point.
+  Length voxel_size = Length::Auto(1.5);
+  // PCA normals: the normal_neighbors nearest points (the point included), limited to normal_radius.
+  int normal_neighbors = 20;
+  Length normal_radius = Length::Auto(8.0);  // neighbours farther than this are not fitted; 0 = no limit
+  // A point with fewer neighbours than this inside normal_radius keeps its grid normal, or is dropped.
+  int min_neighbors_for_normal = 6;
+  NormalOrientation orientation = NormalOrientation::kAuto;  // how normal signs are decided
+  // Unit direction from the surface toward the scanner in the scan frame, for scans whose file
+  // gives neither a sensor origin nor a view direction.
+  Eigen::Vector3d view_direction = Eigen::Vector3d(0, 0, 1);
+  // Grid triangles with an edge longer than this span a depth discontinuity and are not used.
+  Length max_edge = Length::Auto(8.0);
+};
+
+// The declaration of section "preprocess": YAML decoding, validation, docs and digest.
+const Schema<PreprocessOptions>& preprocess_schema();
+
+// Cross-field checks the schema cannot express (e.g. min_neighbors_for_normal <= normal_neighbors).
+// Throws StageError("preprocess", "FIELD: why").
+void check_options(const PreprocessOptions& options);
+
+// ---- the steps, each usable on its own ----------------------------------------------------------
+
+// Removes the points flagged false in `keep` (size = cloud.size()) from every per-point array,
+// remapping the grid: cells of removed points become -1, the others point to the new indices.
+// Returns how many points were removed.
+size_t remove_points(PointCloud& cloud, const std::vector<bool>& keep);
+
+struct DropInvalidResult {
+  size_t dropped = 0;  // points with a NaN or Inf coordinate
+  size_t kept = 0;
+};
+DropInvalidResult drop_invalid(PointCloud& cloud);
+
+struct OutlierResult {
+  size_t removed = 0;
+  size_t kept = 0;
+  double mean_distance = 0;  // over the scan, of each point's mean distance to its k neighbours
+  double std_distance = 0;
+  double median_distance = 0;
+  double threshold = 0;  // max(mean + std_ratio * std, min_ratio * median)
+};
+// Statistical outlier removal: drops the points whose mean distance to their `neighbors` nearest
+// exceeds max(mean + std_ratio * std, min_ratio * median) of that distance over the scan.
+// Scans with at most `neighbors` points are left alone.
+OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, double std_ratio,
+                                          double min_ratio, int threads);
+
+struct GridNormalResult {
+  size_t with_normal = 0;     // points touching at least one usable grid triangle
+  size_t without_normal = 0;  // isolated in the grid, or only long-edged triangles around them
+  size_t triangles = 0;       // usable triangles
+  size_t long_triangles = 0;  // triangles skipped for an edge > max_edge
+  bool flipped = false;       // the winding's set faced away from the scanner and was reversed
+  size_t facing_scanner = 0;  // of with_normal, after the flip
+};
+// Per-point normals from the triangles of adjacent grid cells (two per 2x2 quad, split along the
+// shorter diagonal; one when a corner is empty), area-weighted. The grid winding orients every
+// normal alike; the whole set is then flipped when most of it faces away from the scanner (toward
+// the sensor origin when known, else along view_direction). Writes cloud.normals: a unit normal,
+// or zero for points without one. Needs a grid (returns all without_normal otherwise).
+GridNormalResult compute_grid_normals(PointCloud& cloud, double max_edge,
+                                      const Eigen::Vector3d& view_direction, int threads);
+
+struct VoxelResult {
+  size_t points_in = 0;
+  size_t voxels = 0;  // = points out
+};
+// Replaces the points of each occupied voxel (cubes of edge voxel_size aligned at the origin) by
+// their centroid; normals (zero = none), colours and intensities are averaged alike (an averaged
+// normal is renormalised, or zero when none or they cancel). Output ordered by voxel key (x, y, z),
+// without a grid. voxel_size <= 0 leaves the cloud as it is.
+VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads);
+
+struct NormalResult {
+  size_t estimated = 0;       // PCA normals
+  size_t kept_reference = 0;  // too few neighbours: the reference normal was kept
+  size_t dropped = 0;         // too few neighbours and no reference normal: point removed
+  size_t oriented_by_reference = 0;
+  size_t oriented_by_sensor = 0;
+  size_t oriented_by_view = 0;
+  // Normals the reference turned away from the scanner (where orienting toward the sensor or view
+  // direction would have decided the other way): grazing points, mostly.
+  size_t flipped_by_reference = 0;
+};
+struct NormalOptions {
+  int neighbors = 20;         // k nearest, the point included
+  double radius = 0;          // neighbours farther are ignored; <= 0: no limit
+  int min_neighbors = 3;      // fewer inside radius: no PCA normal
+  bool use_reference = true;  // orient by cloud.normals (non-zero entries) where present
+  bool use_sensor = true;     // else toward cloud.sensor.origin, when known
+  Eigen::Vector3d view_direction = Eigen::Vector3d(0, 0, 1);  // else along this
+};
+// PCA normals (eigenvector of the smallest eigenvalue of the neighbourhood covariance). On input,
+// non-zero cloud.normals are reference normals that decide the sign (dot product > 0); on output
+// cloud.normals holds a unit normal per point. Points with neither a PCA nor a reference normal
+// are removed.
+NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, int threads);
+
+// ---- the whole chain ----------------------------------------------------------------------------
+
+struct PreprocessSummary {
+  size_t points_in = 0;
+  size_t invalid = 0;    // NaN/Inf points dropped
+  size_t outliers = 0;   // statistical outliers dropped
+  size_t voxels = 0;     // points after downsampling
+  size_t no_normal = 0;  // dropped for lack of neighbours to fit a normal
+  size_t points_out = 0;
+  double resolution = 0;       // this scan's own median spacing (valid points)
+  double resolution_used = 0;  // what `auto` lengths were resolved against
+  double voxel_size = 0;       // resolved lengths used
+  double normal_radius = 0;
+  double max_edge = 0;
+  std::string orientation;  // rule applied: grid, sensor or view_direction
+  GridNormalResult grid;    // zero when the grid was not used
+  NormalResult normals;
+  double seconds = 0;  // wall time (varies between runs: metrics only)
+
+  std::string brief() const;  // one line: "40256 -> 25030 points (0 invalid, 3 outliers), ..."
+};
+
+struct PreprocessResult {
+  PointCloud cloud;  // downsampled points with oriented unit normals; no grid (kept when voxel_size is 0)
+  PreprocessSummary summary;
+};
+
+// Runs the chain: drop invalid -> outliers -> grid normals -> voxel downsample -> PCA normals,
+// oriented per options.orientation. `resolution` resolves `auto` lengths; <= 0 uses the scan's own.
+// Throws StageError when the scan has no valid point, or when the orientation asks for a grid or
+// sensor origin the scan lacks; Cancelled between steps when `cancel` says so. Output identical
+// for any thread count.
+PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& options, double resolution,
+                                 int threads, const CancelToken* cancel = nullptr);
+
+// Median nearest-neighbour spacing of the finite points of a cloud (the cloud is not changed).
+double scan_resolution(const PointCloud& cloud, int threads);
+
+}  // namespace s2m

@@ -1,0 +1,214 @@
+// The preprocess stage: files in, files out, around the algorithms of preprocess.h. Everything it
+// writes is a function of the scans and the options (no timings: those go to the metrics).
+#include "stages/preprocess/preprocess_stage.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <filesystem>
+#include <optional>
+
+#include "config/yaml_util.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "pipeline/core/scan_io.h"
+#include "stages/preprocess/preprocess.h"
+
+namespace s2m {
+
+namespace {
+
+constexpr const char* kName = "preprocess";
+
+// "362,272": counts a user reads at a glance.
+std::string thousands(size_t n) {
+  std::string digits = std::to_string(n);
+  std::string out;
+  for (size_t i = 0; i < digits.size(); ++i) {
+    if (i > 0 && (digits.size() - i) % 3 == 0) out += ',';
+    out += digits[i];
+  }
+  return out;
+}
+
+// The message of a StageError without its "preprocess: " prefix, to re-throw it naming the file.
+std::string bare_message(const StageError& e) {
+  const std::string prefix = e.stage() + ": ";
+  const std::string what = e.what();
+  return what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what;
+}
+
+// "0.000534": three significant digits are what a reader compares.
+std::string short_number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.3g", v);
+  return buf;
+}
+
+double median_of(std::vector<double> values) {
+  std::sort(values.begin(), values.end());
+  const size_t m = values.size() / 2;
+  return values.size() % 2 == 1 ? values[m] : 0.5 * (values[m - 1] + values[m]);
+}
+
+class PreprocessStage : public Stage {
+ public:
+  const std::string& name() const override {
+    static const std::string n = kName;
+    return n;
+  }
+  const SectionSchema& schema() const override { return preprocess_schema(); }
+
+  std::vector<std::string> inputs(const Project& project, const Workspace&) const override {
+    std::vector<std::string> out;
+    for (const auto& scan : project.scans) out.push_back(scan.path);
+    return out;
+  }
+
+  std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
+    std::vector<std::string> out;
+    for (const auto& scan : project.scans) out.push_back(ws.file(kName, scan.name + ".ply"));
+    out.push_back(ws.file(kName, "summary.yaml"));
+    return out;
+  }
+
+  void run(StageContext& context) const override;
+};
+
+void PreprocessStage::run(StageContext& context) const {
+  const auto start = std::chrono::steady_clock::now();
+  const Project& project = *context.project;
+  const Workspace& ws = *context.workspace;
+  const int threads = std::max(1, context.threads);
+  auto checkpoint = [&] {
+    if (context.cancel) context.cancel->check();
+  };
+  const PreprocessOptions options =
+      preprocess_schema().decode_or_throw(project.stage_section(kName), project.file);
+  check_options(options);
+  const size_t n = project.scans.size();
+  if (n == 0) throw StageError(kName, "the project has no scans");
+
+  // Read every scan (in parallel over files) and measure its resolution on its valid points.
+  std::vector<PointCloud> clouds(n);
+  std::vector<double> resolutions(n, 0.0);
+  std::vector<std::exception_ptr> errors(n);
+  ProgressCounter reading(context.progress, kName, "reading scans", n);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (long long li = 0; li < static_cast<long long>(n); ++li) {
+    const size_t i = static_cast<size_t>(li);
+    try {
+      if (context.cancel && context.cancel->requested()) continue;
+      clouds[i] = read_point_cloud(project.scans[i].path);
+      resolutions[i] = scan_resolution(clouds[i], 1);
+      reading.add();
+    } catch (...) {
+      errors[i] = std::current_exception();
+    }
+  }
+  checkpoint();
+  for (size_t i = 0; i < n; ++i) {  // the first failure in scan order, whatever the scheduling
+    if (errors[i]) std::rethrow_exception(errors[i]);
+  }
+  for (size_t i = 0; i < n; ++i) {
+    const auto& points = clouds[i].points;
+    const bool any_valid =
+        std::any_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return p.allFinite(); });
+    if (!any_valid) throw StageError(kName, project.scans[i].path + ": the scan has no valid point");
+  }
+  std::vector<double> measured;
+  for (double r : resolutions)
+    if (r > 0) measured.push_back(r);
+  if (measured.empty()) {
+    throw StageError(kName, "cannot measure the scan resolution: no scan has two distinct points");
+  }
+  // One resolution for the project, so an `auto` length means the same in every scan.
+  const double resolution = median_of(measured);
+
+  YAML::Emitter summary;
+  summary << YAML::BeginMap;
+  summary << YAML::Key << "resolution" << YAML::Value << format_number(resolution);
+  summary << YAML::Key << "units" << YAML::Value << project.units;
+  summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
+
+  YAML::Node scan_metrics;
+  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0;
+  ProgressCounter processing(context.progress, kName, "scans", n);
+  for (size_t i = 0; i < n; ++i) {
+    checkpoint();
+    const ScanEntry& scan = project.scans[i];
+    PreprocessResult result;
+    try {
+      result = preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel);
+    } catch (const StageError& e) {
+      throw StageError(kName, scan.path + ": " + bare_message(e));
+    }
+    clouds[i] = PointCloud();  // release the input early
+    const PreprocessSummary& s = result.summary;
+    const std::string file_name = scan.name + ".ply";
+    write_point_cloud(ws.file(kName, file_name), result.cloud);
+
+    summary << YAML::BeginMap;
+    summary << YAML::Key << "name" << YAML::Value << scan.name;
+    summary << YAML::Key << "file" << YAML::Value << file_name;
+    summary << YAML::Key << "source" << YAML::Value << std::filesystem::path(scan.path).filename().string();
+    summary << YAML::Key << "points_in" << YAML::Value << s.points_in;
+    summary << YAML::Key << "invalid" << YAML::Value << s.invalid;
+    summary << YAML::Key << "outliers" << YAML::Value << s.outliers;
+    summary << YAML::Key << "no_normal" << YAML::Value << s.no_normal;
+    summary << YAML::Key << "points_out" << YAML::Value << s.points_out;
+    summary << YAML::Key << "resolution" << YAML::Value << format_number(s.resolution);
+    summary << YAML::Key << "voxel_size" << YAML::Value << format_number(s.voxel_size);
+    summary << YAML::Key << "orientation" << YAML::Value << s.orientation;
+    summary << YAML::Key << "turned_by_grid" << YAML::Value << s.normals.flipped_by_reference;
+    summary << YAML::EndMap;
+
+    YAML::Node m;
+    m["points_in"] = s.points_in;
+    m["invalid"] = s.invalid;
+    m["outliers"] = s.outliers;
+    m["no_normal"] = s.no_normal;
+    m["points_out"] = s.points_out;
+    m["resolution"] = s.resolution;
+    m["orientation"] = s.orientation;
+    m["grid_normals"] = s.grid.with_normal;
+    m["grid_long_triangles"] = s.grid.long_triangles;
+    m["turned_by_grid"] = s.normals.flipped_by_reference;
+    m["seconds"] = s.seconds;
+    scan_metrics[scan.name] = m;
+
+    total_in += s.points_in;
+    total_out += s.points_out;
+    total_invalid += s.invalid;
+    total_outliers += s.outliers;
+    total_turned += s.normals.flipped_by_reference;
+    processing.add();
+  }
+  summary << YAML::EndSeq << YAML::EndMap;
+  atomic_write_text(ws.file(kName, "summary.yaml"), std::string(summary.c_str()) + "\n");
+
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  context.metrics["scans"] = static_cast<unsigned long long>(n);
+  context.metrics["resolution"] = resolution;
+  context.metrics["points_in"] = total_in;
+  context.metrics["points_out"] = total_out;
+  context.metrics["invalid"] = total_invalid;
+  context.metrics["outliers"] = total_outliers;
+  context.metrics["seconds"] = seconds;
+  context.metrics["per_scan"] = scan_metrics;
+  context.summary.push_back(std::to_string(n) + " scans, " + thousands(total_in) + " -> " +
+                            thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
+                            project.units);
+  context.summary.push_back(thousands(total_invalid) + " invalid, " + thousands(total_outliers) +
+                            " outliers dropped; " + thousands(total_turned) +
+                            " normals oriented by the grid against the view direction");
+}
+
+}  // namespace
+
+std::unique_ptr<Stage> make_preprocess_stage() { return std::make_unique<PreprocessStage>(); }
+
+}  // namespace s2m

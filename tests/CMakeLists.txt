@@ -1,0 +1,28 @@
+# Tests mirror the source tree: tests/<folder>/<unit>_test.cpp. Each folder's CMakeLists calls
+# s2m_add_test(NAME SOURCES... LIBS ...).
+function(s2m_add_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  # While several people edit the tree at once, a test whose sources are not there yet can be
+  # skipped with -DSCAN2MESH_SKIP_INCOMPLETE_TESTS=ON. Off by default: CI builds every test.
+  if(SCAN2MESH_SKIP_INCOMPLETE_TESTS)
+    foreach(src ${T_SOURCES})
+      if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
+        message(WARNING "skipping ${name}: ${src} is missing")
+        return()
+      endif()
+    endforeach()
+  endif()
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(${name} PRIVATE
+    S2M_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    S2M_BINARY_DIR="${PROJECT_BINARY_DIR}")
+  gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60 PROPERTIES ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+endfunction()
+
+add_subdirectory(core)
+add_subdirectory(config)
+add_subdirectory(tools)
+add_subdirectory(stages/preprocess)
+add_subdirectory(app)

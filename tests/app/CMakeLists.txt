@@ -1,0 +1,7 @@
+s2m_add_test(app_runner_test SOURCES runner_test.cpp LIBS s2m_engine)
+
+add_test(NAME app_cli_e2e
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_e2e_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
+          ${PROJECT_BINARY_DIR}/test-scratch/cli_e2e)
+
+s2m_add_test(app_config_doc_test SOURCES config_doc_test.cpp LIBS s2m_app)

@@ -1,0 +1,119 @@
+#!/usr/bin/env bash
+# End-to-end checks of the scan2mesh command on simulated scans: validate messages, resume and
+# staleness, SIGKILL safety (byte-identical outputs after a killed run) and bad scan files.
+# Usage: cli_e2e_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
+set -uo pipefail
+s2m=$1 sim=$2 root=$3
+rm -rf "$root" && mkdir -p "$root"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what"; fi; }
+
+fresh_copy() {  # DEST: the simulated project without its workspace
+  mkdir -p "$1" && (cd "$root/ref" && tar --exclude=./work -cf - .) | (cd "$1" && tar -xf -)
+}
+digest_outputs() { (cd "$1/work/preprocess" && sha256sum ./*.ply summary.yaml); }
+
+"$sim" --shape blob --views 6 --rows 120 --cols 160 --noise 0.002 --seed 3 -o "$root/ref" >/dev/null ||
+  { echo "FAIL: simulator"; exit 1; }
+proj=$root/ref/project.yaml
+
+check "validate accepts the simulated project" "$s2m" validate "$proj"
+"$s2m" run -q "$proj" >"$root/run1.log" 2>&1
+check "first run succeeds" test $? -eq 0
+check "first run ran preprocess" grep -q "preprocess .*done" "$root/run1.log"
+"$s2m" run -q "$proj" >"$root/run2.log" 2>&1
+check "second run runs nothing and says so" grep -q "nothing to do" "$root/run2.log"
+"$s2m" status "$proj" >"$root/status.log" 2>&1
+check "status shows preprocess done" grep -Eq "preprocess .* done" "$root/status.log"
+digest_outputs "$root/ref" >"$root/ref.sha"
+
+# Deleting one output re-creates just that stage, byte-identical.
+rm "$root/ref/work/preprocess/view_02.ply"
+"$s2m" status "$proj" >"$root/status2.log" 2>&1
+check "status names the missing output" grep -q "output missing: preprocess/view_02.ply" "$root/status2.log"
+"$s2m" run -q "$proj" >"$root/run3.log" 2>&1
+check "deleted output is re-created" test -f "$root/ref/work/preprocess/view_02.ply"
+check "re-created outputs are byte-identical" cmp -s <(digest_outputs "$root/ref") "$root/ref.sha"
+
+# Changing a preprocess option re-runs preprocess.
+cp -r "$root/ref" "$root/changed"
+printf 'stages:\n  preprocess:\n    outlier_std_ratio: 2.5\n' >>"$root/changed/project.yaml"
+"$s2m" run -q "$root/changed/project.yaml" >"$root/run4.log" 2>&1
+check "changed option re-runs preprocess" grep -q "preprocess .*running: config changed" "$root/run4.log"
+
+# SIGKILL at several moments, then run again: same bytes as the uninterrupted run.
+for delay in 0.02 0.05 0.1 0.2 0.4; do
+  d=$root/kill-$delay
+  fresh_copy "$d"
+  "$s2m" run -q -j 2 "$d/project.yaml" >/dev/null 2>&1 &
+  pid=$!
+  sleep "$delay"
+  kill -9 "$pid" 2>/dev/null
+  wait "$pid" 2>/dev/null
+  "$s2m" run -q "$d/project.yaml" >"$d/resume.log" 2>&1
+  check "run after SIGKILL at ${delay}s succeeds" test $? -eq 0
+  check "outputs after SIGKILL at ${delay}s are byte-identical" cmp -s <(digest_outputs "$d") "$root/ref.sha"
+  check "no temporaries after SIGKILL at ${delay}s" test -z "$(find "$d/work" -name '*.s2m-tmp*')"
+done
+
+# Same outputs for 1 and 2 threads.
+d=$root/one-thread
+fresh_copy "$d"
+"$s2m" run -q -j 1 "$d/project.yaml" >/dev/null 2>&1
+check "1-thread outputs equal 2-thread outputs" cmp -s <(digest_outputs "$d") "$root/ref.sha"
+
+# validate: a misspelled option and a negative voxel size, both as FILE:LINE:COL, exit 2.
+bad=$root/bad && mkdir -p "$bad" && cp -r "$root/ref/scans" "$bad/"
+cat >"$bad/project.yaml" <<'YAML'
+name: bad
+workspace: work
+scans:
+  directory: scans
+stages:
+  preprocess:
+    voxel_sise: 0.01
+    voxel_size: -0.5
+YAML
+"$s2m" validate "$bad/project.yaml" >"$bad/out.log" 2>&1
+code=$?
+check "validate exits 2 on a bad project" test "$code" -eq 2
+check "misspelled option reported at 7:5 with a suggestion" \
+  grep -q "^$bad/project.yaml:7:5: .*voxel_sise.*did you mean 'voxel_size'" "$bad/out.log"
+check "negative voxel size reported at 8:17" grep -q "^$bad/project.yaml:8:17: .*voxel_size" "$bad/out.log"
+"$s2m" run "$bad/project.yaml" >/dev/null 2>&1
+check "run refuses an invalid project with exit 2" test $? -eq 2
+check "run of an invalid project leaves no workspace" test ! -e "$bad/work"
+
+missing=$root/missing && mkdir -p "$missing"
+printf 'name: m\nscans:\n  - scans/nowhere.ply\n' >"$missing/project.yaml"
+"$s2m" validate "$missing/project.yaml" >"$missing/out.log" 2>&1
+check "validate exits 2 on a missing scan" test $? -eq 2
+check "missing scan file is named" grep -q "nowhere.ply" "$missing/out.log"
+
+# Bad scan files: one-line error naming the file, exit 1, no stage output left behind.
+make_case() {  # NAME, then writes scans/broken.ply via the given command
+  local name=$1
+  local c=$root/case-$name
+  mkdir -p "$c/scans"
+  cp "$root/ref/scans/view_00.ply" "$c/scans/"
+  printf 'name: %s\nworkspace: work\nscans:\n  directory: scans\n' "$name" >"$c/project.yaml"
+  echo "$c"
+}
+ply=$root/ref/scans/view_01.ply
+c=$(make_case truncated); head -c $(($(stat -c %s "$ply") / 2)) "$ply" >"$c/scans/broken.ply"
+c=$(make_case wrong-count); sed '0,/^element vertex [0-9]*/s//element vertex 99999999/' "$ply" >"$c/scans/broken.ply"
+c=$(make_case text); echo "this is not a scan" >"$c/scans/broken.ply"
+c=$(make_case empty); printf 'ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float z\nend_header\n' >"$c/scans/broken.ply"
+for name in truncated wrong-count text empty; do
+  c=$root/case-$name
+  "$s2m" run -q "$c/project.yaml" >"$c/out.log" 2>"$c/err.log"
+  code=$?
+  check "$name scan: exit 1" test "$code" -eq 1
+  check "$name scan: one error line" test "$(wc -l <"$c/err.log")" -eq 1
+  check "$name scan: the error names the file" grep -q "broken.ply" "$c/err.log"
+  check "$name scan: no stage output left" test -z "$(find "$c/work" -name '*.ply' 2>/dev/null)"
+done
+
+echo "cli e2e: $failures failure(s)"
+[ "$failures" -eq 0 ]

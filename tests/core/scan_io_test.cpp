@@ -1,0 +1,417 @@
+// Tests of PointCloud file I/O: PLY mapping (range grids, sensor info), ASCII XYZ and PCD, against
+// hand-written files with known values, round trips, and the real bunny scan.
+#include "pipeline/core/scan_io.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <functional>
+#include <limits>
+
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "tests/test_support.h"
+
+namespace s2m {
+namespace {
+
+void write_file(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+void expect_error(const std::function<void()>& f, const std::string& path, const std::string& what,
+                  long line = -1) {
+  try {
+    f();
+    ADD_FAILURE() << "no error for " << path << " (expected: " << what << ")";
+  } catch (const IoError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find(path), std::string::npos) << m;
+    EXPECT_NE(m.find(what), std::string::npos) << m;
+    if (line >= 0) {
+      EXPECT_EQ(e.line(), line) << m;
+    }
+  }
+}
+
+void expect_read_error(const std::string& path, const std::string& what, long line = -1) {
+  expect_error([&] { read_point_cloud(path); }, path, what, line);
+}
+
+void expect_same(const PointCloud& a, const PointCloud& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t i = 0; i < a.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (std::isnan(a.points[i][k])) {
+        EXPECT_TRUE(std::isnan(b.points[i][k]));
+      } else {
+        EXPECT_EQ(a.points[i][k], b.points[i][k]) << i;
+      }
+    }
+  }
+  EXPECT_EQ(a.normals, b.normals);
+  EXPECT_EQ(a.colors, b.colors);
+  EXPECT_EQ(a.intensity, b.intensity);
+  ASSERT_EQ(a.grid.has_value(), b.grid.has_value());
+  if (a.grid) {
+    EXPECT_EQ(a.grid->rows, b.grid->rows);
+    EXPECT_EQ(a.grid->cols, b.grid->cols);
+    EXPECT_EQ(a.grid->index, b.grid->index);
+  }
+  EXPECT_EQ(a.sensor.origin, b.sensor.origin);
+  EXPECT_EQ(a.sensor.view_direction, b.sensor.view_direction);
+}
+
+// A 2 x 3 organised cloud with every attribute.
+PointCloud full_cloud() {
+  PointCloud c;
+  c.points = {{0.1f, -2.5f, 3e-8f}, {1, 2, 3}, {-0.25f, 1e6f, 7}, {4, 5, 6}};
+  c.normals = {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0.6f, 0.8f, 0}};
+  c.colors = {{255, 0, 0}, {0, 255, 0}, {0, 0, 255}, {12, 34, 56}};
+  c.intensity = {0.5f, 1.0f, 0.0f, 0.125f};
+  RangeGrid g;
+  g.rows = 2;
+  g.cols = 3;
+  g.index = {0, -1, 1, 2, -1, 3};
+  c.grid = g;
+  c.sensor.origin = Eigen::Vector3d(0.1, -0.2, 1.0 / 3.0);
+  c.sensor.view_direction = Eigen::Vector3d(0, 0, 1);
+  return c;
+}
+
+const char* kGridPly =
+    "ply\n"
+    "format ascii 1.0\n"
+    "obj_info num_cols 3\n"
+    "obj_info num_rows 2\n"
+    "obj_info sensor_origin 0 0.5 -1\n"
+    "obj_info view_direction 0 0 1\n"
+    "element vertex 4\n"
+    "property float x\n"
+    "property float y\n"
+    "property float z\n"
+    "property float confidence\n"
+    "element range_grid 6\n"
+    "property list uchar int vertex_indices\n"
+    "end_header\n"
+    "0.5 1 2 0.9\n"
+    "1.5 1 2 0.8\n"
+    "0.5 2 2 0.7\n"
+    "1.5 2 nan 0.6\n"
+    "1 0\n0\n1 1\n1 2\n0\n1 3\n";
+
+TEST(ScanIo, HandWrittenRangeGridPly) {
+  const std::string dir = test::scratch_dir("scan_io_grid");
+  write_file(dir + "/g.ply", kGridPly);
+  const PointCloud c = read_point_cloud(dir + "/g.ply");
+  ASSERT_EQ(c.size(), 4u);
+  EXPECT_EQ(c.points[1], Eigen::Vector3f(1.5f, 1, 2));
+  EXPECT_TRUE(std::isnan(c.points[3].z()));  // kept: preprocess drops and counts them
+  EXPECT_FALSE(c.has_normals());
+  EXPECT_TRUE(c.colors.empty());
+  EXPECT_EQ(c.intensity, (std::vector<float>{0.9f, 0.8f, 0.7f, 0.6f}));  // confidence
+  ASSERT_TRUE(c.grid.has_value());
+  EXPECT_EQ(c.grid->rows, 2);
+  EXPECT_EQ(c.grid->cols, 3);
+  EXPECT_EQ(c.grid->index, (std::vector<int32_t>{0, -1, 1, 2, -1, 3}));
+  EXPECT_EQ(c.grid->at(1, 0), 2);
+  ASSERT_TRUE(c.sensor.origin.has_value());
+  EXPECT_EQ(*c.sensor.origin, Eigen::Vector3d(0, 0.5, -1));
+  ASSERT_TRUE(c.sensor.view_direction.has_value());
+  EXPECT_EQ(*c.sensor.view_direction, Eigen::Vector3d(0, 0, 1));
+}
+
+TEST(ScanIo, RangeGridErrors) {
+  const std::string dir = test::scratch_dir("scan_io_grid_errors");
+  const std::string good = kGridPly;
+  auto variant = [&](const std::string& name, const std::string& from, const std::string& to) {
+    std::string s = good;
+    const size_t at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    s.replace(at, from.size(), to);
+    write_file(dir + "/" + name, s);
+    return dir + "/" + name;
+  };
+  expect_read_error(variant("index.ply", "1 3\n", "1 4\n"), "refers to vertex 4, but there are 4 vertices");
+  expect_read_error(variant("rows.ply", "num_rows 2", "num_rows 3"),
+                    "range_grid has 6 cells, but num_rows x num_cols");
+  expect_read_error(variant("nocols.ply", "obj_info num_cols 3\n", ""),
+                    "without obj_info num_cols and num_rows");
+  expect_read_error(variant("two.ply", "1 3\n", "2 3 1\n"), "lists 2 vertices");
+  expect_read_error(variant("origin.ply", "sensor_origin 0 0.5 -1", "sensor_origin 0 0.5"),
+                    "sensor_origin needs 3");
+}
+
+TEST(ScanIo, PlyVertexProperties) {
+  const std::string dir = test::scratch_dir("scan_io_props");
+  write_file(
+      dir + "/p.ply",
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty double x\nproperty double y\nproperty double z\n"
+      "property float nx\nproperty float ny\nproperty float nz\nproperty uchar red\nproperty uchar green\n"
+      "property uchar blue\nproperty float intensity\nproperty float confidence\nproperty int label\n"
+      "end_header\n"
+      "0.1 0.2 0.3 0 0 1 10 20 30 0.25 9 7\n"
+      "1 2 3 1 0 0 255 0 128 0.75 9 8\n");
+  const PointCloud c = read_point_cloud(dir + "/p.ply");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.points[0], Eigen::Vector3f(0.1f, 0.2f, 0.3f));
+  ASSERT_TRUE(c.has_normals());
+  EXPECT_EQ(c.normals[1], Eigen::Vector3f(1, 0, 0));
+  ASSERT_EQ(c.colors.size(), 2u);
+  EXPECT_EQ(c.colors[1], (Eigen::Matrix<uint8_t, 3, 1>(255, 0, 128)));
+  EXPECT_EQ(c.intensity, (std::vector<float>{0.25f, 0.75f}));  // intensity wins over confidence
+  EXPECT_FALSE(c.grid.has_value());
+  EXPECT_FALSE(c.sensor.origin.has_value());
+}
+
+TEST(ScanIo, PlyWithoutCoordinatesOrVertices) {
+  const std::string dir = test::scratch_dir("scan_io_noxyz");
+  write_file(
+      dir + "/a.ply",
+      "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nend_header\n1 2\n");
+  expect_read_error(dir + "/a.ply", "lacks property z");
+  write_file(dir + "/b.ply",
+             "ply\nformat ascii 1.0\nelement face 0\nproperty list uchar int v\nend_header\n");
+  expect_read_error(dir + "/b.ply", "no vertex element");
+  write_file(dir + "/c.ply",
+             "ply\nformat ascii 1.0\nelement vertex 0\nproperty float x\nproperty float y\nproperty float "
+             "z\nend_header\n");
+  EXPECT_TRUE(read_point_cloud(dir + "/c.ply").empty());
+}
+
+class CloudRoundTrip : public ::testing::TestWithParam<PlyFormat> {};
+
+TEST_P(CloudRoundTrip, PlyKeepsEverything) {
+  const std::string dir = test::scratch_dir("scan_io_rt_" + std::to_string(static_cast<int>(GetParam())));
+  const PointCloud c = full_cloud();
+  write_point_cloud(dir + "/c.ply", c, GetParam());
+  const PointCloud r = read_point_cloud(dir + "/c.ply");
+  expect_same(c, r);
+  EXPECT_EQ(read_ply(dir + "/c.ply").format, GetParam());
+  write_point_cloud(dir + "/d.ply", r, GetParam());
+  EXPECT_EQ(read_text_file(dir + "/c.ply"), read_text_file(dir + "/d.ply"));
+}
+
+INSTANTIATE_TEST_SUITE_P(AllEncodings, CloudRoundTrip,
+                         ::testing::Values(PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian,
+                                           PlyFormat::kBinaryBigEndian));
+
+TEST(ScanIo, WriteRejectsInconsistentCloud) {
+  const std::string dir = test::scratch_dir("scan_io_bad_cloud");
+  PointCloud c = full_cloud();
+  c.normals.pop_back();
+  expect_error([&] { write_point_cloud(dir + "/c.ply", c); }, dir + "/c.ply",
+               "normals has 3 entries for 4 points");
+  c = full_cloud();
+  c.grid->index[0] = 9;
+  expect_error([&] { write_point_cloud(dir + "/c.pcd", c); }, dir + "/c.pcd", "refers to point 9");
+  EXPECT_FALSE(file_exists(dir + "/c.ply"));
+}
+
+TEST(ScanIo, FormatByExtension) {
+  EXPECT_TRUE(is_point_cloud_file("a/b/scan.ply"));
+  EXPECT_TRUE(is_point_cloud_file("SCAN.PLY"));
+  EXPECT_TRUE(is_point_cloud_file("x.Xyz"));
+  EXPECT_TRUE(is_point_cloud_file("x.pcd"));
+  EXPECT_FALSE(is_point_cloud_file("x.obj"));
+  EXPECT_FALSE(is_point_cloud_file("ply"));
+  EXPECT_FALSE(is_point_cloud_file("x.ply.bak"));
+  const std::string dir = test::scratch_dir("scan_io_ext");
+  write_file(dir + "/x.obj", "v 1 2 3\n");
+  expect_read_error(dir + "/x.obj", "unsupported point cloud format '.obj'");
+}
+
+// --- XYZ ------------------------------------------------------------------------------------
+
+TEST(ScanIoXyz, ReadsCommentsBlankLinesAndNormals) {
+  const std::string dir = test::scratch_dir("scan_io_xyz");
+  write_file(dir + "/a.xyz",
+             "# exported points\n\n1 2 3\n  -0.5\t0.25 1e-3  # trailing comment\r\n\n4 5 6\n");
+  const PointCloud a = read_point_cloud(dir + "/a.xyz");
+  ASSERT_EQ(a.size(), 3u);
+  EXPECT_EQ(a.points[1], Eigen::Vector3f(-0.5f, 0.25f, 1e-3f));
+  EXPECT_FALSE(a.has_normals());
+  write_file(dir + "/b.xyz", "1 2 3 0 0 1\n4 5 6 0 1 0\n");
+  const PointCloud b = read_point_cloud(dir + "/b.xyz");
+  ASSERT_TRUE(b.has_normals());
+  EXPECT_EQ(b.normals[1], Eigen::Vector3f(0, 1, 0));
+  write_file(dir + "/c.xyz", "");
+  EXPECT_TRUE(read_point_cloud(dir + "/c.xyz").empty());
+}
+
+TEST(ScanIoXyz, MalformedLinesGiveTheLineNumber) {
+  const std::string dir = test::scratch_dir("scan_io_xyz_bad");
+  write_file(dir + "/a.xyz", "1 2 3\n# c\n4 5\n");
+  expect_read_error(dir + "/a.xyz", "expected 3 (x y z) or 6", 3);
+  write_file(dir + "/b.xyz", "1 2 3\n4 five 6\n");
+  expect_read_error(dir + "/b.xyz", "bad number 'five'", 2);
+  write_file(dir + "/c.xyz", "1 2 3\n\n1 2 3 0 0 1\n");
+  expect_read_error(dir + "/c.xyz", "found 6 numbers, but line 1 has 3", 3);
+  expect_read_error(dir + "/missing.xyz", "no such file");
+}
+
+TEST(ScanIoXyz, RoundTrip) {
+  const std::string dir = test::scratch_dir("scan_io_xyz_rt");
+  PointCloud c = full_cloud();
+  write_point_cloud(dir + "/c.xyz", c);
+  const PointCloud r = read_point_cloud(dir + "/c.xyz");
+  EXPECT_EQ(r.points, c.points);
+  EXPECT_EQ(r.normals, c.normals);
+  EXPECT_EQ(read_text_file(dir + "/c.xyz").substr(0, 26), "0.1 -2.5 3e-08 0 0 1\n1 2 3");
+}
+
+// --- PCD ------------------------------------------------------------------------------------
+
+template <typename T>
+void put(std::string* s, T v) {
+  s->append(reinterpret_cast<const char*>(&v), sizeof(T));
+}
+
+TEST(ScanIoPcd, AsciiWithColourAndIntensity) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_ascii");
+  // rgb as PCL prints it (the packed integer) and as the float whose bits hold it.
+  float packed_float = 0;
+  const uint32_t bits = 0x00102030;
+  std::memcpy(&packed_float, &bits, 4);
+  char fbuf[64];
+  std::snprintf(fbuf, sizeof(fbuf), "%.9g", packed_float);
+  write_file(dir + "/a.pcd",
+             std::string("# .PCD v0.7 - Point Cloud Data file format\nVERSION 0.7\n") +
+                 "FIELDS x y z rgb intensity\nSIZE 4 4 4 4 4\nTYPE F F F F F\nCOUNT 1 1 1 1 1\n"
+                 "WIDTH 2\nHEIGHT 1\nVIEWPOINT 1 2 3 1 0 0 0\nPOINTS 2\nDATA ascii\n"
+                 "0.5 -1 2 16711680 0.25\n" +
+                 "1 2 3 " + fbuf + " 7\n");
+  const PointCloud c = read_point_cloud(dir + "/a.pcd");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.points[0], Eigen::Vector3f(0.5f, -1, 2));
+  ASSERT_EQ(c.colors.size(), 2u);
+  EXPECT_EQ(c.colors[0], (Eigen::Matrix<uint8_t, 3, 1>(255, 0, 0)));
+  EXPECT_EQ(c.colors[1], (Eigen::Matrix<uint8_t, 3, 1>(0x10, 0x20, 0x30)));
+  EXPECT_EQ(c.intensity, (std::vector<float>{0.25f, 7.0f}));
+  ASSERT_TRUE(c.sensor.origin.has_value());
+  EXPECT_EQ(*c.sensor.origin, Eigen::Vector3d(1, 2, 3));
+  EXPECT_FALSE(c.grid.has_value());
+}
+
+TEST(ScanIoPcd, BinaryHandMadeWithSizesAndPadding) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_bin");
+  // x y z as doubles, a 2-float field we do not use, normals as floats, intensity as ushort.
+  std::string data;
+  const double xyz[2][3] = {{0.1, 0.2, 0.3}, {-1, -2, -3}};
+  for (int i = 0; i < 2; ++i) {
+    for (double v : xyz[i]) put(&data, v);
+    put(&data, 9.0f);
+    put(&data, 9.0f);
+    put(&data, 0.0f);
+    put(&data, 0.0f);
+    put(&data, 1.0f);
+    put(&data, static_cast<uint16_t>(1000 + i));
+  }
+  const std::string header =
+      "VERSION .7\nFIELDS x y z extra normal_x normal_y normal_z intensity\nSIZE 8 8 8 4 4 4 4 2\n"
+      "TYPE F F F F F F F U\nCOUNT 1 1 1 2 1 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\nDATA binary\n";
+  write_file(dir + "/b.pcd", header + data);
+  const PointCloud c = read_point_cloud(dir + "/b.pcd");
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c.points[0], Eigen::Vector3f(0.1f, 0.2f, 0.3f));
+  EXPECT_EQ(c.points[1], Eigen::Vector3f(-1, -2, -3));
+  ASSERT_TRUE(c.has_normals());
+  EXPECT_EQ(c.normals[1], Eigen::Vector3f(0, 0, 1));
+  EXPECT_EQ(c.intensity, (std::vector<float>{1000, 1001}));
+  EXPECT_FALSE(c.sensor.origin.has_value());
+
+  write_file(dir + "/short.pcd", header + data.substr(0, data.size() - 1));
+  expect_read_error(dir + "/short.pcd", "truncated PCD data: 1 of 2 points");
+  write_file(dir + "/long.pcd", header + data + "x");
+  expect_read_error(dir + "/long.pcd", "data after the last PCD point");
+}
+
+TEST(ScanIoPcd, OrganisedNanCellsAreEmptyGridCells) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_org");
+  write_file(dir + "/o.pcd",
+             "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 2\n"
+             "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 6\nDATA ascii\n"
+             "1 1 1\nnan nan nan\n2 2 2\n3 3 3\n4 4 4\nnan nan nan\n");
+  const PointCloud c = read_point_cloud(dir + "/o.pcd");
+  ASSERT_EQ(c.size(), 4u);
+  EXPECT_EQ(c.points[3], Eigen::Vector3f(4, 4, 4));
+  ASSERT_TRUE(c.grid.has_value());
+  EXPECT_EQ(c.grid->rows, 2);
+  EXPECT_EQ(c.grid->cols, 3);
+  EXPECT_EQ(c.grid->index, (std::vector<int32_t>{0, -1, 1, 2, 3, -1}));
+}
+
+TEST(ScanIoPcd, Errors) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_err");
+  const std::string head =
+      "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 2\nHEIGHT 1\nPOINTS 2\n";
+  write_file(dir + "/c.pcd", head + "DATA binary_compressed\n");
+  expect_read_error(dir + "/c.pcd", "binary_compressed is unsupported", 9);
+  write_file(dir + "/a.pcd", head + "DATA ascii\n1 2 3\n");
+  expect_read_error(dir + "/a.pcd", "truncated PCD data: 1 of 2 points");
+  write_file(dir + "/b.pcd", head + "DATA ascii\n1 2 3\n4 5\n");
+  expect_read_error(dir + "/b.pcd", "expected 3 values, found 2", 11);
+  write_file(dir + "/d.pcd", head + "DATA ascii\n1 2 3\n4 5 6\n7 8 9\n");
+  expect_read_error(dir + "/d.pcd", "data after the last PCD point", 12);
+  write_file(dir + "/e.pcd",
+             "VERSION 0.7\nFIELDS x y\nSIZE 4 4\nTYPE F F\nWIDTH 1\nPOINTS 1\nDATA ascii\n1 2\n");
+  expect_read_error(dir + "/e.pcd", "no x, y and z fields");
+  write_file(dir + "/f.pcd",
+             "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 3\nTYPE F F F\nWIDTH 1\nPOINTS 1\nDATA ascii\n1 2 3\n");
+  expect_read_error(dir + "/f.pcd", "unsupported TYPE F SIZE 3");
+  write_file(dir + "/g.pcd", "hello world\n");
+  expect_read_error(dir + "/g.pcd", "not a PCD file", 1);
+  write_file(dir + "/h.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nWIDTH 1\nPOINTS 1\n");
+  expect_read_error(dir + "/h.pcd", "no DATA line");
+}
+
+TEST(ScanIoPcd, BinaryRoundTripUnorganisedAndOrganised) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_rt");
+  PointCloud c = full_cloud();
+  c.sensor.view_direction.reset();  // PCD keeps the origin only
+  // The grid lists the points in order, so the organised file reads back to the same cloud.
+  write_point_cloud(dir + "/o.pcd", c);
+  const std::string bytes = read_text_file(dir + "/o.pcd");
+  EXPECT_NE(bytes.find("WIDTH 3\nHEIGHT 2\n"), std::string::npos);
+  EXPECT_NE(bytes.find("DATA binary\n"), std::string::npos);
+  expect_same(c, read_point_cloud(dir + "/o.pcd"));
+
+  c.grid.reset();
+  write_point_cloud(dir + "/u.pcd", c);
+  EXPECT_NE(read_text_file(dir + "/u.pcd").find("WIDTH 4\nHEIGHT 1\n"), std::string::npos);
+  expect_same(c, read_point_cloud(dir + "/u.pcd"));
+}
+
+// --- real data ------------------------------------------------------------------------------
+
+TEST(ScanIoBunny, Bun000PointsAndGrid) {
+  const std::string bunny = test::bunny_dir();
+  if (bunny.empty()) GTEST_SKIP() << "Stanford bunny data not found";
+  const PointCloud c = read_point_cloud(bunny + "/bun000.ply");
+  EXPECT_EQ(c.size(), 40256u);
+  ASSERT_TRUE(c.grid.has_value());
+  EXPECT_EQ(c.grid->rows, 400);
+  EXPECT_EQ(c.grid->cols, 512);
+  std::vector<int> hits(c.size(), 0);
+  size_t filled = 0;
+  for (const int32_t i : c.grid->index) {
+    if (i < 0) continue;
+    ++filled;
+    ++hits[static_cast<size_t>(i)];
+  }
+  EXPECT_EQ(filled, 40256u);
+  EXPECT_EQ(std::count(hits.begin(), hits.end(), 1), 40256);  // every point sits in exactly one cell
+
+  // A range-grid scan round-trips through our binary PLY.
+  const std::string dir = test::scratch_dir("scan_io_bunny");
+  write_point_cloud(dir + "/bun000.ply", c);
+  expect_same(c, read_point_cloud(dir + "/bun000.ply"));
+}
+
+}  // namespace
+}  // namespace s2m

@@ -1,0 +1,590 @@
+// Tests of the preprocess algorithms and stage: hand-made clouds with hand-computed answers,
+// simulated scans of a sphere against its analytic normals, and the real bunny against the
+// Stanford reconstruction.
+#include "stages/preprocess/preprocess.h"
+
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <limits>
+#include <random>
+
+#include "pipeline/core/conf.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/ply.h"
+#include "pipeline/core/scan_io.h"
+#include "stages/preprocess/preprocess_stage.h"
+#include "tests/test_support.h"
+#include "tools/simulator/shapes.h"
+#include "tools/simulator/simulator.h"
+
+namespace s2m {
+namespace {
+
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+constexpr double kPi = 3.14159265358979323846;
+
+// An organised rows x cols grid of points f(row, col); cells where f gives NaN stay in the cloud
+// (as a reader would leave them).
+template <class F>
+PointCloud grid_cloud(int rows, int cols, F f) {
+  PointCloud cloud;
+  RangeGrid grid;
+  grid.rows = rows;
+  grid.cols = cols;
+  for (int r = 0; r < rows; ++r) {
+    for (int c = 0; c < cols; ++c) {
+      grid.index.push_back(static_cast<int32_t>(cloud.points.size()));
+      cloud.points.push_back(f(r, c));
+    }
+  }
+  cloud.grid = grid;
+  return cloud;
+}
+
+// A plane z = 0 sampled on a jittered square grid of spacing 1.
+PointCloud jittered_plane(int side, uint64_t seed) {
+  std::mt19937_64 gen(seed);
+  std::uniform_real_distribution<float> jitter(-0.1f, 0.1f);
+  PointCloud cloud;
+  for (int i = 0; i < side; ++i)
+    for (int j = 0; j < side; ++j)
+      cloud.points.emplace_back(i + jitter(gen), j + jitter(gen), 0.01f * jitter(gen));
+  return cloud;
+}
+
+bool same_bytes(const std::vector<Eigen::Vector3f>& a, const std::vector<Eigen::Vector3f>& b) {
+  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(a[0])) == 0);
+}
+
+double angle_deg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::atan2(a.cross(b).norm(), a.dot(b)) * 180.0 / kPi;
+}
+
+double median(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// ---- options ------------------------------------------------------------------------------------
+
+TEST(PreprocessOptions, SchemaDecodesAndRejects) {
+  const YAML::Node node = YAML::Load(
+      "voxel_size: auto*2\norientation: view_direction\nview_direction: [0, 1, 0]\nmax_edge: 0.004\n");
+  IssueList issues("p.yaml");
+  const PreprocessOptions o = preprocess_schema().decode(node, "stages.preprocess", &issues);
+  ASSERT_TRUE(issues.empty());
+  EXPECT_EQ(o.voxel_size, Length::Auto(2.0));
+  EXPECT_EQ(o.orientation, NormalOrientation::kViewDirection);
+  EXPECT_EQ(o.view_direction, Eigen::Vector3d(0, 1, 0));
+  EXPECT_EQ(o.max_edge, Length::Absolute(0.004));
+  EXPECT_EQ(o.normal_neighbors, PreprocessOptions().normal_neighbors);  // untouched default
+
+  IssueList bad("p.yaml");
+  preprocess_schema().decode(YAML::Load("orientation: gird\noutlier_neighbors: 0\nvoxel_sise: 1\n"),
+                             "stages.preprocess", &bad);
+  ASSERT_EQ(bad.issues().size(), 3u);
+  EXPECT_NE(bad.issues()[0].message.find("did you mean 'grid'"), std::string::npos)
+      << bad.issues()[0].message;
+  EXPECT_NE(bad.issues()[1].message.find("outlier_neighbors"), std::string::npos);
+  EXPECT_NE(bad.issues()[2].message.find("did you mean 'voxel_size'"), std::string::npos);
+
+  PreprocessOptions cross;
+  cross.min_neighbors_for_normal = cross.normal_neighbors + 1;
+  EXPECT_THROW(check_options(cross), StageError);
+  EXPECT_NO_THROW(check_options(PreprocessOptions()));
+}
+
+// ---- single steps on hand-made clouds ------------------------------------------------------------
+
+TEST(DropInvalid, CountsAndRemapsGrid) {
+  // 3 x 4 grid, point (r, c) = (c, r, 1); cells (0, 1) and (2, 3) are NaN.
+  PointCloud cloud = grid_cloud(3, 4, [](int r, int c) {
+    if ((r == 0 && c == 1) || (r == 2 && c == 3)) return Eigen::Vector3f(kNaN, 0, 0);
+    return Eigen::Vector3f(c, r, 1);
+  });
+  cloud.intensity.assign(cloud.size(), 0.f);
+  for (size_t i = 0; i < cloud.size(); ++i) cloud.intensity[i] = static_cast<float>(i);
+  cloud.grid->index[5] = -1;  // a cell the scanner saw nothing in (its point stays, ungridded)
+
+  const DropInvalidResult r = drop_invalid(cloud);
+  EXPECT_EQ(r.dropped, 2u);
+  EXPECT_EQ(r.kept, 10u);
+  ASSERT_EQ(cloud.size(), 10u);
+  ASSERT_EQ(cloud.intensity.size(), 10u);
+  for (int row = 0; row < 3; ++row) {
+    for (int col = 0; col < 4; ++col) {
+      const int32_t i = cloud.grid->at(row, col);
+      if ((row == 0 && col == 1) || (row == 2 && col == 3) || row * 4 + col == 5) {
+        EXPECT_EQ(i, -1) << row << "," << col;
+        continue;
+      }
+      ASSERT_GE(i, 0);
+      EXPECT_EQ(cloud.points[i], Eigen::Vector3f(col, row, 1)) << row << "," << col;
+      // The per-point arrays moved with their points: intensity was the original index.
+      const int original = row * 4 + col;
+      EXPECT_EQ(cloud.intensity[i], static_cast<float>(original));
+    }
+  }
+}
+
+TEST(StatisticalOutliers, RemovesPlantedFarPointsOnly) {
+  PointCloud cloud = jittered_plane(40, 7);
+  const size_t plane = cloud.size();
+  const std::vector<Eigen::Vector3f> planted = {{20, 20, 15}, {-30, 5, 2}, {60, 60, -10}, {10, 80, 0}};
+  for (const auto& p : planted) cloud.points.push_back(p);
+  cloud.intensity.assign(cloud.size(), 0.f);
+  for (size_t i = plane; i < cloud.size(); ++i) cloud.intensity[i] = 1.f;  // marks the planted points
+
+  const OutlierResult r = remove_statistical_outliers(cloud, 16, 3.0, 3.0, 2);
+  EXPECT_EQ(r.removed, planted.size());
+  EXPECT_EQ(cloud.size(), plane);
+  EXPECT_EQ(std::count(cloud.intensity.begin(), cloud.intensity.end(), 1.f), 0);
+  EXPECT_GT(r.threshold, r.mean_distance);
+}
+
+TEST(StatisticalOutliers, KeepsEveryPointOfACleanPlane) {
+  PointCloud cloud = jittered_plane(40, 11);
+  const OutlierResult r = remove_statistical_outliers(cloud, 16, 3.0, 3.0, 2);
+  EXPECT_EQ(r.removed, 0u);
+  EXPECT_EQ(cloud.size(), 1600u);
+  // Grid spacing 1: the 16 nearest lie between 1 and ~2.3 away, a mean near 1.6.
+  EXPECT_GT(r.median_distance, 1.3);
+  EXPECT_LT(r.median_distance, 1.9);
+}
+
+TEST(StatisticalOutliers, PclRuleAloneEatsTheBordersOfACleanPlane) {
+  // Why outlier_min_ratio exists: with mean + 3 std alone, points along the border of a clean
+  // plane (their neighbours all on one side, up to twice as far) are dropped.
+  PointCloud cloud = jittered_plane(40, 11);
+  cloud.intensity.resize(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) cloud.intensity[i] = static_cast<float>(i);
+  const OutlierResult r = remove_statistical_outliers(cloud, 16, 3.0, 0.0, 2);
+  EXPECT_GT(r.removed, 0u);
+  std::vector<bool> kept(1600, false);
+  for (float v : cloud.intensity) kept[static_cast<size_t>(v)] = true;
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) {
+      const bool border = std::min({i, 39 - i, j, 39 - j}) < 2;
+      if (!border) {
+        EXPECT_TRUE(kept[i * 40 + j]) << i << "," << j;
+      }
+    }
+  }
+}
+
+TEST(VoxelDownsample, HandComputedCentroidsInKeyOrder) {
+  PointCloud cloud;
+  // voxel (0,0,0): two points; voxel (1,0,0): one; voxel (-1,0,0): two; voxel (0,0,-1): one.
+  cloud.points = {{0.1f, 0.1f, 0.1f},  {1.5f, 0.5f, 0.5f},  {0.3f, 0.2f, 0.7f},
+                  {-0.5f, 0.2f, 0.2f}, {-0.1f, 0.4f, 0.6f}, {0.5f, 0.5f, -0.5f}};
+  cloud.normals = {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, -1}};
+  cloud.intensity = {1, 2, 3, 4, 6, 8};
+  cloud.grid = RangeGrid{2, 3, {0, 1, 2, 3, 4, 5}};
+
+  const VoxelResult r = voxel_downsample(cloud, 1.0, 2);
+  EXPECT_EQ(r.points_in, 6u);
+  EXPECT_EQ(r.voxels, 4u);
+  ASSERT_EQ(cloud.size(), 4u);
+  EXPECT_FALSE(cloud.grid.has_value());
+  // Order by key (x, y, z): (-1,0,0) < (0,0,-1) < (0,0,0) < (1,0,0).
+  EXPECT_TRUE(cloud.points[0].isApprox(Eigen::Vector3f(-0.3f, 0.3f, 0.4f), 1e-6f));
+  EXPECT_TRUE(cloud.points[1].isApprox(Eigen::Vector3f(0.5f, 0.5f, -0.5f), 1e-6f));
+  EXPECT_TRUE(cloud.points[2].isApprox(Eigen::Vector3f(0.2f, 0.15f, 0.4f), 1e-6f));
+  EXPECT_TRUE(cloud.points[3].isApprox(Eigen::Vector3f(1.5f, 0.5f, 0.5f), 1e-6f));
+  // Reference normals: none in voxel (-1,0,0); (0,0,1)+(0,1,0) renormalised in (0,0,0).
+  EXPECT_EQ(cloud.normals[0], Eigen::Vector3f::Zero());
+  EXPECT_TRUE(cloud.normals[1].isApprox(Eigen::Vector3f(0, 0, -1)));
+  EXPECT_TRUE(cloud.normals[2].isApprox(Eigen::Vector3f(0, 1, 1).normalized(), 1e-6f));
+  EXPECT_TRUE(cloud.normals[3].isApprox(Eigen::Vector3f(1, 0, 0)));
+  EXPECT_FLOAT_EQ(cloud.intensity[0], 5.f);
+  EXPECT_FLOAT_EQ(cloud.intensity[1], 8.f);
+  EXPECT_FLOAT_EQ(cloud.intensity[2], 2.f);
+  EXPECT_FLOAT_EQ(cloud.intensity[3], 2.f);
+}
+
+TEST(EstimateNormals, PlaneNormalOrientedTowardViewDirection) {
+  // Random points on the plane through (1, 2, 3) with normal (1, 2, 2) / 3.
+  const Eigen::Vector3d n(1.0 / 3, 2.0 / 3, 2.0 / 3);
+  const Eigen::Vector3d u = n.unitOrthogonal(), v = n.cross(u);
+  std::mt19937_64 gen(3);
+  std::uniform_real_distribution<double> coord(-5, 5);
+  PointCloud cloud;
+  for (int i = 0; i < 500; ++i)
+    cloud.points.push_back((Eigen::Vector3d(1, 2, 3) + coord(gen) * u + coord(gen) * v).cast<float>());
+
+  NormalOptions options;
+  options.use_reference = false;
+  options.use_sensor = false;
+  options.view_direction = Eigen::Vector3d(0, 0, -1);  // the scanner is below: normals must be -n
+  const NormalResult r = estimate_normals(cloud, options, 2);
+  EXPECT_EQ(r.estimated, 500u);
+  EXPECT_EQ(r.oriented_by_view, 500u);
+  ASSERT_EQ(cloud.normals.size(), 500u);
+  for (const auto& nrm : cloud.normals) {
+    EXPECT_NEAR(nrm.norm(), 1.0f, 1e-5f);
+    EXPECT_LT(angle_deg(nrm.cast<double>(), -n), 1e-3);
+  }
+}
+
+TEST(EstimateNormals, ReferenceDecidesSignAndIsolatedPointsFallBack) {
+  PointCloud cloud = jittered_plane(10, 5);  // normal +-z
+  cloud.points.push_back({100, 100, 100});   // alone: no PCA normal within the radius
+  cloud.points.push_back({200, 200, 200});
+  cloud.normals.assign(cloud.size(), Eigen::Vector3f(0, 0, -1));  // reference: -z everywhere...
+  cloud.normals[101] = Eigen::Vector3f::Zero();                   // ...except the last point
+  NormalOptions options;
+  options.radius = 3.0;
+  options.min_neighbors = 5;
+  options.view_direction = Eigen::Vector3d(0, 0, 1);  // would say +z: the reference wins
+  const NormalResult r = estimate_normals(cloud, options, 1);
+  EXPECT_EQ(r.estimated, 100u);
+  EXPECT_EQ(r.kept_reference, 1u);
+  EXPECT_EQ(r.dropped, 1u);
+  EXPECT_EQ(r.oriented_by_reference, 101u);
+  EXPECT_EQ(r.flipped_by_reference, 101u);
+  ASSERT_EQ(cloud.size(), 101u);
+  for (const auto& nrm : cloud.normals) EXPECT_GT(-nrm.z(), 0.99f);
+  EXPECT_EQ(cloud.points[100], Eigen::Vector3f(100, 100, 100));
+}
+
+TEST(GridNormals, TiltedPlaneFacesScannerAndDepthJumpsAreSkipped) {
+  // A 6 x 8 grid seen from the origin along -z: the left half at depth 10, the right half at
+  // depth 30 (a discontinuity between columns 3 and 4); both halves tilted: z = -d + 0.5 x.
+  PointCloud cloud = grid_cloud(6, 8, [](int r, int c) {
+    const float x = static_cast<float>(c), y = static_cast<float>(-r);
+    const float depth = c < 4 ? 10.f : 30.f;
+    return Eigen::Vector3f(x, y, -depth + 0.5f * x);
+  });
+  cloud.sensor.origin = Eigen::Vector3d::Zero();
+  const GridNormalResult r = compute_grid_normals(cloud, 3.0, Eigen::Vector3d::UnitZ(), 2);
+  // 5 x 7 quads, 2 triangles each; the quads of column 3 (5 of them) span the jump.
+  EXPECT_EQ(r.triangles, 2u * 5 * 6);
+  EXPECT_EQ(r.long_triangles, 2u * 5);
+  EXPECT_EQ(r.with_normal, 48u);
+  EXPECT_EQ(r.facing_scanner, 48u);
+  // The grid's winding puts normals on the far side here (row 0 is the top row): flipped as a whole.
+  EXPECT_TRUE(r.flipped);
+  const Eigen::Vector3d expected = Eigen::Vector3d(-0.5, 0, 1).normalized();
+  for (const auto& nrm : cloud.normals) EXPECT_LT(angle_deg(nrm.cast<double>(), expected), 1e-3);
+}
+
+// ---- simulated scans of a sphere -----------------------------------------------------------------
+
+struct SphereScans {
+  ShapeParams params;
+  std::vector<SimulatedScan> scans;
+  double resolution = 0;
+};
+
+// Four ring views and one top view of a unit sphere, with range noise of 0.2 x resolution.
+const SphereScans& sphere_scans() {
+  static const SphereScans data = [] {
+    SphereScans d;
+    d.params = shape_params_for_size(Shape::kSphere, 1.0);
+    const TriangleMesh mesh = make_shape(Shape::kSphere, d.params);
+    ScannerRig rig;
+    rig.ring_views = 4;
+    rig.top_view = true;
+    rig.rows = 120;
+    rig.cols = 160;
+    rig.seed = 42;
+    const std::vector<SimulatedScan> clean = simulate_scans(mesh, rig);
+    d.resolution = scan_resolution(clean.front().cloud, 2);
+    rig.noise_sigma = 0.2 * d.resolution;
+    d.scans = simulate_scans(mesh, rig);
+    return d;
+  }();
+  return data;
+}
+
+// Share of a scan's preprocessed normals that point away from the sphere's centre.
+double outward_share(const SimulatedScan& scan, const PointCloud& out) {
+  size_t outward = 0;
+  for (size_t i = 0; i < out.size(); ++i) {
+    const Eigen::Vector3d p = scan.pose * out.points[i].cast<double>();
+    outward += (scan.pose.linear() * out.normals[i].cast<double>()).dot(p) > 0;
+  }
+  return static_cast<double>(outward) / out.size();
+}
+
+TEST(PreprocessSphere, NormalsOutwardAndAccurate) {
+  const SphereScans& data = sphere_scans();
+  ASSERT_GT(data.resolution, 0);
+  for (const SimulatedScan& scan : data.scans) {
+    const PreprocessResult result = preprocess_scan(scan.cloud, PreprocessOptions(), data.resolution, 2);
+    const PointCloud& out = result.cloud;
+    ASSERT_TRUE(out.has_normals());
+    EXPECT_EQ(result.summary.orientation, "grid");
+    EXPECT_GT(out.size(), scan.cloud.size() / 4);
+    size_t outward = 0;
+    std::vector<double> angles;
+    for (size_t i = 0; i < out.size(); ++i) {
+      const Eigen::Vector3d p = scan.pose * out.points[i].cast<double>();
+      const Eigen::Vector3d nrm = scan.pose.linear() * out.normals[i].cast<double>();
+      if (nrm.dot(p) > 0) ++outward;  // centre at the origin
+      angles.push_back(angle_deg(nrm, shape_true_normal(Shape::kSphere, data.params, p)));
+    }
+    const double share = static_cast<double>(outward) / out.size();
+    const double median_angle = median(angles);
+    EXPECT_GE(share, 0.995) << scan.name;
+    EXPECT_LT(median_angle, 2.0) << scan.name;
+    std::printf("[ sphere   ] %s: %zu -> %zu points, %.2f %% outward, median angle %.3f deg\n",
+                scan.name.c_str(), result.summary.points_in, out.size(), 100.0 * share, median_angle);
+  }
+}
+
+TEST(PreprocessSphere, EveryOrientationRuleWorksOnAConvexShape) {
+  const SphereScans& data = sphere_scans();
+  const SimulatedScan& scan = data.scans[1];
+  for (NormalOrientation rule :
+       {NormalOrientation::kGrid, NormalOrientation::kSensor, NormalOrientation::kViewDirection}) {
+    PreprocessOptions options;
+    options.orientation = rule;
+    const PreprocessResult result = preprocess_scan(scan.cloud, options, data.resolution, 1);
+    EXPECT_GE(outward_share(scan, result.cloud), 0.995) << result.summary.orientation;
+  }
+  // A rule that needs what the scan does not have is an error, not a silent fallback.
+  PointCloud no_grid = scan.cloud;
+  no_grid.grid.reset();
+  no_grid.sensor = SensorInfo();
+  PreprocessOptions grid_rule;
+  grid_rule.orientation = NormalOrientation::kGrid;
+  EXPECT_THROW(preprocess_scan(no_grid, grid_rule, data.resolution, 1), StageError);
+  PreprocessOptions sensor_rule;
+  sensor_rule.orientation = NormalOrientation::kSensor;
+  EXPECT_THROW(preprocess_scan(no_grid, sensor_rule, data.resolution, 1), StageError);
+}
+
+TEST(PreprocessSphere, GridOrientationSurvivesAWrongViewDirection) {
+  // Without sensor information and with a view direction 70 degrees off, orienting each normal
+  // toward the view direction fails on a large part of the scan; the grid's winding needs the
+  // view direction only for one majority vote per scan.
+  const SphereScans& data = sphere_scans();
+  SimulatedScan scan = data.scans[2];
+  scan.cloud.sensor = SensorInfo();
+  PreprocessOptions options;
+  const double a = 70.0 * kPi / 180.0;
+  options.view_direction = Eigen::Vector3d(std::sin(a), 0, std::cos(a));
+  const PreprocessResult grid = preprocess_scan(scan.cloud, options, data.resolution, 2);
+  EXPECT_EQ(grid.summary.orientation, "grid");
+  EXPECT_GE(outward_share(scan, grid.cloud), 0.995);
+  options.orientation = NormalOrientation::kViewDirection;
+  const PreprocessResult view = preprocess_scan(scan.cloud, options, data.resolution, 2);
+  EXPECT_EQ(view.summary.orientation, "view_direction");
+  EXPECT_LT(outward_share(scan, view.cloud), 0.95);
+}
+
+TEST(PreprocessSphere, VoxelSizeZeroKeepsEveryPointAndTheGrid) {
+  const SphereScans& data = sphere_scans();
+  PreprocessOptions options;
+  options.voxel_size = Length::Absolute(0);
+  const PreprocessResult r = preprocess_scan(data.scans[0].cloud, options, data.resolution, 2);
+  const PreprocessSummary& s = r.summary;
+  EXPECT_EQ(s.points_out, s.points_in - s.invalid - s.outliers - s.no_normal);
+  ASSERT_TRUE(r.cloud.grid.has_value());
+  size_t cells = 0;
+  for (int32_t i : r.cloud.grid->index) {
+    if (i < 0) continue;
+    ASSERT_LT(static_cast<size_t>(i), r.cloud.size());
+    ++cells;
+  }
+  EXPECT_EQ(cells, r.cloud.size());
+}
+
+TEST(PreprocessSphere, SameOutputForOneAndTwoThreads) {
+  const SphereScans& data = sphere_scans();
+  PointCloud input = data.scans[0].cloud;
+  // A few invalid and far points, so that every step has work to do.
+  input.points[input.size() / 3] = Eigen::Vector3f(kNaN, kNaN, kNaN);
+  input.points[input.size() / 2] += Eigen::Vector3f(0, 0, 0.5f);
+  const PreprocessResult one = preprocess_scan(input, PreprocessOptions(), data.resolution, 1);
+  const PreprocessResult two = preprocess_scan(input, PreprocessOptions(), data.resolution, 2);
+  EXPECT_EQ(one.summary.invalid, 1u);
+  EXPECT_GE(one.summary.outliers, 1u);
+  EXPECT_TRUE(same_bytes(one.cloud.points, two.cloud.points));
+  EXPECT_TRUE(same_bytes(one.cloud.normals, two.cloud.normals));
+  EXPECT_EQ(one.summary.brief(), two.summary.brief());
+}
+
+// ---- the stage ---------------------------------------------------------------------------------
+
+Project simulated_project(const std::string& dir, const std::vector<SimulatedScan>& scans) {
+  Project project;
+  project.file = dir + "/project.yaml";
+  project.directory = dir;
+  project.name = "sphere";
+  project.workspace = dir + "/work";
+  for (const auto& scan : scans) {
+    const std::string path = dir + "/scans/" + scan.name + ".ply";
+    write_point_cloud(path, scan.cloud);
+    project.scans.push_back(ScanEntry{scan.name, path, std::nullopt});
+  }
+  project.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n");
+  return project;
+}
+
+TEST(PreprocessStage, WritesByteIdenticalOutputsAndSummary) {
+  const SphereScans& data = sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_stage");
+  const std::vector<SimulatedScan> scans(data.scans.begin(), data.scans.begin() + 3);
+  const Project project = simulated_project(dir, scans);
+  const Workspace ws(project.workspace);
+  const auto stage = make_preprocess_stage();
+  EXPECT_EQ(stage->name(), "preprocess");
+  ASSERT_EQ(stage->inputs(project, ws).size(), 3u);
+  const std::vector<std::string> outputs = stage->outputs(project, ws);
+  ASSERT_EQ(outputs.size(), 4u);
+  EXPECT_EQ(outputs.back(), ws.file("preprocess", "summary.yaml"));
+
+  std::vector<std::string> digests[2];
+  for (int run = 0; run < 2; ++run) {
+    StageContext context;
+    context.project = &project;
+    context.workspace = &ws;
+    context.threads = run + 1;
+    stage->run(context);
+    for (const auto& out : outputs) digests[run].push_back(sha256_file(out));
+    EXPECT_EQ(context.metrics["scans"].as<int>(), 3);
+    ASSERT_EQ(context.summary.size(), 2u);
+    EXPECT_NE(context.summary[0].find("3 scans"), std::string::npos) << context.summary[0];
+  }
+  EXPECT_EQ(digests[0], digests[1]);
+
+  const YAML::Node summary = YAML::LoadFile(outputs.back());
+  ASSERT_EQ(summary["scans"].size(), 3u);
+  std::vector<double> resolutions;
+  for (const auto& s : summary["scans"]) resolutions.push_back(s["resolution"].as<double>());
+  std::sort(resolutions.begin(), resolutions.end());
+  EXPECT_DOUBLE_EQ(summary["resolution"].as<double>(), resolutions[1]);  // the median of three
+  EXPECT_EQ(summary["units"].as<std::string>(), "m");
+  for (size_t i = 0; i < 3; ++i) {
+    const YAML::Node s = summary["scans"][i];
+    EXPECT_EQ(s["name"].as<std::string>(), scans[i].name);
+    EXPECT_DOUBLE_EQ(s["voxel_size"].as<double>(), 2 * summary["resolution"].as<double>());
+    const PointCloud written = read_point_cloud(outputs[i]);
+    EXPECT_EQ(written.size(), s["points_out"].as<size_t>());
+    EXPECT_TRUE(written.has_normals());
+    EXPECT_EQ(s["points_in"].as<size_t>(), scans[i].cloud.size());
+  }
+}
+
+TEST(PreprocessStage, EmptyScanIsAnErrorNamingTheFile) {
+  const SphereScans& data = sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_stage_empty");
+  std::vector<SimulatedScan> scans(data.scans.begin(), data.scans.begin() + 2);
+  for (auto& p : scans[1].cloud.points) p = Eigen::Vector3f(kNaN, kNaN, kNaN);
+  const Project project = simulated_project(dir, scans);
+  const Workspace ws(project.workspace);
+  StageContext context;
+  context.project = &project;
+  context.workspace = &ws;
+  try {
+    make_preprocess_stage()->run(context);
+    FAIL() << "expected a StageError";
+  } catch (const StageError& e) {
+    EXPECT_NE(std::string(e.what()).find(project.scans[1].path), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(file_exists(ws.file("preprocess", "summary.yaml")));
+}
+
+// ---- the real bunny ------------------------------------------------------------------------------
+
+// Area-weighted vertex normals of the reference mesh (faces as listed; the zipper mesh is
+// oriented outward). Vertices no face uses (about 3 % of bun_zipper.ply) have no normal and are
+// left out: as nearest neighbours they would count as disagreements.
+void reference_normals(const PlyData& ply, std::vector<Eigen::Vector3f>* points,
+                       std::vector<Eigen::Vector3f>* normals) {
+  const PlyElement* v = ply.find("vertex");
+  const PlyElement* f = ply.find("face");
+  ASSERT_NE(v, nullptr);
+  ASSERT_NE(f, nullptr);
+  const PlyProperty *x = v->find("x"), *y = v->find("y"), *z = v->find("z");
+  const PlyProperty* idx = f->find("vertex_indices");
+  ASSERT_TRUE(x && y && z && idx);
+  points->resize(v->count);
+  for (size_t i = 0; i < v->count; ++i)
+    (*points)[i] = Eigen::Vector3f(x->values[i], y->values[i], z->values[i]);
+  std::vector<Eigen::Vector3d> sums(v->count, Eigen::Vector3d::Zero());
+  for (size_t fi = 0; fi < f->count; ++fi) {
+    const uint32_t b = idx->list_offsets[fi], e = idx->list_offsets[fi + 1];
+    for (uint32_t k = b + 1; k + 1 < e; ++k) {  // fan triangulation of each polygon
+      const int i0 = static_cast<int>(idx->values[b]), i1 = static_cast<int>(idx->values[k]),
+                i2 = static_cast<int>(idx->values[k + 1]);
+      const Eigen::Vector3d p0 = (*points)[i0].cast<double>();
+      const Eigen::Vector3d c = ((*points)[i1].cast<double>() - p0).cross((*points)[i2].cast<double>() - p0);
+      sums[i0] += c;
+      sums[i1] += c;
+      sums[i2] += c;
+    }
+  }
+  std::vector<Eigen::Vector3f> used;
+  normals->clear();
+  for (size_t i = 0; i < v->count; ++i) {
+    if (sums[i].norm() == 0) continue;
+    used.push_back((*points)[i]);
+    normals->push_back(sums[i].normalized().cast<float>());
+  }
+  *points = std::move(used);
+}
+
+TEST(PreprocessBunny, NormalsAgreeWithTheReconstruction) {
+  const std::string bunny = test::bunny_dir();
+  if (bunny.empty()) GTEST_SKIP() << "no bunny data (set SCAN2MESH_DATA)";
+  const ConfFile conf = read_conf(bunny + "/bun.conf");
+  ASSERT_EQ(conf.entries.size(), 10u);
+  std::vector<Eigen::Vector3f> ref_points, ref_normals;
+  reference_normals(read_ply(bunny + "/reconstruction/bun_zipper.ply"), &ref_points, &ref_normals);
+  ASSERT_GT(ref_points.size(), 30000u);
+  const KdTree tree(ref_points);
+
+  std::vector<PointCloud> scans;
+  std::vector<double> resolutions;
+  for (const auto& entry : conf.entries) {
+    scans.push_back(read_point_cloud(bunny + "/" + entry.file));
+    ASSERT_TRUE(scans.back().grid.has_value()) << entry.file;
+    resolutions.push_back(scan_resolution(scans.back(), 2));
+  }
+  std::sort(resolutions.begin(), resolutions.end());
+  const double resolution = 0.5 * (resolutions[4] + resolutions[5]);  // as the stage takes it
+  EXPECT_GT(resolution, 2e-4);
+  EXPECT_LT(resolution, 1e-3);
+
+  size_t total_in = 0, total_out = 0, total_agree = 0;
+  for (size_t s = 0; s < scans.size(); ++s) {
+    const PreprocessResult result = preprocess_scan(std::move(scans[s]), PreprocessOptions(), resolution, 2);
+    const PointCloud& out = result.cloud;
+    std::vector<Eigen::Vector3f> world(out.size());
+    for (size_t i = 0; i < out.size(); ++i)
+      world[i] = (conf.entries[s].pose * out.points[i].cast<double>()).cast<float>();
+    std::vector<int> nearest;
+    std::vector<float> d2;
+    tree.knn(world.data(), world.size(), 1, &nearest, &d2, 2);
+    size_t agree = 0;
+    for (size_t i = 0; i < out.size(); ++i) {
+      const Eigen::Vector3d n = conf.entries[s].pose.linear() * out.normals[i].cast<double>();
+      agree += n.dot(ref_normals[nearest[i]].cast<double>()) > 0;
+    }
+    const double share = static_cast<double>(agree) / out.size();
+    EXPECT_GE(share, 0.98) << conf.entries[s].file;
+    std::printf(
+        "[ bunny    ] %-12s %6zu -> %6zu points (%zu outliers), %.2f %% agree, %zu turned by grid, %.3f s\n",
+        conf.entries[s].file.c_str(), result.summary.points_in, out.size(), result.summary.outliers,
+        100.0 * share, result.summary.normals.flipped_by_reference, result.summary.seconds);
+    total_in += result.summary.points_in;
+    total_out += out.size();
+    total_agree += agree;
+  }
+  std::printf("[ bunny    ] all: %zu -> %zu points, %.2f %% agree, resolution %.6g\n", total_in, total_out,
+              100.0 * total_agree / total_out, resolution);
+  EXPECT_GE(static_cast<double>(total_agree) / total_out, 0.98);
+}
+
+}  // namespace
+}  // namespace s2m

@@ -1,0 +1,8 @@
+# Tests of the virtual range scanner (tools/simulator).
+s2m_add_test(tools_shapes_test SOURCES shapes_test.cpp LIBS s2m_sim)
+s2m_add_test(tools_simulator_test SOURCES simulator_test.cpp LIBS s2m_sim)
+# Need the core writers (scan_io, conf, ply) and yaml-cpp to read the project back.
+s2m_add_test(tools_sim_project_test SOURCES sim_project_test.cpp LIBS s2m_sim yaml-cpp)
+# Runs the scan2mesh-sim executable.
+s2m_add_test(tools_sim_cli_test SOURCES sim_cli_test.cpp LIBS s2m_core)
+add_dependencies(tools_sim_cli_test scan2mesh-sim)

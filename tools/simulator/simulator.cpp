@@ -1,0 +1,260 @@
+// The virtual range scanner: a pinhole range camera ray-cast through a CGAL AABB tree, with
+// seeded per-view noise so that every test gets the same scans on any machine and thread count.
+#include "tools/simulator/simulator.h"
+
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+namespace s2m {
+
+namespace {
+
+// Exact predicates: with Simple_cartesian<double> a ray passing (within rounding) through an
+// edge shared by two triangles can miss both, and the scanner then sees through a closed
+// surface; symmetric rigs and meshes make such rays common. Constructions stay in double.
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Triangle = Kernel::Triangle_3;
+using TriangleIterator = std::vector<Triangle>::const_iterator;
+using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleIterator>;
+using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kDeg = kPi / 180.0;
+
+// Independent random streams of one run; a stream's draws never shift when another is used.
+enum Stream : uint32_t { kCellStream = 0, kJitterStream = 1 };
+
+std::mt19937_64 make_generator(uint64_t seed, uint64_t view, Stream stream) {
+  // seed_seq's mixing is specified by the standard, so this is the same on every platform.
+  std::seed_seq seq{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32),
+                    static_cast<uint32_t>(view), static_cast<uint32_t>(view >> 32),
+                    static_cast<uint32_t>(stream)};
+  return std::mt19937_64(seq);
+}
+
+// Uniform in [0, 1) from the top 53 bits. Our own transforms (not std::*_distribution, whose
+// algorithms differ between standard libraries) keep the scans identical across platforms.
+double uniform01(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
+
+// Standard normal by Box-Muller from two uniform draws (one output used: fixed draws per cell).
+double standard_normal(std::mt19937_64& g) {
+  const double u1 = 1.0 - uniform01(g);  // (0, 1]: log is finite
+  const double u2 = uniform01(g);
+  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
+}
+
+// The mesh as the ray caster needs it: non-degenerate triangles, their unit normals, and the tree.
+struct RayCaster {
+  std::vector<Triangle> triangles;
+  std::vector<Eigen::Vector3d> normals;
+  Tree tree;
+
+  explicit RayCaster(const TriangleMesh& mesh) {
+    triangles.reserve(mesh.faces.size());
+    normals.reserve(mesh.faces.size());
+    const int nv = static_cast<int>(mesh.vertices.size());
+    for (const Eigen::Vector3i& f : mesh.faces) {
+      if (f.minCoeff() < 0 || f.maxCoeff() >= nv) throw std::invalid_argument("mesh face index out of range");
+      const Eigen::Vector3d& a = mesh.vertices[f[0]];
+      const Eigen::Vector3d& b = mesh.vertices[f[1]];
+      const Eigen::Vector3d& c = mesh.vertices[f[2]];
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (!(n.norm() > 0)) continue;  // a zero-area triangle cannot be hit and upsets CGAL
+      triangles.emplace_back(Kernel::Point_3(a.x(), a.y(), a.z()), Kernel::Point_3(b.x(), b.y(), b.z()),
+                             Kernel::Point_3(c.x(), c.y(), c.z()));
+      normals.push_back(n.normalized());
+    }
+    if (triangles.empty()) throw std::invalid_argument("mesh has no non-degenerate triangle");
+    tree.insert(triangles.cbegin(), triangles.cend());
+    tree.build();  // now, not lazily on the first query: queries run concurrently
+  }
+};
+
+void bounding_sphere(const TriangleMesh& mesh, Eigen::Vector3d* centre, double* radius) {
+  Eigen::Vector3d lo, hi;
+  mesh_bounds(mesh, &lo, &hi);
+  *centre = 0.5 * (lo + hi);
+  double r = 0;
+  for (const auto& v : mesh.vertices) r = std::max(r, (v - *centre).norm());
+  *radius = r;
+}
+
+// Scan -> world pose of a scanner at `position` looking at `target`, image x along `right`.
+Eigen::Isometry3d look_at(const Eigen::Vector3d& position, const Eigen::Vector3d& target,
+                          const Eigen::Vector3d& up_hint) {
+  const Eigen::Vector3d forward = (target - position).normalized();
+  const Eigen::Vector3d z = -forward;  // the scanner looks along -z of its frame
+  const Eigen::Vector3d x = forward.cross(up_hint).normalized();
+  const Eigen::Vector3d y = z.cross(x);
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear().col(0) = x;
+  pose.linear().col(1) = y;
+  pose.linear().col(2) = z;
+  pose.translation() = position;
+  return pose;
+}
+
+SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, const Eigen::Isometry3d& pose,
+                            int view_index, const std::string& name) {
+  SimulatedScan scan;
+  scan.name = name;
+  scan.pose = pose;
+  PointCloud& cloud = scan.cloud;
+  RangeGrid grid;
+  grid.rows = rig.rows;
+  grid.cols = rig.cols;
+  grid.index.assign(static_cast<size_t>(rig.rows) * rig.cols, -1);
+  cloud.sensor.origin = Eigen::Vector3d::Zero();
+  cloud.sensor.view_direction = Eigen::Vector3d::UnitZ();
+
+  const double focal = 0.5 * rig.rows / std::tan(0.5 * rig.fov_deg * kDeg);  // pixels
+  const double min_cos = std::cos(rig.max_incidence_deg * kDeg);
+  const Eigen::Matrix3d rotation = pose.linear();
+  const Eigen::Vector3d origin = pose.translation();
+  const Kernel::Point_3 ray_origin(origin.x(), origin.y(), origin.z());
+  std::mt19937_64 gen = make_generator(rig.seed, static_cast<uint64_t>(view_index), kCellStream);
+
+  for (int r = 0; r < rig.rows; ++r) {
+    for (int c = 0; c < rig.cols; ++c) {
+      // Every cell consumes the same draws whether or not it hits, so a cell's noise depends
+      // only on (seed, view, cell), not on what the other rays saw.
+      const double drop_draw = uniform01(gen);
+      const double noise_draw = standard_normal(gen);
+
+      const Eigen::Vector3d dir_scan =
+          Eigen::Vector3d((c + 0.5 - 0.5 * rig.cols) / focal, (0.5 * rig.rows - r - 0.5) / focal, -1.0)
+              .normalized();
+      const Eigen::Vector3d dir = rotation * dir_scan;
+      const Kernel::Ray_3 ray(ray_origin, Kernel::Vector_3(dir.x(), dir.y(), dir.z()));
+      const auto hit = caster.tree.first_intersection(ray);
+      if (!hit) continue;
+      const Kernel::Point_3* point = boost::get<Kernel::Point_3>(&hit->first);
+      if (point == nullptr) continue;  // the ray runs inside a triangle's plane: no return
+      const size_t face = static_cast<size_t>(hit->second - caster.triangles.cbegin());
+      Eigen::Vector3d normal = caster.normals[face];
+      double cos_incidence = -dir.dot(normal);
+      if (cos_incidence < 0) {  // meshes read from files may be oriented either way
+        normal = -normal;
+        cos_incidence = -cos_incidence;
+      }
+      if (cos_incidence < min_cos) continue;  // grazing: a real scanner gets no return
+      if (drop_draw < rig.dropout) continue;
+      const double range = (Eigen::Vector3d(point->x(), point->y(), point->z()) - origin).dot(dir);
+      const double measured = range + rig.noise_sigma * noise_draw;
+      grid.index[static_cast<size_t>(r) * rig.cols + c] = static_cast<int32_t>(cloud.points.size());
+      cloud.points.push_back((measured * dir_scan).cast<float>());
+      if (rig.store_normals) cloud.normals.push_back((rotation.transpose() * normal).cast<float>());
+    }
+  }
+  cloud.grid = std::move(grid);
+  return scan;
+}
+
+std::string number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+void ScannerRig::check() const {
+  auto fail = [](const std::string& field, const std::string& rule, double value) {
+    throw std::invalid_argument("scanner rig: " + field + " " + rule + " (got " + number(value) + ")");
+  };
+  if (ring_views < 0) fail("ring_views", "must be >= 0", ring_views);
+  if (view_count() < 1) fail("ring_views", "must be >= 1 when there is no top or bottom view", ring_views);
+  if (!(std::abs(elevation_deg) <= 89)) fail("elevation_deg", "must lie in [-89, 89]", elevation_deg);
+  if (!(distance >= 0) || !std::isfinite(distance))
+    fail("distance", "must be >= 0 (0 = automatic)", distance);
+  if (rows < 1 || rows > 100000) fail("rows", "must lie in [1, 100000]", rows);
+  if (cols < 1 || cols > 100000) fail("cols", "must lie in [1, 100000]", cols);
+  if (!(fov_deg > 0 && fov_deg < 170)) fail("fov_deg", "must lie in (0, 170)", fov_deg);
+  if (!(noise_sigma >= 0) || !std::isfinite(noise_sigma)) fail("noise_sigma", "must be >= 0", noise_sigma);
+  if (!(dropout >= 0 && dropout < 1)) fail("dropout", "must lie in [0, 1)", dropout);
+  if (!(max_incidence_deg > 0 && max_incidence_deg <= 90)) {
+    fail("max_incidence_deg", "must lie in (0, 90]", max_incidence_deg);
+  }
+  if (!(yaw_jitter_deg >= 0 && yaw_jitter_deg <= 180))
+    fail("yaw_jitter_deg", "must lie in [0, 180]", yaw_jitter_deg);
+}
+
+std::vector<Eigen::Isometry3d> rig_view_poses(const TriangleMesh& mesh, const ScannerRig& rig) {
+  rig.check();
+  Eigen::Vector3d centre;
+  double radius = 0;
+  bounding_sphere(mesh, &centre, &radius);
+  const double distance = rig.distance > 0 ? rig.distance : 3.0 * radius;
+  if (!(distance > radius)) {
+    throw std::invalid_argument("scanner rig: distance (" + number(distance) +
+                                ") must exceed the object's bounding radius (" + number(radius) + ")");
+  }
+  std::vector<Eigen::Isometry3d> poses;
+  const double elevation = rig.elevation_deg * kDeg;
+  for (int k = 0; k < rig.ring_views; ++k) {
+    const double azimuth = 2.0 * kPi * k / rig.ring_views;
+    const Eigen::Vector3d position =
+        centre + distance * Eigen::Vector3d(std::cos(elevation) * std::cos(azimuth),
+                                            std::cos(elevation) * std::sin(azimuth), std::sin(elevation));
+    poses.push_back(look_at(position, centre, Eigen::Vector3d::UnitZ()));
+  }
+  if (rig.top_view)
+    poses.push_back(look_at(centre + distance * Eigen::Vector3d::UnitZ(), centre, Eigen::Vector3d::UnitY()));
+  if (rig.bottom_view) {
+    poses.push_back(look_at(centre - distance * Eigen::Vector3d::UnitZ(), centre, Eigen::Vector3d::UnitY()));
+  }
+  if (rig.yaw_jitter_deg > 0) {
+    // A turntable that stops a little off: rotate the whole view about the vertical axis
+    // through the centre. Own stream per view, so jitter leaves the range noise unchanged.
+    for (size_t i = 0; i < poses.size(); ++i) {
+      std::mt19937_64 gen = make_generator(rig.seed, i, kJitterStream);
+      const double yaw = (2.0 * uniform01(gen) - 1.0) * rig.yaw_jitter_deg * kDeg;
+      Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+      turn.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      turn.translation() = centre - turn.linear() * centre;
+      poses[i] = turn * poses[i];
+    }
+  }
+  return poses;
+}
+
+std::vector<std::string> view_names(int count) {
+  int digits = 2;
+  for (int n = 100; n < count; n *= 10) ++digits;
+  std::vector<std::string> names;
+  for (int i = 0; i < count; ++i) {
+    std::string number = std::to_string(i);
+    if (static_cast<int>(number.size()) < digits) number.insert(0, digits - number.size(), '0');
+    names.push_back("view_" + number);
+  }
+  return names;
+}
+
+std::vector<SimulatedScan> simulate_scans_from_poses(const TriangleMesh& mesh, const ScannerRig& rig,
+                                                     const std::vector<Eigen::Isometry3d>& poses) {
+  rig.check();
+  if (mesh.vertices.empty() || mesh.faces.empty()) throw std::invalid_argument("mesh is empty");
+  const RayCaster caster(mesh);
+  const std::vector<std::string> names = view_names(static_cast<int>(poses.size()));
+  std::vector<SimulatedScan> scans(poses.size());
+  const int count = static_cast<int>(poses.size());
+#pragma omp parallel for schedule(dynamic, 1)
+  for (int i = 0; i < count; ++i) scans[i] = simulate_view(caster, rig, poses[i], i, names[i]);
+  return scans;
+}
+
+std::vector<SimulatedScan> simulate_scans(const TriangleMesh& mesh, const ScannerRig& rig) {
+  return simulate_scans_from_poses(mesh, rig, rig_view_poses(mesh, rig));
+}
+
+}  // namespace s2m
