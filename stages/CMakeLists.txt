@@ -1,2 +1,4 @@
 # One folder per stage, in pipeline order.
 add_subdirectory(preprocess)
+add_subdirectory(initial_alignment)
+add_subdirectory(pairwise_icp)

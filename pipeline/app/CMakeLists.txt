@@ -7,6 +7,7 @@ target_link_libraries(s2m_engine PUBLIC s2m_config s2m_core yaml-cpp)
 
 add_library(s2m_app
   cli.cpp
+  evaluate.cpp
   registry.cpp
 )
 target_link_libraries(s2m_app PUBLIC s2m_engine s2m_preprocess CLI11::CLI11)

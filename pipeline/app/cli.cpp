@@ -11,10 +11,13 @@
 #include <sstream>
 
 #include "config/project.h"
+#include "pipeline/app/evaluate.h"
 #include "pipeline/app/registry.h"
 #include "pipeline/app/runner.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/conf.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
 #include "scan2mesh/version.h"
 
@@ -180,6 +183,57 @@ int cmd_init(const std::string& dir, std::string output, const std::string& init
   return kExitOk;
 }
 
+int cmd_evaluate(const std::string& path) {
+  const Project p = load(path);
+  const Workspace ws(p.workspace);
+  const RegistrationEvaluation ev = evaluate_registration(p, ws);
+  const double res = ev.resolution > 0 ? ev.resolution : 1.0;
+  std::printf("registration against %s\n  poses: %s\n", p.ground_truth_file.c_str(), ev.poses_from.c_str());
+  std::printf("  %-20s %12s %14s %10s\n", "scan", "rotation deg", "translation", "x res");
+  for (const auto& s : ev.scans) {
+    if (!s.registered) {
+      std::printf("  %-20s %12s\n", s.scan.c_str(), "not registered");
+    } else {
+      std::printf("  %-20s %12.4f %14.6g %10.3f\n", s.scan.c_str(), s.rotation_deg, s.translation, s.translation / res);
+    }
+  }
+  std::printf("  scans: median %.4f deg / %.6g, max %.4f deg / %.6g (%zu scans after the first)\n",
+              ev.scan_rotation.median, ev.scan_translation.median, ev.scan_rotation.max, ev.scan_translation.max,
+              ev.scan_rotation.count);
+  std::printf("  pairs (%s): %zu accepted of %zu; median %.4f deg / %.6g, max %.4f deg / %.6g\n",
+              ev.pairs_from.c_str(), ev.pair_rotation.count, ev.pairs.size(), ev.pair_rotation.median,
+              ev.pair_translation.median, ev.pair_rotation.max, ev.pair_translation.max);
+  const std::string out = ws.file("evaluation", "registration.yaml");
+  atomic_write_text(out, evaluation_to_yaml(ev));
+  std::printf("  written to %s\n", out.c_str());
+  return kExitOk;
+}
+
+int cmd_export(const std::string& path, const std::string& pairs_out, const std::string& poses_out) {
+  const Project p = load(path);
+  const Workspace ws(p.workspace);
+  if (pairs_out.empty() && poses_out.empty()) throw StageError("export", "nothing to export: give --pairs FILE.yaml or --poses FILE.conf");
+  if (!pairs_out.empty()) {
+    std::string from;
+    for (const char* stage : {"pairwise_icp", "initial_alignment"}) {
+      if (file_exists(ws.file(stage, "pairs.yaml"))) {
+        from = ws.file(stage, "pairs.yaml");
+        break;
+      }
+    }
+    if (from.empty()) throw StageError("export", "no pair results in the workspace yet: run the registration stages first");
+    write_pairs(pairs_out, read_pairs(from));
+    std::printf("wrote %s (from %s)\n", pairs_out.c_str(), from.c_str());
+  }
+  if (!poses_out.empty()) {
+    const std::string from = ws.file("global_relaxation", "poses.conf");
+    if (!file_exists(from)) throw StageError("export", "no global poses in the workspace yet: run global_relaxation first");
+    write_conf(poses_out, read_conf(from));
+    std::printf("wrote %s (from %s)\n", poses_out.c_str(), from.c_str());
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int run_cli(int argc, char** argv) {
@@ -215,6 +269,15 @@ int run_cli(int argc, char** argv) {
   init->add_option("--name", init_name, "Project name (default: the folder's name)");
   init->add_flag("--force", init_force, "Overwrite an existing project file");
 
+  auto* evaluate = app.add_subcommand("evaluate", "Compare the workspace's poses and pairs with the ground truth");
+  evaluate->add_option("project", project, "Project file (YAML)")->required();
+
+  std::string export_pairs, export_poses;
+  auto* exp = app.add_subcommand("export", "Write results for other tools");
+  exp->add_option("project", project, "Project file (YAML)")->required();
+  exp->add_option("--pairs", export_pairs, "Pair results as YAML (see docs/formats.md)");
+  exp->add_option("--poses", export_poses, "Global poses as a Stanford .conf");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -226,6 +289,8 @@ int run_cli(int argc, char** argv) {
     if (*run) return cmd_run(project, run_options, quiet);
     if (*status) return cmd_status(project);
     if (*validate) return cmd_validate(project);
+    if (*evaluate) return cmd_evaluate(project);
+    if (*exp) return cmd_export(project, export_pairs, export_poses);
     if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);
   } catch (const ConfigError& e) {
     for (const auto& issue : e.issues()) std::fprintf(stderr, "%s\n", issue.format().c_str());

@@ -3,9 +3,11 @@ add_library(s2m_core
   errors.cpp
   files.cpp
   kdtree.cpp
+  pairs.cpp
+  pose_graph.cpp
   ply.cpp
   progress.cpp
   scan_io.cpp
 )
 target_include_directories(s2m_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
-target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX PRIVATE FLANN::FLANN OpenSSL::Crypto)
+target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX yaml-cpp PRIVATE FLANN::FLANN OpenSSL::Crypto)

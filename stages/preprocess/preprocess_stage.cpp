@@ -211,4 +211,23 @@ void PreprocessStage::run(StageContext& context) const {
 
 std::unique_ptr<Stage> make_preprocess_stage() { return std::make_unique<PreprocessStage>(); }
 
+std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan) {
+  return ws.file(kName, scan + ".ply");
+}
+
+std::string preprocess_summary_path(const Workspace& ws) { return ws.file(kName, "summary.yaml"); }
+
+double read_preprocess_resolution(const Workspace& ws) {
+  const std::string path = preprocess_summary_path(ws);
+  double resolution = 0;
+  try {
+    const YAML::Node root = YAML::LoadFile(path);
+    resolution = root["resolution"].as<double>(0.0);
+  } catch (const YAML::Exception& e) {
+    throw IoError(path, "unreadable preprocess summary: " + e.msg);
+  }
+  if (!(resolution > 0)) throw IoError(path, "no positive 'resolution' in the preprocess summary");
+  return resolution;
+}
+
 }  // namespace s2m

@@ -3,11 +3,18 @@
 #pragma once
 
 #include <memory>
+#include <string>
 
 #include "pipeline/stage/stage.h"
 
 namespace s2m {
 
 std::unique_ptr<Stage> make_preprocess_stage();
+
+// What later stages read of preprocess's outputs.
+std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan);
+std::string preprocess_summary_path(const Workspace& ws);
+// The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
+double read_preprocess_resolution(const Workspace& ws);
 
 }  // namespace s2m

@@ -1,0 +1,315 @@
+// The pair decision: features -> transform hypotheses (RANSAC, multistart or given) -> ICP polish
+// -> overlap estimate -> accept or reject with the first failed criterion as the reason.
+#include "stages/initial_alignment/initial_alignment.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "pipeline/core/errors.h"
+#include "stages/initial_alignment/keypoints.h"
+#include "stages/initial_alignment/matching.h"
+#include "stages/initial_alignment/multistart.h"
+#include "stages/initial_alignment/refine.h"
+#include "stages/initial_alignment/sample_consensus.h"
+
+namespace s2m {
+
+namespace {
+
+const char* const kStage = "initial_alignment";
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+std::string fmt(const char* format, double a, double b = 0) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, format, a, b);
+  return buf;
+}
+
+void require(bool ok, const std::string& message) {
+  if (!ok) throw StageError(kStage, message);
+}
+
+}  // namespace
+
+const char* align_method_name(AlignMethod method) {
+  switch (method) {
+    case AlignMethod::kFpfh:
+      return "fpfh";
+    case AlignMethod::kMultistart:
+      return "multistart";
+    case AlignMethod::kGiven:
+      return "given";
+  }
+  return "?";
+}
+
+const Schema<AlignOptions>& align_schema() {
+  static const Schema<AlignOptions> schema = [] {
+    Schema<AlignOptions> s(kStage,
+                           "Per scan pair: a coarse transform from FPFH matches + RANSAC (or multistart ICP, "
+                           "or the given poses), accepted only when the pair really overlaps.");
+    using O = AlignOptions;
+    s.choice("method", &O::method,
+             {{"fpfh", AlignMethod::kFpfh},
+              {"multistart", AlignMethod::kMultistart},
+              {"given", AlignMethod::kGiven}},
+             "fpfh = descriptor matches + RANSAC; multistart = ICP from many start rotations; given = check "
+             "the initial poses only");
+    s.option("keypoint_voxel", &O::keypoint_voxel, Range::Positive(),
+             "keypoints: one point per voxel of this edge (the one nearest the voxel centre)");
+    s.option("feature_radius", &O::feature_radius, Range::Positive(),
+             "FPFH support radius around each keypoint (neighbours from the whole scan)");
+    s.option("min_feature_neighbors", &O::min_feature_neighbors, "", Range::Closed(1, 10000),
+             "keypoints with fewer neighbours within feature_radius get no descriptor");
+    s.option("mutual_filter", &O::mutual_filter, "keep a descriptor match only when it is mutual");
+    s.option("ratio_test", &O::ratio_test, "", Range::OpenClosed(0, 1),
+             "Lowe's ratio test: nearest / second-nearest descriptor distance < this; 1 = off");
+    s.option("max_correspondence_distance", &O::max_correspondence_distance, Range::Positive(),
+             "RANSAC inlier bound: matched points closer than this after the transform");
+    s.option(
+        "edge_length_similarity", &O::edge_length_similarity, "", Range::Closed(0, 1),
+        "RANSAC prerejection: each sample edge and its match differ by at most this ratio (shorter/longer)");
+    s.option(
+        "normal_angle_deg", &O::normal_angle_deg, "degrees", Range::OpenClosed(0, 180),
+        "matched normals must agree within this angle after the transform (samples and overlap); 180 = off");
+    s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000000), "RANSAC samples at most");
+    s.option("confidence", &O::confidence, "", Range::Closed(0.5, 0.999999),
+             "RANSAC stops once a better sample is less likely than 1 - confidence");
+    s.option("refine_iterations", &O::refine_iterations, "", Range::Closed(0, 1000),
+             "point-to-plane ICP iterations polishing each hypothesis before the decision; 0 = none");
+    s.option("multistart_rotations", &O::multistart_rotations, "", Range::Closed(24, 100000),
+             "multistart: start rotations (24 = the cube group, more = a Super-Fibonacci set)");
+    s.option("overlap_distance", &O::overlap_distance, Range::Positive(),
+             "overlap: a source keypoint overlaps when the target is within this (normals agreeing)");
+    s.option("min_inliers", &O::min_inliers, "", Range::Closed(3, 100000000),
+             "accept: RANSAC inliers (multistart, given: overlapping keypoints) >= this");
+    s.option("min_overlap", &O::min_overlap, "fraction", Range::Closed(0, 1),
+             "accept: share of source keypoints that overlap the target >= this");
+    s.option("max_plane_rmse", &O::max_plane_rmse, Range::Positive(),
+             "accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this");
+    s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
+             "accept: a distinct runner-up transform has < this share of the best's inliers; 1 = off");
+    return s;
+  }();
+  return schema;
+}
+
+void check_options(const AlignOptions& o) {
+  auto positive = [](const Length& l, const char* name) {
+    require(l.value > 0 && std::isfinite(l.value), std::string(name) + ": must be > 0, got " + l.text());
+  };
+  positive(o.keypoint_voxel, "keypoint_voxel");
+  positive(o.feature_radius, "feature_radius");
+  positive(o.max_correspondence_distance, "max_correspondence_distance");
+  positive(o.overlap_distance, "overlap_distance");
+  positive(o.max_plane_rmse, "max_plane_rmse");
+  require(o.min_feature_neighbors >= 1, "min_feature_neighbors: must be >= 1");
+  require(o.ratio_test > 0 && o.ratio_test <= 1, "ratio_test: must be in (0, 1]");
+  require(o.edge_length_similarity >= 0 && o.edge_length_similarity <= 1,
+          "edge_length_similarity: must be in [0, 1]");
+  require(o.normal_angle_deg > 0 && o.normal_angle_deg <= 180, "normal_angle_deg: must be in (0, 180]");
+  require(o.max_iterations >= 1, "max_iterations: must be >= 1");
+  require(o.confidence >= 0.5 && o.confidence < 1, "confidence: must be in [0.5, 1)");
+  require(o.refine_iterations >= 0, "refine_iterations: must be >= 0");
+  require(o.multistart_rotations >= 24, "multistart_rotations: must be >= 24");
+  require(o.min_inliers >= 3, "min_inliers: must be >= 3");
+  require(o.min_overlap >= 0 && o.min_overlap <= 1, "min_overlap: must be in [0, 1]");
+  require(o.max_ambiguity > 0 && o.max_ambiguity <= 1, "max_ambiguity: must be in (0, 1]");
+  // Both in the same kind of unit: the feature support must see beyond the keypoint spacing.
+  if (o.feature_radius.automatic == o.keypoint_voxel.automatic)
+    require(o.feature_radius.value > o.keypoint_voxel.value,
+            "feature_radius: must exceed keypoint_voxel (" + o.feature_radius.text() +
+                " <= " + o.keypoint_voxel.text() + "), or descriptors see almost no neighbours");
+}
+
+AlignLengths resolve_lengths(const AlignOptions& o, double resolution) {
+  const bool any_auto = o.keypoint_voxel.automatic || o.feature_radius.automatic ||
+                        o.max_correspondence_distance.automatic || o.overlap_distance.automatic ||
+                        o.max_plane_rmse.automatic;
+  require(!any_auto || (resolution > 0 && std::isfinite(resolution)),
+          "resolution " + fmt("%g", resolution) + " cannot resolve 'auto' lengths (needs > 0)");
+  AlignLengths l;
+  l.keypoint_voxel = o.keypoint_voxel.resolve(resolution);
+  l.feature_radius = o.feature_radius.resolve(resolution);
+  l.max_correspondence_distance = o.max_correspondence_distance.resolve(resolution);
+  l.overlap_distance = o.overlap_distance.resolve(resolution);
+  l.max_plane_rmse = o.max_plane_rmse.resolve(resolution);
+  return l;
+}
+
+ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
+                                   int threads) {
+  const auto t0 = std::chrono::steady_clock::now();
+  require(cloud.has_normals(), "the cloud has no normals (the preprocess stage estimates them)");
+  const AlignLengths len = resolve_lengths(options, resolution);
+  ScanFeatures f;
+  f.keypoint_indices = voxel_keypoints(cloud.points, len.keypoint_voxel);
+  for (int i : f.keypoint_indices) {
+    f.keypoints.push_back(cloud.points[i]);
+    f.keypoint_normals.push_back(cloud.normals[i]);
+  }
+  if (options.method == AlignMethod::kFpfh) {
+    const std::vector<FpfhDescriptor> d =
+        compute_fpfh(cloud.points, cloud.normals, f.keypoint_indices, len.feature_radius, threads,
+                     options.min_feature_neighbors);
+    for (size_t k = 0; k < d.size(); ++k) {
+      if (!fpfh_valid(d[k])) continue;
+      f.feature_points.push_back(f.keypoints[k]);
+      f.feature_normals.push_back(f.keypoint_normals[k]);
+      f.descriptors.push_back(d[k]);
+    }
+  }
+  f.seconds = seconds_since(t0);
+  return f;
+}
+
+std::string PairAlignment::brief() const {
+  std::string s = accepted ? "accepted" : "rejected (" + reason + ")";
+  s += std::string(": ") + align_method_name(method);
+  if (method == AlignMethod::kFpfh)
+    s += ", " + std::to_string(inliers) + " inliers of " + std::to_string(correspondences) + " matches";
+  s += ", overlap " + fmt("%.1f %%", 100.0 * overlap) + ", rmse " + fmt("%.4g", inlier_rmse) +
+       ", plane rmse " + fmt("%.4g", plane_rmse);
+  if (ambiguity > 0) s += ", ambiguity " + fmt("%.2f", ambiguity);
+  s += ", " + fmt("%.2f s", seconds);
+  return s;
+}
+
+PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target,
+                          const PointCloud& target_cloud, const KdTree& target_tree,
+                          const AlignOptions& options, double resolution, uint64_t seed, int threads,
+                          const Eigen::Isometry3d& initial) {
+  const auto t0 = std::chrono::steady_clock::now();
+  check_options(options);
+  require(target_cloud.has_normals(), "the target cloud has no normals");
+  require(target_tree.size() == target_cloud.size(), "the KD-tree is not built over the target cloud");
+  const AlignLengths len = resolve_lengths(options, resolution);
+  PairAlignment out;
+  out.method = options.method;
+  auto finish = [&](std::string reason) {
+    out.accepted = reason.empty();
+    out.reason = std::move(reason);
+    out.seconds = seconds_since(t0);
+    return out;
+  };
+  if (source.keypoints.size() < 3 || target_cloud.size() < 3) return finish("too few points");
+
+  // Hypotheses, best first by the method's own measure.
+  std::vector<Eigen::Isometry3d> hypotheses;
+  std::vector<Correspondence> matches;
+  RansacResult ransac;
+  if (options.method == AlignMethod::kFpfh) {
+    require(source.descriptors.size() == source.feature_points.size() &&
+                target.descriptors.size() == target.feature_points.size(),
+            "features were computed for another method (no descriptors)");
+    matches = match_features(source.descriptors, target.descriptors,
+                             MatchOptions{options.mutual_filter, options.ratio_test}, threads);
+    out.correspondences = static_cast<int>(matches.size());
+    if (matches.size() < 3)
+      return finish("too few correspondences (" + std::to_string(matches.size()) + " < 3)");
+    RansacOptions ro;
+    ro.max_correspondence_distance = len.max_correspondence_distance;
+    ro.edge_length_similarity = options.edge_length_similarity;
+    ro.normal_angle_deg = options.normal_angle_deg;
+    ro.max_iterations = options.max_iterations;
+    ro.confidence = options.confidence;
+    ransac = ransac_registration(source.feature_points, source.feature_normals, target.feature_points,
+                                 target.feature_normals, matches, ro, seed, threads);
+    out.iterations = ransac.iterations;
+    if (!ransac.found)
+      return finish("no consistent sample in " + std::to_string(ransac.iterations) + " RANSAC iterations");
+    for (const auto& h : ransac.hypotheses) hypotheses.push_back(h.transform);
+  } else if (options.method == AlignMethod::kMultistart) {
+    MultistartOptions mo;
+    mo.rotations = options.multistart_rotations;
+    mo.max_correspondence_distance = len.overlap_distance;
+    mo.normal_angle_deg = std::max(options.normal_angle_deg, 45.0);
+    mo.fine_iterations = std::max(options.refine_iterations, 10);
+    const MultistartResult ms =
+        multistart_registration(source.keypoints, source.keypoint_normals, target_cloud.points,
+                                target_cloud.normals, target_tree, mo, threads);
+    out.iterations = ms.starts;
+    if (!ms.found) return finish("multistart found no overlapping start");
+    hypotheses.push_back(ms.transform);
+    if (ms.second_fitness > 0 && ms.fitness > 0) out.ambiguity = ms.second_fitness / ms.fitness;
+  } else {
+    hypotheses.push_back(initial);
+  }
+
+  // Polish the best hypothesis (fpfh, given) and measure its overlap. Only the best: a runner-up
+  // polished on a smooth surface slides into a local fit that keeps many loose inliers, so the
+  // uniqueness margin is taken from RANSAC's own (refit) counts instead.
+  RefineOptions polish;
+  polish.iterations = options.method == AlignMethod::kMultistart ? 0 : options.refine_iterations;
+  polish.max_correspondence_distance = len.overlap_distance;
+  polish.initial_distance = std::max(len.max_correspondence_distance, len.overlap_distance);
+  polish.normal_angle_deg = options.normal_angle_deg;
+  polish.convergence_distance = 1e-3 * len.overlap_distance;
+  const RefineResult best =
+      polish.iterations > 0
+          ? refine_icp(source.keypoints, source.keypoint_normals, target_cloud.points, target_cloud.normals,
+                       target_tree, hypotheses.front(), polish, threads)
+          : evaluate_alignment(source.keypoints, source.keypoint_normals, target_cloud.points,
+                               target_cloud.normals, target_tree, hypotheses.front(), len.overlap_distance,
+                               options.normal_angle_deg, threads);
+  out.transform = best.transform;
+  out.overlap = best.fitness;
+  out.overlap_points = best.pairs;
+  out.inlier_rmse = best.rmse;
+  out.plane_rmse = best.plane_rmse;
+  if (options.method == AlignMethod::kFpfh) {
+    if (ransac.hypotheses.size() > 1 && ransac.hypotheses[0].inliers > 0)
+      out.ambiguity = static_cast<double>(ransac.hypotheses[1].inliers) / ransac.hypotheses[0].inliers;
+    // Inliers of the matches under the polished transform.
+    const double max_d2 = len.max_correspondence_distance * len.max_correspondence_distance;
+    double sse = 0;
+    int count = 0;
+    for (const Correspondence& m : matches) {
+      const double d2 = (out.transform * source.feature_points[m.source].cast<double>() -
+                         target.feature_points[m.target].cast<double>())
+                            .squaredNorm();
+      if (d2 <= max_d2) {
+        ++count;
+        sse += d2;
+      }
+    }
+    out.inliers = count;
+    out.correspondence_rmse = count > 0 ? std::sqrt(sse / count) : 0.0;
+  } else {
+    out.inliers = out.overlap_points;
+  }
+
+  if (out.inliers < options.min_inliers)
+    return finish("too few inliers (" + std::to_string(out.inliers) + " < " +
+                  std::to_string(options.min_inliers) + ")");
+  if (out.overlap < options.min_overlap)
+    return finish(fmt("overlap %.1f %% < ", 100.0 * out.overlap) +
+                  fmt("%.1f %%", 100.0 * options.min_overlap));
+  if (out.plane_rmse > len.max_plane_rmse)
+    return finish(fmt("plane RMSE %.4g > %.4g", out.plane_rmse, len.max_plane_rmse));
+  if (options.max_ambiguity < 1 && out.ambiguity >= options.max_ambiguity)
+    return finish(
+        fmt("ambiguous: a distinct transform has %.0f %% of the best's inliers (>= ", 100 * out.ambiguity) +
+        fmt("%.0f %%)", 100 * options.max_ambiguity));
+  return finish("");
+}
+
+PairAlignment align_pair(const PointCloud& source, const PointCloud& target, const AlignOptions& options,
+                         double resolution, uint64_t seed, int threads, const Eigen::Isometry3d& initial) {
+  const auto t0 = std::chrono::steady_clock::now();
+  require(source.has_normals() && target.has_normals(),
+          "both clouds need normals (the preprocess stage estimates them)");
+  const KdTree target_tree(target.points);
+  const ScanFeatures sf = compute_scan_features(source, options, resolution, threads);
+  const ScanFeatures tf = compute_scan_features(target, options, resolution, threads);
+  PairAlignment out = align_scans(sf, tf, target, target_tree, options, resolution, seed, threads, initial);
+  out.seconds = seconds_since(t0);
+  return out;
+}
+
+}  // namespace s2m

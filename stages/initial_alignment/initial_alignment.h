@@ -1,0 +1,123 @@
+// Initial (global) alignment of scan pairs: the options of section "initial_alignment", per-scan
+// features computed once and reused across pairs, and the pair decision (transform + accepted or
+// rejected with a reason). Plain functions over in-memory clouds: no files, no YAML documents.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "config/schema.h"
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/point_cloud.h"
+#include "stages/initial_alignment/fpfh.h"
+
+namespace s2m {
+
+enum class AlignMethod {
+  kFpfh,        // FPFH matches + RANSAC (docs/stages/initial_alignment.md)
+  kMultistart,  // ICP from a uniform set of start rotations about the centroids
+  kGiven,       // the caller's initial transform (e.g. from the scanner's own registration), checked only
+};
+const char* align_method_name(AlignMethod method);
+
+struct AlignOptions {
+  AlignMethod method = AlignMethod::kFpfh;  // how a pair's transform is found
+  // Keypoints: one point per voxel of this edge (the point nearest the centre); descriptors,
+  // multistart ICP and the overlap estimate use them.
+  Length keypoint_voxel = Length::Auto(2.0);
+  Length feature_radius = Length::Auto(10.0);  // FPFH support radius (neighbours of the full cloud)
+  int min_feature_neighbors = 8;  // keypoints with fewer neighbours within feature_radius get no descriptor
+  bool mutual_filter = true;      // keep a descriptor match only if it is mutual
+  double ratio_test = 1.0;        // Lowe's ratio: nearest / second-nearest < this; 1 = off
+  // RANSAC: a correspondence is an inlier when its points are closer than this after the transform.
+  Length max_correspondence_distance = Length::Auto(3.0);
+  double edge_length_similarity = 0.9;  // sample prerejection: shorter / longer edge >= this
+  double normal_angle_deg = 30;         // sample prerejection and overlap: normals agree within, degrees
+  int max_iterations = 100000;          // RANSAC samples at most
+  double confidence = 0.999;            // RANSAC stops once a better sample is this unlikely
+  // Point-to-plane ICP iterations polishing each hypothesis before the decision (0 = none); the
+  // pairwise_icp stage does the real refinement.
+  int refine_iterations = 15;
+  int multistart_rotations = 64;  // multistart: start rotations (24 = the cube group)
+  // Overlap: share of source keypoints within this of the target (normals agreeing) after the transform.
+  Length overlap_distance = Length::Auto(1.0);
+  int min_inliers = 25;       // accept: RANSAC inliers (multistart/given: overlapping keypoints) >= this
+  double min_overlap = 0.10;  // accept: overlap >= this share of the source keypoints
+  // accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this.
+  // A right alignment leaves about the scan noise; surfaces slid onto each other leave more.
+  Length max_plane_rmse = Length::Auto(0.4);
+  // Accept only when the best distinct runner-up transform has less than this share of the best's
+  // RANSAC inliers (fpfh; multistart: of its fitness). A symmetric or repetitive pair has two
+  // near-equal answers. 1 = off.
+  double max_ambiguity = 0.8;
+};
+
+// The declaration of section "initial_alignment": YAML decoding, validation, docs and digest.
+const Schema<AlignOptions>& align_schema();
+
+// Checks every field's range (for options built in code) and the cross-field rules. Throws
+// StageError("initial_alignment", "FIELD: why").
+void check_options(const AlignOptions& options);
+
+// The lengths in scan units. Throws StageError when an `auto` length meets resolution <= 0.
+struct AlignLengths {
+  double keypoint_voxel = 0;
+  double feature_radius = 0;
+  double max_correspondence_distance = 0;
+  double overlap_distance = 0;
+  double max_plane_rmse = 0;
+};
+AlignLengths resolve_lengths(const AlignOptions& options, double resolution);
+
+// What a scan contributes to every pair it is part of; computed once per scan.
+struct ScanFeatures {
+  std::vector<int> keypoint_indices;       // into the cloud, ascending
+  std::vector<Eigen::Vector3f> keypoints;  // their positions
+  std::vector<Eigen::Vector3f> keypoint_normals;
+  // The keypoints with a valid descriptor (fpfh only; empty otherwise), parallel arrays.
+  std::vector<Eigen::Vector3f> feature_points;
+  std::vector<Eigen::Vector3f> feature_normals;
+  std::vector<FpfhDescriptor> descriptors;
+  double seconds = 0;  // wall time (metrics only)
+};
+
+// Keypoints (and, for method fpfh, their FPFH over the whole cloud). Throws StageError when the
+// cloud lacks normals.
+ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
+                                   int threads);
+
+struct PairAlignment {
+  bool accepted = false;
+  std::string reason;  // why rejected ("" when accepted), e.g. "overlap 3 % < 10 %"
+  AlignMethod method = AlignMethod::kFpfh;
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();  // p_target = transform * p_source
+  int correspondences = 0;                                      // descriptor matches (fpfh)
+  int inliers = 0;                 // RANSAC inliers (fpfh) or overlapping keypoints (multistart, given)
+  double correspondence_rmse = 0;  // of the RANSAC inliers, scan units (fpfh)
+  double overlap = 0;              // share of source keypoints within overlap_distance of the target
+  int overlap_points = 0;          // how many
+  double inlier_rmse = 0;          // RMSE of those distances, scan units
+  double plane_rmse = 0;           // RMSE of their distances to the target's tangent planes, scan units
+  double ambiguity = 0;  // runner-up / best inliers (multistart: fitness); 0 = no distinct runner-up
+  int iterations = 0;    // RANSAC samples or multistart starts
+  double seconds = 0;    // wall time of the pair (metrics only)
+
+  std::string brief() const;  // one line for logs and `status`
+};
+
+// Aligns source onto target from precomputed features; `target_cloud` and `target_tree` (over its
+// points) give the overlap estimate and the ICP polish. `initial` is the answer of method given
+// and ignored otherwise. Deterministic for a seed, identical for any `threads` (0 = all).
+PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target,
+                          const PointCloud& target_cloud, const KdTree& target_tree,
+                          const AlignOptions& options, double resolution, uint64_t seed, int threads,
+                          const Eigen::Isometry3d& initial = Eigen::Isometry3d::Identity());
+
+// One-shot convenience: features of both clouds, then align_scans.
+PairAlignment align_pair(const PointCloud& source, const PointCloud& target, const AlignOptions& options,
+                         double resolution, uint64_t seed, int threads,
+                         const Eigen::Isometry3d& initial = Eigen::Isometry3d::Identity());
+
+}  // namespace s2m

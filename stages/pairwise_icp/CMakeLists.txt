@@ -1,0 +1,14 @@
+# Pairwise ICP: the algorithms (rigid fits, robust kernels, icp::align) as library s2m_icp.
+add_library(s2m_icp
+  icp.cpp
+  rigid_fit.cpp
+)
+target_link_libraries(s2m_icp PUBLIC s2m_core s2m_config)
+
+# The stage adapter (reads the workspace, runs icp::align per pair, writes pairs.yaml).
+add_library(s2m_pairwise_icp pairwise_icp_stage.cpp)
+target_link_libraries(s2m_pairwise_icp PUBLIC s2m_icp s2m_preprocess)
+
+# Timing of one point-to-plane iteration against raw 1-NN queries (not a test: prints numbers).
+add_executable(bench_icp ${PROJECT_SOURCE_DIR}/tools/bench_icp.cpp)
+target_link_libraries(bench_icp PRIVATE s2m_icp)

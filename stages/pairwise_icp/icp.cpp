@@ -1,0 +1,854 @@
+// Pairwise ICP: options, resolution of `auto` lengths, and the coarse-to-fine ICP loop with its
+// rejection steps, IRLS kernels, termination criteria and Besl-McKay acceleration.
+#include "stages/pairwise_icp/icp.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include "config/yaml_util.h"
+#include "pipeline/core/errors.h"
+
+namespace s2m::icp {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+// Partial sums cover fixed runs of this many points and are combined in run order, so the
+// floating-point result does not depend on how OpenMP hands runs to threads.
+constexpr size_t kChunk = 256;
+// RANSAC scores each hypothesis on at most this many evenly spaced candidates (then classifies all).
+constexpr size_t kRansacScoreSamples = 2048;
+// Besl-McKay: successive updates count as "consistent" within this angle; jumps stay below
+// kMaxJump x the last update (both values from Besl & McKay 1992).
+constexpr double kAccelerationAngleDeg = 10.0;
+constexpr double kMaxJump = 25.0;
+// 1.4826 x median |r| estimates the standard deviation of Gaussian residuals.
+constexpr double kMadToSigma = 1.4826;
+
+double deg(double rad) { return rad * 180.0 / kPi; }
+double rad(double deg) { return deg * kPi / 180.0; }
+
+// OpenMP loop over [0, n) with a static schedule; a plain loop for one thread.
+template <class F>
+void parallel_for(size_t n, int threads, F&& f) {
+  const long count = static_cast<long>(n);
+#pragma omp parallel for schedule(static) num_threads(threads) if (threads > 1)
+  for (long i = 0; i < count; ++i) f(static_cast<size_t>(i));
+}
+
+size_t chunk_count(size_t n) { return (n + kChunk - 1) / kChunk; }
+
+// Median of |values| over the entries flagged valid (not NaN); uses `scratch`. 0 when none.
+double median_abs(const std::vector<double>& residual, size_t n, std::vector<double>* scratch) {
+  scratch->clear();
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isnan(residual[i])) scratch->push_back(std::fabs(residual[i]));
+  if (scratch->empty()) return 0.0;
+  auto mid = scratch->begin() + static_cast<std::ptrdiff_t>(scratch->size() / 2);
+  std::nth_element(scratch->begin(), mid, scratch->end());
+  return *mid;
+}
+
+// Everything one chunk of correspondences contributes.
+struct ChunkSum {
+  NormalEquations6 equations;  // point_to_plane, symmetric
+  PairMoments moments;         // point_to_point
+  double squared_residuals = 0;
+  size_t inliers = 0;
+};
+
+// Pose as a 6-vector for Besl-McKay extrapolation: (radius x rotation vector, moved centroid), so
+// both halves are lengths and a step's norm bounds how far any source point moved.
+using State = Vector6d;
+
+State pose_state(const Eigen::Isometry3d& t, const Eigen::Vector3d& centroid, double radius) {
+  const Eigen::AngleAxisd aa(t.linear());
+  State x;
+  x.head<3>() = radius * aa.angle() * aa.axis();
+  x.tail<3>() = t * centroid;
+  return x;
+}
+
+Eigen::Isometry3d state_pose(const State& x, const Eigen::Vector3d& centroid, double radius) {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = rotation_from_vector(x.head<3>() / radius);
+  t.translation() = x.tail<3>() - t.linear() * centroid;
+  return t;
+}
+
+// Besl & McKay's extrapolation. `x` holds the last three measured states (oldest first) with
+// their mean squared errors `e`; `next` is the state the solver just produced. Returns the jump
+// length along the last update (0 = no jump).
+double acceleration_step(const std::array<State, 3>& x, const std::array<double, 3>& e, const State& next) {
+  const State d0 = x[1] - x[0], d1 = x[2] - x[1], d2 = next - x[2];
+  const double n0 = d0.norm(), n1 = d1.norm(), n2 = d2.norm();
+  if (!(n0 > 0 && n1 > 0 && n2 > 0)) return 0.0;
+  const double cos_max = std::cos(rad(kAccelerationAngleDeg));
+  if (d0.dot(d1) < cos_max * n0 * n1 || d1.dot(d2) < cos_max * n1 * n2) return 0.0;
+  // Arc length along the path, 0 at `next`.
+  const double v2 = -n2, v1 = v2 - n1, v0 = v1 - n0;
+  double best = kInf;
+  // Linear: the zero crossing of the line through the two newest errors.
+  const double slope = (e[2] - e[1]) / (v2 - v1);
+  if (slope < 0) {
+    const double v = v2 - e[2] / slope;
+    if (v > 0) best = std::min(best, v);
+  }
+  // Parabolic: the vertex of the parabola through the three errors, when it is a minimum.
+  const double s01 = (e[1] - e[0]) / (v1 - v0), s12 = (e[2] - e[1]) / (v2 - v1);
+  const double a = (s12 - s01) / (v2 - v0);
+  if (a > 0) {
+    const double b = s12 - a * (v1 + v2);
+    const double v = -b / (2 * a);
+    if (v > 0) best = std::min(best, v);
+  }
+  if (!std::isfinite(best)) return 0.0;
+  return std::min(best, kMaxJump * n2);
+}
+
+// Which source points sit within max_distance of their nearest target point, and the partial sums
+// the result reports (fitness, rmse, information matrix), in chunk order.
+struct Evaluation {
+  size_t matched = 0;
+  double squared_distances = 0;
+  Matrix6d information = Matrix6d::Zero();
+};
+
+Evaluation evaluate(const std::vector<Eigen::Vector3f>& target, const std::vector<int>& nn,
+                    const std::vector<float>& d2, size_t n, double max_distance, int threads) {
+  const double max_d2 = max_distance * max_distance;
+  std::vector<Evaluation> chunks(chunk_count(n));
+  parallel_for(chunks.size(), threads, [&](size_t c) {
+    Evaluation acc;
+    const size_t end = std::min(n, (c + 1) * kChunk);
+    for (size_t i = c * kChunk; i < end; ++i) {
+      if (nn[i] < 0 || !(d2[i] <= max_d2)) continue;
+      ++acc.matched;
+      acc.squared_distances += d2[i];
+      // G = [-[q]x | I]; G^T G = [[|q|^2 I - q q^T, [q]x], [-[q]x, I]].
+      const Eigen::Vector3d q = target[nn[i]].cast<double>();
+      Eigen::Matrix3d qx;
+      qx << 0, -q.z(), q.y(), q.z(), 0, -q.x(), -q.y(), q.x(), 0;
+      acc.information.topLeftCorner<3, 3>() +=
+          q.squaredNorm() * Eigen::Matrix3d::Identity() - q * q.transpose();
+      acc.information.topRightCorner<3, 3>() += qx;
+      acc.information.bottomLeftCorner<3, 3>() -= qx;
+      acc.information.bottomRightCorner<3, 3>() += Eigen::Matrix3d::Identity();
+    }
+    chunks[c] = acc;
+  });
+  Evaluation total;
+  for (const auto& c : chunks) {
+    total.matched += c.matched;
+    total.squared_distances += c.squared_distances;
+    total.information += c.information;
+  }
+  return total;
+}
+
+void transform_points(const std::vector<Eigen::Vector3f>& in, const Eigen::Isometry3d& t,
+                      std::vector<Eigen::Vector3f>* out, int threads) {
+  const Eigen::Matrix3f r = t.linear().cast<float>();
+  const Eigen::Vector3f tr = t.translation().cast<float>();
+  out->resize(in.size());
+  Eigen::Vector3f* o = out->data();
+  parallel_for(in.size(), threads, [&](size_t i) { o[i] = r * in[i] + tr; });
+}
+
+[[noreturn]] void fail(const std::string& message) { throw StageError(kStageName, message); }
+
+}  // namespace
+
+// ---- options -------------------------------------------------------------------------------------
+
+const Schema<IcpOptions>& icp_schema() {
+  static const Schema<IcpOptions> schema = [] {
+    Schema<IcpOptions> s(kStageName,
+                         "Per overlapping pair: refine the initial alignment by ICP and measure its "
+                         "fitness, RMSE and information matrix.");
+    using O = IcpOptions;
+    s.choice(
+        "metric", &O::metric,
+        {{"point_to_plane", Metric::kPointToPlane},
+         {"point_to_point", Metric::kPointToPoint},
+         {"symmetric", Metric::kSymmetric}},
+        "error minimised: point_to_plane (target normals), point_to_point, symmetric (both clouds' normals)");
+    s.choice("point_to_point_solver", &O::point_to_point_solver,
+             {{"svd", PointToPointSolver::kSvd}, {"horn", PointToPointSolver::kHorn}},
+             "closed form of the point_to_point step: svd (Arun/Umeyama) or horn (unit quaternion)");
+    s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),
+             "iterations per pyramid level");
+    s.option("max_correspondence_distance", &O::max_correspondence_distance, Range::AtLeast(0),
+             "pairs farther apart are ignored (finest level; coarser levels scale it); 0 = no limit");
+    s.option("correspondence_distance_decay", &O::correspondence_distance_decay, "", Range::OpenClosed(0, 1),
+             "factor applied to the correspondence distance after every iteration; 1 = fixed");
+    s.option("min_correspondence_distance", &O::min_correspondence_distance, Range::AtLeast(0),
+             "the decaying correspondence distance stops at this");
+    s.option("outlier_k_sigma", &O::outlier_k_sigma, "robust sigmas", Range::AtLeast(0),
+             "reject residuals above k x 1.4826 x median |residual|; 0 = off");
+    s.option("trim_fraction", &O::trim_fraction, "", Range::OpenClosed(0, 1),
+             "keep this fraction of the correspondences, those with the smallest residuals; 1 = all");
+    s.option("max_normal_angle_deg", &O::max_normal_angle_deg, "degrees", Range::Closed(0, 180),
+             "reject pairs whose normals differ by more than this; 0 = off (needs normals on both clouds)");
+    s.option("ransac_rejection", &O::ransac_rejection,
+             "keep only the largest subset of correspondences consistent with one rigid motion");
+    s.option("ransac_threshold", &O::ransac_threshold, Range::Positive(),
+             "distance within which a correspondence supports a RANSAC hypothesis");
+    s.option("ransac_iterations", &O::ransac_iterations, "", Range::Closed(1, 100000),
+             "RANSAC hypotheses per ICP iteration");
+    s.choice("kernel", &O::kernel,
+             {{"none", RobustKernel::kNone},
+              {"huber", RobustKernel::kHuber},
+              {"cauchy", RobustKernel::kCauchy},
+              {"tukey", RobustKernel::kTukey}},
+             "robust kernel of the iteratively reweighted least squares");
+    s.option("kernel_scale", &O::kernel_scale, Range::AtLeast(0),
+             "kernel parameter k; with adaptive_kernel_scale its lower bound");
+    s.option("adaptive_kernel_scale", &O::adaptive_kernel_scale,
+             "k = max(kernel_scale, tuning constant x robust sigma of the residuals), every iteration");
+    s.option("transformation_epsilon", &O::transformation_epsilon, Range::AtLeast(0),
+             "converged when an update moves the source centroid less than this and rotates less than "
+             "rotation_epsilon_deg");
+    s.option("rotation_epsilon_deg", &O::rotation_epsilon_deg, "degrees", Range::AtLeast(0),
+             "rotation part of the transformation_epsilon criterion");
+    s.option("euclidean_fitness_epsilon", &O::euclidean_fitness_epsilon, "", Range::AtLeast(0),
+             "converged when the inliers' mean squared error changes by at most this fraction; 0 = off");
+    s.option("min_correspondences", &O::min_correspondences, "", Range::Closed(3, 1000000000),
+             "stop when fewer correspondences survive rejection");
+    s.option("levels", &O::levels, "", Range::Closed(1, 10),
+             "coarse-to-fine pyramid levels (voxel-subsampled source); 1 = the source as it is");
+    s.option("level_voxel_size", &O::level_voxel_size, Range::Positive(),
+             "voxel of the finest pyramid level when levels > 1; coarser levels multiply it by level_ratio");
+    s.option("level_ratio", &O::level_ratio, "", Range::OpenClosed(1, 100),
+             "voxel and correspondence-distance ratio between consecutive pyramid levels");
+    s.option("accelerate", &O::accelerate,
+             "Besl-McKay acceleration: extrapolate along consistent update directions");
+    s.option("seed", &O::seed, "", Range::AtLeast(0), "seed of the RANSAC sampling");
+    s.option("overlap_distance", &O::overlap_distance, Range::Positive(),
+             "after refinement, a source point within this distance of the target counts as overlapping");
+    s.option("min_overlap", &O::min_overlap, "", Range::Closed(0, 1),
+             "refined pairs whose overlap (share of source points) is below this are rejected");
+    return s;
+  }();
+  return schema;
+}
+
+void check_options(const IcpOptions& o) {
+  if (o.max_iterations < 1) fail("max_iterations: must be >= 1, got " + std::to_string(o.max_iterations));
+  if (!(o.max_correspondence_distance.value >= 0))
+    fail("max_correspondence_distance: must be >= 0, got " + o.max_correspondence_distance.text());
+  if (!(o.correspondence_distance_decay > 0 && o.correspondence_distance_decay <= 1))
+    fail("correspondence_distance_decay: must be in (0, 1], got " +
+         format_number(o.correspondence_distance_decay));
+  if (!(o.min_correspondence_distance.value >= 0))
+    fail("min_correspondence_distance: must be >= 0, got " + o.min_correspondence_distance.text());
+  if (!(o.outlier_k_sigma >= 0))
+    fail("outlier_k_sigma: must be >= 0, got " + format_number(o.outlier_k_sigma));
+  if (!(o.trim_fraction > 0 && o.trim_fraction <= 1))
+    fail("trim_fraction: must be in (0, 1], got " + format_number(o.trim_fraction));
+  if (!(o.max_normal_angle_deg >= 0 && o.max_normal_angle_deg <= 180))
+    fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(o.max_normal_angle_deg));
+  if (!(o.ransac_threshold.value > 0))
+    fail("ransac_threshold: must be > 0, got " + o.ransac_threshold.text());
+  if (o.ransac_iterations < 1)
+    fail("ransac_iterations: must be >= 1, got " + std::to_string(o.ransac_iterations));
+  if (!(o.kernel_scale.value >= 0)) fail("kernel_scale: must be >= 0, got " + o.kernel_scale.text());
+  if (o.kernel != RobustKernel::kNone && !o.adaptive_kernel_scale && !(o.kernel_scale.value > 0))
+    fail("kernel_scale: must be > 0 when adaptive_kernel_scale is false, got " + o.kernel_scale.text());
+  if (!(o.transformation_epsilon.value >= 0))
+    fail("transformation_epsilon: must be >= 0, got " + o.transformation_epsilon.text());
+  if (!(o.rotation_epsilon_deg >= 0))
+    fail("rotation_epsilon_deg: must be >= 0, got " + format_number(o.rotation_epsilon_deg));
+  if (!(o.euclidean_fitness_epsilon >= 0))
+    fail("euclidean_fitness_epsilon: must be >= 0, got " + format_number(o.euclidean_fitness_epsilon));
+  if (o.min_correspondences < 3)
+    fail("min_correspondences: must be >= 3 (a rigid motion needs 3 points), got " +
+         std::to_string(o.min_correspondences));
+  if (o.levels < 1 || o.levels > 10) fail("levels: must be in [1, 10], got " + std::to_string(o.levels));
+  if (o.levels > 1 && !(o.level_voxel_size.value > 0))
+    fail("level_voxel_size: must be > 0 when levels > 1, got " + o.level_voxel_size.text());
+  if (o.levels > 1 && !(o.level_ratio > 1))
+    fail("level_ratio: must be > 1 when levels > 1, got " + format_number(o.level_ratio));
+  if (o.seed < 0) fail("seed: must be >= 0, got " + std::to_string(o.seed));
+}
+
+IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
+  check_options(o);
+  auto length = [&](const Length& l, const char* name) {
+    if (l.automatic && !(resolution > 0 && std::isfinite(resolution)))
+      fail(std::string(name) + ": '" + l.text() + "' needs a positive scan resolution, got " +
+           format_number(resolution));
+    return l.resolve(resolution);
+  };
+  IcpSettings s;
+  s.metric = o.metric;
+  s.point_to_point_solver = o.point_to_point_solver;
+  s.max_iterations = o.max_iterations;
+  s.max_correspondence_distance = length(o.max_correspondence_distance, "max_correspondence_distance");
+  if (s.max_correspondence_distance == 0) s.max_correspondence_distance = kInf;
+  s.correspondence_distance_decay = o.correspondence_distance_decay;
+  s.min_correspondence_distance = length(o.min_correspondence_distance, "min_correspondence_distance");
+  s.outlier_k_sigma = o.outlier_k_sigma;
+  s.trim_fraction = o.trim_fraction;
+  s.max_normal_angle_deg = o.max_normal_angle_deg;
+  s.ransac_rejection = o.ransac_rejection;
+  s.ransac_threshold = length(o.ransac_threshold, "ransac_threshold");
+  s.ransac_iterations = o.ransac_iterations;
+  s.kernel = o.kernel;
+  s.kernel_scale = length(o.kernel_scale, "kernel_scale");
+  s.adaptive_kernel_scale = o.adaptive_kernel_scale;
+  s.transformation_epsilon = length(o.transformation_epsilon, "transformation_epsilon");
+  s.rotation_epsilon_deg = o.rotation_epsilon_deg;
+  s.euclidean_fitness_epsilon = o.euclidean_fitness_epsilon;
+  s.min_correspondences = o.min_correspondences;
+  s.level_voxel_sizes.clear();
+  if (o.levels == 1) {
+    s.level_voxel_sizes.push_back(0.0);
+  } else {
+    const double finest = length(o.level_voxel_size, "level_voxel_size");
+    for (int l = o.levels - 1; l >= 0; --l)
+      s.level_voxel_sizes.push_back(finest * std::pow(o.level_ratio, l));
+  }
+  s.accelerate = o.accelerate;
+  s.seed = static_cast<uint64_t>(o.seed);
+  s.threads = std::max(1, threads);
+  check_settings(s);
+  return s;
+}
+
+void check_settings(const IcpSettings& s) {
+  if (s.max_iterations < 1) fail("max_iterations: must be >= 1, got " + std::to_string(s.max_iterations));
+  if (!(s.max_correspondence_distance > 0))
+    fail("max_correspondence_distance: must be > 0 (+inf = no limit), got " +
+         format_number(s.max_correspondence_distance));
+  if (!(s.correspondence_distance_decay > 0 && s.correspondence_distance_decay <= 1))
+    fail("correspondence_distance_decay: must be in (0, 1], got " +
+         format_number(s.correspondence_distance_decay));
+  if (!(s.min_correspondence_distance >= 0) || !std::isfinite(s.min_correspondence_distance))
+    fail("min_correspondence_distance: must be finite and >= 0, got " +
+         format_number(s.min_correspondence_distance));
+  if (!(s.outlier_k_sigma >= 0) || !std::isfinite(s.outlier_k_sigma))
+    fail("outlier_k_sigma: must be finite and >= 0, got " + format_number(s.outlier_k_sigma));
+  if (!(s.trim_fraction > 0 && s.trim_fraction <= 1))
+    fail("trim_fraction: must be in (0, 1], got " + format_number(s.trim_fraction));
+  if (!(s.max_normal_angle_deg >= 0 && s.max_normal_angle_deg <= 180))
+    fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(s.max_normal_angle_deg));
+  if (s.ransac_rejection && !(s.ransac_threshold > 0 && std::isfinite(s.ransac_threshold)))
+    fail("ransac_threshold: must be finite and > 0, got " + format_number(s.ransac_threshold));
+  if (s.ransac_rejection && s.ransac_iterations < 1)
+    fail("ransac_iterations: must be >= 1, got " + std::to_string(s.ransac_iterations));
+  if (!(s.kernel_scale >= 0) || !std::isfinite(s.kernel_scale))
+    fail("kernel_scale: must be finite and >= 0, got " + format_number(s.kernel_scale));
+  if (s.kernel != RobustKernel::kNone && !s.adaptive_kernel_scale && !(s.kernel_scale > 0))
+    fail("kernel_scale: must be > 0 when adaptive_kernel_scale is false");
+  if (!(s.transformation_epsilon >= 0) || !(s.rotation_epsilon_deg >= 0) ||
+      !(s.euclidean_fitness_epsilon >= 0))
+    fail("transformation_epsilon, rotation_epsilon_deg, euclidean_fitness_epsilon: must be >= 0");
+  if (s.min_correspondences < 3)
+    fail("min_correspondences: must be >= 3, got " + std::to_string(s.min_correspondences));
+  if (s.level_voxel_sizes.empty()) fail("level_voxel_sizes: needs at least one level");
+  for (double v : s.level_voxel_sizes)
+    if (!(v >= 0) || !std::isfinite(v))
+      fail("level_voxel_sizes: each must be finite and >= 0, got " + format_number(v));
+  if (s.threads < 1) fail("threads: must be >= 1, got " + std::to_string(s.threads));
+}
+
+const char* termination_reason_name(TerminationReason reason) {
+  switch (reason) {
+    case TerminationReason::kTransformationEpsilon:
+      return "transformation_epsilon";
+    case TerminationReason::kFitnessEpsilon:
+      return "euclidean_fitness_epsilon";
+    case TerminationReason::kMaxIterations:
+      return "max_iterations";
+    case TerminationReason::kTooFewCorrespondences:
+      return "too_few_correspondences";
+  }
+  return "?";
+}
+
+std::string IcpResult::brief() const {
+  return std::string(converged ? "converged" : "not converged") + " (" +
+         termination_reason_name(termination) + ") after " + std::to_string(iterations) +
+         " iterations: fitness " + format_number(fitness) + ", rmse " + format_number(inlier_rmse);
+}
+
+// ---- helpers -------------------------------------------------------------------------------------
+
+void voxel_subsample(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                     double voxel, std::vector<Eigen::Vector3f>* out_points,
+                     std::vector<Eigen::Vector3f>* out_normals) {
+  const bool with_normals = !normals.empty() && normals.size() == points.size();
+  struct Key {
+    int64_t x, y, z;
+    uint32_t index;
+  };
+  std::vector<Key> keys(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3f& p = points[i];
+    keys[i] = {static_cast<int64_t>(std::floor(p.x() / voxel)),
+               static_cast<int64_t>(std::floor(p.y() / voxel)),
+               static_cast<int64_t>(std::floor(p.z() / voxel)), static_cast<uint32_t>(i)};
+  }
+  // The index breaks ties, so the sums below add points in one fixed order.
+  std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
+    if (a.x != b.x) return a.x < b.x;
+    if (a.y != b.y) return a.y < b.y;
+    if (a.z != b.z) return a.z < b.z;
+    return a.index < b.index;
+  });
+  out_points->clear();
+  out_normals->clear();
+  for (size_t begin = 0; begin < keys.size();) {
+    size_t end = begin;
+    Eigen::Vector3d p = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
+    while (end < keys.size() && keys[end].x == keys[begin].x && keys[end].y == keys[begin].y &&
+           keys[end].z == keys[begin].z) {
+      p += points[keys[end].index].cast<double>();
+      if (with_normals) n += normals[keys[end].index].cast<double>();
+      ++end;
+    }
+    out_points->push_back((p / static_cast<double>(end - begin)).cast<float>());
+    if (with_normals) {
+      const double len = n.norm();
+      out_normals->push_back(len > 0 ? Eigen::Vector3f((n / len).cast<float>()) : Eigen::Vector3f::Zero());
+    }
+    begin = end;
+  }
+}
+
+Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
+                            const std::vector<Eigen::Vector3f>& target, const KdTree& target_tree,
+                            const Eigen::Isometry3d& transform, double max_distance, int threads) {
+  if (target_tree.size() != target.size()) fail("information_matrix: the KD-tree does not index the target");
+  std::vector<Eigen::Vector3f> moved;
+  transform_points(source, transform, &moved, threads);
+  std::vector<int> nn;
+  std::vector<float> d2;
+  target_tree.knn(moved.data(), moved.size(), 1, &nn, &d2, threads);
+  return evaluate(target, nn, d2, moved.size(), max_distance, threads).information;
+}
+
+// ---- ICP -----------------------------------------------------------------------------------------
+
+namespace {
+
+// Buffers sized once for the largest level and reused by every iteration.
+struct Buffers {
+  std::vector<Eigen::Vector3f> moved;
+  std::vector<int> nn;
+  std::vector<float> d2;
+  std::vector<double> residual;  // NaN = no correspondence or rejected
+  std::vector<double> scratch;
+  std::vector<uint32_t> candidates;
+  std::vector<ChunkSum> chunks;
+
+  void reserve(size_t n) {
+    moved.reserve(n);
+    nn.reserve(n);
+    d2.reserve(n);
+    residual.reserve(n);
+    scratch.reserve(n);
+    candidates.reserve(n);
+    chunks.reserve(chunk_count(n));
+  }
+};
+
+// Keeps the `keep` smallest |residual| (ties resolved by index), rejecting the rest.
+void trim(std::vector<double>& residual, size_t n, size_t keep, std::vector<double>* scratch) {
+  scratch->clear();
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isnan(residual[i])) scratch->push_back(std::fabs(residual[i]));
+  if (keep >= scratch->size() || keep == 0) return;
+  auto kth = scratch->begin() + static_cast<std::ptrdiff_t>(keep - 1);
+  std::nth_element(scratch->begin(), kth, scratch->end());
+  const double threshold = *kth;
+  size_t below = 0;
+  for (double v : *scratch) below += v < threshold ? 1 : 0;
+  size_t ties_left = keep - below;  // entries equal to the threshold that still fit, in index order
+  for (size_t i = 0; i < n; ++i) {
+    if (std::isnan(residual[i])) continue;
+    const double a = std::fabs(residual[i]);
+    if (a < threshold) continue;
+    if (a == threshold && ties_left > 0) {
+      --ties_left;
+      continue;
+    }
+    residual[i] = std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+// RANSAC over the surviving pairs (moved[i], target[nn[i]]): 3-pair SVD hypotheses scored on an
+// evenly spaced subset; pairs farther than `threshold` from the best hypothesis are rejected.
+void ransac_reject(std::vector<double>& residual, size_t n, const std::vector<Eigen::Vector3f>& moved,
+                   const std::vector<int>& nn, const std::vector<Eigen::Vector3f>& target, double threshold,
+                   int hypotheses, uint64_t seed, std::vector<uint32_t>* candidates, int threads) {
+  candidates->clear();
+  for (size_t i = 0; i < n; ++i)
+    if (!std::isnan(residual[i])) candidates->push_back(static_cast<uint32_t>(i));
+  const size_t m = candidates->size();
+  if (m < 3) return;
+  const size_t stride = std::max<size_t>(1, m / kRansacScoreSamples);
+  const float t2 = static_cast<float>(threshold * threshold);
+  auto supports = [&](const Eigen::Matrix3f& r, const Eigen::Vector3f& t, uint32_t i) {
+    return (r * moved[i] + t - target[nn[i]]).squaredNorm() <= t2;
+  };
+  // Hypotheses are drawn serially (one generator, fixed order), scored in parallel into their own
+  // slots, and the first best one wins: the choice does not depend on the thread count.
+  struct Hypothesis {
+    Eigen::Matrix3f r = Eigen::Matrix3f::Identity();
+    Eigen::Vector3f t = Eigen::Vector3f::Zero();
+    long score = -1;  // -1: degenerate sample, not scored
+  };
+  std::vector<Hypothesis> hyp(static_cast<size_t>(hypotheses));
+  std::mt19937_64 rng(seed);
+  for (auto& h : hyp) {
+    uint32_t pick[3];
+    for (auto& p : pick) p = (*candidates)[rng() % m];
+    const Eigen::Vector3d a = moved[pick[0]].cast<double>();
+    const Eigen::Vector3d e1 = moved[pick[1]].cast<double>() - a, e2 = moved[pick[2]].cast<double>() - a;
+    // A (nearly) collinear sample leaves the rotation about its line free.
+    if (!(e1.cross(e2).norm() > 1e-3 * e1.norm() * e2.norm())) continue;
+    PairMoments sample;
+    for (uint32_t p : pick) sample.add(moved[p].cast<double>() - a, target[nn[p]].cast<double>() - a, 1.0);
+    const Eigen::Isometry3d local = solve_svd(sample);
+    // Back from coordinates about `a` to absolute ones: x -> R (x - a) + a + t.
+    h.r = local.linear().cast<float>();
+    h.t = (local.translation() + a - local.linear() * a).cast<float>();
+    h.score = 0;
+  }
+  const size_t samples = (m + stride - 1) / stride;
+  parallel_for(hyp.size(), threads, [&](size_t k) {
+    Hypothesis& h = hyp[k];
+    if (h.score < 0) return;
+    long score = 0;
+    for (size_t s = 0; s < samples; ++s) score += supports(h.r, h.t, (*candidates)[s * stride]) ? 1 : 0;
+    h.score = score;
+  });
+  long best_score = -1;
+  Eigen::Matrix3f best_r = Eigen::Matrix3f::Identity();
+  Eigen::Vector3f best_t = Eigen::Vector3f::Zero();
+  for (const auto& h : hyp) {
+    if (h.score > best_score) {
+      best_score = h.score;
+      best_r = h.r;
+      best_t = h.t;
+    }
+  }
+  if (best_score < 0) return;
+  parallel_for(m, threads, [&](size_t k) {
+    const uint32_t i = (*candidates)[k];
+    if (!supports(best_r, best_t, i)) residual[i] = std::numeric_limits<double>::quiet_NaN();
+  });
+}
+
+}  // namespace
+
+IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const CancelToken* cancel) {
+  const auto start = std::chrono::steady_clock::now();
+  check_settings(settings);
+  const IcpSettings& s = settings;
+  const int threads = s.threads;
+  if (source.empty()) fail("align: the source cloud is empty");
+  if (target.empty()) fail("align: the target cloud is empty");
+  if (target_tree.size() != target.size())
+    fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
+         std::to_string(target.size()));
+  const bool use_normal_angle = s.max_normal_angle_deg > 0 && s.max_normal_angle_deg < 180;
+  const bool need_source_normals = s.metric == Metric::kSymmetric || use_normal_angle;
+  const bool need_target_normals = s.metric != Metric::kPointToPoint || use_normal_angle;
+  if (need_source_normals && !source.has_normals())
+    fail("align: the source cloud has no normals (needed by the symmetric metric and max_normal_angle_deg)");
+  if (need_target_normals && !target.has_normals())
+    fail(
+        "align: the target cloud has no normals (needed by point_to_plane, symmetric and "
+        "max_normal_angle_deg)");
+  const double cos_max_angle = std::cos(rad(s.max_normal_angle_deg));
+  const bool want_sigma = s.outlier_k_sigma > 0;
+  const bool want_kernel = s.kernel != RobustKernel::kNone;
+
+  const std::vector<Eigen::Vector3f>& tp = target.points;
+  const std::vector<Eigen::Vector3f>& tn = target.normals;
+
+  IcpResult result;
+  Eigen::Isometry3d pose = initial_guess;
+  Buffers buf;
+  buf.reserve(source.size());
+  const size_t level_count = s.level_voxel_sizes.size();
+  const double finest_voxel = s.level_voxel_sizes.back();
+  double last_distance = s.max_correspondence_distance;
+  TerminationReason reason = TerminationReason::kMaxIterations;
+
+  for (size_t level = 0; level < level_count; ++level) {
+    // The level's source: the cloud itself, or its voxel subsample.
+    const double voxel = s.level_voxel_sizes[level];
+    static const std::vector<Eigen::Vector3f> kNoNormals;
+    std::vector<Eigen::Vector3f> sub_points, sub_normals;
+    if (voxel > 0)
+      voxel_subsample(source.points, need_source_normals ? source.normals : kNoNormals, voxel, &sub_points,
+                      &sub_normals);
+    const std::vector<Eigen::Vector3f>& sp = voxel > 0 ? sub_points : source.points;
+    const std::vector<Eigen::Vector3f>& sn = voxel > 0 ? sub_normals : source.normals;
+    const size_t n = sp.size();
+    const double scale = (voxel > 0 && finest_voxel > 0) ? voxel / finest_voxel : 1.0;
+    double distance = s.max_correspondence_distance * scale;
+    const double min_distance = std::min(distance, s.min_correspondence_distance * scale);
+
+    // Rotations are linearised about the moved source centroid: well conditioned far from the
+    // origin, and the centroid's displacement is the translation the epsilon criterion measures.
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const auto& p : sp) centroid += p.cast<double>();
+    centroid /= static_cast<double>(n);
+    double radius = 0;
+    for (const auto& p : sp) radius = std::max(radius, (p.cast<double>() - centroid).norm());
+    radius = std::max(radius, 1e-12);
+
+    buf.residual.assign(n, 0.0);
+    buf.chunks.resize(chunk_count(n));
+    std::array<State, 3> history;
+    std::array<double, 3> history_mse{};
+    int history_size = 0;
+    double previous_mse = std::numeric_limits<double>::quiet_NaN();
+    TerminationReason level_reason = TerminationReason::kMaxIterations;
+
+    for (int it = 0; it < s.max_iterations; ++it) {
+      if (cancel) cancel->check();
+      last_distance = distance;
+      const Eigen::Vector3d c = pose * centroid;
+      const Eigen::Matrix3f rot = pose.linear().cast<float>();
+      transform_points(sp, pose, &buf.moved, threads);
+      target_tree.knn(buf.moved.data(), n, 1, &buf.nn, &buf.d2, threads);
+
+      // Residual of every source point under the metric; NaN when it has no usable partner.
+      const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
+      const Eigen::Vector3f* mv = buf.moved.data();
+      const int* nn = buf.nn.data();
+      const float* d2 = buf.d2.data();
+      double* res = buf.residual.data();
+      parallel_for(n, threads, [&](size_t i) {
+        const int j = nn[i];
+        if (j < 0 || !(d2[i] <= max_d2)) {
+          res[i] = std::numeric_limits<double>::quiet_NaN();
+          return;
+        }
+        Eigen::Vector3f np = Eigen::Vector3f::Zero();
+        if (need_source_normals) np = rot * sn[i];
+        if (use_normal_angle && np.dot(tn[j]) < cos_max_angle) {
+          res[i] = std::numeric_limits<double>::quiet_NaN();
+          return;
+        }
+        const Eigen::Vector3d diff = (mv[i] - tp[j]).cast<double>();
+        switch (s.metric) {
+          case Metric::kPointToPoint:
+            res[i] = std::sqrt(static_cast<double>(d2[i]));
+            break;
+          case Metric::kPointToPlane:
+            res[i] = tn[j].cast<double>().dot(diff);
+            break;
+          case Metric::kSymmetric: {
+            Eigen::Vector3d sum =
+                (np.dot(tn[j]) < 0 ? Eigen::Vector3f(-np) : np).cast<double>() + tn[j].cast<double>();
+            const double len = sum.norm();
+            res[i] = len > 0 ? sum.dot(diff) / len : std::numeric_limits<double>::quiet_NaN();
+            break;
+          }
+        }
+      });
+      size_t matched = 0;
+      for (size_t i = 0; i < n; ++i) matched += std::isnan(res[i]) ? 0 : 1;
+
+      // Rejection, in this order: k-sigma, trimming, RANSAC.
+      if (want_sigma) {
+        const double limit = s.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
+        for (size_t i = 0; i < n; ++i)
+          if (std::fabs(res[i]) > limit) res[i] = std::numeric_limits<double>::quiet_NaN();
+      }
+      if (s.trim_fraction < 1) {
+        size_t valid = 0;
+        for (size_t i = 0; i < n; ++i) valid += std::isnan(res[i]) ? 0 : 1;
+        trim(buf.residual, n, static_cast<size_t>(std::ceil(s.trim_fraction * static_cast<double>(valid))),
+             &buf.scratch);
+      }
+      if (s.ransac_rejection) {
+        const uint64_t sample_seed =
+            s.seed * 0x9E3779B97F4A7C15ull + (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
+        ransac_reject(buf.residual, n, buf.moved, buf.nn, tp, s.ransac_threshold, s.ransac_iterations,
+                      sample_seed, &buf.candidates, threads);
+      }
+      double kernel_scale = 0;
+      if (want_kernel) {
+        kernel_scale = s.kernel_scale;
+        if (s.adaptive_kernel_scale)
+          kernel_scale = std::max(kernel_scale, kernel_tuning_constant(s.kernel) * kMadToSigma *
+                                                    median_abs(buf.residual, n, &buf.scratch));
+        // A zero scale (all residuals exactly 0) would divide by zero; plain least squares is exact there.
+        if (!(kernel_scale > 0)) kernel_scale = kInf;
+      }
+
+      // Weighted sums in fixed chunks, combined in chunk order.
+      ChunkSum* chunks = buf.chunks.data();
+      parallel_for(buf.chunks.size(), threads, [&](size_t ci) {
+        ChunkSum acc;
+        const size_t end = std::min(n, (ci + 1) * kChunk);
+        for (size_t i = ci * kChunk; i < end; ++i) {
+          const double r = res[i];
+          if (std::isnan(r)) continue;
+          const double w = want_kernel ? robust_weight(s.kernel, r, kernel_scale) : 1.0;
+          acc.squared_residuals += r * r;
+          ++acc.inliers;
+          const int j = nn[i];
+          const Eigen::Vector3d p = mv[i].cast<double>() - c;
+          const Eigen::Vector3d q = tp[j].cast<double>() - c;
+          switch (s.metric) {
+            case Metric::kPointToPoint:
+              acc.moments.add(p, q, w);
+              break;
+            case Metric::kPointToPlane: {
+              const Eigen::Vector3d nq = tn[j].cast<double>();
+              Vector6d jac;
+              jac << p.cross(nq), nq;
+              acc.equations.add(jac, r, w);
+              break;
+            }
+            case Metric::kSymmetric: {
+              const Eigen::Vector3f np = rot * sn[i];
+              Eigen::Vector3d sum =
+                  (np.dot(tn[j]) < 0 ? Eigen::Vector3f(-np) : np).cast<double>() + tn[j].cast<double>();
+              sum.normalize();
+              Vector6d jac;
+              jac << (p + q).cross(sum), sum;
+              acc.equations.add(jac, r, w);
+              break;
+            }
+          }
+        }
+        chunks[ci] = acc;
+      });
+      ChunkSum total;
+      for (const auto& ch : buf.chunks) {
+        total.squared_residuals += ch.squared_residuals;
+        total.inliers += ch.inliers;
+        if (s.metric == Metric::kPointToPoint) {
+          total.moments.merge(ch.moments);
+        } else {
+          total.equations.merge(ch.equations);
+        }
+      }
+
+      IcpIteration record;
+      record.level = static_cast<int>(level);
+      record.iteration = it;
+      record.max_distance = distance;
+      record.correspondences = matched;
+      record.inliers = total.inliers;
+      record.kernel_scale = std::isfinite(kernel_scale) ? kernel_scale : 0.0;
+      record.mse = total.inliers > 0 ? total.squared_residuals / static_cast<double>(total.inliers) : 0.0;
+      if (total.inliers < static_cast<size_t>(s.min_correspondences)) {
+        result.trace.push_back(record);
+        level_reason = TerminationReason::kTooFewCorrespondences;
+        break;
+      }
+
+      // The update, as a motion of the moved source about the centroid c.
+      Eigen::Isometry3d local = Eigen::Isometry3d::Identity();  // in coordinates centred at c
+      switch (s.metric) {
+        case Metric::kPointToPoint:
+          local = s.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
+                                                                       : solve_svd(total.moments);
+          break;
+        case Metric::kPointToPlane: {
+          const Vector6d x = solve_normal_equations(total.equations);
+          local.linear() = rotation_from_vector(x.head<3>());
+          local.translation() = x.tail<3>();
+          break;
+        }
+        case Metric::kSymmetric: {
+          // Rusinkiewicz: the solved rotation parameter is axis x tan(theta); the motion is
+          // R(theta) . translate(t cos theta) . R(theta), i.e. the source turns by 2 theta in all.
+          const Vector6d x = solve_normal_equations(total.equations);
+          const double tan_theta = x.head<3>().norm();
+          const double theta = std::atan(tan_theta);
+          const Eigen::Matrix3d half = tan_theta > 0 ? rotation_from_vector(x.head<3>() * (theta / tan_theta))
+                                                     : Eigen::Matrix3d::Identity();
+          local.linear() = half * half;
+          local.translation() = half * (x.tail<3>() * std::cos(theta));
+          break;
+        }
+      }
+      Eigen::Isometry3d update = Eigen::Translation3d(c) * local * Eigen::Translation3d(-c);
+      const State before = pose_state(pose, centroid, radius);
+      pose = update * pose;
+      record.update_rotation_deg = deg(rotation_angle(local.linear()));
+      record.update_translation = (update * c - c).norm();
+      ++result.iterations;
+
+      const bool small_update = record.update_rotation_deg <= s.rotation_epsilon_deg &&
+                                record.update_translation <= s.transformation_epsilon;
+      const bool flat_error =
+          s.euclidean_fitness_epsilon > 0 && !std::isnan(previous_mse) &&
+          std::fabs(previous_mse - record.mse) <= s.euclidean_fitness_epsilon * previous_mse;
+      if (small_update || flat_error) {
+        result.trace.push_back(record);
+        level_reason =
+            small_update ? TerminationReason::kTransformationEpsilon : TerminationReason::kFitnessEpsilon;
+        break;
+      }
+      previous_mse = record.mse;
+
+      if (s.accelerate && it + 1 < s.max_iterations) {
+        // Shift the history by the state just measured, then try to extrapolate past the new pose.
+        if (history_size == 3) {
+          history[0] = history[1];
+          history[1] = history[2];
+          history_mse[0] = history_mse[1];
+          history_mse[1] = history_mse[2];
+          history_size = 2;
+        }
+        history[history_size] = before;
+        history_mse[history_size] = record.mse;
+        ++history_size;
+        if (history_size == 3) {
+          const State next = pose_state(pose, centroid, radius);
+          const double step = acceleration_step(history, history_mse, next);
+          if (step > 0) {
+            const State last = next - history[2];
+            pose = state_pose(next + last * (step / last.norm()), centroid, radius);
+            record.accelerated = true;
+            history_size = 0;  // a jump breaks the path: collect fresh consistent updates
+          }
+        }
+      }
+      result.trace.push_back(record);
+      distance = std::max(min_distance, distance * s.correspondence_distance_decay);
+    }
+    if (level + 1 == level_count) reason = level_reason;
+  }
+
+  // Final evaluation on every source point at the final pose (Open3D's fitness, rmse, information).
+  transform_points(source.points, pose, &buf.moved, threads);
+  target_tree.knn(buf.moved.data(), buf.moved.size(), 1, &buf.nn, &buf.d2, threads);
+  const Evaluation eval = evaluate(tp, buf.nn, buf.d2, buf.moved.size(), last_distance, threads);
+  result.transform = pose;
+  result.max_distance = last_distance;
+  result.correspondences = eval.matched;
+  result.fitness = static_cast<double>(eval.matched) / static_cast<double>(source.size());
+  result.inlier_rmse =
+      eval.matched > 0 ? std::sqrt(eval.squared_distances / static_cast<double>(eval.matched)) : 0.0;
+  result.information = eval.information;
+  result.termination = reason;
+  result.converged =
+      reason == TerminationReason::kTransformationEpsilon || reason == TerminationReason::kFitnessEpsilon;
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return result;
+}
+
+}  // namespace s2m::icp

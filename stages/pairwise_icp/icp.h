@@ -1,0 +1,177 @@
+// Pairwise ICP refinement of one scan against another: the options (section "pairwise_icp"), their
+// resolution to absolute numbers, and icp::align over in-memory clouds. No files and no YAML here;
+// docs/stages/pairwise_icp.md describes the algorithms.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "config/schema.h"
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/point_cloud.h"
+#include "pipeline/core/progress.h"
+#include "stages/pairwise_icp/rigid_fit.h"
+#include "stages/pairwise_icp/robust.h"
+
+namespace s2m::icp {
+
+inline constexpr const char* kStageName = "pairwise_icp";
+
+enum class Metric {
+  kPointToPoint,  // sum |T p - q|^2, closed form per iteration (needs no normals)
+  kPointToPlane,  // sum (n_q . (T p - q))^2, linearised (needs target normals)
+  kSymmetric,     // sum ((T p - q) . (n_p + n_q))^2, Rusinkiewicz 2019 (needs both clouds' normals)
+};
+
+enum class PointToPointSolver {
+  kSvd,   // Arun / Umeyama with the reflection fix
+  kHorn,  // Horn's unit quaternion
+};
+
+// What the user writes under `pairwise_icp:`. Lengths are in scan units or `auto` (x resolution).
+struct IcpOptions {
+  Metric metric = Metric::kPointToPlane;                                // error metric minimised
+  PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;  // closed form for point_to_point
+  int max_iterations = 50;                                              // per pyramid level
+  // Correspondences farther apart than this are ignored (at the finest level; coarser levels
+  // scale it by their voxel ratio). 0 = no limit.
+  Length max_correspondence_distance = Length::Auto(10.0);
+  double correspondence_distance_decay = 1.0;  // factor applied to the distance after each iteration, (0, 1]
+  Length min_correspondence_distance = Length::Auto(2.0);  // the decay stops here
+  double outlier_k_sigma = 0;       // reject residuals > k x robust sigma (1.4826 x median |r|); 0 = off
+  double trim_fraction = 1.0;       // keep this fraction of correspondences with the smallest residuals
+  double max_normal_angle_deg = 0;  // reject pairs whose normals differ by more; 0 = off (needs normals)
+  bool ransac_rejection = false;    // keep only the largest rigidly consistent subset (PCL SampleConsensus)
+  Length ransac_threshold = Length::Auto(3.0);  // inlier distance of the RANSAC model
+  int ransac_iterations = 100;                  // hypotheses per ICP iteration
+  RobustKernel kernel = RobustKernel::kNone;    // IRLS weighting of the residuals
+  Length kernel_scale = Length::Auto(1.0);      // kernel parameter k (lower bound when adaptive)
+  bool adaptive_kernel_scale = true;  // k = max(kernel_scale, tuning constant x robust sigma) per iteration
+  Length transformation_epsilon =
+      Length::Auto(1e-4);                   // converged: update moves the centroid less than this...
+  double rotation_epsilon_deg = 1e-4;       // ...and rotates less than this, degrees
+  double euclidean_fitness_epsilon = 1e-6;  // converged: |mse change| <= this x previous mse; 0 = off
+  int min_correspondences = 10;             // fewer inliers than this: stop (too_few_correspondences)
+  int levels = 1;                           // coarse-to-fine pyramid levels of the source; 1 = no subsampling
+  Length level_voxel_size = Length::Auto(1.0);  // voxel of the finest level when levels > 1
+  double level_ratio = 2.0;                     // voxel (and distance) ratio between consecutive levels
+  bool accelerate = false;                      // Besl-McKay extrapolation along consistent updates
+  int seed = 1;                                 // RANSAC sampling seed
+  // Pair acceptance (the stage, not align(), applies these):
+  Length overlap_distance = Length::Auto(3.0);  // a source point within this of the target overlaps it
+  double min_overlap = 0.1;                     // refined pairs overlapping less are rejected
+};
+
+// The declaration of section "pairwise_icp": YAML decoding, validation, docs and digest.
+const Schema<IcpOptions>& icp_schema();
+
+// Cross-field checks the schema cannot express. Throws StageError("pairwise_icp", "FIELD: why").
+void check_options(const IcpOptions& options);
+
+// IcpOptions with every length absolute (scan units), what align() runs on.
+struct IcpSettings {
+  Metric metric = Metric::kPointToPlane;
+  PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;
+  int max_iterations = 50;
+  double max_correspondence_distance = 0;  // finest level; +inf = no limit
+  double correspondence_distance_decay = 1.0;
+  double min_correspondence_distance = 0;
+  double outlier_k_sigma = 0;
+  double trim_fraction = 1.0;
+  double max_normal_angle_deg = 0;
+  bool ransac_rejection = false;
+  double ransac_threshold = 0;
+  int ransac_iterations = 100;
+  RobustKernel kernel = RobustKernel::kNone;
+  double kernel_scale = 0;
+  bool adaptive_kernel_scale = true;
+  double transformation_epsilon = 0;
+  double rotation_epsilon_deg = 1e-4;
+  double euclidean_fitness_epsilon = 1e-6;
+  int min_correspondences = 10;
+  // Voxel edge per pyramid level, coarse to fine; 0 = the source as it is. Level l's correspondence
+  // distances are the finest ones x level_voxel_sizes[l] / level_voxel_sizes.back() (x 1 when 0).
+  std::vector<double> level_voxel_sizes{0.0};
+  bool accelerate = false;
+  uint64_t seed = 1;
+  int threads = 1;  // OpenMP threads; results are identical for any count
+};
+
+// Resolves `auto` lengths against `resolution` (scan units per point spacing) and builds the
+// pyramid: levels L give voxels level_voxel_size x level_ratio^(L-1) ... x 1. Throws StageError
+// when an auto length meets a resolution <= 0 or the options fail check_options.
+IcpSettings resolve(const IcpOptions& options, double resolution, int threads = 1);
+
+// Checks the settings align() is given (finite, in range). Throws StageError.
+void check_settings(const IcpSettings& settings);
+
+enum class TerminationReason {
+  kTransformationEpsilon,  // the last update was below transformation/rotation epsilon (converged)
+  kFitnessEpsilon,         // the mse changed by less than euclidean_fitness_epsilon (converged)
+  kMaxIterations,          // max_iterations at the finest level without meeting a criterion
+  kTooFewCorrespondences,  // fewer than min_correspondences inliers at the finest level
+};
+const char* termination_reason_name(TerminationReason reason);  // "transformation_epsilon", ...
+
+// One ICP iteration, as recorded in the trace.
+struct IcpIteration {
+  int level = 0;               // pyramid level, 0 = coarsest
+  int iteration = 0;           // within the level, from 0
+  double max_distance = 0;     // correspondence distance used
+  size_t correspondences = 0;  // source points matched within max_distance
+  size_t inliers = 0;          // left after every rejection step
+  double mse = 0;              // mean squared residual of the inliers before this update (metric's residual)
+  double kernel_scale = 0;     // robust kernel parameter used (0 without a kernel)
+  double update_rotation_deg = 0;  // rotation angle of this iteration's update
+  double update_translation = 0;   // displacement of the source centroid by this update
+  bool accelerated = false;        // a Besl-McKay extrapolation followed the update
+};
+
+struct IcpResult {
+  Eigen::Isometry3d transform =
+      Eigen::Isometry3d::Identity();  // source frame -> target frame (includes the guess)
+  double fitness = 0;      // share of source points within the final max distance of the target, at the end
+  double inlier_rmse = 0;  // RMS point-to-point distance of those points
+  size_t correspondences = 0;  // their count
+  double max_distance = 0;     // the final correspondence distance (after decay) that fitness refers to
+  int iterations = 0;          // over all levels
+  bool converged = false;      // the finest level met transformation or fitness epsilon
+  TerminationReason termination = TerminationReason::kMaxIterations;
+  // Open3D's GetInformationMatrixFromPointClouds at the final transform: sum over the source
+  // points matched within max_distance of G^T G, G = [-[q]x | I] with q the target point; the
+  // 6-vector ordering is (rotation x, y, z, translation x, y, z), rotation about the target origin.
+  Matrix6d information = Matrix6d::Zero();
+  std::vector<IcpIteration> trace;
+  double seconds = 0;  // wall time (metrics only)
+
+  std::string brief()
+      const;  // "converged (transformation_epsilon) after 12 iterations: fitness 0.93, rmse 0.0004"
+};
+
+// Refines `initial_guess` (source -> target) by ICP. `target_tree` indexes target.points (build it
+// once per target and reuse it across pairs). Needs target normals for point_to_plane and
+// symmetric, source normals for symmetric and for the normal-angle rejection (StageError
+// otherwise, also for an empty cloud or a tree of another size). Checks `cancel` between iterations
+// (throws Cancelled). Deterministic and identical for any settings.threads.
+IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const CancelToken* cancel = nullptr);
+
+// Open3D's information matrix (see IcpResult::information) of source under `transform` against
+// target within max_distance (+inf = no limit).
+Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
+                            const std::vector<Eigen::Vector3f>& target, const KdTree& target_tree,
+                            const Eigen::Isometry3d& transform, double max_distance, int threads = 1);
+
+// Voxel-grid subsampling (cubes of edge `voxel` aligned at the origin, points of a voxel -> their
+// centroid, normals averaged and renormalised), ordered by voxel key; used for the pyramid.
+// `normals` may be empty (then out_normals is emptied).
+void voxel_subsample(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                     double voxel, std::vector<Eigen::Vector3f>* out_points,
+                     std::vector<Eigen::Vector3f>* out_normals);
+
+}  // namespace s2m::icp
