@@ -178,6 +178,30 @@ class Schema : public SectionSchema {
                });
   }
 
+  // A list of scan-name pairs, in YAML `[[a, b], [c, d]]`. Names are checked by the stage, which
+  // knows the scans.
+  Schema& option(const char* name, std::vector<std::pair<std::string, std::string>> T::*m, const char* doc) {
+    return add(name, "pair list", "", "", doc,
+               [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+                 std::vector<std::pair<std::string, std::string>> v;
+                 bool ok = n.IsSequence();
+                 for (size_t i = 0; ok && i < n.size(); ++i) {
+                   ok = n[i].IsSequence() && n[i].size() == 2 && n[i][0].IsScalar() && n[i][1].IsScalar();
+                   if (ok) v.emplace_back(n[i][0].Scalar(), n[i][1].Scalar());
+                 }
+                 if (!ok) {
+                   is->add(n, p + ": expected a list of [scan, scan] pairs, got " + describe(n));
+                 } else {
+                   t.*m = v;
+                 }
+               },
+               [=](const T& t) {
+                 std::string text = "[";
+                 for (const auto& [a, b] : t.*m) text += (text.size() > 1 ? ", [" : "[") + a + ", " + b + "]";
+                 return text + "]";
+               });
+  }
+
   // An enumeration spelled by name in YAML.
   template <class E>
   Schema& choice(const char* name, E T::*m, std::vector<std::pair<std::string, E>> names, const char* doc) {

@@ -200,6 +200,14 @@ int cmd_evaluate(const std::string& path) {
   std::printf("  scans: median %.4f deg / %.6g, max %.4f deg / %.6g (%zu scans after the first)\n",
               ev.scan_rotation.median, ev.scan_translation.median, ev.scan_rotation.max, ev.scan_translation.max,
               ev.scan_rotation.count);
+  std::printf("  %-22s %8s %8s %12s %14s\n", "pair (source->target)", "accepted", "overlap", "rotation deg",
+              "translation");
+  for (const auto& q : ev.pairs) {
+    char overlap[16] = "-";
+    if (q.true_overlap >= 0) std::snprintf(overlap, sizeof overlap, "%.1f%%", 100 * q.true_overlap);
+    std::printf("  %-22s %8s %8s %12.4f %14.6g\n", (q.source + "->" + q.target).c_str(), q.accepted ? "yes" : "no",
+                overlap, q.rotation_deg, q.translation);
+  }
   std::printf("  pairs (%s): %zu accepted of %zu; median %.4f deg / %.6g, max %.4f deg / %.6g\n",
               ev.pairs_from.c_str(), ev.pair_rotation.count, ev.pairs.size(), ev.pair_rotation.median,
               ev.pair_translation.median, ev.pair_rotation.max, ev.pair_translation.max);

@@ -4,10 +4,13 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <memory>
 
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/scan_io.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/pose_graph.h"
 
@@ -113,6 +116,15 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
   ev.scan_rotation = stats(rot);
   ev.scan_translation = stats(trans);
 
+  // True overlap of each pair from the preprocessed clouds, when they are there.
+  std::vector<PointCloud> clouds;
+  bool have_clouds = ev.resolution > 0;
+  for (const auto& n : names) have_clouds = have_clouds && file_exists(ws.file("preprocess", n + ".ply"));
+  if (have_clouds) {
+    for (const auto& n : names) clouds.push_back(read_point_cloud(ws.file("preprocess", n + ".ply")));
+  }
+  std::vector<std::unique_ptr<KdTree>> trees(names.size());
+
   rot.clear();
   trans.clear();
   for (const PairResult& p : pairs.pairs) {
@@ -127,6 +139,20 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
     const Eigen::Isometry3d t = truth[ti - names.begin()]->inverse() * *truth[si - names.begin()];
     e.rotation_deg = rotation_angle_deg((t.inverse() * p.transform).linear());
     e.translation = (p.transform.translation() - t.translation()).norm();
+    if (have_clouds) {
+      const size_t si_index = si - names.begin(), ti_index = ti - names.begin();
+      if (!trees[ti_index]) trees[ti_index] = std::make_unique<KdTree>(clouds[ti_index].points);
+      const Eigen::Isometry3f tf = t.cast<float>();
+      std::vector<Eigen::Vector3f> moved;
+      moved.reserve(clouds[si_index].size());
+      for (const auto& q : clouds[si_index].points) moved.push_back(tf * q);
+      std::vector<int> idx;
+      std::vector<float> d2;
+      trees[ti_index]->knn(moved.data(), moved.size(), 1, &idx, &d2, 0);
+      const float limit = static_cast<float>(4.0 * ev.resolution * ev.resolution);
+      const size_t inside = std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; });
+      e.true_overlap = moved.empty() ? 0.0 : static_cast<double>(inside) / static_cast<double>(moved.size());
+    }
     if (e.accepted) {
       rot.push_back(e.rotation_deg);
       trans.push_back(e.translation);
@@ -164,7 +190,7 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "source" << YAML::Value << p.source << YAML::Key << "target"
         << YAML::Value << p.target << YAML::Key << "accepted" << YAML::Value << p.accepted << YAML::Key
         << "rotation_deg" << YAML::Value << p.rotation_deg << YAML::Key << "translation" << YAML::Value
-        << p.translation << YAML::EndMap;
+        << p.translation << YAML::Key << "true_overlap" << YAML::Value << p.true_overlap << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -24,6 +24,9 @@ struct PairPoseError {
   bool accepted = false;
   double rotation_deg = 0;  // of the estimated relative transform against the true one
   double translation = 0;   // scan units
+  // Share of the source's preprocessed points within 2 x resolution of the target's under the
+  // true poses (-1 when the preprocessed clouds are not in the workspace).
+  double true_overlap = -1;
 };
 
 struct ErrorStats {

@@ -1,5 +1,7 @@
 #include "pipeline/app/registry.h"
 
+#include "stages/initial_alignment/initial_alignment_stage.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace s2m {
@@ -8,6 +10,8 @@ const std::vector<std::unique_ptr<Stage>>& stage_registry() {
   static const std::vector<std::unique_ptr<Stage>> stages = [] {
     std::vector<std::unique_ptr<Stage>> s;
     s.push_back(make_preprocess_stage());
+    s.push_back(make_initial_alignment_stage());
+    s.push_back(make_pairwise_icp_stage());
     return s;
   }();
   return stages;

@@ -94,6 +94,13 @@ const Schema<AlignOptions>& align_schema() {
              "accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this");
     s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
              "accept: a distinct runner-up transform has < this share of the best's inliers; 1 = off");
+    s.option("all_pairs_up_to", &O::all_pairs_up_to, "scans", Range::AtLeast(2),
+             "with at most this many scans every pair is tried; beyond, each scan is tried with its "
+             "neighbors_per_scan most similar scans (mean FPFH descriptor)");
+    s.option("neighbors_per_scan", &O::neighbors_per_scan, "scans", Range::AtLeast(1),
+             "candidate partners per scan when there are more than all_pairs_up_to scans");
+    s.option("pairs", &O::pairs, "scan pairs always tried, e.g. [[bun000, chin]]");
+    s.option("exclude_pairs", &O::exclude_pairs, "scan pairs never tried (in either order)");
     return s;
   }();
   return schema;

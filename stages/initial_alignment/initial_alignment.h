@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "config/schema.h"
@@ -52,6 +53,11 @@ struct AlignOptions {
   // RANSAC inliers (fpfh; multistart: of its fitness). A symmetric or repetitive pair has two
   // near-equal answers. 1 = off.
   double max_ambiguity = 0.8;
+  // Candidate pairs (the stage, not align_scans, applies these):
+  int all_pairs_up_to = 40;     // with at most this many scans every pair is tried
+  int neighbors_per_scan = 8;   // beyond it: each scan is tried with its most similar scans (mean FPFH)
+  std::vector<std::pair<std::string, std::string>> pairs;          // always tried (scan names)
+  std::vector<std::pair<std::string, std::string>> exclude_pairs;  // never tried
 };
 
 // The declaration of section "initial_alignment": YAML decoding, validation, docs and digest.

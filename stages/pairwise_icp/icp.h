@@ -39,7 +39,7 @@ struct IcpOptions {
   int max_iterations = 50;                                              // per pyramid level
   // Correspondences farther apart than this are ignored (at the finest level; coarser levels
   // scale it by their voxel ratio). 0 = no limit.
-  Length max_correspondence_distance = Length::Auto(10.0);
+  Length max_correspondence_distance = Length::Auto(3.0);
   double correspondence_distance_decay = 1.0;  // factor applied to the distance after each iteration, (0, 1]
   Length min_correspondence_distance = Length::Auto(2.0);  // the decay stops here
   double outlier_k_sigma = 0;       // reject residuals > k x robust sigma (1.4826 x median |r|); 0 = off

@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
-#include <map>
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
@@ -62,87 +61,31 @@ class PairwiseIcpStage : public Stage {
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options = icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
     const double resolution = read_preprocess_resolution(ws);
-    const icp::IcpSettings settings = icp::resolve(options, resolution, ctx.threads);
-    const double overlap_distance = options.overlap_distance.resolve(resolution);
     const PairsFile initial = read_pairs(ws.file(kInitialStage, "pairs.yaml"));
-
-    std::map<std::string, PointCloud> clouds;
-    for (const auto& s : project.scans) clouds[s.name] = read_point_cloud(preprocessed_cloud_path(ws, s.name));
-    // One KD-tree per target scan, built when first needed and kept for every later pair.
-    std::map<std::string, std::unique_ptr<KdTree>> trees;
-
+    std::vector<std::string> names;
+    std::vector<PointCloud> clouds;
+    for (const auto& s : project.scans) {
+      names.push_back(s.name);
+      clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, s.name)));
+    }
+    PairSetRefinement r =
+        refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
     PairsFile out;
     out.stage = name_;
     out.resolution = resolution;
-    ProgressCounter progress(ctx.progress, name_, "pairs", initial.pairs.size());
-    size_t accepted = 0, refined = 0, iterations = 0;
-    double seconds = 0;
-    YAML::Node per_pair(YAML::NodeType::Sequence);
-    for (const PairResult& in : initial.pairs) {
-      ctx.cancel->check();
-      PairResult p;
-      p.source = in.source;
-      p.target = in.target;
-      p.transform = in.transform;
-      p.method = in.method;
-      if (!clouds.count(in.source) || !clouds.count(in.target)) {
-        throw StageError(name_, "initial alignment names a scan that is not in the project: " + in.source + " / " +
-                                    in.target);
-      }
-      if (!in.accepted) {
-        p.accepted = false;
-        p.reason = "initial alignment: " + in.reason;
-        out.pairs.push_back(p);
-        progress.add();
-        continue;
-      }
-      const PointCloud& source = clouds[in.source];
-      const PointCloud& target = clouds[in.target];
-      auto& tree = trees[in.target];
-      if (!tree) tree = std::make_unique<KdTree>(target.points);
-
-      const icp::IcpResult r = icp::align(source, target, *tree, in.transform, settings, ctx.cancel);
-      ++refined;
-      iterations += r.iterations;
-      seconds += r.seconds;
-      p.method = std::string(in.method) + "+icp";
-      p.transform = r.transform;
-      p.fitness = r.fitness;
-      p.inlier_rmse = r.inlier_rmse;
-      p.inliers = r.correspondences;
-      p.iterations = r.iterations;
-      p.converged = r.converged;
-      p.termination = icp::termination_reason_name(r.termination);
-      p.information = r.information;
-      p.has_information = true;
-      for (const auto& it : r.trace) p.error_trace.push_back(std::sqrt(std::max(0.0, it.mse)));
-      p.overlap = overlap_share(source, *tree, r.transform, overlap_distance, ctx.threads);
-      if (r.termination == icp::TerminationReason::kTooFewCorrespondences) {
-        p.reason = "ICP found too few correspondences";
-      } else if (p.overlap < options.min_overlap) {
-        p.reason = "overlap " + percent(p.overlap) + " < min_overlap " + percent(options.min_overlap);
-      }
-      p.accepted = p.reason.empty();
-      accepted += p.accepted ? 1 : 0;
-      YAML::Node m;
-      m["pair"] = p.source + "->" + p.target;
-      m["iterations"] = r.iterations;
-      m["seconds"] = r.seconds;
-      per_pair.push_back(m);
-      out.pairs.push_back(std::move(p));
-      progress.add();
-    }
+    out.pairs = std::move(r.pairs);
     write_pairs(ws.file(name_, "pairs.yaml"), out);
 
+    const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.has_information; });
+    const size_t accepted = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.accepted; });
     ctx.metrics["pairs"] = out.pairs.size();
     ctx.metrics["refined"] = refined;
     ctx.metrics["accepted"] = accepted;
-    ctx.metrics["iterations"] = iterations;
-    ctx.metrics["icp_seconds"] = seconds;
-    ctx.metrics["per_pair"] = per_pair;
+    ctx.metrics["iterations"] = r.iterations;
+    ctx.metrics["icp_seconds"] = r.seconds;
     char line[160];
     std::snprintf(line, sizeof line, "%zu pairs refined, %zu accepted; %zu ICP iterations in %.2f s", refined,
-                  accepted, iterations, seconds);
+                  accepted, r.iterations, r.seconds);
     ctx.summary.push_back(line);
   }
 
@@ -151,6 +94,64 @@ class PairwiseIcpStage : public Stage {
 };
 
 }  // namespace
+
+PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
+                               const std::vector<PairResult>& initial, const icp::IcpOptions& options,
+                               double resolution, int threads, const CancelToken* cancel,
+                               const ProgressSink* progress) {
+  const std::string stage = icp::kStageName;
+  const icp::IcpSettings settings = icp::resolve(options, resolution, threads);
+  const double overlap_distance = options.overlap_distance.resolve(resolution);
+  const auto index = [&](const std::string& name) {
+    const auto it = std::find(names.begin(), names.end(), name);
+    if (it == names.end()) throw StageError(stage, "a pair names a scan that is not in the project: " + name);
+    return static_cast<size_t>(it - names.begin());
+  };
+  std::vector<std::unique_ptr<KdTree>> trees(clouds.size());
+  PairSetRefinement out;
+  ProgressCounter counter(progress, stage, "pairs", initial.size());
+  for (const PairResult& in : initial) {
+    if (cancel) cancel->check();
+    const size_t s = index(in.source);
+    const size_t t = index(in.target);
+    PairResult p;
+    p.source = in.source;
+    p.target = in.target;
+    p.transform = in.transform;
+    p.method = in.method;
+    if (!in.accepted) {
+      p.reason = "initial alignment: " + in.reason;
+      out.pairs.push_back(std::move(p));
+      counter.add();
+      continue;
+    }
+    if (!trees[t]) trees[t] = std::make_unique<KdTree>(clouds[t].points);
+    const icp::IcpResult r = icp::align(clouds[s], clouds[t], *trees[t], in.transform, settings, cancel);
+    out.iterations += r.iterations;
+    out.seconds += r.seconds;
+    p.method = in.method + "+icp";
+    p.transform = r.transform;
+    p.fitness = r.fitness;
+    p.inlier_rmse = r.inlier_rmse;
+    p.inliers = r.correspondences;
+    p.iterations = r.iterations;
+    p.converged = r.converged;
+    p.termination = icp::termination_reason_name(r.termination);
+    p.information = r.information;
+    p.has_information = true;
+    for (const auto& it : r.trace) p.error_trace.push_back(std::sqrt(std::max(0.0, it.mse)));
+    p.overlap = overlap_share(clouds[s], *trees[t], r.transform, overlap_distance, threads);
+    if (r.termination == icp::TerminationReason::kTooFewCorrespondences) {
+      p.reason = "ICP found too few correspondences";
+    } else if (p.overlap < options.min_overlap) {
+      p.reason = "overlap " + percent(p.overlap) + " < min_overlap " + percent(options.min_overlap);
+    }
+    p.accepted = p.reason.empty();
+    out.pairs.push_back(std::move(p));
+    counter.add();
+  }
+  return out;
+}
 
 std::unique_ptr<Stage> make_pairwise_icp_stage() { return std::make_unique<PairwiseIcpStage>(); }
 

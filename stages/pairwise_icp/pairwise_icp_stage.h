@@ -4,11 +4,28 @@
 #pragma once
 
 #include <memory>
+#include <string>
+#include <vector>
 
+#include "pipeline/core/pairs.h"
 #include "pipeline/stage/stage.h"
+#include "stages/pairwise_icp/icp.h"
 
 namespace s2m {
 
 std::unique_ptr<Stage> make_pairwise_icp_stage();
+
+struct PairSetRefinement {
+  std::vector<PairResult> pairs;  // one per input pair; rejected inputs stay rejected
+  size_t iterations = 0;          // ICP iterations over all pairs
+  double seconds = 0;             // ICP wall time over all pairs
+};
+
+// Refines every accepted pair of `initial` by ICP (one KD-tree per target scan, built once) and
+// re-checks its overlap; `clouds` are indexed like `names`. Identical for any `threads`.
+PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
+                               const std::vector<PairResult>& initial, const icp::IcpOptions& options,
+                               double resolution, int threads, const CancelToken* cancel = nullptr,
+                               const ProgressSink* progress = nullptr);
 
 }  // namespace s2m

@@ -505,7 +505,7 @@ TEST(Icp, HonoursCancellation) {
 TEST(IcpOptions, ResolveTurnsAutoLengthsIntoScanUnits) {
   IcpOptions o;
   const IcpSettings s = resolve(o, 0.5);
-  EXPECT_DOUBLE_EQ(s.max_correspondence_distance, 5.0);  // auto*10
+  EXPECT_DOUBLE_EQ(s.max_correspondence_distance, 1.5);  // auto*3
   EXPECT_DOUBLE_EQ(s.min_correspondence_distance, 1.0);  // auto*2
   EXPECT_DOUBLE_EQ(s.ransac_threshold, 1.5);
   EXPECT_DOUBLE_EQ(s.kernel_scale, 0.5);

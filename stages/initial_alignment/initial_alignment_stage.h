@@ -1,0 +1,43 @@
+// The initial_alignment stage adapter: picks the candidate pairs, computes each scan's features
+// once, aligns every candidate pair from the scans' own frames, and writes
+// workspace/initial_alignment/pairs.yaml (accepted pairs with transforms, rejected with reasons).
+#pragma once
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "pipeline/core/pairs.h"
+#include "pipeline/stage/stage.h"
+#include "stages/initial_alignment/initial_alignment.h"
+
+namespace s2m {
+
+std::unique_ptr<Stage> make_initial_alignment_stage();
+
+struct PairSetAlignment {
+  std::vector<PairResult> pairs;  // one per candidate pair, accepted or rejected with a reason
+  double feature_seconds = 0;
+  double pair_seconds = 0;
+};
+
+// Aligns every candidate pair of the preprocessed `clouds` (oriented normals required). For
+// method given, `initial_poses` (scan -> world) must hold every scan's pose; otherwise it is not
+// used. Deterministic for `seed`, identical for any `threads`. Checks `cancel` between scans/pairs.
+PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
+                                 const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+                                 const AlignOptions& options, double resolution, uint64_t seed, int threads,
+                                 const CancelToken* cancel = nullptr, const ProgressSink* progress = nullptr);
+
+// Candidate pairs (source index, target index), source > target, in a fixed order: every pair
+// when the scans are few, else each scan with its `neighbors_per_scan` nearest scans by the
+// distance of their mean descriptors; then the options' `pairs` are added and `exclude_pairs`
+// removed. Throws StageError for a pair naming an unknown scan.
+std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
+                                                 const std::vector<ScanFeatures>& features,
+                                                 const AlignOptions& options);
+
+}  // namespace s2m
