@@ -97,7 +97,14 @@ class ProgressRenderer {
   std::chrono::steady_clock::time_point last_{};
 };
 
-Project load(const std::string& path) { return load_project(path, stage_schemas()); }
+std::string g_workspace_override;
+
+// Loads and validates the project; --workspace replaces its workspace folder.
+Project load(const std::string& path) {
+  Project p = load_project(path, stage_schemas());
+  if (!g_workspace_override.empty()) p.workspace = fs::absolute(g_workspace_override).lexically_normal().string();
+  return p;
+}
 
 int cmd_validate(const std::string& path) {
   const Project p = load(path);
@@ -285,6 +292,10 @@ int run_cli(int argc, char** argv) {
   exp->add_option("project", project, "Project file (YAML)")->required();
   exp->add_option("--pairs", export_pairs, "Pair results as YAML (see docs/formats.md)");
   exp->add_option("--poses", export_poses, "Global poses as a Stanford .conf");
+
+  for (CLI::App* sub : {run, status, evaluate, exp}) {
+    sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
+  }
 
   try {
     app.parse(argc, argv);

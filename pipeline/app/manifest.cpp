@@ -50,6 +50,7 @@ Manifest read_manifest(const std::string& path) {
       r.started = n["started"].as<std::string>("");
       r.wall_seconds = n["wall_seconds"].as<double>(0.0);
       r.cpu_seconds = n["cpu_seconds"].as<double>(0.0);
+      r.peak_rss_mb = n["peak_rss_mb"].as<double>(0.0);
       if (n["summary"]) r.summary = n["summary"].as<std::vector<std::string>>();
       if (n["metrics"]) r.metrics = n["metrics"];
       r.message = n["message"].as<std::string>("");
@@ -77,6 +78,7 @@ void write_manifest(const std::string& path, const Manifest& m) {
     out << YAML::Key << "started" << YAML::Value << r.started;
     out << YAML::Key << "wall_seconds" << YAML::Value << r.wall_seconds;
     out << YAML::Key << "cpu_seconds" << YAML::Value << r.cpu_seconds;
+    out << YAML::Key << "peak_rss_mb" << YAML::Value << r.peak_rss_mb;
     out << YAML::Key << "summary" << YAML::Value << YAML::BeginSeq;
     for (const auto& s : r.summary) out << s;
     out << YAML::EndSeq;

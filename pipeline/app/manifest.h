@@ -21,6 +21,7 @@ struct StageRecord {
   std::string started;         // UTC, ISO 8601
   double wall_seconds = 0;
   double cpu_seconds = 0;
+  double peak_rss_mb = 0;      // the process's peak resident memory when the stage ended
   std::vector<std::string> summary;  // one-line key figures
   YAML::Node metrics;          // stage-specific figures
   std::string message;         // why it failed

@@ -1,6 +1,7 @@
 #include "pipeline/app/runner.h"
 
 #include <omp.h>
+#include <sys/resource.h>
 
 #include <chrono>
 #include <ctime>
@@ -37,6 +38,12 @@ std::string utc_now() {
   char buf[32];
   std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
   return buf;
+}
+
+double peak_rss_mb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<double>(usage.ru_maxrss) / 1024.0;  // Linux reports kilobytes
 }
 
 double process_cpu_seconds() {
@@ -220,6 +227,7 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
     }
     record.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     record.cpu_seconds = process_cpu_seconds() - c0;
+    record.peak_rss_mb = peak_rss_mb();
     record.summary = ctx.summary;
     record.metrics = ctx.metrics;
     manifest.stages[stage.name()] = record;
