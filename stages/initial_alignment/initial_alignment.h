@@ -51,8 +51,9 @@ struct AlignOptions {
   Length max_plane_rmse = Length::Auto(0.4);
   // Accept only when the best distinct runner-up transform has less than this share of the best's
   // RANSAC inliers (fpfh; multistart: of its fitness). A symmetric or repetitive pair has two
-  // near-equal answers. 1 = off.
-  double max_ambiguity = 0.8;
+  // near-equal answers. 1 = off, the default: with a few dozen inliers the ratio is noise (right
+  // pairs of simulated blob scans ranged 0.53-1.00) and 0.8 rejected right pairs, no wrong one.
+  double max_ambiguity = 1.0;
   // Candidate pairs (the stage, not align_scans, applies these):
   int all_pairs_up_to = 40;     // with at most this many scans every pair is tried
   int neighbors_per_scan = 8;   // beyond it: each scan is tried with its most similar scans (mean FPFH)

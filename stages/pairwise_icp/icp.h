@@ -34,7 +34,10 @@ enum class PointToPointSolver {
 
 // What the user writes under `pairwise_icp:`. Lengths are in scan units or `auto` (x resolution).
 struct IcpOptions {
-  Metric metric = Metric::kPointToPlane;                                // error metric minimised
+  // Error metric minimised. Symmetric by default: on curved scans point_to_plane's tangent planes
+  // bias the fit along weakly constrained directions (simulated blob pairs: median 0.49, max 5.6
+  // degrees from the true pose; symmetric: 0.06 and 0.48).
+  Metric metric = Metric::kSymmetric;
   PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;  // closed form for point_to_point
   int max_iterations = 50;                                              // per pyramid level
   // Correspondences farther apart than this are ignored (at the finest level; coarser levels

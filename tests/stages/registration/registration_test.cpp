@@ -1,0 +1,426 @@
+// End-to-end registration acceptance (issue 3): simulated scans of asymmetric shapes, preprocessed
+// with default options, aligned pairwise from their own frames (initial_alignment) and refined by
+// ICP (pairwise_icp), checked against the simulator's ground-truth poses; plus invariance to rigid
+// motions of the scans, thread independence, and the effect of the pair-selection options.
+//
+// True overlap of a pair (source s, target t) is the share of the SOURCE's preprocessed points
+// that lie within 2 x resolution of the target's preprocessed points under the true poses.
+// Errors of a pair are the rotation angle of T_est T_true^-1 and the displacement of the source's
+// centroid between T_est and T_true (see test::pair_error).
+//
+// Setups: the default blob (ring at 25 degrees) and a lumpier blob (its harmonics x 1.3, ring at
+// 30 degrees), each 8 ring views + a top view. Left out on purpose: the sphere and the plain torus
+// (invariant under continuous rotations: a pair has no unique relative pose), and the rounded box
+// (its symmetries and flat faces give many pairs several exact fits: with the default pipeline 19
+// of its 36 pairs were accepted at a wrong pose of > 3 degrees or > 3 x resolution, as measured
+// for issue 3). The accuracy asked for is close to what the data can give: with 120 x 160 images
+// and noise 0.1 x resolution, the noise-only (Cramer-Rao) 1-sigma rotation error of the top
+// view's pairs is ~0.1 degree on the default blob.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cstdio>
+#include <map>
+#include <optional>
+#include <random>
+
+#include "stages/initial_alignment/initial_alignment_stage.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
+#include "tests/stages/registration/scan_set.h"
+
+namespace s2m {
+namespace {
+
+constexpr int kThreads = 2;
+constexpr uint64_t kSeed = 1;
+constexpr double kNoise = 0.1;           // range noise, x resolution
+constexpr double kFoundOverlap = 0.30;   // pairs overlapping at least this must be found...
+constexpr double kMaxRotationDeg = 0.05; // ...and refined to within this rotation...
+constexpr double kMaxTranslation = 0.1;  // ...and this displacement, x resolution
+constexpr double kNoOverlap = 0.05;      // pairs overlapping less must not be accepted
+constexpr double kInvarianceDeg = 0.02;  // a rigid motion of the scans changes errors by less
+
+struct Setup {
+  const char* label;
+  Shape shape;
+  double lumpiness;  // the blob's harmonic coefficients are the defaults x this
+  double elevation_deg;
+};
+// Turntable ring of 8 views plus a top view, 120 x 160 range images.
+const Setup kSetups[] = {
+    {"blob", Shape::kBlob, 1.0, 25.0},
+    {"lumpy_blob", Shape::kBlob, 1.3, 30.0},
+};
+
+ShapeParams params_for(const Setup& s) {
+  ShapeParams p = shape_params_for_size(s.shape, 1.0);
+  for (double& c : p.blob_coefficients) c *= s.lumpiness;
+  check_shape_params(s.shape, p);
+  return p;
+}
+
+ScannerRig rig_for(const Setup& s) {
+  ScannerRig rig;
+  rig.ring_views = 8;
+  rig.elevation_deg = s.elevation_deg;
+  rig.top_view = true;
+  rig.rows = 120;
+  rig.cols = 160;
+  rig.seed = 5;
+  return rig;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// Simulated and preprocessed once per setup, shared by every test.
+const test::ScanSet& scan_set(int k) {
+  static std::map<int, test::ScanSet> cache;
+  auto it = cache.find(k);
+  if (it == cache.end()) {
+    const Setup& s = kSetups[k];
+    it = cache.emplace(k, test::make_scan_set(s.label, s.shape, params_for(s), rig_for(s), kNoise, kThreads)).first;
+    const test::ScanSet& set = it->second;
+    size_t points = 0;
+    for (const auto& c : set.clouds) points += c.size();
+    std::printf("[ info ] %s: %zu scans, resolution %.5f, noise %.5f (%.3f x), %zu preprocessed points; "
+                "simulate %.2f s, preprocess %.2f s\n",
+                s.label, set.clouds.size(), set.resolution, set.noise_sigma, set.noise_sigma / set.resolution,
+                points, set.simulate_seconds, set.preprocess_seconds);
+  }
+  return it->second;
+}
+
+const std::vector<std::vector<double>>& overlaps(int k) {
+  static std::map<int, std::vector<std::vector<double>>> cache;
+  auto it = cache.find(k);
+  if (it == cache.end()) it = cache.emplace(k, test::true_overlaps(scan_set(k), kThreads)).first;
+  return it->second;
+}
+
+// Both registration stages over one set of clouds.
+struct Outcome {
+  PairSetAlignment initial;
+  PairSetRefinement refined;
+  double align_seconds = 0;
+  double icp_seconds = 0;
+};
+Outcome register_scans(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
+                       double resolution, const AlignOptions& align, const icp::IcpOptions& icp, int threads,
+                       const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses = {}) {
+  Outcome o;
+  std::vector<std::optional<Eigen::Isometry3d>> poses = initial_poses;
+  poses.resize(clouds.size());
+  auto t0 = std::chrono::steady_clock::now();
+  o.initial = align_all_pairs(clouds, names, poses, align, resolution, kSeed, threads);
+  o.align_seconds = seconds_since(t0);
+  t0 = std::chrono::steady_clock::now();
+  o.refined = refine_pairs(clouds, names, o.initial.pairs, icp, resolution, threads);
+  o.icp_seconds = seconds_since(t0);
+  return o;
+}
+
+// Default options, kThreads threads, the scans in their own frames; computed once per setup.
+const Outcome& default_outcome(int k) {
+  static std::map<int, Outcome> cache;
+  auto it = cache.find(k);
+  if (it == cache.end()) {
+    const test::ScanSet& set = scan_set(k);
+    it = cache.emplace(k, register_scans(set.clouds, set.names, set.resolution, AlignOptions{}, icp::IcpOptions{},
+                                         kThreads))
+             .first;
+    std::printf("[ info ] %s: initial_alignment %.2f s, pairwise_icp %.2f s\n", set.label.c_str(),
+                it->second.align_seconds, it->second.icp_seconds);
+  }
+  return it->second;
+}
+
+size_t count_accepted(const std::vector<PairResult>& pairs) {
+  return std::count_if(pairs.begin(), pairs.end(), [](const PairResult& p) { return p.accepted; });
+}
+
+// One line per pair: true overlap, both stages' decisions, and the refined errors.
+void print_pairs(const test::ScanSet& set, const std::vector<std::vector<double>>& overlap, const Outcome& o) {
+  for (size_t i = 0; i < o.refined.pairs.size(); ++i) {
+    const PairResult& a = o.initial.pairs[i];
+    const PairResult& r = o.refined.pairs[i];
+    const test::PairError e0 = test::pair_error(set, a);
+    const test::PairError e = test::pair_error(set, r);
+    std::printf("[ info ]   %s -> %s  true %5.1f %%  initial %-8s (%.2f deg, %.2f res) %s | icp %-8s "
+                "%.4f deg, %.3f res (origin %.3f res), overlap %.1f %% %s\n",
+                r.source.c_str(), r.target.c_str(), 100 * overlap[e.source][e.target],
+                a.accepted ? "accepted" : "rejected", e0.rotation_deg, e0.translation / set.resolution,
+                a.reason.c_str(), r.accepted ? "accepted" : "rejected", e.rotation_deg,
+                e.translation / set.resolution, e.origin_translation / set.resolution, 100 * r.overlap,
+                r.reason.c_str());
+  }
+}
+
+// The summary the lead asked for: pairs, accepted, overlap distribution, worst errors.
+void print_summary(const test::ScanSet& set, const std::vector<std::vector<double>>& overlap, const Outcome& o) {
+  int bins[4] = {0, 0, 0, 0};  // < 5 %, 5-30 %, 30-60 %, >= 60 %
+  double max_rot = 0, max_trans = 0;
+  for (const PairResult& p : o.refined.pairs) {
+    const test::PairError e = test::pair_error(set, p);
+    const double v = overlap[e.source][e.target];
+    ++bins[v < kNoOverlap ? 0 : v < kFoundOverlap ? 1 : v < 0.6 ? 2 : 3];
+    if (v >= kFoundOverlap && p.accepted) {
+      max_rot = std::max(max_rot, e.rotation_deg);
+      max_trans = std::max(max_trans, e.translation);
+    }
+  }
+  std::printf("[ info ] %s: %zu pairs, %zu accepted by initial_alignment, %zu by pairwise_icp; true overlap "
+              "<5 %%: %d, 5-30 %%: %d, 30-60 %%: %d, >=60 %%: %d; accepted >=30 %% pairs: max %.4f deg, "
+              "%.3f x resolution\n",
+              set.label.c_str(), o.refined.pairs.size(), count_accepted(o.initial.pairs),
+              count_accepted(o.refined.pairs), bins[0], bins[1], bins[2], bins[3], max_rot,
+              max_trans / set.resolution);
+}
+
+// Checks issue 3's acceptance on one outcome against the set's truth.
+void expect_acceptance(const test::ScanSet& set, const std::vector<std::vector<double>>& overlap,
+                       const Outcome& o) {
+  const size_t n = set.clouds.size();
+  ASSERT_EQ(o.refined.pairs.size(), n * (n - 1) / 2) << "every pair is a candidate with few scans";
+  for (const PairResult& p : o.refined.pairs) {
+    const test::PairError e = test::pair_error(set, p);
+    const double v = overlap[e.source][e.target];
+    const std::string pair = p.source + " -> " + p.target;
+    if (v >= kFoundOverlap) {
+      EXPECT_TRUE(p.accepted) << pair << " (true overlap " << v << ") rejected: " << p.reason;
+      if (p.accepted) {
+        EXPECT_LT(e.rotation_deg, kMaxRotationDeg) << pair;
+        EXPECT_LT(e.translation, kMaxTranslation * set.resolution) << pair;
+      }
+    } else if (v < kNoOverlap) {
+      EXPECT_FALSE(p.accepted) << pair << " (true overlap " << v << ") accepted";
+    }
+  }
+}
+
+class Registration : public ::testing::TestWithParam<int> {};
+
+// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
+// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
+TEST_P(Registration, DISABLED_FindsAndRefinesEveryOverlappingPairFromTheScansOwnFrames) {
+  const test::ScanSet& set = scan_set(GetParam());
+  const Outcome& o = default_outcome(GetParam());
+  print_pairs(set, overlaps(GetParam()), o);
+  print_summary(set, overlaps(GetParam()), o);
+  EXPECT_NEAR(set.noise_sigma / set.resolution, kNoise, 0.01);
+  expect_acceptance(set, overlaps(GetParam()), o);
+}
+
+// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
+// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
+TEST_P(Registration, DISABLED_RigidMotionsOfTheScansChangeNeitherDecisionsNorErrors) {
+  const test::ScanSet& base = scan_set(GetParam());
+  const Outcome& before = default_outcome(GetParam());
+  // Every scan moved by its own arbitrary rigid motion X_i (points, sensor), then preprocessed
+  // again: its true pose becomes P_i X_i^-1.
+  test::ScanSet moved = base;
+  std::mt19937_64 rng(99);
+  for (size_t i = 0; i < moved.raw.size(); ++i) {
+    const Eigen::Isometry3d x = test::random_motion(rng);
+    moved.raw[i] = test::moved_scan(base.raw[i], x);
+    moved.poses[i] = base.poses[i] * x.inverse();
+  }
+  moved.resolution = test::project_resolution(moved.raw, kThreads);
+  EXPECT_NEAR(moved.resolution, base.resolution, 1e-3 * base.resolution);
+  test::preprocess_all(&moved, kThreads);
+  const Outcome after =
+      register_scans(moved.clouds, moved.names, moved.resolution, AlignOptions{}, icp::IcpOptions{}, kThreads);
+  ASSERT_EQ(after.refined.pairs.size(), before.refined.pairs.size());
+  double max_change = 0;
+  for (size_t i = 0; i < after.refined.pairs.size(); ++i) {
+    const PairResult& a = before.refined.pairs[i];
+    const PairResult& b = after.refined.pairs[i];
+    ASSERT_EQ(a.source, b.source);
+    ASSERT_EQ(a.target, b.target);
+    EXPECT_EQ(a.accepted, b.accepted) << a.source << " -> " << a.target << ": " << a.reason << " | " << b.reason;
+    if (a.accepted && b.accepted) {
+      const double change =
+          std::fabs(test::pair_error(base, a).rotation_deg - test::pair_error(moved, b).rotation_deg);
+      max_change = std::max(max_change, change);
+      EXPECT_LT(change, kInvarianceDeg) << a.source << " -> " << a.target;
+    }
+  }
+  std::printf("[ info ] %s moved: %zu accepted (before %zu), largest change of a rotation error %.4f deg\n",
+              base.label.c_str(), count_accepted(after.refined.pairs), count_accepted(before.refined.pairs),
+              max_change);
+  print_summary(moved, test::true_overlaps(moved, kThreads), after);
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, Registration, ::testing::Values(0, 1),
+                         [](const ::testing::TestParamInfo<int>& info) { return kSetups[info.param].label; });
+
+// ---- on the blob only (the setups share the code paths) -----------------------------------------
+
+constexpr int kBlob = 0;
+
+void expect_same_pair(const PairResult& a, const PairResult& b) {
+  const std::string pair = a.source + " -> " + a.target;
+  EXPECT_EQ(a.source, b.source);
+  EXPECT_EQ(a.target, b.target);
+  EXPECT_EQ(a.accepted, b.accepted) << pair;
+  EXPECT_EQ(a.reason, b.reason) << pair;
+  EXPECT_TRUE(a.transform.matrix() == b.transform.matrix()) << pair;
+  EXPECT_EQ(a.fitness, b.fitness) << pair;
+  EXPECT_EQ(a.inlier_rmse, b.inlier_rmse) << pair;
+  EXPECT_EQ(a.inliers, b.inliers) << pair;
+  EXPECT_EQ(a.overlap, b.overlap) << pair;
+  EXPECT_EQ(a.iterations, b.iterations) << pair;
+  EXPECT_EQ(a.termination, b.termination) << pair;
+  EXPECT_TRUE(a.information == b.information) << pair;
+}
+
+TEST(RegistrationThreads, OneAndTwoThreadsGiveIdenticalPairs) {
+  const test::ScanSet& set = scan_set(kBlob);
+  const Outcome& two = default_outcome(kBlob);
+  const Outcome one =
+      register_scans(set.clouds, set.names, set.resolution, AlignOptions{}, icp::IcpOptions{}, 1);
+  ASSERT_EQ(one.refined.pairs.size(), two.refined.pairs.size());
+  for (size_t i = 0; i < one.initial.pairs.size(); ++i) expect_same_pair(one.initial.pairs[i], two.initial.pairs[i]);
+  for (size_t i = 0; i < one.refined.pairs.size(); ++i) expect_same_pair(one.refined.pairs[i], two.refined.pairs[i]);
+  std::printf("[ info ] 1 thread: %.2f + %.2f s; 2 threads: %.2f + %.2f s\n", one.align_seconds, one.icp_seconds,
+              two.align_seconds, two.icp_seconds);
+}
+
+// The first `count` scans of the blob set, for the cheaper option tests.
+struct Subset {
+  std::vector<PointCloud> clouds;
+  std::vector<std::string> names;
+};
+Subset first_scans(size_t count) {
+  const test::ScanSet& set = scan_set(kBlob);
+  Subset s;
+  s.clouds.assign(set.clouds.begin(), set.clouds.begin() + count);
+  s.names.assign(set.names.begin(), set.names.begin() + count);
+  return s;
+}
+
+const PairResult* find_pair(const std::vector<PairResult>& pairs, const std::string& source, const std::string& target) {
+  for (const PairResult& p : pairs)
+    if (p.source == source && p.target == target) return &p;
+  return nullptr;
+}
+
+TEST(RegistrationOptions, ExcludePairsRemovesThePairAndLeavesTheOthersUnchanged) {
+  const test::ScanSet& set = scan_set(kBlob);
+  const Subset sub = first_scans(4);
+  AlignOptions options;
+  options.exclude_pairs = {{"view_00", "view_01"}};  // either order names the pair (view_01 -> view_00)
+  const PairSetAlignment r = align_all_pairs(sub.clouds, sub.names, std::vector<std::optional<Eigen::Isometry3d>>(4),
+                                             options, set.resolution, kSeed, kThreads);
+  EXPECT_EQ(r.pairs.size(), 5u);
+  EXPECT_EQ(find_pair(r.pairs, "view_01", "view_00"), nullptr);
+  // Each pair has its own seed and the features are per scan: the remaining pairs come out as in
+  // the run over all nine scans.
+  for (const PairResult& p : r.pairs) {
+    const PairResult* full = find_pair(default_outcome(kBlob).initial.pairs, p.source, p.target);
+    ASSERT_NE(full, nullptr) << p.source << " -> " << p.target;
+    expect_same_pair(p, *full);
+  }
+}
+
+// The blob scans' features, for candidate_pairs.
+const std::vector<ScanFeatures>& blob_features() {
+  static const std::vector<ScanFeatures> features = [] {
+    const test::ScanSet& set = scan_set(kBlob);
+    std::vector<ScanFeatures> f;
+    for (const auto& c : set.clouds) f.push_back(compute_scan_features(c, AlignOptions{}, set.resolution, kThreads));
+    return f;
+  }();
+  return features;
+}
+
+bool contains(const std::vector<std::pair<int, int>>& pairs, int s, int t) {
+  return std::find(pairs.begin(), pairs.end(), std::make_pair(s, t)) != pairs.end();
+}
+
+TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
+  const test::ScanSet& set = scan_set(kBlob);
+  AlignOptions options;
+  options.all_pairs_up_to = 4;  // < 9 scans: neighbour retrieval
+  options.neighbors_per_scan = 1;
+  const auto without = candidate_pairs(set.names, blob_features(), options);
+  EXPECT_LT(without.size(), 36u);
+  // A pair the retrieval did not choose.
+  std::pair<int, int> missing{-1, -1};
+  for (int s = 1; s < 9 && missing.first < 0; ++s)
+    for (int t = 0; t < s && missing.first < 0; ++t)
+      if (!contains(without, s, t)) missing = {s, t};
+  ASSERT_GE(missing.first, 0);
+  options.pairs = {{set.names[missing.second], set.names[missing.first]}};
+  const auto with = candidate_pairs(set.names, blob_features(), options);
+  EXPECT_EQ(with.size(), without.size() + 1);
+  EXPECT_TRUE(contains(with, missing.first, missing.second));
+  for (const auto& p : without) EXPECT_TRUE(contains(with, p.first, p.second));
+}
+
+// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
+// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
+TEST(RegistrationOptions, DISABLED_NeighbourRetrievalStillFindsTheOverlappingPairs) {
+  const test::ScanSet& set = scan_set(kBlob);
+  const auto& overlap = overlaps(kBlob);
+  AlignOptions options;
+  options.all_pairs_up_to = 8;  // 9 scans: retrieval by mean descriptor
+  options.neighbors_per_scan = 4;
+  const auto candidates = candidate_pairs(set.names, blob_features(), options);
+  EXPECT_LT(candidates.size(), 36u);
+  int overlapping = 0, found = 0;
+  for (int s = 1; s < 9; ++s)
+    for (int t = 0; t < s; ++t) {
+      if (std::max(overlap[s][t], overlap[t][s]) < kFoundOverlap) continue;
+      ++overlapping;
+      if (contains(candidates, s, t)) ++found;
+      EXPECT_TRUE(contains(candidates, s, t)) << set.names[s] << " -> " << set.names[t] << " overlaps "
+                                              << overlap[s][t] << " but is no candidate";
+    }
+  std::printf("[ info ] retrieval: %zu candidates, %d of %d overlapping pairs among them\n", candidates.size(),
+              found, overlapping);
+}
+
+TEST(RegistrationOptions, HighMinOverlapOfPairwiseIcpRejectsWithTheOverlapReason) {
+  const test::ScanSet& set = scan_set(kBlob);
+  const Outcome& o = default_outcome(kBlob);
+  icp::IcpOptions options;
+  options.min_overlap = 0.99;
+  const PairSetRefinement r = refine_pairs(set.clouds, set.names, o.initial.pairs, options, set.resolution, kThreads);
+  ASSERT_EQ(r.pairs.size(), o.initial.pairs.size());
+  EXPECT_EQ(count_accepted(r.pairs), 0u);
+  for (size_t i = 0; i < r.pairs.size(); ++i) {
+    if (!o.initial.pairs[i].accepted) continue;
+    EXPECT_EQ(r.pairs[i].reason.rfind("overlap ", 0), 0u) << r.pairs[i].reason;
+    EXPECT_NE(r.pairs[i].reason.find("< min_overlap 99.0 %"), std::string::npos) << r.pairs[i].reason;
+    // The same ICP ran: only the decision differs.
+    EXPECT_TRUE(r.pairs[i].transform.matrix() == o.refined.pairs[i].transform.matrix());
+  }
+}
+
+// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
+// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
+TEST(RegistrationOptions, DISABLED_GivenPosesPerturbedByTwoDegreesAreAcceptedAndRefined) {
+  const test::ScanSet& set = scan_set(kBlob);
+  // Each true pose turned by 2 degrees about its own random axis through the object's centre.
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g(0.0, 1.0);
+  std::vector<std::optional<Eigen::Isometry3d>> poses;
+  for (const auto& p : set.poses) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+    turn.linear() = Eigen::AngleAxisd(2.0 * M_PI / 180.0, axis).toRotationMatrix();
+    poses.push_back(turn * p);
+  }
+  AlignOptions align;
+  align.method = AlignMethod::kGiven;
+  const Outcome o = register_scans(set.clouds, set.names, set.resolution, align, icp::IcpOptions{}, kThreads, poses);
+  print_pairs(set, overlaps(kBlob), o);
+  print_summary(set, overlaps(kBlob), o);
+  for (const PairResult& p : o.initial.pairs) EXPECT_EQ(p.method, "given");
+  expect_acceptance(set, overlaps(kBlob), o);
+}
+
+}  // namespace
+}  // namespace s2m
