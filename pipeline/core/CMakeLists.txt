@@ -8,6 +8,7 @@ add_library(s2m_core
   ply.cpp
   progress.cpp
   scan_io.cpp
+  text.cpp
 )
 target_include_directories(s2m_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX yaml-cpp PRIVATE FLANN::FLANN OpenSSL::Crypto)

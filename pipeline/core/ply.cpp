@@ -12,6 +12,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/text.h"
 
 namespace s2m {
 
@@ -109,19 +110,7 @@ std::string quoted(std::string_view s) { return "'" + std::string(s) + "'"; }
 // ---------------------------------------------------------------------------------------------
 // Header
 
-bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
-std::vector<std::string_view> split_words(std::string_view line) {
-  std::vector<std::string_view> words;
-  size_t i = 0;
-  while (i < line.size()) {
-    while (i < line.size() && is_space(line[i])) ++i;
-    const size_t start = i;
-    while (i < line.size() && !is_space(line[i])) ++i;
-    if (i > start) words.push_back(line.substr(start, i - start));
-  }
-  return words;
-}
 
 // Text after a keyword ("comment", "obj_info") and the one separator character that follows it.
 std::string text_after_keyword(std::string_view line, size_t keyword_length) {

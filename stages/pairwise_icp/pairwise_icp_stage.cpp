@@ -45,9 +45,7 @@ class PairwiseIcpStage : public Stage {
   const SectionSchema& schema() const override { return icp::icp_schema(); }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> in;
-    for (const auto& s : project.scans) in.push_back(preprocessed_cloud_path(ws, s.name));
-    in.push_back(preprocess_summary_path(ws));
+    std::vector<std::string> in = preprocess_outputs(project, ws);
     in.push_back(ws.file(kInitialStage, "pairs.yaml"));
     return in;
   }

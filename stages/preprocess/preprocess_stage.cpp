@@ -69,10 +69,7 @@ class PreprocessStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> out;
-    for (const auto& scan : project.scans) out.push_back(ws.file(kName, scan.name + ".ply"));
-    out.push_back(ws.file(kName, "summary.yaml"));
-    return out;
+    return preprocess_outputs(project, ws);
   }
 
   void run(StageContext& context) const override;
@@ -216,6 +213,13 @@ std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan
 }
 
 std::string preprocess_summary_path(const Workspace& ws) { return ws.file(kName, "summary.yaml"); }
+
+std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws) {
+  std::vector<std::string> out;
+  for (const auto& scan : project.scans) out.push_back(preprocessed_cloud_path(ws, scan.name));
+  out.push_back(preprocess_summary_path(ws));
+  return out;
+}
 
 double read_preprocess_resolution(const Workspace& ws) {
   const std::string path = preprocess_summary_path(ws);

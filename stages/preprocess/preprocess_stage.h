@@ -4,6 +4,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "pipeline/stage/stage.h"
 
@@ -14,6 +15,8 @@ std::unique_ptr<Stage> make_preprocess_stage();
 // What later stages read of preprocess's outputs.
 std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan);
 std::string preprocess_summary_path(const Workspace& ws);
+// Every preprocessed cloud of the project and the summary: the inputs of a stage that reads them all.
+std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws);
 // The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
 double read_preprocess_resolution(const Workspace& ws);
 

@@ -13,17 +13,13 @@
 #include <filesystem>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/text.h"
 #include "tools/simulator/shapes.h"
 
 namespace s2m {
 
 namespace {
 
-std::string lower_extension(const std::string& path) {
-  std::string ext = std::filesystem::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  return ext;
-}
 
 // OpenMesh reports problems on its own streams; library code must not print, so silence them
 // while reading and restore their state afterwards.
