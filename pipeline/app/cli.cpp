@@ -119,7 +119,11 @@ int cmd_status(const std::string& path) {
   std::printf("project %s: %zu scans, workspace %s\n", p.name.c_str(), p.scans.size(), p.workspace.c_str());
   for (const auto& s : stage_statuses(p, stages_in_order(), m)) {
     std::string state = state_name(s.state);
-    if (s.state != StageState::kDone && s.state != StageState::kNotRun) state += " (" + s.reason + ")";
+    if (s.state == StageState::kFailed) {
+      state += " (" + s.record->message + ")";
+    } else if (s.state != StageState::kDone && s.state != StageState::kNotRun) {
+      state += " (" + s.reason + ")";
+    }
     std::string time = s.record && s.record->status != "running" ? format_seconds(s.record->wall_seconds) : "";
     std::printf("  %-18s %-10s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
     if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale)) {
