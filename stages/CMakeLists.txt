@@ -2,3 +2,4 @@
 add_subdirectory(preprocess)
 add_subdirectory(initial_alignment)
 add_subdirectory(pairwise_icp)
+add_subdirectory(global_relaxation)

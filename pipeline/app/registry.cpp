@@ -1,5 +1,6 @@
 #include "pipeline/app/registry.h"
 
+#include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
@@ -12,6 +13,7 @@ const std::vector<std::unique_ptr<Stage>>& stage_registry() {
     s.push_back(make_preprocess_stage());
     s.push_back(make_initial_alignment_stage());
     s.push_back(make_pairwise_icp_stage());
+    s.push_back(make_global_relaxation_stage());
     return s;
   }();
   return stages;

@@ -223,6 +223,9 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
     } catch (const std::exception& e) {
       record.status = "failed";
       record.message = e.what();
+      // A StageError already names its stage; the record belongs to the stage anyway.
+      const std::string prefix = stage.name() + ": ";
+      while (record.message.rfind(prefix, 0) == 0) record.message.erase(0, prefix.size());
       if (dynamic_cast<const Cancelled*>(&e) != nullptr) record.message = "interrupted by the user";
     }
     record.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

@@ -12,17 +12,19 @@ check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what
 fresh_copy() {  # DEST: the simulated project without its workspace
   mkdir -p "$1" && (cd "$root/ref" && tar --exclude=./work -cf - .) | (cd "$1" && tar -xf -)
 }
-digest_outputs() { (cd "$1/work/preprocess" && sha256sum ./*.ply summary.yaml); }
+# Registration stages included: their outputs must be byte-identical too. (global_relaxation is
+# left out: whether these few small views connect is the registration tests' business.)
+digest_outputs() { (cd "$1/work" && sha256sum preprocess/*.ply preprocess/summary.yaml initial_alignment/pairs.yaml pairwise_icp/pairs.yaml); }
 
 "$sim" --shape blob --views 6 --rows 120 --cols 160 --noise 0.002 --seed 3 -o "$root/ref" >/dev/null ||
   { echo "FAIL: simulator"; exit 1; }
 proj=$root/ref/project.yaml
 
 check "validate accepts the simulated project" "$s2m" validate "$proj"
-"$s2m" run -q "$proj" >"$root/run1.log" 2>&1
+"$s2m" run -q --until pairwise_icp "$proj" >"$root/run1.log" 2>&1
 check "first run succeeds" test $? -eq 0
 check "first run ran preprocess" grep -q "preprocess .*done" "$root/run1.log"
-"$s2m" run -q "$proj" >"$root/run2.log" 2>&1
+"$s2m" run -q --until pairwise_icp "$proj" >"$root/run2.log" 2>&1
 check "second run runs nothing and says so" grep -q "nothing to do" "$root/run2.log"
 "$s2m" status "$proj" >"$root/status.log" 2>&1
 check "status shows preprocess done" grep -Eq "preprocess .* done" "$root/status.log"
@@ -32,26 +34,26 @@ digest_outputs "$root/ref" >"$root/ref.sha"
 rm "$root/ref/work/preprocess/view_02.ply"
 "$s2m" status "$proj" >"$root/status2.log" 2>&1
 check "status names the missing output" grep -q "output missing: preprocess/view_02.ply" "$root/status2.log"
-"$s2m" run -q "$proj" >"$root/run3.log" 2>&1
+"$s2m" run -q --until pairwise_icp "$proj" >"$root/run3.log" 2>&1
 check "deleted output is re-created" test -f "$root/ref/work/preprocess/view_02.ply"
 check "re-created outputs are byte-identical" cmp -s <(digest_outputs "$root/ref") "$root/ref.sha"
 
 # Changing a preprocess option re-runs preprocess.
 cp -r "$root/ref" "$root/changed"
 printf 'stages:\n  preprocess:\n    outlier_std_ratio: 2.5\n' >>"$root/changed/project.yaml"
-"$s2m" run -q "$root/changed/project.yaml" >"$root/run4.log" 2>&1
+"$s2m" run -q --until pairwise_icp "$root/changed/project.yaml" >"$root/run4.log" 2>&1
 check "changed option re-runs preprocess" grep -q "preprocess .*running: config changed" "$root/run4.log"
 
 # SIGKILL at several moments, then run again: same bytes as the uninterrupted run.
-for delay in 0.02 0.05 0.1 0.2 0.4; do
+for delay in 0.05 0.2 0.5 1.0 2.0; do
   d=$root/kill-$delay
   fresh_copy "$d"
-  "$s2m" run -q -j 2 "$d/project.yaml" >/dev/null 2>&1 &
+  "$s2m" run -q --until pairwise_icp -j 2 "$d/project.yaml" >/dev/null 2>&1 &
   pid=$!
   sleep "$delay"
   kill -9 "$pid" 2>/dev/null
   wait "$pid" 2>/dev/null
-  "$s2m" run -q "$d/project.yaml" >"$d/resume.log" 2>&1
+  "$s2m" run -q --until pairwise_icp "$d/project.yaml" >"$d/resume.log" 2>&1
   check "run after SIGKILL at ${delay}s succeeds" test $? -eq 0
   check "outputs after SIGKILL at ${delay}s are byte-identical" cmp -s <(digest_outputs "$d") "$root/ref.sha"
   check "no temporaries after SIGKILL at ${delay}s" test -z "$(find "$d/work" -name '*.s2m-tmp*')"
@@ -60,7 +62,7 @@ done
 # Same outputs for 1 and 2 threads.
 d=$root/one-thread
 fresh_copy "$d"
-"$s2m" run -q -j 1 "$d/project.yaml" >/dev/null 2>&1
+"$s2m" run -q --until pairwise_icp -j 1 "$d/project.yaml" >/dev/null 2>&1
 check "1-thread outputs equal 2-thread outputs" cmp -s <(digest_outputs "$d") "$root/ref.sha"
 
 # validate: a misspelled option and a negative voxel size, both as FILE:LINE:COL, exit 2.

@@ -251,7 +251,7 @@ TEST_F(RunnerTest, FailureIsRecordedAndRetried) {
   const Manifest m = read_manifest(ws("manifest.yaml"));
   ASSERT_NE(m.find("copy"), nullptr);
   EXPECT_EQ(m.find("copy")->status, "failed");
-  EXPECT_EQ(m.find("copy")->message, "copy: asked to fail on a");
+  EXPECT_EQ(m.find("copy")->message, "asked to fail on a");
   EXPECT_FALSE(file_exists(ws("copy/a.txt")));
   const auto statuses = stage_statuses(project_, stages_, m);
   EXPECT_EQ(statuses[0].state, StageState::kFailed);

@@ -1,0 +1,146 @@
+#include "stages/global_relaxation/global_relaxation_stage.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "pipeline/core/conf.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "pipeline/core/pairs.h"
+#include "stages/global_relaxation/pose_graph.h"
+#include "stages/preprocess/preprocess_stage.h"
+
+namespace fs = std::filesystem;
+
+namespace s2m {
+
+namespace {
+
+constexpr const char* kPairsStage = "pairwise_icp";
+
+class GlobalRelaxationStage : public Stage {
+ public:
+  const std::string& name() const override { return name_; }
+  const SectionSchema& schema() const override { return relax::relax_schema(); }
+
+  std::vector<std::string> inputs(const Project&, const Workspace& ws) const override {
+    return {preprocess_summary_path(ws), ws.file(kPairsStage, "pairs.yaml")};
+  }
+
+  std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
+    return {ws.file(name_, "poses.yaml"), ws.file(name_, "poses.conf")};
+  }
+
+  void run(StageContext& ctx) const override {
+    const Project& project = *ctx.project;
+    const Workspace& ws = *ctx.workspace;
+    const relax::RelaxOptions options =
+        relax::relax_schema().decode_or_throw(project.stage_section(name_), project.file);
+    relax::check_options(options);
+    const double resolution = read_preprocess_resolution(ws);
+    const PairsFile pairs = read_pairs(ws.file(kPairsStage, "pairs.yaml"));
+    std::vector<std::string> names;
+    for (const auto& s : project.scans) names.push_back(s.name);
+    const relax::PoseGraph graph = relax::graph_from_pairs(pairs.pairs, names, options, resolution);
+
+    // Start from the project's poses when it gives one for every scan, else the spanning tree.
+    std::vector<Eigen::Isometry3d> initial;
+    bool all_given = true;
+    for (const auto& s : project.scans) all_given = all_given && s.initial_pose.has_value();
+    if (all_given) {
+      for (const auto& s : project.scans) initial.push_back(*s.initial_pose);
+    }
+    ctx.cancel->check();
+    const relax::RelaxResult r = relax::relax(graph, options, initial, ctx.threads);
+
+    write_poses_yaml(ws.file(name_, "poses.yaml"), project, graph, r, all_given);
+    ConfFile conf;
+    for (size_t i = 0; i < names.size(); ++i) {
+      if (r.poses[i]) conf.entries.push_back(ConfEntry{fs::path(project.scans[i].path).filename().string(), *r.poses[i]});
+    }
+    write_conf(ws.file(name_, "poses.conf"), conf);
+
+    ctx.metrics["linear_solver"] = r.linear_solver;
+    ctx.metrics["sparse_library"] = r.sparse_library;
+    ctx.metrics["initial_cost"] = r.initial_cost;
+    ctx.metrics["final_cost"] = r.final_cost;
+    ctx.metrics["iterations"] = r.iterations;
+    ctx.metrics["solves"] = r.solves.size();
+    ctx.metrics["solver_seconds"] = r.seconds;
+    ctx.metrics["edges"] = graph.edges.size();
+    ctx.metrics["pruned"] = r.pruned.size();
+    ctx.metrics["converged"] = r.converged;
+    ctx.summary.push_back(r.brief_report());
+    if (!r.disconnected.empty()) {
+      std::string list;
+      for (int d : r.disconnected) list += (list.empty() ? "" : ", ") + names[d];
+      ctx.summary.push_back("not connected (no pose): " + list);
+    }
+  }
+
+ private:
+  static void write_poses_yaml(const std::string& path, const Project& project, const relax::PoseGraph& graph,
+                               const relax::RelaxResult& r, bool started_from_given) {
+    YAML::Emitter out;
+    out << YAML::BeginMap;
+    out << YAML::Key << "fixed_scan" << YAML::Value << graph.scans[r.fixed];
+    out << YAML::Key << "start" << YAML::Value << (started_from_given ? "given poses" : "spanning tree");
+    out << YAML::Key << "solver" << YAML::Value << YAML::BeginMap;
+    out << YAML::Key << "linear_solver" << YAML::Value << r.linear_solver;
+    out << YAML::Key << "sparse_library" << YAML::Value << r.sparse_library;
+    out << YAML::Key << "initial_cost" << YAML::Value << r.initial_cost;
+    out << YAML::Key << "final_cost" << YAML::Value << r.final_cost;
+    out << YAML::Key << "iterations" << YAML::Value << r.iterations;
+    out << YAML::Key << "converged" << YAML::Value << r.converged;
+    out << YAML::Key << "message" << YAML::Value << r.message;
+    out << YAML::EndMap;
+    out << YAML::Key << "poses" << YAML::Value << YAML::BeginSeq;
+    for (size_t i = 0; i < graph.scans.size(); ++i) {
+      out << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << graph.scans[i];
+      out << YAML::Key << "file" << YAML::Value << fs::path(project.scans[i].path).filename().string();
+      out << YAML::Key << "registered" << YAML::Value << r.poses[i].has_value();
+      if (r.poses[i]) {
+        out << YAML::Key << "pose" << YAML::Value;
+        emit_matrix4(out, r.poses[i]->matrix());
+      }
+      out << YAML::EndMap;
+    }
+    out << YAML::EndSeq;
+    out << YAML::Key << "edges" << YAML::Value << YAML::BeginSeq;
+    for (size_t e = 0; e < graph.edges.size(); ++e) {
+      const relax::RelaxEdge& edge = graph.edges[e];
+      out << YAML::Flow << YAML::BeginMap;
+      out << YAML::Key << "source" << YAML::Value << graph.scans[edge.source];
+      out << YAML::Key << "target" << YAML::Value << graph.scans[edge.target];
+      const auto& a = r.initial_poses[edge.source];
+      const auto& b = r.initial_poses[edge.target];
+      if (a && b) out << YAML::Key << "residual_before" << YAML::Value << relax::whitened_residual(edge, *a, *b);
+      out << YAML::Key << "residual_after" << YAML::Value << r.edge_residuals[e];
+      bool pruned = false;
+      for (const auto& p : r.pruned) pruned = pruned || p.edge == static_cast<int>(e);
+      out << YAML::Key << "pruned" << YAML::Value << pruned;
+      out << YAML::EndMap;
+    }
+    out << YAML::EndSeq;
+    out << YAML::Key << "pruned" << YAML::Value << YAML::BeginSeq;
+    for (const auto& p : r.pruned) {
+      out << YAML::Flow << YAML::BeginMap << YAML::Key << "source" << YAML::Value
+          << graph.scans[graph.edges[p.edge].source] << YAML::Key << "target" << YAML::Value
+          << graph.scans[graph.edges[p.edge].target] << YAML::Key << "residual" << YAML::Value << p.residual
+          << YAML::Key << "rotation_deg" << YAML::Value << p.rotation_deg << YAML::Key << "translation"
+          << YAML::Value << p.translation << YAML::EndMap;
+    }
+    out << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(path, std::string(out.c_str()) + "\n");
+  }
+
+  std::string name_ = relax::kStageName;
+};
+
+}  // namespace
+
+std::unique_ptr<Stage> make_global_relaxation_stage() { return std::make_unique<GlobalRelaxationStage>(); }
+
+}  // namespace s2m

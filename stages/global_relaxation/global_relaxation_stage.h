@@ -1,0 +1,14 @@
+// The global_relaxation stage adapter: builds the pose graph from pairwise_icp's accepted pairs,
+// relaxes it with Ceres (relax()), and writes workspace/global_relaxation/poses.yaml (poses,
+// per-edge residuals before/after, pruned edges, solver summary) and poses.conf (Stanford).
+#pragma once
+
+#include <memory>
+
+#include "pipeline/stage/stage.h"
+
+namespace s2m {
+
+std::unique_ptr<Stage> make_global_relaxation_stage();
+
+}  // namespace s2m

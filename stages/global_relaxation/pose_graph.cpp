@@ -1,0 +1,497 @@
+// Pose-graph relaxation with Ceres: SE(3) edge residuals whitened by the square root of each
+// edge's information matrix, quaternion manifolds, robust loop closures, pruning, components.
+#include "stages/global_relaxation/pose_graph.h"
+
+#include <ceres/ceres.h>
+#include <ceres/rotation.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <numeric>
+
+#include "pipeline/core/errors.h"
+#include "pipeline/core/pose_graph.h"
+
+namespace s2m::relax {
+namespace {
+
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+constexpr int kMaxCeresThreads = 1;  // see solve_once()
+
+double median(std::vector<double> v) {
+  if (v.empty()) return 0;
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  if (v.size() % 2 == 1) return v[mid];
+  const double upper = v[mid];
+  const double lower = *std::max_element(v.begin(), v.begin() + mid);
+  return 0.5 * (lower + upper);
+}
+
+// S with S^T S = information. Eigenvalues below 1e-9 x the largest are raised to that floor, so
+// a degenerate pair (a plane lets the source slide) still gives a positive definite system
+// while contributing almost nothing along its unconstrained directions.
+Matrix6d sqrt_information(const Matrix6d& information) {
+  const Matrix6d sym = 0.5 * (information + information.transpose());
+  const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(sym);
+  Vector6d values = eig.eigenvalues();
+  const double floor = std::max(values.maxCoeff(), 0.0) * 1e-9;
+  for (int i = 0; i < 6; ++i) values[i] = std::sqrt(std::max(values[i], floor));
+  return values.asDiagonal() * eig.eigenvectors().transpose();
+}
+
+// Residual of one edge over the poses (scan -> world) of its two scans, parameterised as an
+// Eigen quaternion (x, y, z, w) and a translation each. See edge_error() for the definition.
+class EdgeCost {
+ public:
+  EdgeCost(const Eigen::Isometry3d& measured, const Matrix6d& sqrt_info)
+      : q_measured_inv_(Eigen::Quaterniond(measured.rotation()).conjugate()),
+        t_measured_(measured.translation()),
+        sqrt_info_(sqrt_info) {}
+
+  template <class T>
+  bool operator()(const T* q_source, const T* t_source, const T* q_target, const T* t_target, T* out) const {
+    using Quat = Eigen::Quaternion<T>;
+    using Vec3 = Eigen::Matrix<T, 3, 1>;
+    const Eigen::Map<const Quat> qs(q_source);
+    const Eigen::Map<const Quat> qt(q_target);
+    const Eigen::Map<const Vec3> ts(t_source);
+    const Eigen::Map<const Vec3> tt(t_target);
+    // Estimated source -> target motion, then its deviation from the measurement.
+    const Quat qt_inv = qt.conjugate();
+    const Quat q_est = qt_inv * qs;
+    const Vec3 t_est = qt_inv * (ts - tt);
+    const Quat q_d = q_est * q_measured_inv_.template cast<T>();
+    const Vec3 t_d = t_est - q_d * t_measured_.template cast<T>();
+    const T wxyz[4] = {q_d.w(), q_d.x(), q_d.y(), q_d.z()};
+    T angle_axis[3];
+    ceres::QuaternionToAngleAxis(wxyz, angle_axis);
+    Eigen::Matrix<T, 6, 1> xi;
+    xi << angle_axis[0], angle_axis[1], angle_axis[2], t_d[0], t_d[1], t_d[2];
+    Eigen::Map<Eigen::Matrix<T, 6, 1>> residual(out);
+    residual = sqrt_info_.template cast<T>() * xi;
+    return true;
+  }
+
+ private:
+  Eigen::Quaterniond q_measured_inv_;
+  Eigen::Vector3d t_measured_;
+  Matrix6d sqrt_info_;
+};
+
+struct NodeState {
+  Eigen::Quaterniond q = Eigen::Quaterniond::Identity();  // coefficients (x, y, z, w) are the parameters
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Isometry3d pose() const {
+    Eigen::Isometry3d p = Eigen::Isometry3d::Identity();
+    p.linear() = q.normalized().toRotationMatrix();
+    p.translation() = t;
+    return p;
+  }
+};
+
+// Edges of the maximum-weight spanning tree over `active` (indices into graph.edges), from `root`.
+std::vector<bool> tree_membership(const PoseGraph& graph, const std::vector<int>& active, int root,
+                                  SpanningTree* tree_out) {
+  std::vector<PoseEdge> pe;
+  pe.reserve(active.size());
+  for (int e : active) {
+    const RelaxEdge& r = graph.edges[e];
+    pe.push_back(PoseEdge{r.source, r.target, r.transform, r.weight});
+  }
+  SpanningTree tree = spanning_tree_poses(static_cast<int>(graph.scans.size()), pe, root);
+  std::vector<bool> in_tree(graph.edges.size(), false);
+  for (int u : tree.used_edges) in_tree[active[u]] = true;
+  if (tree_out) *tree_out = std::move(tree);
+  return in_tree;
+}
+
+SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
+                        const std::vector<bool>& in_tree, const std::vector<Matrix6d>& sqrt_infos, int fixed,
+                        RobustLoss loss, double scale, const RelaxOptions& options, int threads,
+                        std::vector<NodeState>* nodes, std::string* linear_solver,
+                        std::string* sparse_library) {
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<bool> added(nodes->size(), false);
+  const auto add_node = [&](int n) {
+    if (added[n]) return;
+    added[n] = true;
+    NodeState& s = (*nodes)[n];
+    problem.AddParameterBlock(s.q.coeffs().data(), 4, new ceres::EigenQuaternionManifold);
+    problem.AddParameterBlock(s.t.data(), 3);
+  };
+  for (int e : active) {
+    const RelaxEdge& edge = graph.edges[e];
+    add_node(edge.source);
+    add_node(edge.target);
+    ceres::LossFunction* rho = nullptr;
+    if (!in_tree[e] && scale > 0) {
+      rho = loss == RobustLoss::kHuber ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(scale))
+                                       : static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(scale));
+    }
+    auto* cost =
+        new ceres::AutoDiffCostFunction<EdgeCost, 6, 4, 3, 4, 3>(new EdgeCost(edge.transform, sqrt_infos[e]));
+    NodeState& s = (*nodes)[edge.source];
+    NodeState& t = (*nodes)[edge.target];
+    problem.AddResidualBlock(cost, rho, s.q.coeffs().data(), s.t.data(), t.q.coeffs().data(), t.t.data());
+  }
+  SolveSummary out;
+  if (!added[fixed]) return out;  // a single scan: nothing to solve
+  problem.SetParameterBlockConstant((*nodes)[fixed].q.coeffs().data());
+  problem.SetParameterBlockConstant((*nodes)[fixed].t.data());
+
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
+  so.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  // Ceres' multi-threaded evaluator adds the per-thread partial costs and gradients in an order
+  // that depends on scheduling: with 2 threads the final cost differed from the 1-thread run in
+  // the last bits (measured), and those numbers drive step acceptance and termination. Bit-equal
+  // results for any thread count matter more than the gain (none measured on 1,000 scans: 0.35 s
+  // with 2 threads, 0.29 s with 1), so the evaluation runs on one thread.
+  so.num_threads = std::min(std::max(threads, 1), kMaxCeresThreads);
+  so.max_num_iterations = options.max_iterations;
+  so.function_tolerance = 1e-12;
+  so.gradient_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-12;
+  so.logging_type = ceres::SILENT;  // library code never prints
+  so.minimizer_progress_to_stdout = false;
+  std::string why;
+  if (!so.IsValid(&why)) throw StageError(kStageName, "Ceres rejects the solver options: " + why);
+
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if (summary.termination_type == ceres::FAILURE) {
+    throw StageError(kStageName, "the pose-graph solve failed: " + summary.message);
+  }
+  out.initial_cost = summary.initial_cost;
+  out.final_cost = summary.final_cost;
+  out.iterations = summary.num_successful_steps + summary.num_unsuccessful_steps;
+  out.converged = summary.termination_type == ceres::CONVERGENCE;
+  out.robust_scale = scale;
+  out.message = summary.message;
+  out.seconds = summary.total_time_in_seconds;
+  *linear_solver = ceres::LinearSolverTypeToString(summary.linear_solver_type_used);
+  *sparse_library = ceres::SparseLinearAlgebraLibraryTypeToString(summary.sparse_linear_algebra_library_type);
+  return out;
+}
+
+// Whether both ends of edge `removed` stay connected through the other active edges.
+bool is_connected_without(int node_count, const std::vector<RelaxEdge>& edges, const std::vector<int>& active,
+                          int removed) {
+  std::vector<int> parent(node_count);
+  std::iota(parent.begin(), parent.end(), 0);
+  const auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (int e : active) {
+    if (e == removed) continue;
+    parent[find(edges[e].source)] = find(edges[e].target);
+  }
+  return find(edges[removed].source) == find(edges[removed].target);
+}
+
+}  // namespace
+
+const Schema<RelaxOptions>& relax_schema() {
+  static const Schema<RelaxOptions> schema = [] {
+    Schema<RelaxOptions> s(kStageName,
+                           "Relax all scan poses at once over the pose graph of the accepted pairs (Ceres), "
+                           "pruning inconsistent loop closures.");
+    using O = RelaxOptions;
+    s.option("fixed_scan", &O::fixed_scan,
+             "scan whose pose stays identity (the world frame); empty = the first scan");
+    s.choice("on_disconnected", &O::on_disconnected,
+             {{"fail", OnDisconnected::kFail}, {"largest_component", OnDisconnected::kLargestComponent}},
+             "graph in several pieces: fail (name the unconnected scans) or relax the largest piece only");
+    s.choice("robust_loss", &O::robust_loss,
+             {{"cauchy", RobustLoss::kCauchy}, {"huber", RobustLoss::kHuber}, {"none", RobustLoss::kNone}},
+             "loss on loop-closure (non-spanning-tree) edges");
+    s.option("robust_scale", &O::robust_scale, "whitened residual", Range::AtLeast(0),
+             "scale of the robust loss; 0 = auto: max(1, 1.4826 x median whitened edge residual)");
+    s.option("prune_threshold", &O::prune_threshold, "whitened residual", Range::AtLeast(0),
+             "after convergence, remove the worst edge above this and re-solve, until none; 0 = no pruning");
+    s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),
+             "Ceres iterations per solve");
+    s.option("information_sigma", &O::information_sigma, Range::Positive(),
+             "point noise the pairs' information matrices are scaled by (whitened residual 1 = RMS "
+             "displacement of one sigma)");
+    return s;
+  }();
+  return schema;
+}
+
+void check_options(const RelaxOptions& o) {
+  const auto bad = [](const std::string& what) { throw StageError(kStageName, what); };
+  if (!(o.robust_scale >= 0) || !std::isfinite(o.robust_scale))
+    bad("robust_scale: must be a finite number >= 0");
+  if (!(o.prune_threshold >= 0) || !std::isfinite(o.prune_threshold))
+    bad("prune_threshold: must be a finite number >= 0");
+  if (o.max_iterations < 1) bad("max_iterations: must be >= 1");
+  if (!(o.information_sigma.value > 0) || !std::isfinite(o.information_sigma.value))
+    bad("information_sigma: must be > 0");
+}
+
+PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vector<std::string>& scans,
+                           const RelaxOptions& options, double resolution) {
+  check_options(options);
+  if (options.information_sigma.automatic && !(resolution > 0)) {
+    throw StageError(kStageName,
+                     "information_sigma: 'auto' needs the scan resolution, which is unknown (<= 0)");
+  }
+  const double sigma = options.information_sigma.resolve(resolution);
+  PoseGraph graph;
+  graph.scans = scans;
+  std::vector<const PairResult*> used;
+  const auto index = [&](const std::string& n) {
+    const auto it = std::find(scans.begin(), scans.end(), n);
+    return it == scans.end() ? -1 : static_cast<int>(it - scans.begin());
+  };
+  std::vector<double> inliers, lengths;
+  for (const PairResult& p : pairs) {
+    if (!p.accepted) continue;
+    const int s = index(p.source);
+    const int t = index(p.target);
+    if (s < 0 || t < 0 || s == t) continue;
+    used.push_back(&p);
+    inliers.push_back(static_cast<double>(std::max<size_t>(p.inliers, 1)));
+    lengths.push_back(p.transform.translation().norm());
+    graph.edges.push_back(RelaxEdge{s, t, p.transform, Matrix6d::Zero(),
+                                    p.fitness * static_cast<double>(std::max<size_t>(p.inliers, 1))});
+  }
+  const double n_ref = std::max(median(inliers), 1.0);
+  const double extent = std::max(median(lengths), sigma);
+  for (size_t i = 0; i < used.size(); ++i) {
+    const PairResult& p = *used[i];
+    Matrix6d info;
+    if (p.has_information && p.information.allFinite() && p.information.diagonal().maxCoeff() > 0) {
+      info = p.information;
+    } else {
+      info.setZero();
+      info.diagonal() << extent * extent, extent * extent, extent * extent, 1, 1, 1;
+      info *= inliers[i];
+    }
+    graph.edges[i].information = info / (n_ref * sigma * sigma);
+  }
+  return graph;
+}
+
+Eigen::Matrix<double, 6, 1> edge_error(const RelaxEdge& edge, const Eigen::Isometry3d& source_pose,
+                                       const Eigen::Isometry3d& target_pose) {
+  const Eigen::Isometry3d estimated = target_pose.inverse() * source_pose;
+  const Eigen::Isometry3d d = estimated * edge.transform.inverse();
+  const Eigen::AngleAxisd aa(Eigen::Matrix3d(d.rotation()));
+  Eigen::Matrix<double, 6, 1> xi;
+  xi.head<3>() = aa.angle() * aa.axis();
+  xi.tail<3>() = d.translation();
+  return xi;
+}
+
+double whitened_residual(const RelaxEdge& edge, const Eigen::Isometry3d& source_pose,
+                         const Eigen::Isometry3d& target_pose) {
+  const Eigen::Matrix<double, 6, 1> xi = edge_error(edge, source_pose, target_pose);
+  return (sqrt_information(edge.information) * xi).norm();
+}
+
+std::vector<std::vector<int>> connected_components(int node_count, const std::vector<RelaxEdge>& edges) {
+  std::vector<int> parent(node_count);
+  std::iota(parent.begin(), parent.end(), 0);
+  const auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (const RelaxEdge& e : edges) {
+    if (e.source < 0 || e.target < 0 || e.source >= node_count || e.target >= node_count) continue;
+    const int a = find(e.source);
+    const int b = find(e.target);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+  }
+  std::vector<std::vector<int>> groups(node_count);
+  for (int n = 0; n < node_count; ++n) groups[find(n)].push_back(n);
+  std::vector<std::vector<int>> out;
+  for (auto& g : groups)
+    if (!g.empty()) out.push_back(std::move(g));
+  // Groups are in order of their smallest node; a stable sort keeps that as the tie-break.
+  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  return out;
+}
+
+RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
+                  const std::vector<Eigen::Isometry3d>& initial, int threads) {
+  check_options(options);
+  const int n = static_cast<int>(graph.scans.size());
+  if (n == 0) throw StageError(kStageName, "the pose graph has no scans");
+  for (size_t e = 0; e < graph.edges.size(); ++e) {
+    const RelaxEdge& edge = graph.edges[e];
+    const std::string where = "edge " + std::to_string(e);
+    if (edge.source < 0 || edge.source >= n || edge.target < 0 || edge.target >= n ||
+        edge.source == edge.target)
+      throw StageError(kStageName, where + ": scan indices out of range or equal");
+    if (!edge.information.allFinite() || !edge.transform.matrix().allFinite())
+      throw StageError(kStageName, where + " (" + graph.scans[edge.source] + " -> " +
+                                       graph.scans[edge.target] +
+                                       "): transform or information is not finite");
+  }
+  if (!initial.empty() && static_cast<int>(initial.size()) != n)
+    throw StageError(kStageName, "initial poses: " + std::to_string(initial.size()) + " given for " +
+                                     std::to_string(n) + " scans");
+
+  RelaxResult result;
+  result.poses.assign(n, std::nullopt);
+  result.initial_poses.assign(n, std::nullopt);
+  result.edge_residuals.assign(graph.edges.size(), -1.0);
+
+  // Which scans are relaxed.
+  const std::vector<std::vector<int>> components = connected_components(n, graph.edges);
+  int fixed = 0;
+  if (!options.fixed_scan.empty()) {
+    const auto it = std::find(graph.scans.begin(), graph.scans.end(), options.fixed_scan);
+    if (it == graph.scans.end())
+      throw StageError(kStageName, "fixed_scan: no scan named '" + options.fixed_scan + "'");
+    fixed = static_cast<int>(it - graph.scans.begin());
+  }
+  std::vector<bool> relaxed(n, true);
+  if (components.size() > 1) {
+    const auto& main = components.front();
+    std::vector<std::string> out_names;
+    for (size_t c = 1; c < components.size(); ++c)
+      for (int s : components[c]) out_names.push_back(graph.scans[s]);
+    std::string list;
+    for (const auto& s : out_names) list += (list.empty() ? "" : ", ") + s;
+    if (options.on_disconnected == OnDisconnected::kFail) {
+      throw StageError(kStageName, "the pair graph falls apart into " + std::to_string(components.size()) +
+                                       " pieces; not connected to the largest (" +
+                                       std::to_string(main.size()) + " scans): " + list +
+                                       " (on_disconnected: largest_component relaxes the "
+                                       "largest piece only)");
+    }
+    relaxed.assign(n, false);
+    for (int s : main) relaxed[s] = true;
+    for (size_t c = 1; c < components.size(); ++c)
+      for (int s : components[c]) result.disconnected.push_back(s);
+    std::sort(result.disconnected.begin(), result.disconnected.end());
+    if (options.fixed_scan.empty()) {
+      fixed = main.front();
+    } else if (!relaxed[fixed]) {
+      throw StageError(kStageName, "fixed_scan: '" + options.fixed_scan +
+                                       "' is not in the largest connected piece of the pair graph");
+    }
+  }
+  result.fixed = fixed;
+
+  std::vector<int> active;
+  for (size_t e = 0; e < graph.edges.size(); ++e)
+    if (relaxed[graph.edges[e].source]) active.push_back(static_cast<int>(e));
+
+  // Start poses, in the fixed scan's frame.
+  SpanningTree tree;
+  std::vector<bool> in_tree = tree_membership(graph, active, fixed, &tree);
+  std::vector<NodeState> nodes(n);
+  for (int s = 0; s < n; ++s) {
+    if (!relaxed[s]) continue;
+    Eigen::Isometry3d p;
+    if (!initial.empty()) {
+      p = initial[fixed].inverse() * initial[s];
+    } else {
+      p = *tree.poses[s];  // the component is connected, so the tree reaches every relaxed scan
+    }
+    result.initial_poses[s] = p;
+    nodes[s].q = Eigen::Quaterniond(p.rotation()).normalized();
+    nodes[s].t = p.translation();
+  }
+
+  std::vector<Matrix6d> sqrt_infos(graph.edges.size());
+  for (int e : active) sqrt_infos[e] = sqrt_information(graph.edges[e].information);
+  const auto residuals_now = [&](std::vector<double>* r) {
+    r->assign(graph.edges.size(), -1.0);
+    for (int e : active) {
+      const RelaxEdge& edge = graph.edges[e];
+      const Vector6d xi = edge_error(edge, nodes[edge.source].pose(), nodes[edge.target].pose());
+      (*r)[e] = (sqrt_infos[e] * xi).norm();
+    }
+  };
+
+  bool all_converged = true;
+  const auto run = [&](RobustLoss loss, double scale) {
+    SolveSummary s = solve_once(graph, active, in_tree, sqrt_infos, fixed, loss, scale, options, threads,
+                                &nodes, &result.linear_solver, &result.sparse_library);
+    all_converged = all_converged && (s.converged || s.iterations == 0);
+    result.solves.push_back(std::move(s));
+  };
+
+  std::vector<double> residuals;
+  while (true) {
+    if (options.robust_loss == RobustLoss::kNone) {
+      run(RobustLoss::kNone, 0);
+    } else if (options.robust_scale > 0) {
+      run(options.robust_loss, options.robust_scale);
+    } else {
+      // Auto scale: from a plain solve the first time; after a pruning round, from the residuals
+      // the previous robust solve left on the remaining edges (a plain solve each round would
+      // cost twice the time for the same scale, the outlier having gone).
+      if (result.pruned.empty()) run(RobustLoss::kNone, 0);
+      residuals_now(&residuals);
+      std::vector<double> values;
+      for (int e : active) values.push_back(residuals[e]);
+      run(options.robust_loss, std::max(1.0, 1.4826 * median(values)));
+    }
+    residuals_now(&residuals);
+    if (options.prune_threshold <= 0) break;
+    // The worst edge above the threshold whose removal keeps the piece connected (an edge whose
+    // removal would cut the graph has nothing to disagree with, so this guard rarely matters).
+    std::vector<int> order;
+    for (int e : active)
+      if (residuals[e] > options.prune_threshold) order.push_back(e);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return residuals[a] > residuals[b]; });
+    int worst = -1;
+    for (int e : order) {
+      if (is_connected_without(n, graph.edges, active, e)) {
+        worst = e;
+        break;
+      }
+    }
+    if (worst < 0) break;
+    const RelaxEdge& edge = graph.edges[worst];
+    const Vector6d xi = edge_error(edge, nodes[edge.source].pose(), nodes[edge.target].pose());
+    result.pruned.push_back(
+        PrunedEdge{worst, residuals[worst], xi.head<3>().norm() * 180.0 / M_PI, xi.tail<3>().norm()});
+    active.erase(std::find(active.begin(), active.end(), worst));
+    in_tree = tree_membership(graph, active, fixed, nullptr);
+  }
+
+  for (int s = 0; s < n; ++s)
+    if (relaxed[s]) result.poses[s] = nodes[s].pose();
+  result.used_edges = active;
+  result.edge_residuals = residuals;
+  if (!result.solves.empty()) {
+    result.initial_cost = result.solves.front().initial_cost;
+    result.final_cost = result.solves.back().final_cost;
+    result.message = result.solves.back().message;
+  }
+  for (const SolveSummary& s : result.solves) {
+    result.iterations += s.iterations;
+    result.seconds += s.seconds;
+  }
+  result.converged = all_converged;
+  result.threads_used = std::min(std::max(threads, 1), kMaxCeresThreads);
+  return result;
+}
+
+std::string RelaxResult::brief_report() const {
+  char buf[512];
+  std::snprintf(
+      buf, sizeof(buf),
+      "%zu solve(s), cost %.6g -> %.6g, %d iterations, %.3f s, %s/%s, %zu edge(s) pruned, %zu scan(s) "
+      "disconnected, %s",
+      solves.size(), initial_cost, final_cost, iterations, seconds, linear_solver.c_str(),
+      sparse_library.c_str(), pruned.size(), disconnected.size(), converged ? "converged" : "not converged");
+  return std::string(buf) + (message.empty() ? "" : ": " + message);
+}
+
+}  // namespace s2m::relax

@@ -1,0 +1,142 @@
+// Global relaxation of scan poses: a pose graph (one node per scan, one edge per accepted pair)
+// solved with Ceres, with a robust loss on loop closures and explicit pruning of inconsistent
+// edges. No files and no YAML here; docs/stages/global_relaxation.md defines the error.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "config/schema.h"
+#include "pipeline/core/pairs.h"
+
+namespace s2m::relax {
+
+inline constexpr const char* kStageName = "global_relaxation";
+
+enum class OnDisconnected {
+  kFail,              // throw StageError naming the scans not connected to the rest
+  kLargestComponent,  // relax the largest connected component, leave the other scans without a pose
+};
+
+enum class RobustLoss {
+  kNone,    // plain least squares on every edge
+  kHuber,   // quadratic up to the scale, linear beyond
+  kCauchy,  // log(1 + (r/s)^2): large residuals barely pull
+};
+
+// What the user writes under `global_relaxation:`.
+struct RelaxOptions {
+  std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
+  OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
+  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on loop-closure (non-spanning-tree) edges
+  // Scale of the robust loss in whitened residual units; 0 = auto: max(1, 1.4826 x median edge
+  // residual), the median taken after a first plain solve, then after each pruning round.
+  double robust_scale = 0;
+  // After convergence, an edge whose whitened residual exceeds this is removed and the graph
+  // re-solved (worst edge first, one per round, until none is left above); 0 = no pruning.
+  double prune_threshold = 10.0;
+  int max_iterations = 200;  // Ceres iterations per solve
+  // Point noise sigma the pairs' Open3D information matrices are divided by (with the median
+  // inlier count), so a whitened residual of 1 ~ an RMS point displacement of one sigma.
+  Length information_sigma = Length::Auto(1.0);
+};
+
+// The declaration of section "global_relaxation": YAML decoding, validation, docs and digest.
+const Schema<RelaxOptions>& relax_schema();
+
+// Cross-field checks; throws StageError("global_relaxation", "FIELD: why").
+void check_options(const RelaxOptions& options);
+
+// One relative-pose measurement: `transform` maps points of scan `source` into scan `target`'s
+// frame. `information` (6x6, order rotation xyz then translation xyz) weighs the error xi of
+// docs/stages/global_relaxation.md, a small motion of the source applied in the target frame.
+struct RelaxEdge {
+  int source = 0;
+  int target = 0;
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+  Matrix6d information = Matrix6d::Identity();
+  double weight = 1;  // spanning-tree preference (larger = more trusted)
+};
+
+struct PoseGraph {
+  std::vector<std::string> scans;  // node names; index = node id
+  std::vector<RelaxEdge> edges;
+};
+
+// The graph of the accepted pairs. Each Open3D information matrix is divided by sigma^2 x the
+// median inlier count over the accepted pairs (sigma = information_sigma at `resolution`), which
+// keeps the edges' relative weights and makes the whitened residual dimensionless. A pair without
+// an information matrix gets diag(e^2, e^2, e^2, 1, 1, 1) x inliers / (median x sigma^2), e the
+// median edge translation length (a rotation moves points about that far per radian). Pairs
+// naming unknown scans are skipped.
+PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vector<std::string>& scans,
+                           const RelaxOptions& options, double resolution);
+
+// The error of one edge under poses (scan -> world): xi = (log(R_d), t_d) with
+// D = (P_target^-1 P_source) T_edge^-1, the motion that takes the measured source placement in
+// the target frame to the estimated one.
+Eigen::Matrix<double, 6, 1> edge_error(const RelaxEdge& edge, const Eigen::Isometry3d& source_pose,
+                                       const Eigen::Isometry3d& target_pose);
+// sqrt(xi^T I xi).
+double whitened_residual(const RelaxEdge& edge, const Eigen::Isometry3d& source_pose,
+                         const Eigen::Isometry3d& target_pose);
+
+// One Ceres solve, as its summary reports it.
+struct SolveSummary {
+  double initial_cost = 0;  // Ceres cost (1/2 sum of rho(|r|^2)) before / after
+  double final_cost = 0;
+  int iterations = 0;       // successful + unsuccessful steps
+  bool converged = false;   // termination_type == CONVERGENCE
+  double robust_scale = 0;  // loss scale used; 0 = no robust loss in this solve
+  std::string message;      // Ceres' summary.message
+  double seconds = 0;       // summary.total_time_in_seconds
+};
+
+struct PrunedEdge {
+  int edge = 0;             // index into PoseGraph::edges
+  double residual = 0;      // whitened residual when it was removed
+  double rotation_deg = 0;  // |log(R_d)| then
+  double translation = 0;   // |t_d| then, scan units
+};
+
+struct RelaxResult {
+  std::vector<std::optional<Eigen::Isometry3d>> poses;  // scan -> fixed scan frame; empty when left out
+  std::vector<std::optional<Eigen::Isometry3d>> initial_poses;  // the start the solver was given
+  int fixed = 0;                                                // node held at identity
+  std::vector<int> disconnected;   // nodes outside the relaxed component (only with largest_component)
+  std::vector<PrunedEdge> pruned;  // in removal order
+  std::vector<int> used_edges;     // edges in the final solve
+  // Whitened residual per edge of the graph at the final poses; -1 for edges not in the final
+  // solve (pruned, or outside the relaxed piece).
+  std::vector<double> edge_residuals;
+  std::vector<SolveSummary> solves;  // every Ceres solve, in order
+  // Over all solves:
+  double initial_cost = 0;     // of the first solve
+  double final_cost = 0;       // of the last solve
+  int iterations = 0;          // summed
+  double seconds = 0;          // summed
+  std::string linear_solver;   // summary.linear_solver_type_used, e.g. "SPARSE_NORMAL_CHOLESKY"
+  std::string sparse_library;  // sparse library the solver ran with, e.g. "SUITE_SPARSE"
+  std::string message;         // last solve's Ceres message
+  bool converged = false;      // every solve converged
+  int threads_used = 1;        // Ceres evaluation threads (capped at 1, see relax())
+
+  std::string brief_report() const;  // one line for logs and the manifest
+};
+
+// Relaxes the graph. `initial` (scan -> world per node; any frame, re-expressed relative to the
+// fixed scan) is the start; empty = the maximum-weight spanning tree of the edges. Spanning-tree
+// edges are plain least squares, the other (loop-closure) edges get the robust loss. Throws
+// StageError on a bad fixed scan, a malformed graph, or a disconnected graph with
+// on_disconnected = fail. Identical results for any `threads`: Ceres' threaded evaluator sums
+// costs in scheduling order, so the solve currently uses at most one thread (threads_used).
+RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
+                  const std::vector<Eigen::Isometry3d>& initial = {}, int threads = 1);
+
+// Connected components of the graph's nodes, largest first (ties: the one with the smallest node).
+std::vector<std::vector<int>> connected_components(int node_count, const std::vector<RelaxEdge>& edges);
+
+}  // namespace s2m::relax
