@@ -34,6 +34,78 @@ void require(bool ok, const std::string& message) {
   if (!ok) throw StageError(kStage, message);
 }
 
+// Robust RMS of the distances of `queries` (points of `cloud`) to the tangent plane of their
+// nearest other point of the cloud; see ScanFeatures::plane_noise.
+double self_plane_noise(const PointCloud& cloud, const std::vector<Eigen::Vector3f>& queries, int threads) {
+  if (cloud.size() < 2 || queries.empty()) return 0;
+  const KdTree tree(cloud.points);
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(queries.data(), queries.size(), 2, &idx, &d2, threads);
+  std::vector<double> residual;
+  residual.reserve(queries.size());
+  for (size_t q = 0; q < queries.size(); ++q) {
+    const int j = idx[2 * q + 1];  // [0] is the query itself
+    if (j < 0) continue;
+    residual.push_back(std::fabs(cloud.normals[j].cast<double>().dot((queries[q] - cloud.points[j]).cast<double>())));
+  }
+  if (residual.empty()) return 0;
+  const auto mid = residual.begin() + residual.size() / 2;
+  std::nth_element(residual.begin(), mid, residual.end());
+  return 1.4826 * *mid;
+}
+
+// A transform checked on the source's verification points against the whole target.
+struct Verification {
+  int pairs = 0;          // verification points within the bound of the target, normals agreeing
+  double overlap = 0;     // pairs / verification points
+  double rmse = 0;        // of their point distances
+  double plane_rmse = 0;  // of their distances to the target's tangent planes
+  int tight = 0;          // pairs whose plane distance is within tight_bound
+  double plane_sigma = 0;  // robust spread of the plane distances: 1.4826 x median |d|
+};
+
+Verification verify_transform(const ScanFeatures& source, const PointCloud& target, const KdTree& tree,
+                              const Eigen::Isometry3d& transform, double max_distance, double normal_angle_deg,
+                              double tight_bound, int threads) {
+  Verification v;
+  const size_t n = source.verify_points.size();
+  if (n == 0) return v;
+  std::vector<Eigen::Vector3f> moved(n);
+  const Eigen::Isometry3f t = transform.cast<float>();
+  for (size_t i = 0; i < n; ++i) moved[i] = t * source.verify_points[i];
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(moved.data(), n, 1, &idx, &d2, threads);
+  const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * M_PI / 180.0);
+  const Eigen::Matrix3d r = transform.linear();
+  double sse = 0, plane_sse = 0;
+  std::vector<double> abs_plane;
+  abs_plane.reserve(n);
+  for (size_t i = 0; i < n; ++i) {
+    if (idx[i] < 0 || d2[i] > max_distance * max_distance) continue;
+    const Eigen::Vector3d nt = target.normals[idx[i]].cast<double>();
+    if ((r * source.verify_normals[i].cast<double>()).dot(nt) < cos_max) continue;
+    const double plane = nt.dot((moved[i] - target.points[idx[i]]).cast<double>());
+    ++v.pairs;
+    sse += d2[i];
+    plane_sse += plane * plane;
+    abs_plane.push_back(std::fabs(plane));
+    if (std::fabs(plane) <= tight_bound) ++v.tight;
+  }
+  if (!abs_plane.empty()) {
+    const auto mid = abs_plane.begin() + abs_plane.size() / 2;
+    std::nth_element(abs_plane.begin(), mid, abs_plane.end());
+    v.plane_sigma = 1.4826 * *mid;
+  }
+  v.overlap = static_cast<double>(v.pairs) / static_cast<double>(n);
+  if (v.pairs > 0) {
+    v.rmse = std::sqrt(sse / v.pairs);
+    v.plane_rmse = std::sqrt(plane_sse / v.pairs);
+  }
+  return v;
+}
+
 }  // namespace
 
 const char* align_method_name(AlignMethod method) {
@@ -86,17 +158,22 @@ const Schema<AlignOptions>& align_schema() {
              "multistart: start rotations (24 = the cube group, more = a Super-Fibonacci set)");
     s.option("overlap_distance", &O::overlap_distance, Range::Positive(),
              "overlap: a source keypoint overlaps when the target is within this (normals agreeing)");
+    s.option("verify_hypotheses", &O::verify_hypotheses, "", Range::Closed(1, 1000),
+             "fpfh: distinct RANSAC hypotheses polished and verified on the dense points (most tight residuals wins)");
     s.option("min_inliers", &O::min_inliers, "", Range::Closed(3, 100000000),
-             "accept: RANSAC inliers (multistart, given: overlapping keypoints) >= this");
+             "accept: descriptor matches agreeing with the final transform (multistart, given: overlapping "
+             "keypoints) >= this");
     s.option("min_overlap", &O::min_overlap, "fraction", Range::Closed(0, 1),
              "accept: share of source keypoints that overlap the target >= this");
     s.option("max_plane_rmse", &O::max_plane_rmse, Range::Positive(),
              "accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this");
+    s.option("max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(1),
+             "accept (fpfh, given): dense plane RMSE <= this x what the two scans' own noise leaves");
     s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
              "accept: a distinct runner-up transform has < this share of the best's inliers; 1 = off");
     s.option("all_pairs_up_to", &O::all_pairs_up_to, "scans", Range::AtLeast(2),
              "with at most this many scans every pair is tried; beyond, each scan is tried with its "
-             "neighbors_per_scan most similar scans (mean FPFH descriptor)");
+             "neighbors_per_scan scans sharing the most mutual FPFH matches with it");
     s.option("neighbors_per_scan", &O::neighbors_per_scan, "scans", Range::AtLeast(1),
              "candidate partners per scan when there are more than all_pairs_up_to scans");
     s.option("pairs", &O::pairs, "scan pairs always tried, e.g. [[bun000, chin]]");
@@ -125,6 +202,8 @@ void check_options(const AlignOptions& o) {
   require(o.refine_iterations >= 0, "refine_iterations: must be >= 0");
   require(o.multistart_rotations >= 24, "multistart_rotations: must be >= 24");
   require(o.min_inliers >= 3, "min_inliers: must be >= 3");
+  require(o.verify_hypotheses >= 1, "verify_hypotheses: must be >= 1");
+  require(o.max_noise_ratio >= 1 && std::isfinite(o.max_noise_ratio), "max_noise_ratio: must be >= 1");
   require(o.min_overlap >= 0 && o.min_overlap <= 1, "min_overlap: must be in [0, 1]");
   require(o.max_ambiguity > 0 && o.max_ambiguity <= 1, "max_ambiguity: must be in (0, 1]");
   // Both in the same kind of unit: the feature support must see beyond the keypoint spacing.
@@ -155,7 +234,7 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
   require(cloud.has_normals(), "the cloud has no normals (the preprocess stage estimates them)");
   const AlignLengths len = resolve_lengths(options, resolution);
   ScanFeatures f;
-  f.keypoint_indices = voxel_keypoints(cloud.points, len.keypoint_voxel);
+  f.keypoint_indices = intrinsic_voxel_keypoints(cloud.points, len.keypoint_voxel);
   for (int i : f.keypoint_indices) {
     f.keypoints.push_back(cloud.points[i]);
     f.keypoint_normals.push_back(cloud.normals[i]);
@@ -171,6 +250,12 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
       f.descriptors.push_back(d[k]);
     }
   }
+  const std::vector<int> verify = intrinsic_voxel_keypoints(cloud.points, resolution > 0 ? resolution : 0.0);
+  for (int i : verify) {
+    f.verify_points.push_back(cloud.points[i]);
+    f.verify_normals.push_back(cloud.normals[i]);
+  }
+  f.plane_noise = self_plane_noise(cloud, f.verify_points, threads);
   f.seconds = seconds_since(t0);
   return f;
 }
@@ -225,6 +310,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     ro.normal_angle_deg = options.normal_angle_deg;
     ro.max_iterations = options.max_iterations;
     ro.confidence = options.confidence;
+    ro.max_hypotheses = options.verify_hypotheses;
     ransac = ransac_registration(source.feature_points, source.feature_normals, target.feature_points,
                                  target.feature_normals, matches, ro, seed, threads);
     out.iterations = ransac.iterations;
@@ -248,31 +334,73 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     hypotheses.push_back(initial);
   }
 
-  // Polish the best hypothesis (fpfh, given) and measure its overlap. Only the best: a runner-up
-  // polished on a smooth surface slides into a local fit that keeps many loose inliers, so the
-  // uniqueness margin is taken from RANSAC's own (refit) counts instead.
   RefineOptions polish;
   polish.iterations = options.method == AlignMethod::kMultistart ? 0 : options.refine_iterations;
   polish.max_correspondence_distance = len.overlap_distance;
   polish.initial_distance = std::max(len.max_correspondence_distance, len.overlap_distance);
   polish.normal_angle_deg = options.normal_angle_deg;
   polish.convergence_distance = 1e-3 * len.overlap_distance;
-  const RefineResult best =
-      polish.iterations > 0
-          ? refine_icp(source.keypoints, source.keypoint_normals, target_cloud.points, target_cloud.normals,
-                       target_tree, hypotheses.front(), polish, threads)
-          : evaluate_alignment(source.keypoints, source.keypoint_normals, target_cloud.points,
-                               target_cloud.normals, target_tree, hypotheses.front(), len.overlap_distance,
-                               options.normal_angle_deg, threads);
-  out.transform = best.transform;
-  out.overlap = best.fitness;
-  out.overlap_points = best.pairs;
-  out.inlier_rmse = best.rmse;
-  out.plane_rmse = best.plane_rmse;
+  auto polished = [&](const Eigen::Isometry3d& start) {
+    return polish.iterations > 0
+               ? refine_icp(source.keypoints, source.keypoint_normals, target_cloud.points, target_cloud.normals,
+                            target_tree, start, polish, threads)
+               : evaluate_alignment(source.keypoints, source.keypoint_normals, target_cloud.points,
+                                    target_cloud.normals, target_tree, start, len.overlap_distance,
+                                    options.normal_angle_deg, threads);
+  };
+  // The residual a right alignment leaves: both scans' own noise (see ScanFeatures::plane_noise).
+  const double pair_noise = std::sqrt(0.5 * (source.plane_noise * source.plane_noise +
+                                             target.plane_noise * target.plane_noise));
+  out.expected_plane_rmse = pair_noise;
+  if (options.method != AlignMethod::kMultistart && !source.verify_points.empty()) {
+    // Every distinct RANSAC hypothesis (given: the one transform) is polished on the keypoints and
+    // verified on the dense points; the one with the most residuals at the noise level wins. A
+    // RANSAC winner by a few inliers is often a slid fit; the right answer among the runners-up
+    // fits tightly.
+    const double tight = 2.0 * (pair_noise > 0 ? pair_noise : 0.25 * len.overlap_distance);
+    int chosen = -1;
+    Verification chosen_v;
+    Eigen::Isometry3d chosen_t = Eigen::Isometry3d::Identity();
+    for (size_t h = 0; h < hypotheses.size(); ++h) {
+      const RefineResult r = polished(hypotheses[h]);
+      const Verification v = verify_transform(source, target_cloud, target_tree, r.transform, len.overlap_distance,
+                                              options.normal_angle_deg, tight, threads);
+      if (chosen < 0 || v.tight > chosen_v.tight) {
+        chosen = static_cast<int>(h);
+        chosen_v = v;
+        chosen_t = r.transform;
+      }
+    }
+    // A last few ICP iterations on the dense points (none when refine_iterations is 0), then the
+    // decision's numbers from them.
+    if (polish.iterations > 0) {
+      RefineOptions dense = polish;
+      dense.iterations = std::max(polish.iterations * 2 / 3, 3);
+      chosen_t = refine_icp(source.verify_points, source.verify_normals, target_cloud.points, target_cloud.normals,
+                            target_tree, chosen_t, dense, threads)
+                     .transform;
+    }
+    const Verification v = verify_transform(source, target_cloud, target_tree, chosen_t, len.overlap_distance,
+                                            options.normal_angle_deg, tight, threads);
+    out.transform = chosen_t;
+    out.overlap = v.overlap;
+    out.overlap_points = v.pairs;
+    out.inlier_rmse = v.rmse;
+    out.plane_rmse = v.plane_rmse;
+    out.plane_sigma = v.plane_sigma;
+    out.hypothesis = chosen;
+  } else {
+    const RefineResult best = polished(hypotheses.front());
+    out.transform = best.transform;
+    out.overlap = best.fitness;
+    out.overlap_points = best.pairs;
+    out.inlier_rmse = best.rmse;
+    out.plane_rmse = best.plane_rmse;
+  }
   if (options.method == AlignMethod::kFpfh) {
     if (ransac.hypotheses.size() > 1 && ransac.hypotheses[0].inliers > 0)
       out.ambiguity = static_cast<double>(ransac.hypotheses[1].inliers) / ransac.hypotheses[0].inliers;
-    // Inliers of the matches under the polished transform.
+    // Inliers of the matches under the final transform.
     const double max_d2 = len.max_correspondence_distance * len.max_correspondence_distance;
     double sse = 0;
     int count = 0;
@@ -290,7 +418,6 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   } else {
     out.inliers = out.overlap_points;
   }
-
   if (out.inliers < options.min_inliers)
     return finish("too few inliers (" + std::to_string(out.inliers) + " < " +
                   std::to_string(options.min_inliers) + ")");
@@ -299,6 +426,10 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
                   fmt("%.1f %%", 100.0 * options.min_overlap));
   if (out.plane_rmse > len.max_plane_rmse)
     return finish(fmt("plane RMSE %.4g > %.4g", out.plane_rmse, len.max_plane_rmse));
+  if (pair_noise > 0 && options.method != AlignMethod::kMultistart &&
+      out.plane_rmse > options.max_noise_ratio * pair_noise)
+    return finish(fmt("plane RMSE %.4g > ", out.plane_rmse) +
+                  fmt("%.3g x the scans' noise %.4g", options.max_noise_ratio, pair_noise));
   if (options.max_ambiguity < 1 && out.ambiguity >= options.max_ambiguity)
     return finish(
         fmt("ambiguous: a distinct transform has %.0f %% of the best's inliers (>= ", 100 * out.ambiguity) +

@@ -44,11 +44,25 @@ struct AlignOptions {
   int multistart_rotations = 64;  // multistart: start rotations (24 = the cube group)
   // Overlap: share of source keypoints within this of the target (normals agreeing) after the transform.
   Length overlap_distance = Length::Auto(1.0);
-  int min_inliers = 25;       // accept: RANSAC inliers (multistart/given: overlapping keypoints) >= this
+  // fpfh: the distinct RANSAC hypotheses (best first) polished and verified on the dense points;
+  // the one leaving the most residuals at the noise level wins.
+  int verify_hypotheses = 16;
+  // accept: matches within max_correspondence_distance under the final transform (multistart,
+  // given: overlapping keypoints) >= this. Only a floor: the verification on the dense points
+  // separates right from wrong (simulated blob ring: right pairs kept 2-93 inliers, wrong ones up
+  // to 21, so a count alone cannot); a floor of 6 flipped right pairs with 4-5 inliers when the
+  // scans were moved.
+  int min_inliers = 3;
   double min_overlap = 0.10;  // accept: overlap >= this share of the source keypoints
   // accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this.
   // A right alignment leaves about the scan noise; surfaces slid onto each other leave more.
   Length max_plane_rmse = Length::Auto(0.4);
+  // accept (fpfh, given): the dense plane RMSE <= this x the residual the two scans' own noise
+  // leaves (PairAlignment::expected_plane_rmse). Noise differs between data sets, so a multiple of
+  // the resolution alone cannot separate right from slid fits everywhere; measured on the
+  // simulated blob rings: right pairs 0.85-1.4, wrong ones >= 3.1; Stanford bunny: right pairs
+  // 1.8-2.4 (real scans also differ by calibration, not noise alone), wrong ones >= 3.2.
+  double max_noise_ratio = 2.7;
   // Accept only when the best distinct runner-up transform has less than this share of the best's
   // RANSAC inliers (fpfh; multistart: of its fitness). A symmetric or repetitive pair has two
   // near-equal answers. 1 = off, the default: with a few dozen inliers the ratio is noise (right
@@ -56,7 +70,8 @@ struct AlignOptions {
   double max_ambiguity = 1.0;
   // Candidate pairs (the stage, not align_scans, applies these):
   int all_pairs_up_to = 40;     // with at most this many scans every pair is tried
-  int neighbors_per_scan = 8;   // beyond it: each scan is tried with its most similar scans (mean FPFH)
+  // beyond it: each scan is tried with the scans sharing the most mutual FPFH matches with it
+  int neighbors_per_scan = 8;
   std::vector<std::pair<std::string, std::string>> pairs;          // always tried (scan names)
   std::vector<std::pair<std::string, std::string>> exclude_pairs;  // never tried
 };
@@ -87,11 +102,22 @@ struct ScanFeatures {
   std::vector<Eigen::Vector3f> feature_points;
   std::vector<Eigen::Vector3f> feature_normals;
   std::vector<FpfhDescriptor> descriptors;
+  // The verification sample: points on an intrinsic grid of edge `resolution` (about every
+  // preprocessed point), with normals. A pair's transform is checked on these, not on the
+  // sparser keypoints, so the decision rests on many residuals.
+  std::vector<Eigen::Vector3f> verify_points;
+  std::vector<Eigen::Vector3f> verify_normals;
+  // The scan's own plane residual: RMS over its verification points of the distance to the
+  // tangent plane of the nearest other point of the scan (robust: 1.4826 x median |d|). It
+  // measures the scan's noise the way a pair's plane RMSE does, so a right alignment of scans a
+  // and b leaves a plane RMSE of about sqrt((self_a^2 + self_b^2) / 2).
+  double plane_noise = 0;
   double seconds = 0;  // wall time (metrics only)
 };
 
-// Keypoints (and, for method fpfh, their FPFH over the whole cloud). Throws StageError when the
-// cloud lacks normals.
+// Keypoints on a grid attached to the cloud (so the same points whatever frame the scan comes
+// in), for method fpfh their FPFH over the whole cloud, the verification points and the scan's
+// own plane noise. Throws StageError when the cloud lacks normals.
 ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
                                    int threads);
 
@@ -107,8 +133,11 @@ struct PairAlignment {
   int overlap_points = 0;          // how many
   double inlier_rmse = 0;          // RMSE of those distances, scan units
   double plane_rmse = 0;           // RMSE of their distances to the target's tangent planes, scan units
+  double plane_sigma = 0;          // robust spread of those distances (1.4826 x median), scan units
   double ambiguity = 0;  // runner-up / best inliers (multistart: fitness); 0 = no distinct runner-up
   int iterations = 0;    // RANSAC samples or multistart starts
+  double expected_plane_rmse = 0;  // what the two scans' own noise leaves (ScanFeatures::plane_noise)
+  int hypothesis = 0;              // which RANSAC hypothesis (best first) won the verification
   double seconds = 0;    // wall time of the pair (metrics only)
 
   std::string brief() const;  // one line for logs and `status`

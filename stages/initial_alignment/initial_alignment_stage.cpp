@@ -9,6 +9,7 @@
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
+#include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace s2m {
@@ -17,17 +18,27 @@ namespace {
 
 constexpr const char* kName = "initial_alignment";
 
-// Mean of a scan's valid descriptors: a cheap global signature for picking likely partners.
-std::vector<double> mean_descriptor(const ScanFeatures& f) {
-  std::vector<double> mean(kFpfhDims, 0.0);
-  size_t n = 0;
-  for (const auto& d : f.descriptors) {
-    if (!fpfh_valid(d)) continue;
-    for (int k = 0; k < kFpfhDims; ++k) mean[k] += d[k];
-    ++n;
-  }
-  for (double& m : mean) m /= std::max<size_t>(n, 1);
-  return mean;
+// At most this many descriptors per scan take part in the retrieval score: every k-th one, so
+// scoring all pairs stays cheap with hundreds of scans.
+constexpr size_t kRetrievalDescriptors = 600;
+
+std::vector<FpfhDescriptor> retrieval_sample(const ScanFeatures& f) {
+  const size_t n = f.descriptors.size();
+  const size_t step = std::max<size_t>(1, (n + kRetrievalDescriptors - 1) / kRetrievalDescriptors);
+  std::vector<FpfhDescriptor> out;
+  for (size_t i = 0; i < n; i += step) out.push_back(f.descriptors[i]);
+  return out;
+}
+
+// How alike two scans' local surfaces are: mutual nearest-neighbour descriptor matches between
+// their samples, as a share of the smaller sample. A shared surface patch gives many mutual
+// matches; a mean descriptor averages the overlap away. On the simulated blob ring with 4
+// neighbours per scan: 14 of 21 overlapping pairs found (mean descriptor: 13; a ratio test 0.8 or
+// every descriptor instead of 600: no better) -- smooth shapes have weakly distinctive FPFH.
+double retrieval_score(const std::vector<FpfhDescriptor>& a, const std::vector<FpfhDescriptor>& b) {
+  if (a.empty() || b.empty()) return 0;
+  const auto matches = match_features(a, b, MatchOptions{true, 1.0}, 1);
+  return static_cast<double>(matches.size()) / static_cast<double>(std::min(a.size(), b.size()));
 }
 
 int index_of(const std::vector<std::string>& names, const std::string& name) {
@@ -103,16 +114,16 @@ std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>&
     for (int s = 1; s < n; ++s)
       for (int t = 0; t < s; ++t) chosen.insert({s, t});
   } else {
-    std::vector<std::vector<double>> mean(n);
-    for (int i = 0; i < n; ++i) mean[i] = mean_descriptor(features[i]);
+    std::vector<std::vector<FpfhDescriptor>> sample(n);
+    for (int i = 0; i < n; ++i) sample[i] = retrieval_sample(features[i]);
+    // The score is symmetric: one matching per unordered pair, into a pre-sized slot.
+    std::vector<double> score(static_cast<size_t>(n) * n, 0.0);
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < i; ++j) score[i * n + j] = score[j * n + i] = retrieval_score(sample[i], sample[j]);
     for (int i = 0; i < n; ++i) {
-      std::vector<std::pair<double, int>> by_distance;
-      for (int j = 0; j < n; ++j) {
-        if (j == i) continue;
-        double d = 0;
-        for (int k = 0; k < kFpfhDims; ++k) d += (mean[i][k] - mean[j][k]) * (mean[i][k] - mean[j][k]);
-        by_distance.emplace_back(d, j);
-      }
+      std::vector<std::pair<double, int>> by_distance;  // (-score, scan): best first, lower index on ties
+      for (int j = 0; j < n; ++j)
+        if (j != i) by_distance.emplace_back(-score[i * n + j], j);
       std::sort(by_distance.begin(), by_distance.end());
       const int k = std::min<int>(options.neighbors_per_scan, static_cast<int>(by_distance.size()));
       for (int m = 0; m < k; ++m) chosen.insert(ordered(i, by_distance[m].second));

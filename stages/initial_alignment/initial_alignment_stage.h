@@ -33,8 +33,8 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
                                  const CancelToken* cancel = nullptr, const ProgressSink* progress = nullptr);
 
 // Candidate pairs (source index, target index), source > target, in a fixed order: every pair
-// when the scans are few, else each scan with its `neighbors_per_scan` nearest scans by the
-// distance of their mean descriptors; then the options' `pairs` are added and `exclude_pairs`
+// when the scans are few, else each scan with the `neighbors_per_scan` scans sharing the most
+// mutual nearest-neighbour FPFH matches with it (between samples of <= 600 descriptors); then the options' `pairs` are added and `exclude_pairs`
 // removed. Throws StageError for a pair naming an unknown scan.
 std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
                                                  const std::vector<ScanFeatures>& features,

@@ -2,6 +2,8 @@
 // first of each voxel.
 #include "stages/initial_alignment/keypoints.h"
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -45,6 +47,24 @@ std::vector<int> voxel_keypoints(const std::vector<Eigen::Vector3f>& points, dou
   }
   std::sort(out.begin(), out.end());
   return out;
+}
+
+std::vector<int> intrinsic_voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size) {
+  if (voxel_size <= 0 || points.size() < 3) return voxel_keypoints(points, voxel_size);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : points) centroid += p.cast<double>();
+  centroid /= static_cast<double>(points.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) {
+    const Eigen::Vector3d d = p.cast<double>() - centroid;
+    cov += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  const Eigen::Matrix3d axes = eig.eigenvectors();  // columns, ascending eigenvalue
+  std::vector<Eigen::Vector3f> local(points.size());
+  for (size_t i = 0; i < points.size(); ++i)
+    local[i] = (axes.transpose() * (points[i].cast<double>() - centroid)).cast<float>();
+  return voxel_keypoints(local, voxel_size);
 }
 
 }  // namespace s2m

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <random>
 
 #include "pipeline/core/errors.h"
 #include "tests/stages/initial_alignment/align_test_data.h"
@@ -109,6 +110,47 @@ TEST(AlignPair, CloudsWithoutNormalsAreAStageError) {
   bare.points = test::blob_views().clouds[0].points;
   EXPECT_THROW(align_pair(bare, test::blob_views().clouds[1], AlignOptions{}, resolution(), 1, 1),
                StageError);
+}
+
+TEST(AlignFeatures, PlaneNoiseOfANoisyPlaneIsSqrtTwoSigma) {
+  // Random points on z = 0 (density 1) with Gaussian z-noise sigma << spacing and exact normals
+  // (0, 0, 1): the distance of a point to its nearest neighbour's tangent plane is z_p - z_q ~
+  // N(0, 2 sigma^2), so the robust spread is sqrt(2) sigma. (On an exact grid the nearest of four
+  // equidistant neighbours is the one closest in z, which biases the estimate low; range images
+  // are nearly such grids, so pairs are compared with a ratio tuned on real and simulated scans.)
+  const double sigma = 0.05;
+  std::mt19937_64 rng(4);
+  std::normal_distribution<float> g(0.0f, static_cast<float>(sigma));
+  std::uniform_real_distribution<float> u(0.0f, 120.0f);
+  PointCloud c;
+  for (int i = 0; i < 14400; ++i) {
+    c.points.emplace_back(u(rng), u(rng), g(rng));
+    c.normals.emplace_back(0.0f, 0.0f, 1.0f);
+  }
+  AlignOptions o;
+  o.method = AlignMethod::kMultistart;  // no descriptors needed
+  const ScanFeatures f = compute_scan_features(c, o, 1.0, 2);
+  EXPECT_GT(f.verify_points.size(), c.size() / 3);  // about one per resolution cell
+  EXPECT_NEAR(f.plane_noise, std::sqrt(2.0) * sigma, 0.05 * std::sqrt(2.0) * sigma);
+}
+
+TEST(AlignPair, RightPairsLeaveAboutTheScansNoiseWrongOnesFarMore) {
+  const Pair right = make_pair(0, 1);
+  const PairAlignment a = align_pair(right.source, *right.target, AlignOptions{}, resolution(), 1, 2);
+  ASSERT_TRUE(a.accepted) << a.reason;
+  EXPECT_GT(a.expected_plane_rmse, 0);
+  EXPECT_LT(a.plane_rmse, 1.5 * a.expected_plane_rmse);
+  // Views 180 degrees apart: whatever transform wins, a noise ratio of 1 (right pairs ~1) rejects
+  // it for its residual or an earlier criterion.
+  const Pair wrong = make_pair(0, 3);
+  AlignOptions o;
+  o.min_inliers = 3;
+  o.min_overlap = 0;
+  const PairAlignment w = align_pair(wrong.source, *wrong.target, o, resolution(), 1, 2);
+  EXPECT_FALSE(w.accepted);
+  if (w.reason.rfind("plane RMSE", 0) == 0) {
+    EXPECT_GT(w.plane_rmse, AlignOptions{}.max_noise_ratio * w.expected_plane_rmse);
+  }
 }
 
 TEST(AlignFeatures, TimingsOfFeaturesAndRansac) {
