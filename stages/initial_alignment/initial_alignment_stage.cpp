@@ -55,10 +55,7 @@ class InitialAlignmentStage : public Stage {
   const SectionSchema& schema() const override { return align_schema(); }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> in;
-    for (const auto& s : project.scans) in.push_back(preprocessed_cloud_path(ws, s.name));
-    in.push_back(preprocess_summary_path(ws));
-    return in;
+    return preprocess_outputs(project, ws);
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
@@ -72,12 +69,11 @@ class InitialAlignmentStage : public Stage {
     const double resolution = read_preprocess_resolution(ws);
     std::vector<std::string> names;
     std::vector<std::optional<Eigen::Isometry3d>> initial;
-    std::vector<PointCloud> clouds;
     for (const auto& s : project.scans) {
       names.push_back(s.name);
       initial.push_back(s.initial_pose);
-      clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, s.name)));
     }
+    const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
     PairSetAlignment result = align_all_pairs(clouds, names, initial, options, resolution, project.seed, ctx.threads,
                                               ctx.cancel, ctx.progress);
     PairsFile out;

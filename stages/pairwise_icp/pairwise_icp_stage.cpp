@@ -61,11 +61,8 @@ class PairwiseIcpStage : public Stage {
     const double resolution = read_preprocess_resolution(ws);
     const PairsFile initial = read_pairs(ws.file(kInitialStage, "pairs.yaml"));
     std::vector<std::string> names;
-    std::vector<PointCloud> clouds;
-    for (const auto& s : project.scans) {
-      names.push_back(s.name);
-      clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, s.name)));
-    }
+    for (const auto& s : project.scans) names.push_back(s.name);
+    const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
     PairSetRefinement r =
         refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
     PairsFile out;

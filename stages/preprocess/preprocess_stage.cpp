@@ -221,6 +221,13 @@ std::vector<std::string> preprocess_outputs(const Project& project, const Worksp
   return out;
 }
 
+std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const Workspace& ws) {
+  std::vector<PointCloud> clouds;
+  clouds.reserve(project.scans.size());
+  for (const auto& scan : project.scans) clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, scan.name)));
+  return clouds;
+}
+
 double read_preprocess_resolution(const Workspace& ws) {
   const std::string path = preprocess_summary_path(ws);
   double resolution = 0;

@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/core/point_cloud.h"
 #include "pipeline/stage/stage.h"
 
 namespace s2m {
@@ -17,6 +18,8 @@ std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan
 std::string preprocess_summary_path(const Workspace& ws);
 // Every preprocessed cloud of the project and the summary: the inputs of a stage that reads them all.
 std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws);
+// Every preprocessed cloud of the project, in scan order. Throws IoError for a missing file.
+std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const Workspace& ws);
 // The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
 double read_preprocess_resolution(const Workspace& ws);
 
