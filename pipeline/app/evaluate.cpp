@@ -142,16 +142,7 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
     if (have_clouds) {
       const size_t si_index = si - names.begin(), ti_index = ti - names.begin();
       if (!trees[ti_index]) trees[ti_index] = std::make_unique<KdTree>(clouds[ti_index].points);
-      const Eigen::Isometry3f tf = t.cast<float>();
-      std::vector<Eigen::Vector3f> moved;
-      moved.reserve(clouds[si_index].size());
-      for (const auto& q : clouds[si_index].points) moved.push_back(tf * q);
-      std::vector<int> idx;
-      std::vector<float> d2;
-      trees[ti_index]->knn(moved.data(), moved.size(), 1, &idx, &d2, 0);
-      const float limit = static_cast<float>(4.0 * ev.resolution * ev.resolution);
-      const size_t inside = std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; });
-      e.true_overlap = moved.empty() ? 0.0 : static_cast<double>(inside) / static_cast<double>(moved.size());
+      e.true_overlap = share_within(clouds[si_index].points, t, *trees[ti_index], 2.0 * ev.resolution, 0);
     }
     if (e.accepted) {
       rot.push_back(e.rotation_deg);

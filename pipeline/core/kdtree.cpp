@@ -70,6 +70,20 @@ void KdTree::radius(const Eigen::Vector3f& query, float radius, std::vector<int>
   *squared_distances = std::move(dst[0]);
 }
 
+double share_within(const std::vector<Eigen::Vector3f>& points, const Eigen::Isometry3d& transform,
+                    const KdTree& tree, double distance, int threads) {
+  if (points.empty()) return 0.0;
+  std::vector<Eigen::Vector3f> moved(points.size());
+  const Eigen::Isometry3f t = transform.cast<float>();
+  for (size_t i = 0; i < points.size(); ++i) moved[i] = t * points[i];
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(moved.data(), moved.size(), 1, &idx, &d2, threads);
+  const float limit = static_cast<float>(distance * distance);
+  const size_t inside = std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; });
+  return static_cast<double>(inside) / static_cast<double>(points.size());
+}
+
 double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_samples, int threads) {
   if (points.size() < 2) return 0.0;
   const size_t n = points.size();

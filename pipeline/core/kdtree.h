@@ -3,6 +3,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <memory>
 #include <vector>
 
@@ -36,6 +37,11 @@ class KdTree {
   std::unique_ptr<Impl> impl_;
   size_t size_ = 0;
 };
+
+// Share of `points`, moved by `transform`, whose nearest neighbour in `tree` is within `distance`
+// (0 for no points): the overlap of one scan with another under a candidate pose.
+double share_within(const std::vector<Eigen::Vector3f>& points, const Eigen::Isometry3d& transform,
+                    const KdTree& tree, double distance, int threads = 1);
 
 // Median distance from each point to its nearest other point; the project's unit of "auto"
 // lengths. Uses at most `max_samples` evenly spaced points (0 = all). 0 for fewer than 2 points.

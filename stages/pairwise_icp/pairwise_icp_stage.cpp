@@ -24,21 +24,6 @@ std::string percent(double share) {
   return buf;
 }
 
-// Share of source points within `distance` of the target under `transform`.
-double overlap_share(const PointCloud& source, const KdTree& target_tree, const Eigen::Isometry3d& transform,
-                     double distance, int threads) {
-  if (source.empty()) return 0.0;
-  std::vector<Eigen::Vector3f> moved(source.size());
-  const Eigen::Isometry3f t = transform.cast<float>();
-  for (size_t i = 0; i < source.size(); ++i) moved[i] = t * source.points[i];
-  std::vector<int> idx;
-  std::vector<float> d2;
-  target_tree.knn(moved.data(), moved.size(), 1, &idx, &d2, threads);
-  const float limit = static_cast<float>(distance * distance);
-  const size_t inside = std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; });
-  return static_cast<double>(inside) / static_cast<double>(source.size());
-}
-
 class PairwiseIcpStage : public Stage {
  public:
   const std::string& name() const override { return name_; }
@@ -135,7 +120,7 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     p.information = r.information;
     p.has_information = true;
     for (const auto& it : r.trace) p.error_trace.push_back(std::sqrt(std::max(0.0, it.mse)));
-    p.overlap = overlap_share(clouds[s], *trees[t], r.transform, overlap_distance, threads);
+    p.overlap = share_within(clouds[s].points, r.transform, *trees[t], overlap_distance, threads);
     if (r.termination == icp::TerminationReason::kTooFewCorrespondences) {
       p.reason = "ICP found too few correspondences";
     } else if (p.overlap < options.min_overlap) {
