@@ -20,23 +20,21 @@ namespace s2m {
 
 namespace {
 
-std::string stem(const std::string& file) { return fs::path(file).stem().string(); }
+std::vector<std::string> scan_paths(const Project& project) {
+  std::vector<std::string> paths;
+  for (const auto& s : project.scans) paths.push_back(s.path);
+  return paths;
+}
+
+std::vector<std::string> scan_names(const Project& project) {
+  std::vector<std::string> names;
+  for (const auto& s : project.scans) names.push_back(s.name);
+  return names;
+}
 
 // Ground-truth pose of each scan, matched by file name (with or without extension) or scan name.
 std::vector<std::optional<Eigen::Isometry3d>> ground_truth(const Project& project) {
-  const ConfFile conf = read_conf(project.ground_truth_file);
-  std::vector<std::optional<Eigen::Isometry3d>> poses(project.scans.size());
-  for (size_t i = 0; i < project.scans.size(); ++i) {
-    const std::string file = fs::path(project.scans[i].path).filename().string();
-    for (const ConfEntry& e : conf.entries) {
-      const std::string entry = fs::path(e.file).filename().string();
-      if (entry == file || stem(entry) == stem(file) || stem(entry) == project.scans[i].name) {
-        poses[i] = e.pose;
-        break;
-      }
-    }
-  }
-  return poses;
+  return match_conf_poses(read_conf(project.ground_truth_file), scan_paths(project), scan_names(project));
 }
 
 ErrorStats stats(std::vector<double> v) {
@@ -71,8 +69,7 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
   const PairsFile pairs = read_pairs(ev.pairs_from);
   ev.resolution = pairs.resolution;
 
-  std::vector<std::string> names;
-  for (const auto& s : project.scans) names.push_back(s.name);
+  const std::vector<std::string> names = scan_names(project);
   const auto truth = ground_truth(project);
   for (size_t i = 0; i < names.size(); ++i) {
     if (!truth[i]) throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " + names[i]);
@@ -83,12 +80,7 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
   const std::string global = ws.file("global_relaxation", "poses.conf");
   if (file_exists(global)) {
     ev.poses_from = global;
-    const ConfFile conf = read_conf(global);
-    estimate.assign(names.size(), std::nullopt);
-    for (const ConfEntry& e : conf.entries) {
-      const auto it = std::find(names.begin(), names.end(), stem(e.file));
-      if (it != names.end()) estimate[it - names.begin()] = e.pose;
-    }
+    estimate = match_conf_poses(read_conf(global), scan_paths(project), names);
   } else {
     ev.poses_from = ev.pairs_from + " (spanning tree of the accepted pairs)";
     estimate = spanning_tree_poses(static_cast<int>(names.size()), edges_from_pairs(pairs.pairs, names), 0).poses;

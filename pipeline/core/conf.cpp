@@ -4,6 +4,7 @@
 
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <string_view>
 
 #include "pipeline/core/errors.h"
@@ -133,6 +134,24 @@ void write_conf(const std::string& path, const ConfFile& conf) {
     append_pose(&out, e.pose);
   }
   atomic_write_text(path, out);
+}
+
+std::vector<std::optional<Eigen::Isometry3d>> match_conf_poses(const ConfFile& conf,
+                                                               const std::vector<std::string>& scan_paths,
+                                                               const std::vector<std::string>& scan_names) {
+  namespace fs = std::filesystem;
+  std::vector<std::optional<Eigen::Isometry3d>> poses(scan_paths.size());
+  for (size_t i = 0; i < scan_paths.size(); ++i) {
+    const fs::path file = fs::path(scan_paths[i]).filename();
+    for (const ConfEntry& e : conf.entries) {
+      const fs::path entry = fs::path(e.file).filename();
+      if (entry == file || entry.stem() == file.stem() || entry.stem().string() == scan_names[i]) {
+        poses[i] = e.pose;
+        break;
+      }
+    }
+  }
+  return poses;
 }
 
 }  // namespace s2m

@@ -28,4 +28,11 @@ ConfFile read_conf(const std::string& path);
 // Writes atomically, full double precision.
 void write_conf(const std::string& path, const ConfFile& conf);
 
+// The pose of each scan (by its file path and its name) in a .conf, or nullopt when the .conf has
+// none. An entry matches a scan when its file name equals the scan's file name, or the two agree
+// without extension, or the entry's name without extension is the scan's name.
+std::vector<std::optional<Eigen::Isometry3d>> match_conf_poses(const ConfFile& conf,
+                                                               const std::vector<std::string>& scan_paths,
+                                                               const std::vector<std::string>& scan_names);
+
 }  // namespace s2m

@@ -138,6 +138,20 @@ TEST(Conf, RoundTripIsExact) {
   EXPECT_EQ(read_text_file(dir + "/one.conf"), "bmesh x.ply 0.5 0 -2 0 0 0 1\n");
 }
 
+TEST(Conf, MatchesPosesToScansByFileNameStemOrScanName) {
+  ConfFile conf;
+  const auto pose = [](double x) { return Eigen::Isometry3d(Eigen::Translation3d(x, 0, 0)); };
+  conf.entries = {{"bun000.ply", pose(1)}, {"sub/top2.ply", pose(2)}, {"ear_back", pose(3)}, {"other.ply", pose(4)}};
+  const auto poses = match_conf_poses(conf, {"/d/bun000.ply", "/d/top2.xyz", "/d/scan_7.pcd", "/d/missing.ply"},
+                                      {"bun000", "top2", "ear_back", "missing"});
+  ASSERT_EQ(poses.size(), 4u);
+  ASSERT_TRUE(poses[0] && poses[1] && poses[2]);
+  EXPECT_EQ(poses[0]->translation().x(), 1);  // same file name
+  EXPECT_EQ(poses[1]->translation().x(), 2);  // same name without extension, folder ignored
+  EXPECT_EQ(poses[2]->translation().x(), 3);  // entry names the scan
+  EXPECT_FALSE(poses[3].has_value());
+}
+
 TEST(Conf, MalformedLines) {
   const std::string dir = test::scratch_dir("conf_bad");
   write_file(dir + "/a.conf", "bmesh a.ply 0 0 0 0 0 0 1\nbmesh b.ply 0 0 0 0 0 1\n");
