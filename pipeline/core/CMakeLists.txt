@@ -12,3 +12,11 @@ add_library(s2m_core
 )
 target_include_directories(s2m_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
 target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX yaml-cpp PRIVATE FLANN::FLANN OpenSSL::Crypto)
+
+# Triangle meshes: files through OpenMesh, hygiene checks, distances to points (CGAL AABB tree).
+add_library(s2m_mesh
+  mesh_check.cpp
+  mesh_io.cpp
+  mesh_metrics.cpp
+)
+target_link_libraries(s2m_mesh PUBLIC s2m_core PRIVATE OpenMeshCore CGAL::CGAL)

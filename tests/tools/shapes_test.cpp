@@ -1,5 +1,6 @@
 // Tests of the analytic shapes: distance and normal functions at hand-computed points, the
-// tessellation's sag bound, watertightness and volume, the blob's lack of symmetry, read_mesh.
+// tessellation's sag bound, watertightness and volume, the blob's lack of symmetry, and reading
+// the meshes the simulator scans (core read_mesh).
 #include "tools/simulator/shapes.h"
 
 #include <gtest/gtest.h>
@@ -12,6 +13,7 @@
 #include <random>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/mesh_io.h"
 #include "tests/test_support.h"
 
 namespace s2m {
@@ -359,11 +361,6 @@ TEST(ReadMeshTest, ErrorsNameTheFile) {
     bad << "this is not a mesh\n";
   }
   expect_io_error(dir + "/garbage.off");
-  {
-    std::ofstream pts(dir + "/points.off");  // valid OFF, but a point set
-    pts << "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n";
-  }
-  expect_io_error(dir + "/points.off");
   {
     std::ofstream stl(dir + "/mesh.xyz");
     stl << "0 0 0\n";

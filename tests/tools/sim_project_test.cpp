@@ -5,6 +5,7 @@
 #include <filesystem>
 
 #include "pipeline/core/conf.h"
+#include "pipeline/core/mesh_io.h"
 #include "pipeline/core/scan_io.h"
 #include "tests/test_support.h"
 #include "tools/simulator/simulator.h"

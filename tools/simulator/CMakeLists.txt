@@ -1,11 +1,10 @@
 # The virtual range scanner: a library the tests use, and the scan2mesh-sim command.
 add_library(s2m_sim
-  mesh_io.cpp
   shapes.cpp
   sim_project.cpp
   simulator.cpp
 )
-target_link_libraries(s2m_sim PUBLIC s2m_core PRIVATE CGAL::CGAL OpenMeshCore)
+target_link_libraries(s2m_sim PUBLIC s2m_core s2m_mesh PRIVATE CGAL::CGAL)
 
 add_executable(scan2mesh-sim scan2mesh_sim.cpp)
 target_link_libraries(scan2mesh-sim PRIVATE s2m_sim CLI11::CLI11)

@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/mesh_io.h"
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
 
@@ -96,6 +97,7 @@ int run(int argc, char** argv) {
       what = shape_text;
     } else {
       mesh = s2m::read_mesh(mesh_path);
+      if (mesh.faces.empty()) throw s2m::IoError(mesh_path, "the file holds no faces (a mesh is needed to scan)");
       if (size > 0) rescale(&mesh, size);
       what = std::filesystem::path(mesh_path).stem().string();
     }

@@ -140,11 +140,11 @@ TriangleMesh cube_lattice_mesh(const std::array<std::vector<double>, 3>& coords,
           };
           const int v00 = at(0, 0), v10 = at(1, 0), v11 = at(1, 1), v01 = at(0, 1);
           if (side == 1) {  // outward = +a: counter-clockwise in (b, c)
-            mesh.faces.emplace_back(v00, v10, v11);
-            mesh.faces.emplace_back(v00, v11, v01);
+            mesh.faces.push_back({v00, v10, v11});
+            mesh.faces.push_back({v00, v11, v01});
           } else {
-            mesh.faces.emplace_back(v00, v11, v10);
-            mesh.faces.emplace_back(v00, v01, v11);
+            mesh.faces.push_back({v00, v11, v10});
+            mesh.faces.push_back({v00, v01, v11});
           }
         }
       }
@@ -191,8 +191,8 @@ TriangleMesh torus_mesh(double big_r, double small_r, int nu, int nv) {
   for (int i = 0; i < nu; ++i) {
     for (int j = 0; j < nv; ++j) {
       // dp/du x dp/dv points outward, so (u, v)-counter-clockwise quads face out.
-      mesh.faces.emplace_back(id(i, j), id(i + 1, j), id(i + 1, j + 1));
-      mesh.faces.emplace_back(id(i, j), id(i + 1, j + 1), id(i, j + 1));
+      mesh.faces.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      mesh.faces.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
     }
   }
   return mesh;
@@ -430,7 +430,7 @@ double measure_sag(const TriangleMesh& mesh, Shape shape, const ShapeParams& par
   std::vector<double> worst(mesh.faces.size(), 0.0);
 #pragma omp parallel for schedule(static)
   for (int64_t f = 0; f < count; ++f) {
-    const Eigen::Vector3i& t = mesh.faces[f];
+    const auto& t = mesh.faces[f];
     double w = 0;
     for (const auto& b : kBary) {
       const Eigen::Vector3d x =

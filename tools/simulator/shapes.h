@@ -7,13 +7,9 @@
 #include <string>
 #include <vector>
 
-namespace s2m {
+#include "pipeline/core/mesh.h"  // TriangleMesh: faces counter-clockwise seen from outside
 
-// An indexed triangle mesh; faces are counter-clockwise seen from outside (outward normals).
-struct TriangleMesh {
-  std::vector<Eigen::Vector3d> vertices;
-  std::vector<Eigen::Vector3i> faces;
-};
+namespace s2m {
 
 // Every analytic shape is centred at the origin of its own (object = world) frame.
 enum class Shape {
@@ -84,10 +80,6 @@ Eigen::Vector3d shape_true_normal(Shape shape, const ShapeParams& params, const 
 // smooth convex-ish patches used here the worst point of a triangle is among these samples
 // (for a sphere it is the circumcentre, the hypotenuse midpoint of the near-right triangles).
 double measure_sag(const TriangleMesh& mesh, Shape shape, const ShapeParams& params);
-
-// Reads a triangle mesh (PLY, OBJ or OFF, by extension) with OpenMesh; polygons are split into
-// triangles. Throws IoError naming the file when it is missing, unreadable or has no faces.
-TriangleMesh read_mesh(const std::string& path);
 
 // Axis-aligned bounding box of the vertices (min, max); throws std::invalid_argument when empty.
 void mesh_bounds(const TriangleMesh& mesh, Eigen::Vector3d* min, Eigen::Vector3d* max);

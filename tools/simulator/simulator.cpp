@@ -63,8 +63,8 @@ struct RayCaster {
     triangles.reserve(mesh.faces.size());
     normals.reserve(mesh.faces.size());
     const int nv = static_cast<int>(mesh.vertices.size());
-    for (const Eigen::Vector3i& f : mesh.faces) {
-      if (f.minCoeff() < 0 || f.maxCoeff() >= nv) throw std::invalid_argument("mesh face index out of range");
+    for (const auto& f : mesh.faces) {
+      if (*std::min_element(f.begin(), f.end()) < 0 || *std::max_element(f.begin(), f.end()) >= nv) throw std::invalid_argument("mesh face index out of range");
       const Eigen::Vector3d& a = mesh.vertices[f[0]];
       const Eigen::Vector3d& b = mesh.vertices[f[1]];
       const Eigen::Vector3d& c = mesh.vertices[f[2]];

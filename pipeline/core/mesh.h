@@ -1,0 +1,22 @@
+// The in-memory triangle mesh every surface-side stage passes around: shared vertices, optional
+// per-vertex normals, and faces as vertex index triples (counter-clockwise seen from outside).
+#pragma once
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <vector>
+
+namespace s2m {
+
+struct TriangleMesh {
+  std::vector<Eigen::Vector3d> vertices;
+  std::vector<Eigen::Vector3d> normals;        // empty, or one unit normal per vertex
+  std::vector<std::array<int32_t, 3>> faces;   // indices into vertices
+
+  size_t vertex_count() const { return vertices.size(); }
+  size_t face_count() const { return faces.size(); }
+  bool has_normals() const { return !normals.empty() && normals.size() == vertices.size(); }
+};
+
+}  // namespace s2m

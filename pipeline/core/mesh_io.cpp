@@ -1,0 +1,384 @@
+// Mesh files through OpenMesh's reader and writer modules. Our TriangleMesh is handed to them as a
+// plain polygon soup (own exporter/importer), so a non-manifold mesh is written and read back
+// exactly as it is: OpenMesh's halfedge mesh would split or drop faces it cannot connect.
+#include "pipeline/core/mesh_io.h"
+
+#include <OpenMesh/Core/IO/IOManager.hh>
+#include <OpenMesh/Core/IO/exporter/BaseExporter.hh>
+#include <OpenMesh/Core/IO/importer/BaseImporter.hh>
+#include <OpenMesh/Core/IO/reader/OBJReader.hh>
+#include <OpenMesh/Core/IO/reader/OFFReader.hh>
+#include <OpenMesh/Core/IO/reader/PLYReader.hh>
+#include <OpenMesh/Core/IO/reader/STLReader.hh>
+#include <OpenMesh/Core/IO/writer/OBJWriter.hh>
+#include <OpenMesh/Core/IO/writer/OFFWriter.hh>
+#include <OpenMesh/Core/IO/writer/PLYWriter.hh>
+#include <OpenMesh/Core/IO/writer/STLWriter.hh>
+#include <OpenMesh/Core/System/omstream.hh>
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cctype>
+#include <filesystem>
+#include <iostream>
+#include <limits>
+#include <mutex>
+#include <sstream>
+
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+
+namespace s2m {
+
+namespace {
+
+namespace om = OpenMesh;
+namespace omio = OpenMesh::IO;
+
+// Nine significant digits print every float exactly, so text formats round-trip bit for bit.
+constexpr std::streamsize kTextPrecision = 9;
+
+// OpenMesh reports problems on its global omerr/omlog streams (std::cerr by default). Library
+// code must not print, so while a file is read or written those streams go into a buffer whose
+// text becomes part of the IoError. The mutex serialises users of the global streams.
+class OpenMeshMessages {
+ public:
+  OpenMeshMessages() : lock_(mutex()) {
+    for (size_t s = 0; s < kStreams; ++s) {
+      for (size_t t = 0; t < kTargets; ++t) detached_[s][t] = stream(s).disconnect(target(t));
+    }
+    omerr().connect(buffer_);
+    omlog().connect(discard_);
+    omout().connect(discard_);
+  }
+  ~OpenMeshMessages() {
+    for (size_t s = 0; s < kStreams; ++s) stream(s).flush();
+    omerr().disconnect(buffer_);
+    omlog().disconnect(discard_);
+    omout().disconnect(discard_);
+    for (size_t s = 0; s < kStreams; ++s) {
+      for (size_t t = 0; t < kTargets; ++t) {
+        if (detached_[s][t]) stream(s).connect(target(t));
+      }
+    }
+  }
+  OpenMeshMessages(const OpenMeshMessages&) = delete;
+  OpenMeshMessages& operator=(const OpenMeshMessages&) = delete;
+
+  // OpenMesh's messages so far, on one line ("" when it said nothing).
+  std::string text() {
+    omerr().flush();
+    std::string s = buffer_.str();
+    std::replace(s.begin(), s.end(), '\n', ' ');
+    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
+    return s;
+  }
+
+ private:
+  static constexpr size_t kStreams = 3;
+  static constexpr size_t kTargets = 3;
+  static OpenMesh::mostream& stream(size_t s) { return s == 0 ? omerr() : (s == 1 ? omlog() : omout()); }
+  static std::ostream& target(size_t t) { return t == 0 ? std::cerr : (t == 1 ? std::clog : std::cout); }
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  std::ostringstream buffer_;
+  std::ostringstream discard_;
+  bool detached_[kStreams][kTargets] = {};
+};
+
+om::Vec3f to_om(const Eigen::Vector3d& v) {
+  return om::Vec3f(static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z()));
+}
+
+// Presents a TriangleMesh to OpenMesh's writers. Only geometry, vertex normals and faces exist;
+// everything else answers "none".
+class SoupExporter : public omio::BaseExporter {
+ public:
+  SoupExporter(const TriangleMesh& mesh, bool normals) : mesh_(mesh), normals_(normals && mesh.has_normals()) {}
+
+  om::Vec3f point(om::VertexHandle vh) const override { return to_om(mesh_.vertices[vh.idx()]); }
+  om::Vec3d pointd(om::VertexHandle vh) const override {
+    const Eigen::Vector3d& p = mesh_.vertices[vh.idx()];
+    return om::Vec3d(p.x(), p.y(), p.z());
+  }
+  bool is_point_double() const override { return false; }
+  om::Vec3f normal(om::VertexHandle vh) const override {
+    return normals_ ? to_om(mesh_.normals[vh.idx()]) : om::Vec3f(0, 0, 0);
+  }
+  om::Vec3d normald(om::VertexHandle vh) const override {
+    if (!normals_) return om::Vec3d(0, 0, 0);
+    const Eigen::Vector3d& n = mesh_.normals[vh.idx()];
+    return om::Vec3d(n.x(), n.y(), n.z());
+  }
+  bool is_normal_double() const override { return false; }
+  om::Vec3uc color(om::VertexHandle) const override { return om::Vec3uc(0, 0, 0); }
+  om::Vec4uc colorA(om::VertexHandle) const override { return om::Vec4uc(0, 0, 0, 0); }
+  om::Vec3ui colori(om::VertexHandle) const override { return om::Vec3ui(0, 0, 0); }
+  om::Vec4ui colorAi(om::VertexHandle) const override { return om::Vec4ui(0, 0, 0, 0); }
+  om::Vec3f colorf(om::VertexHandle) const override { return om::Vec3f(0, 0, 0); }
+  om::Vec4f colorAf(om::VertexHandle) const override { return om::Vec4f(0, 0, 0, 0); }
+  om::Vec2f texcoord(om::VertexHandle) const override { return om::Vec2f(0, 0); }
+  om::Vec2f texcoord(om::HalfedgeHandle) const override { return om::Vec2f(0, 0); }
+  om::Attributes::StatusInfo status(om::VertexHandle) const override { return {}; }
+
+  unsigned int get_vhandles(om::FaceHandle fh, std::vector<om::VertexHandle>& vhandles) const override {
+    const auto& f = mesh_.faces[fh.idx()];
+    vhandles.assign({om::VertexHandle(f[0]), om::VertexHandle(f[1]), om::VertexHandle(f[2])});
+    return 3;
+  }
+  om::HalfedgeHandle getHeh(om::FaceHandle, om::VertexHandle) const override { return om::HalfedgeHandle(); }
+  unsigned int get_face_texcoords(std::vector<om::Vec2f>& texcoords) const override {
+    texcoords.clear();
+    return 0;
+  }
+  // STL stores one normal per facet: the right-hand normal of the corner order.
+  om::Vec3f normal(om::FaceHandle fh) const override {
+    const om::Vec3d n = normald(fh);
+    return om::Vec3f(static_cast<float>(n[0]), static_cast<float>(n[1]), static_cast<float>(n[2]));
+  }
+  om::Vec3d normald(om::FaceHandle fh) const override {
+    const auto& f = mesh_.faces[fh.idx()];
+    const Eigen::Vector3d& a = mesh_.vertices[f[0]];
+    Eigen::Vector3d n = (mesh_.vertices[f[1]] - a).cross(mesh_.vertices[f[2]] - a);
+    const double len = n.norm();
+    if (len > 0) n /= len;
+    return om::Vec3d(n.x(), n.y(), n.z());
+  }
+  om::Vec3uc color(om::FaceHandle) const override { return om::Vec3uc(0, 0, 0); }
+  om::Vec4uc colorA(om::FaceHandle) const override { return om::Vec4uc(0, 0, 0, 0); }
+  om::Vec3ui colori(om::FaceHandle) const override { return om::Vec3ui(0, 0, 0); }
+  om::Vec4ui colorAi(om::FaceHandle) const override { return om::Vec4ui(0, 0, 0, 0); }
+  om::Vec3f colorf(om::FaceHandle) const override { return om::Vec3f(0, 0, 0); }
+  om::Vec4f colorAf(om::FaceHandle) const override { return om::Vec4f(0, 0, 0, 0); }
+  om::Attributes::StatusInfo status(om::FaceHandle) const override { return {}; }
+
+  om::Vec3uc color(om::EdgeHandle) const override { return om::Vec3uc(0, 0, 0); }
+  om::Vec4uc colorA(om::EdgeHandle) const override { return om::Vec4uc(0, 0, 0, 0); }
+  om::Vec3ui colori(om::EdgeHandle) const override { return om::Vec3ui(0, 0, 0); }
+  om::Vec4ui colorAi(om::EdgeHandle) const override { return om::Vec4ui(0, 0, 0, 0); }
+  om::Vec3f colorf(om::EdgeHandle) const override { return om::Vec3f(0, 0, 0); }
+  om::Vec4f colorAf(om::EdgeHandle) const override { return om::Vec4f(0, 0, 0, 0); }
+  om::Attributes::StatusInfo status(om::EdgeHandle) const override { return {}; }
+
+  // Halfedge connectivity is only used by OpenMesh's own .om format, which we do not write.
+  int get_halfedge_id(om::VertexHandle) override { return -1; }
+  int get_halfedge_id(om::FaceHandle) override { return -1; }
+  int get_next_halfedge_id(om::HalfedgeHandle) override { return -1; }
+  int get_to_vertex_id(om::HalfedgeHandle) override { return -1; }
+  int get_face_id(om::HalfedgeHandle) override { return -1; }
+  om::Attributes::StatusInfo status(om::HalfedgeHandle) const override { return {}; }
+
+  // The PLY writer looks for persistent custom properties in a kernel; an empty one has none.
+  const om::BaseKernel* kernel() override { return &no_properties_; }
+
+  size_t n_vertices() const override { return mesh_.vertices.size(); }
+  size_t n_faces() const override { return mesh_.faces.size(); }
+  size_t n_edges() const override { return 0; }
+
+  bool is_triangle_mesh() const override { return true; }
+  bool has_vertex_normals() const override { return normals_; }
+  bool has_face_normals() const override { return true; }
+
+ private:
+  const TriangleMesh& mesh_;
+  bool normals_;
+  om::BaseKernel no_properties_;
+};
+
+// Collects what OpenMesh's readers find into a TriangleMesh, keeping every face as it is in the
+// file (polygons fanned into triangles) without any halfedge connectivity checks.
+class SoupImporter : public omio::BaseImporter {
+ public:
+  om::VertexHandle add_vertex(const om::Vec3f& p) override {
+    vertices_.emplace_back(p[0], p[1], p[2]);
+    return om::VertexHandle(static_cast<int>(vertices_.size() - 1));
+  }
+  om::VertexHandle add_vertex(const om::Vec3d& p) override {
+    vertices_.emplace_back(p[0], p[1], p[2]);
+    return om::VertexHandle(static_cast<int>(vertices_.size() - 1));
+  }
+  om::VertexHandle add_vertex() override { return add_vertex(om::Vec3f(0, 0, 0)); }
+  om::HalfedgeHandle add_edge(om::VertexHandle, om::VertexHandle) override { return om::HalfedgeHandle(); }
+  om::FaceHandle add_face(const VHandles& indices) override {
+    for (const auto& vh : indices) {
+      if (!vh.is_valid() || static_cast<size_t>(vh.idx()) >= vertices_.size()) {
+        bad_index_ = true;
+        return om::FaceHandle();
+      }
+    }
+    if (indices.size() < 3) return om::FaceHandle();
+    for (size_t k = 1; k + 1 < indices.size(); ++k) {
+      faces_.push_back({indices[0].idx(), indices[k].idx(), indices[k + 1].idx()});
+    }
+    return om::FaceHandle(static_cast<int>(faces_.size() - 1));
+  }
+  om::FaceHandle add_face(om::HalfedgeHandle) override { return om::FaceHandle(); }
+  void add_face_texcoords(om::FaceHandle, om::VertexHandle, const std::vector<om::Vec2f>&) override {}
+  void add_face_texcoords(om::FaceHandle, om::VertexHandle, const std::vector<om::Vec3f>&) override {}
+  void set_face_texindex(om::FaceHandle, int) override {}
+  void set_point(om::VertexHandle vh, const om::Vec3f& p) override {
+    if (valid(vh)) vertices_[vh.idx()] = Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  void set_halfedge(om::VertexHandle, om::HalfedgeHandle) override {}
+  void set_normal(om::VertexHandle vh, const om::Vec3f& n) override { set_normal(vh, om::Vec3d(n[0], n[1], n[2])); }
+  void set_normal(om::VertexHandle vh, const om::Vec3d& n) override {
+    if (!valid(vh)) return;
+    if (normals_.size() < vertices_.size()) {
+      normals_.resize(vertices_.size(), Eigen::Vector3d::Zero());
+      has_normal_.resize(vertices_.size(), false);
+    }
+    normals_[vh.idx()] = Eigen::Vector3d(n[0], n[1], n[2]);
+    has_normal_[vh.idx()] = true;
+  }
+  void set_color(om::VertexHandle, const om::Vec3uc&) override {}
+  void set_color(om::VertexHandle, const om::Vec4uc&) override {}
+  void set_color(om::VertexHandle, const om::Vec3f&) override {}
+  void set_color(om::VertexHandle, const om::Vec4f&) override {}
+  void set_texcoord(om::VertexHandle, const om::Vec2f&) override {}
+  void set_status(om::VertexHandle, const om::Attributes::StatusInfo&) override {}
+  void set_next(om::HalfedgeHandle, om::HalfedgeHandle) override {}
+  void set_face(om::HalfedgeHandle, om::FaceHandle) override {}
+  void request_face_texcoords2D() override {}
+  void set_texcoord(om::HalfedgeHandle, const om::Vec2f&) override {}
+  void set_texcoord(om::VertexHandle, const om::Vec3f&) override {}
+  void set_texcoord(om::HalfedgeHandle, const om::Vec3f&) override {}
+  void set_status(om::HalfedgeHandle, const om::Attributes::StatusInfo&) override {}
+  void set_color(om::EdgeHandle, const om::Vec3uc&) override {}
+  void set_color(om::EdgeHandle, const om::Vec4uc&) override {}
+  void set_color(om::EdgeHandle, const om::Vec3f&) override {}
+  void set_color(om::EdgeHandle, const om::Vec4f&) override {}
+  void set_status(om::EdgeHandle, const om::Attributes::StatusInfo&) override {}
+  void set_normal(om::FaceHandle, const om::Vec3f&) override {}
+  void set_normal(om::FaceHandle, const om::Vec3d&) override {}
+  void set_color(om::FaceHandle, const om::Vec3uc&) override {}
+  void set_color(om::FaceHandle, const om::Vec4uc&) override {}
+  void set_color(om::FaceHandle, const om::Vec3f&) override {}
+  void set_color(om::FaceHandle, const om::Vec4f&) override {}
+  void set_status(om::FaceHandle, const om::Attributes::StatusInfo&) override {}
+  void add_texture_information(int, std::string) override {}
+
+  void reserve(unsigned int nv, unsigned int, unsigned int nf) override {
+    vertices_.reserve(nv);
+    faces_.reserve(nf);
+  }
+  size_t n_vertices() const override { return vertices_.size(); }
+  size_t n_faces() const override { return faces_.size(); }
+  size_t n_edges() const override { return 0; }
+
+  bool bad_index() const { return bad_index_; }
+
+  // Normals are kept only when the file gave one for every vertex.
+  TriangleMesh take() {
+    TriangleMesh mesh;
+    mesh.vertices = std::move(vertices_);
+    mesh.faces = std::move(faces_);
+    const bool all = has_normal_.size() == mesh.vertices.size() &&
+                     std::all_of(has_normal_.begin(), has_normal_.end(), [](bool b) { return b; });
+    if (all && !mesh.vertices.empty()) mesh.normals = std::move(normals_);
+    return mesh;
+  }
+
+ private:
+  bool valid(om::VertexHandle vh) const { return vh.is_valid() && static_cast<size_t>(vh.idx()) < vertices_.size(); }
+
+  std::vector<Eigen::Vector3d> vertices_;
+  std::vector<Eigen::Vector3d> normals_;
+  std::vector<bool> has_normal_;
+  std::vector<std::array<int32_t, 3>> faces_;
+  bool bad_index_ = false;
+};
+
+std::string lower_extension(const std::string& path) {
+  std::string ext = std::filesystem::path(path).extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext;
+}
+
+void check_mesh_indices(const std::string& path, const TriangleMesh& mesh) {
+  if (!mesh.normals.empty() && mesh.normals.size() != mesh.vertices.size()) {
+    throw IoError(path, "cannot write mesh: " + std::to_string(mesh.normals.size()) + " normals for " +
+                            std::to_string(mesh.vertices.size()) + " vertices");
+  }
+  const auto n = static_cast<int64_t>(mesh.vertices.size());
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    for (int32_t v : mesh.faces[f]) {
+      if (v < 0 || v >= n) {
+        throw IoError(path, "cannot write mesh: face " + std::to_string(f) + " refers to vertex " + std::to_string(v) +
+                                " of " + std::to_string(n));
+      }
+    }
+  }
+}
+
+}  // namespace
+
+MeshFormat mesh_format_for(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  if (ext == ".ply") return MeshFormat::kPly;
+  if (ext == ".obj") return MeshFormat::kObj;
+  if (ext == ".off") return MeshFormat::kOff;
+  if (ext == ".stl") return MeshFormat::kStl;
+  throw IoError(path, "unknown mesh format '" + ext + "' (use .ply, .obj, .off or .stl)");
+}
+
+const char* mesh_format_name(MeshFormat format) {
+  switch (format) {
+    case MeshFormat::kPly: return "ply";
+    case MeshFormat::kObj: return "obj";
+    case MeshFormat::kOff: return "off";
+    case MeshFormat::kStl: return "stl";
+  }
+  return "ply";
+}
+
+void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWriteOptions& options) {
+  const MeshFormat format = mesh_format_for(path);
+  check_mesh_indices(path, mesh);
+  const bool binary = options.binary && (format == MeshFormat::kPly || format == MeshFormat::kStl);
+  const bool normals = options.normals && mesh.has_normals() && format != MeshFormat::kStl;
+
+  omio::Options opt = omio::Options::Default;
+  if (binary) opt += omio::Options::Binary;
+  // Little-endian PLY whatever the host, so equal meshes give equal bytes everywhere.
+  if (binary && format == MeshFormat::kPly) opt += omio::Options::LSB;
+  if (normals) opt += omio::Options::VertexNormal;
+  if (format == MeshFormat::kStl) opt += omio::Options::FaceNormal;
+
+  SoupExporter exporter(mesh, normals);
+  // Writing to a stream lets atomic_write own the temporary file and the rename; the format is
+  // chosen from the extension name instead of the (temporary) file name.
+  atomic_write(path, [&](std::ostream& out) {
+    OpenMeshMessages messages;
+    if (!omio::IOManager().write(out, mesh_format_name(format), exporter, opt, kTextPrecision)) {
+      const std::string said = messages.text();
+      throw IoError(path, std::string("OpenMesh could not write the ") + mesh_format_name(format) + " file" +
+                              (said.empty() ? "" : ": " + said));
+    }
+  });
+}
+
+TriangleMesh read_mesh(const std::string& path) {
+  mesh_format_for(path);
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) throw IoError(path, "no such file");
+  if (std::filesystem::file_size(path, ec) == 0) throw IoError(path, "empty file");
+
+  SoupImporter importer;
+  omio::Options opt = omio::Options::VertexNormal;
+  {
+    OpenMeshMessages messages;
+    if (!omio::IOManager().read(path, importer, opt)) {
+      const std::string said = messages.text();
+      throw IoError(path, "not a readable mesh file" + (said.empty() ? std::string() : " (OpenMesh: " + said + ")"));
+    }
+  }
+  if (importer.bad_index()) throw IoError(path, "a face refers to a vertex that does not exist");
+  TriangleMesh mesh = importer.take();
+  // The readers report through `opt` what the file held; normals they did not find are not kept.
+  if (!opt.vertex_has_normal()) mesh.normals.clear();
+  return mesh;
+}
+
+}  // namespace s2m

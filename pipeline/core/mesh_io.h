@@ -1,0 +1,30 @@
+// Mesh files through OpenMesh: PLY (binary or ascii), OBJ, OFF and STL (binary), the format
+// chosen from the file extension. Vertex normals are written where the format carries them.
+#pragma once
+
+#include <string>
+
+#include "pipeline/core/mesh.h"
+
+namespace s2m {
+
+enum class MeshFormat { kPly, kObj, kOff, kStl };
+
+struct MeshWriteOptions {
+  bool binary = true;    // PLY and STL; OBJ and OFF are always text
+  bool normals = true;   // write vertex normals when the mesh has them and the format allows
+};
+
+// The format for a path's extension (.ply .obj .off .stl, any case); throws IoError naming the
+// path and the accepted extensions otherwise.
+MeshFormat mesh_format_for(const std::string& path);
+const char* mesh_format_name(MeshFormat format);  // "ply", "obj", "off", "stl"
+
+// Writes atomically (temporary name in the same folder, then rename). Throws IoError.
+void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWriteOptions& options = {});
+
+// Reads any of the four formats (STL's duplicated corners are merged back into shared vertices).
+// Throws IoError naming the file when it is missing or cannot be parsed.
+TriangleMesh read_mesh(const std::string& path);
+
+}  // namespace s2m
