@@ -197,6 +197,14 @@ const Schema<IcpOptions>& icp_schema() {
              "keep this fraction of the correspondences, those with the smallest residuals; 1 = all");
     s.option("max_normal_angle_deg", &O::max_normal_angle_deg, "degrees", Range::Closed(0, 180),
              "reject pairs whose normals differ by more than this; 0 = off (needs normals on both clouds)");
+    s.option("reject_boundaries", &O::reject_boundaries,
+             "ignore correspondences whose target point lies on the target scan's boundary (needs target "
+             "normals)");
+    s.option("boundary_radius", &O::boundary_radius, Range::Positive(),
+             "neighbourhood radius of the boundary test of reject_boundaries");
+    s.option(
+        "boundary_angle_deg", &O::boundary_angle_deg, "degrees", Range::Closed(1, 359),
+        "a point is on the boundary when its neighbours, seen in its tangent plane, leave a gap this wide");
     s.option("ransac_rejection", &O::ransac_rejection,
              "keep only the largest subset of correspondences consistent with one rigid motion");
     s.option("ransac_threshold", &O::ransac_threshold, Range::Positive(),
@@ -235,6 +243,9 @@ const Schema<IcpOptions>& icp_schema() {
              "after refinement, a source point within this distance of the target counts as overlapping");
     s.option("min_overlap", &O::min_overlap, "", Range::Closed(0, 1),
              "refined pairs whose overlap (share of source points) is below this are rejected");
+    s.option(
+        "max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(0),
+        "refined pairs whose plane RMSE exceeds this multiple of the scans' own noise are rejected; 0 = off");
     return s;
   }();
   return schema;
@@ -255,6 +266,9 @@ void check_options(const IcpOptions& o) {
     fail("trim_fraction: must be in (0, 1], got " + format_number(o.trim_fraction));
   if (!(o.max_normal_angle_deg >= 0 && o.max_normal_angle_deg <= 180))
     fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(o.max_normal_angle_deg));
+  if (!(o.boundary_radius.value > 0)) fail("boundary_radius: must be > 0, got " + o.boundary_radius.text());
+  if (!(o.boundary_angle_deg >= 1 && o.boundary_angle_deg <= 359))
+    fail("boundary_angle_deg: must be in [1, 359], got " + format_number(o.boundary_angle_deg));
   if (!(o.ransac_threshold.value > 0))
     fail("ransac_threshold: must be > 0, got " + o.ransac_threshold.text());
   if (o.ransac_iterations < 1)
@@ -277,6 +291,8 @@ void check_options(const IcpOptions& o) {
   if (o.levels > 1 && !(o.level_ratio > 1))
     fail("level_ratio: must be > 1 when levels > 1, got " + format_number(o.level_ratio));
   if (o.seed < 0) fail("seed: must be >= 0, got " + std::to_string(o.seed));
+  if (!(o.max_noise_ratio >= 0))
+    fail("max_noise_ratio: must be >= 0, got " + format_number(o.max_noise_ratio));
 }
 
 IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
@@ -298,6 +314,9 @@ IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
   s.outlier_k_sigma = o.outlier_k_sigma;
   s.trim_fraction = o.trim_fraction;
   s.max_normal_angle_deg = o.max_normal_angle_deg;
+  s.reject_boundaries = o.reject_boundaries;
+  s.boundary_radius = length(o.boundary_radius, "boundary_radius");
+  s.boundary_angle_deg = o.boundary_angle_deg;
   s.ransac_rejection = o.ransac_rejection;
   s.ransac_threshold = length(o.ransac_threshold, "ransac_threshold");
   s.ransac_iterations = o.ransac_iterations;
@@ -340,6 +359,10 @@ void check_settings(const IcpSettings& s) {
     fail("trim_fraction: must be in (0, 1], got " + format_number(s.trim_fraction));
   if (!(s.max_normal_angle_deg >= 0 && s.max_normal_angle_deg <= 180))
     fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(s.max_normal_angle_deg));
+  if (s.reject_boundaries && !(s.boundary_radius > 0 && std::isfinite(s.boundary_radius)))
+    fail("boundary_radius: must be finite and > 0, got " + format_number(s.boundary_radius));
+  if (s.reject_boundaries && !(s.boundary_angle_deg >= 1 && s.boundary_angle_deg <= 359))
+    fail("boundary_angle_deg: must be in [1, 359], got " + format_number(s.boundary_angle_deg));
   if (s.ransac_rejection && !(s.ransac_threshold > 0 && std::isfinite(s.ransac_threshold)))
     fail("ransac_threshold: must be finite and > 0, got " + format_number(s.ransac_threshold));
   if (s.ransac_rejection && s.ransac_iterations < 1)
@@ -422,6 +445,44 @@ void voxel_subsample(const std::vector<Eigen::Vector3f>& points, const std::vect
     }
     begin = end;
   }
+}
+
+std::vector<uint8_t> boundary_points(const PointCloud& cloud, const KdTree& tree, double radius,
+                                     double gap_deg, int threads) {
+  if (tree.size() != cloud.size()) fail("boundary_points: the KD-tree does not index the cloud");
+  std::vector<uint8_t> flags(cloud.size(), 0);
+  if (!cloud.has_normals() || cloud.empty()) return flags;
+  constexpr int kNeighbors = 17;  // the point itself and 16 others
+  std::vector<int> nn;
+  std::vector<float> d2;
+  tree.knn(cloud.points.data(), cloud.size(), kNeighbors, &nn, &d2, threads);
+  const float r2 = static_cast<float>(radius * radius);
+  const double gap_limit = rad(gap_deg);
+  parallel_for(cloud.size(), threads, [&](size_t i) {
+    const Eigen::Vector3d n = cloud.normals[i].cast<double>();
+    // Any orthonormal tangent frame: the largest gap does not depend on where angles start.
+    const Eigen::Vector3d u = n.unitOrthogonal();
+    const Eigen::Vector3d v = n.cross(u);
+    std::array<double, kNeighbors> angle;
+    int count = 0;
+    for (int k = 0; k < kNeighbors; ++k) {
+      const int j = nn[i * kNeighbors + k];
+      if (j < 0 || static_cast<size_t>(j) == i || !(d2[i * kNeighbors + k] <= r2)) continue;
+      const Eigen::Vector3d d = (cloud.points[j] - cloud.points[i]).cast<double>();
+      const double x = d.dot(u), y = d.dot(v);
+      if (x == 0 && y == 0) continue;  // a duplicate point has no direction
+      angle[count++] = std::atan2(y, x);
+    }
+    if (count < 3) {
+      flags[i] = 1;
+      return;
+    }
+    std::sort(angle.begin(), angle.begin() + count);
+    double gap = angle[0] + 2 * kPi - angle[count - 1];
+    for (int k = 1; k < count; ++k) gap = std::max(gap, angle[k] - angle[k - 1]);
+    flags[i] = gap > gap_limit ? 1 : 0;
+  });
+  return flags;
 }
 
 Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
@@ -554,6 +615,12 @@ void ransac_reject(std::vector<double>& residual, size_t n, const std::vector<Ei
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
                 const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
                 const CancelToken* cancel) {
+  return align(source, target, target_tree, initial_guess, settings, std::vector<uint8_t>(), cancel);
+}
+
+IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const std::vector<uint8_t>& target_boundary, const CancelToken* cancel) {
   const auto start = std::chrono::steady_clock::now();
   check_settings(settings);
   const IcpSettings& s = settings;
@@ -573,6 +640,16 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         "align: the target cloud has no normals (needed by point_to_plane, symmetric and "
         "max_normal_angle_deg)");
   const double cos_max_angle = std::cos(rad(s.max_normal_angle_deg));
+  if (!target_boundary.empty() && target_boundary.size() != target.size())
+    fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +
+         std::to_string(target.size()) + " points");
+  const bool use_boundary = s.reject_boundaries && target.has_normals();
+  std::vector<uint8_t> computed_boundary;
+  if (use_boundary && target_boundary.empty())
+    computed_boundary =
+        boundary_points(target, target_tree, s.boundary_radius, s.boundary_angle_deg, threads);
+  const uint8_t* on_boundary =
+      use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
   const bool want_sigma = s.outlier_k_sigma > 0;
   const bool want_kernel = s.kernel != RobustKernel::kNone;
 
@@ -636,7 +713,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       double* res = buf.residual.data();
       parallel_for(n, threads, [&](size_t i) {
         const int j = nn[i];
-        if (j < 0 || !(d2[i] <= max_d2)) {
+        if (j < 0 || !(d2[i] <= max_d2) || (on_boundary && on_boundary[j])) {
           res[i] = std::numeric_limits<double>::quiet_NaN();
           return;
         }

@@ -48,7 +48,13 @@ struct IcpOptions {
   double outlier_k_sigma = 0;       // reject residuals > k x robust sigma (1.4826 x median |r|); 0 = off
   double trim_fraction = 1.0;       // keep this fraction of correspondences with the smallest residuals
   double max_normal_angle_deg = 0;  // reject pairs whose normals differ by more; 0 = off (needs normals)
-  bool ransac_rejection = false;    // keep only the largest rigidly consistent subset (PCL SampleConsensus)
+  // Ignore correspondences whose target point lies on the target scan's boundary (Turk & Levoy
+  // 1994): a source point beyond the target's border has its nearest neighbour there, off the
+  // surface's continuation, and pulls the pose (needs target normals; ignored without them).
+  bool reject_boundaries = true;
+  Length boundary_radius = Length::Auto(4.0);  // neighbourhood of the boundary test
+  double boundary_angle_deg = 90;  // a point is on the boundary when its neighbours leave a gap this wide
+  bool ransac_rejection = false;   // keep only the largest rigidly consistent subset (PCL SampleConsensus)
   Length ransac_threshold = Length::Auto(3.0);  // inlier distance of the RANSAC model
   int ransac_iterations = 100;                  // hypotheses per ICP iteration
   RobustKernel kernel = RobustKernel::kNone;    // IRLS weighting of the residuals
@@ -67,6 +73,10 @@ struct IcpOptions {
   // Pair acceptance (the stage, not align(), applies these):
   Length overlap_distance = Length::Auto(3.0);  // a source point within this of the target overlaps it
   double min_overlap = 0.1;                     // refined pairs overlapping less are rejected
+  // Refined pairs whose plane RMSE (overlapping source points to the target's tangent planes)
+  // exceeds this multiple of the scans' own noise are rejected: a slid fit cannot fake a residual
+  // at the noise level (bunny: right pairs 2.0-2.7, a pair 3.5 degrees off 6.3). 0 = off.
+  double max_noise_ratio = 3.5;
 };
 
 // The declaration of section "pairwise_icp": YAML decoding, validation, docs and digest.
@@ -86,6 +96,9 @@ struct IcpSettings {
   double outlier_k_sigma = 0;
   double trim_fraction = 1.0;
   double max_normal_angle_deg = 0;
+  bool reject_boundaries = false;
+  double boundary_radius = 0;
+  double boundary_angle_deg = 90;
   bool ransac_rejection = false;
   double ransac_threshold = 0;
   int ransac_iterations = 100;
@@ -163,6 +176,20 @@ struct IcpResult {
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
                 const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
                 const CancelToken* cancel = nullptr);
+
+// Same, with the target's boundary flags given (from boundary_points(), once per target and reused
+// across pairs); `target_boundary` must have target.size() entries (or be empty: then computed
+// here when settings.reject_boundaries asks for them).
+IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const std::vector<uint8_t>& target_boundary, const CancelToken* cancel = nullptr);
+
+// Boundary flags of a cloud with normals (1 = boundary): a point is on the boundary when its
+// neighbours within `radius` (at most 16 nearest), projected into its tangent plane, leave an
+// angular gap wider than `gap_deg` (PCL's BoundaryEstimation criterion), or when it has fewer
+// than 3 such neighbours. `tree` indexes cloud.points. All zeros for a cloud without normals.
+std::vector<uint8_t> boundary_points(const PointCloud& cloud, const KdTree& tree, double radius,
+                                     double gap_deg, int threads = 1);
 
 // Open3D's information matrix (see IcpResult::information) of source under `transform` against
 // target within max_distance (+inf = no limit).

@@ -1,3 +1,5 @@
+// The pairwise_icp stage adapter and refine_pairs(): ICP per accepted pair, then the overlap and
+// noise-level checks that decide whether the refined pair is accepted.
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 
 #include <algorithm>
@@ -18,10 +20,68 @@ namespace {
 
 constexpr const char* kInitialStage = "initial_alignment";
 
+// Overlapping points whose normals differ by more than this are left out of the plane RMSE (they
+// pair across a fold or a thin part, not with the same surface).
+constexpr double kCosNoiseCheckAngle = 0.8660254037844387;  // cos 30 degrees
+
 std::string percent(double share) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.1f %%", 100.0 * share);
   return buf;
+}
+
+std::string number(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", v);
+  return buf;
+}
+
+// A scan's own noise: 1.4826 x the median distance of each point to the tangent plane of its
+// nearest other point (the residual a perfect alignment of two such scans leaves).
+double self_plane_noise(const PointCloud& cloud, const KdTree& tree, int threads) {
+  if (cloud.size() < 2 || !cloud.has_normals()) return 0;
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(cloud.points.data(), cloud.size(), 2, &idx, &d2, threads);
+  std::vector<double> residual;
+  residual.reserve(cloud.size());
+  for (size_t q = 0; q < cloud.size(); ++q) {
+    const int j = idx[2 * q + 1];  // [0] is the point itself
+    if (j < 0) continue;
+    residual.push_back(
+        std::fabs(cloud.normals[j].cast<double>().dot((cloud.points[q] - cloud.points[j]).cast<double>())));
+  }
+  if (residual.empty()) return 0;
+  const auto mid = residual.begin() + static_cast<std::ptrdiff_t>(residual.size() / 2);
+  std::nth_element(residual.begin(), mid, residual.end());
+  return 1.4826 * *mid;
+}
+
+// RMS distance of the source points within `distance` of the target (normals agreeing, target
+// partner not on its boundary) to the target's tangent planes, under `transform`.
+double overlap_plane_rmse(const PointCloud& source, const PointCloud& target, const KdTree& tree,
+                          const std::vector<uint8_t>& boundary, const Eigen::Isometry3d& transform,
+                          double distance, int threads) {
+  if (!source.has_normals() || !target.has_normals()) return 0;
+  std::vector<Eigen::Vector3f> moved(source.size());
+  const Eigen::Isometry3f x = transform.cast<float>();
+  for (size_t i = 0; i < source.size(); ++i) moved[i] = x * source.points[i];
+  std::vector<int> nn;
+  std::vector<float> d2;
+  tree.knn(moved.data(), moved.size(), 1, &nn, &d2, threads);
+  const Eigen::Matrix3f r = x.linear();
+  const float limit = static_cast<float>(distance * distance);
+  double sum = 0;
+  size_t count = 0;
+  for (size_t i = 0; i < moved.size(); ++i) {  // sequential: the sum's order is fixed
+    const int j = nn[i];
+    if (j < 0 || !(d2[i] <= limit) || (!boundary.empty() && boundary[j])) continue;
+    if ((r * source.normals[i]).dot(target.normals[j]) < kCosNoiseCheckAngle) continue;
+    const double d = target.normals[j].cast<double>().dot((moved[i] - target.points[j]).cast<double>());
+    sum += d * d;
+    ++count;
+  }
+  return count > 0 ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
 }
 
 class PairwiseIcpStage : public Stage {
@@ -42,22 +102,25 @@ class PairwiseIcpStage : public Stage {
   void run(StageContext& ctx) const override {
     const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
-    const icp::IcpOptions options = icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
+    const icp::IcpOptions options =
+        icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
     const double resolution = read_preprocess_resolution(ws);
     const PairsFile initial = read_pairs(ws.file(kInitialStage, "pairs.yaml"));
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
     const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
-    PairSetRefinement r =
-        refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
+    PairSetRefinement r = refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads,
+                                       ctx.cancel, ctx.progress);
     PairsFile out;
     out.stage = name_;
     out.resolution = resolution;
     out.pairs = std::move(r.pairs);
     write_pairs(ws.file(name_, "pairs.yaml"), out);
 
-    const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.has_information; });
-    const size_t accepted = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.accepted; });
+    const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(),
+                                         [](const PairResult& p) { return p.has_information; });
+    const size_t accepted =
+        std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.accepted; });
     ctx.metrics["pairs"] = out.pairs.size();
     ctx.metrics["refined"] = refined;
     ctx.metrics["accepted"] = accepted;
@@ -88,6 +151,17 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     return static_cast<size_t>(it - names.begin());
   };
   std::vector<std::unique_ptr<KdTree>> trees(clouds.size());
+  std::vector<std::vector<uint8_t>> boundaries(clouds.size());
+  std::vector<double> noise(clouds.size(), -1.0);  // -1 = not measured yet
+  // Each scan's tree, boundary flags and noise, built on first use.
+  const auto prepare = [&](size_t i) {
+    if (trees[i]) return;
+    trees[i] = std::make_unique<KdTree>(clouds[i].points);
+    if (settings.reject_boundaries)
+      boundaries[i] = icp::boundary_points(clouds[i], *trees[i], settings.boundary_radius,
+                                           settings.boundary_angle_deg, threads);
+    noise[i] = options.max_noise_ratio > 0 ? self_plane_noise(clouds[i], *trees[i], threads) : 0.0;
+  };
   PairSetRefinement out;
   ProgressCounter counter(progress, stage, "pairs", initial.size());
   for (const PairResult& in : initial) {
@@ -105,8 +179,10 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
       counter.add();
       continue;
     }
-    if (!trees[t]) trees[t] = std::make_unique<KdTree>(clouds[t].points);
-    const icp::IcpResult r = icp::align(clouds[s], clouds[t], *trees[t], in.transform, settings, cancel);
+    prepare(s);
+    prepare(t);
+    const icp::IcpResult r =
+        icp::align(clouds[s], clouds[t], *trees[t], in.transform, settings, boundaries[t], cancel);
     out.iterations += r.iterations;
     out.seconds += r.seconds;
     p.method = in.method + "+icp";
@@ -125,6 +201,13 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
       p.reason = "ICP found too few correspondences";
     } else if (p.overlap < options.min_overlap) {
       p.reason = "overlap " + percent(p.overlap) + " < min_overlap " + percent(options.min_overlap);
+    } else if (options.max_noise_ratio > 0) {
+      const double pair_noise = std::sqrt(0.5 * (noise[s] * noise[s] + noise[t] * noise[t]));
+      const double plane_rmse = overlap_plane_rmse(clouds[s], clouds[t], *trees[t], boundaries[t],
+                                                   r.transform, overlap_distance, threads);
+      if (plane_rmse > options.max_noise_ratio * pair_noise)
+        p.reason = "plane RMSE " + number(plane_rmse) + " > max_noise_ratio " +
+                   number(options.max_noise_ratio) + " x the scans' noise " + number(pair_noise);
     }
     p.accepted = p.reason.empty();
     out.pairs.push_back(std::move(p));

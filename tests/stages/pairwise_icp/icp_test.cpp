@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <memory>
 #include <tuple>
@@ -75,6 +77,9 @@ IcpOptions base_options() {
   o.max_correspondence_distance = Length::Auto(20);
   o.correspondence_distance_decay = 0.85;
   o.min_correspondence_distance = Length::Auto(3);
+  // The source patch lies inside the target here, so no source point reaches the target's border:
+  // these tests are about the metrics, rejections and kernels alone (Boundary.* tests the rest).
+  o.reject_boundaries = false;
   return o;
 }
 
@@ -173,6 +178,7 @@ TEST(Icp, PointToPointErrorNeverIncreasesWithoutRejection) {
   IcpOptions o;
   o.metric = Metric::kPointToPoint;
   o.max_correspondence_distance = Length::Absolute(0);
+  o.reject_boundaries = false;  // a rejection too
   o.max_iterations = 40;
   o.transformation_epsilon = Length::Absolute(0);
   o.rotation_epsilon_deg = 0;
@@ -200,6 +206,7 @@ IcpOptions outlier_options(Metric metric) {
   o.max_iterations = 60;
   o.max_correspondence_distance = Length::Auto(25);
   o.accelerate = metric == Metric::kPointToPoint;
+  o.reject_boundaries = false;  // as in base_options(): the source lies inside the target
   return o;
 }
 
@@ -426,6 +433,90 @@ TEST(InformationMatrix, ResultCarriesItAtTheFinalPose) {
   EXPECT_LT((r.information - expected).cwiseAbs().maxCoeff(), 1e-9 * expected.cwiseAbs().maxCoeff());
   EXPECT_NEAR(r.information(5, 5), static_cast<double>(r.correspondences), 1e-9);
   EXPECT_EQ(r.max_distance, r.trace.back().max_distance);  // the distance of the last iteration
+}
+
+// ---- scan boundaries -------------------------------------------------------------------------------
+
+TEST(Boundary, FlagsTheOuterRingOfAPatchAndNoInteriorPoint) {
+  const Problem& p = clean_problem();  // target: an 80 x 80 jittered grid, row-major
+  const std::vector<uint8_t> flags = boundary_points(p.target, *p.tree, 4 * p.resolution, 90, 2);
+  ASSERT_EQ(flags.size(), p.target.size());
+  // The steep parts of the surface thin out a point's neighbourhood, so a few samples go either
+  // way; the test asks for the outer ring and the interior to be told apart almost everywhere.
+  constexpr int kGrid = 80;
+  int edge = 0, edge_flagged = 0, interior = 0, interior_flagged = 0;
+  for (int r = 0; r < kGrid; ++r)
+    for (int c = 0; c < kGrid; ++c) {
+      const int ring = std::min({r, c, kGrid - 1 - r, kGrid - 1 - c});  // 0 = the outermost samples
+      const uint8_t f = flags[static_cast<size_t>(r * kGrid + c)];
+      if (ring == 0) {
+        ++edge;
+        edge_flagged += f;
+      } else if (ring >= 2) {
+        ++interior;
+        interior_flagged += f;
+      }
+    }
+  EXPECT_GE(edge_flagged, 0.98 * edge) << edge_flagged << " of " << edge << " edge samples flagged";
+  EXPECT_LE(interior_flagged, 0.002 * interior)
+      << interior_flagged << " of " << interior << " interior samples flagged";
+  // Without normals there is no tangent plane: nothing is flagged.
+  PointCloud bare;
+  bare.points = p.target.points;
+  const std::vector<uint8_t> none = boundary_points(bare, *p.tree, 4 * p.resolution, 90);
+  EXPECT_EQ(std::count(none.begin(), none.end(), 1), 0);
+}
+
+// A source patch hanging over one side of the target: its samples beyond the target's border pair
+// with the border, off the surface's continuation. With reject_boundaries exactly the pairs whose
+// target point is flagged drop out (counted by hand at the start pose), and the fit still holds.
+TEST(Boundary, RejectionDropsThePairsWithATargetBoundaryPoint) {
+  SampleSpec t;
+  t.grid = 80;
+  t.seed = 11;
+  SampleSpec s;
+  s.half_extent = 1.5;
+  s.grid = 90;
+  s.seed = 23;
+  const Eigen::Isometry3d truth = default_truth();
+  const PointCloud target = sample_surface(t);
+  // The part of the big patch with x > 0 (surface coordinates): x in (0, 1.5] against the target's [-1, 1].
+  const PointCloud big = sample_surface(s);
+  PointCloud source;
+  for (size_t i = 0; i < big.size(); ++i) {
+    if (big.points[i].x() <= 0) continue;
+    source.points.push_back((truth.inverse() * big.points[i].cast<double>()).cast<float>());
+    source.normals.push_back((truth.inverse().linear() * big.normals[i].cast<double>()).cast<float>());
+  }
+  const KdTree tree(target.points);
+  const double resolution = median_spacing(target.points);
+  IcpOptions o;  // defaults: symmetric metric, auto*3 pairing bound, reject_boundaries on
+  const IcpSettings settings = resolve(o, resolution);
+  const std::vector<uint8_t> flags =
+      boundary_points(target, tree, settings.boundary_radius, settings.boundary_angle_deg);
+  // By hand, at the start pose: pairs within the bound, and those whose target point is flagged.
+  size_t within = 0, on_boundary = 0;
+  for (const auto& q : source.points) {
+    float d2 = 0;
+    const int j = tree.nearest(truth.cast<float>() * q, &d2);  // float, as align() moves the points
+    if (!(d2 <=
+          static_cast<float>(settings.max_correspondence_distance * settings.max_correspondence_distance)))
+      continue;
+    ++within;
+    on_boundary += flags[j];
+  }
+  ASSERT_GT(on_boundary, 50u);
+  const IcpResult on = align(source, target, tree, truth, settings);
+  o.reject_boundaries = false;
+  const IcpResult off = align(source, target, tree, truth, resolve(o, resolution));
+  EXPECT_EQ(off.trace.front().correspondences, within);
+  EXPECT_EQ(on.trace.front().correspondences, within - on_boundary);
+  EXPECT_LT(angle_error_deg(on.transform, truth), 0.01);
+  EXPECT_LT(translation_error(on.transform, truth), 0.05 * resolution);
+  // The same with the flags computed once and given.
+  const IcpResult given = align(source, target, tree, truth, settings, flags);
+  EXPECT_TRUE(given.transform.matrix() == on.transform.matrix());
+  EXPECT_THROW(align(source, target, tree, truth, settings, std::vector<uint8_t>(3, 0)), StageError);
 }
 
 // ---- determinism -----------------------------------------------------------------------------------

@@ -13,9 +13,10 @@
 // (invariant under continuous rotations: a pair has no unique relative pose), and the rounded box
 // (its symmetries and flat faces give many pairs several exact fits: with the default pipeline 19
 // of its 36 pairs were accepted at a wrong pose of > 3 degrees or > 3 x resolution, as measured
-// for issue 3). The accuracy asked for is close to what the data can give: with 120 x 160 images
-// and noise 0.1 x resolution, the noise-only (Cramer-Rao) 1-sigma rotation error of the top
-// view's pairs is ~0.1 degree on the default blob.
+// for issue 3). The accuracy asked for is beyond what these images give: with 120 x 160 images and
+// noise 0.1 x resolution the noise-only (Cramer-Rao) 1-sigma rotation error of the default blob's
+// >= 30 % pairs is 0.04-0.12 degree (ring pairs) and 0.10-0.26 degree (top-view pairs), and ICP
+// started at the true pose lands 0.02-0.42 degree off, within ~2 sigma (docs/stages/pairwise_icp.md).
 #include <gtest/gtest.h>
 
 #include <chrono>
