@@ -1,5 +1,5 @@
 # Global relaxation: the pose-graph algorithms (Ceres, SuiteSparse) as library s2m_relax.
-add_library(s2m_relax pose_graph.cpp)
+add_library(s2m_relax pose_graph.cpp multiview_icp.cpp)
 target_link_libraries(s2m_relax PUBLIC s2m_core s2m_config Ceres::ceres)
 
 # Timing of the solve on simulated rings with loop closures (not a test: prints numbers).

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <filesystem>
+#include <optional>
 
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
@@ -25,8 +26,11 @@ class GlobalRelaxationStage : public Stage {
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return relax::relax_schema(); }
 
-  std::vector<std::string> inputs(const Project&, const Workspace& ws) const override {
-    return {preprocess_summary_path(ws), ws.file(kPairsStage, "pairs.yaml")};
+  std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
+    // The clouds are read only by multiview ICP, but inputs may not depend on the options.
+    std::vector<std::string> in = preprocess_outputs(project, ws);
+    in.push_back(ws.file(kPairsStage, "pairs.yaml"));
+    return in;
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
@@ -53,12 +57,24 @@ class GlobalRelaxationStage : public Stage {
       for (const auto& s : project.scans) initial.push_back(*s.initial_pose);
     }
     ctx.cancel->check();
-    const relax::RelaxResult r = relax::relax(graph, options, initial, ctx.threads);
+    relax::RelaxResult r = relax::relax(graph, options, initial, ctx.threads);
 
-    write_poses_yaml(ws.file(name_, "poses.yaml"), project, graph, r, all_given);
+    std::optional<relax::MultiviewResult> multiview;
+    if (options.multiview_icp) {
+      const relax::MultiviewSettings settings = relax::resolve_multiview(options, resolution);
+      const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
+      std::vector<const PointCloud*> refs;
+      for (const PointCloud& c : clouds) refs.push_back(&c);
+      multiview = relax::multiview_icp(refs, r.poses, r.fixed, settings, ctx.threads, ctx.cancel);
+    }
+    const std::vector<std::optional<Eigen::Isometry3d>>& poses = multiview ? multiview->poses : r.poses;
+
+    write_poses_yaml(ws.file(name_, "poses.yaml"), project, graph, r, multiview ? &*multiview : nullptr,
+                     all_given);
     ConfFile conf;
     for (size_t i = 0; i < names.size(); ++i) {
-      if (r.poses[i]) conf.entries.push_back(ConfEntry{fs::path(project.scans[i].path).filename().string(), *r.poses[i]});
+      if (poses[i])
+        conf.entries.push_back(ConfEntry{fs::path(project.scans[i].path).filename().string(), *poses[i]});
     }
     write_conf(ws.file(name_, "poses.conf"), conf);
 
@@ -73,6 +89,21 @@ class GlobalRelaxationStage : public Stage {
     ctx.metrics["pruned"] = r.pruned.size();
     ctx.metrics["converged"] = r.converged;
     ctx.summary.push_back(r.brief_report());
+    if (multiview) {
+      const relax::MultiviewResult& m = *multiview;
+      YAML::Node mv;
+      mv["rounds"] = m.rounds.size();
+      mv["pairs"] = m.pairs;
+      mv["rms_before"] = m.rms_before;
+      mv["rms_after"] = m.rms_after;
+      mv["correspondences_before"] = m.correspondences_before;
+      mv["correspondences_after"] = m.correspondences_after;
+      mv["converged"] = m.converged;
+      mv["seconds"] = m.seconds;
+      mv["unrefined"] = m.unrefined.size();
+      ctx.metrics["multiview_icp"] = mv;
+      ctx.summary.push_back(m.brief_report());
+    }
     if (!r.disconnected.empty()) {
       std::string list;
       for (int d : r.disconnected) list += (list.empty() ? "" : ", ") + names[d];
@@ -82,7 +113,9 @@ class GlobalRelaxationStage : public Stage {
 
  private:
   static void write_poses_yaml(const std::string& path, const Project& project, const relax::PoseGraph& graph,
-                               const relax::RelaxResult& r, bool started_from_given) {
+                               const relax::RelaxResult& r, const relax::MultiviewResult* multiview,
+                               bool started_from_given) {
+    const std::vector<std::optional<Eigen::Isometry3d>>& poses = multiview ? multiview->poses : r.poses;
     YAML::Emitter out;
     out << YAML::BeginMap;
     out << YAML::Key << "fixed_scan" << YAML::Value << graph.scans[r.fixed];
@@ -96,13 +129,52 @@ class GlobalRelaxationStage : public Stage {
     out << YAML::Key << "converged" << YAML::Value << r.converged;
     out << YAML::Key << "message" << YAML::Value << r.message;
     out << YAML::EndMap;
+    out << YAML::Key << "multiview_icp" << YAML::Value;
+    if (multiview) {
+      const relax::MultiviewResult& m = *multiview;
+      out << YAML::BeginMap;
+      out << YAML::Key << "rms_before" << YAML::Value << m.rms_before;
+      out << YAML::Key << "rms_after" << YAML::Value << m.rms_after;
+      out << YAML::Key << "correspondences_before" << YAML::Value << m.correspondences_before;
+      out << YAML::Key << "correspondences_after" << YAML::Value << m.correspondences_after;
+      out << YAML::Key << "pairs" << YAML::Value << m.pairs;
+      out << YAML::Key << "converged" << YAML::Value << m.converged;
+      out << YAML::Key << "seconds" << YAML::Value << m.seconds;
+      out << YAML::Key << "linear_solver" << YAML::Value << m.linear_solver;
+      out << YAML::Key << "sparse_library" << YAML::Value << m.sparse_library;
+      out << YAML::Key << "unrefined" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+      for (int u : m.unrefined) out << graph.scans[u];
+      out << YAML::EndSeq;
+      out << YAML::Key << "rounds" << YAML::Value << YAML::BeginSeq;
+      for (const relax::MultiviewRound& k : m.rounds) {
+        out << YAML::Flow << YAML::BeginMap;
+        out << YAML::Key << "max_distance" << YAML::Value << k.max_distance;
+        out << YAML::Key << "pairs" << YAML::Value << k.pairs;
+        out << YAML::Key << "correspondences" << YAML::Value << k.correspondences;
+        out << YAML::Key << "rms_before" << YAML::Value << k.rms_before;
+        out << YAML::Key << "rms_after" << YAML::Value << k.rms_after;
+        out << YAML::Key << "iterations" << YAML::Value << k.iterations;
+        out << YAML::Key << "max_rotation_deg" << YAML::Value << k.max_rotation_deg;
+        out << YAML::Key << "max_translation" << YAML::Value << k.max_translation;
+        out << YAML::Key << "seconds" << YAML::Value << k.seconds;
+        out << YAML::EndMap;
+      }
+      out << YAML::EndSeq << YAML::EndMap;
+    } else {
+      out << YAML::Null;
+    }
     out << YAML::Key << "poses" << YAML::Value << YAML::BeginSeq;
     for (size_t i = 0; i < graph.scans.size(); ++i) {
       out << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << graph.scans[i];
       out << YAML::Key << "file" << YAML::Value << fs::path(project.scans[i].path).filename().string();
-      out << YAML::Key << "registered" << YAML::Value << r.poses[i].has_value();
-      if (r.poses[i]) {
+      out << YAML::Key << "registered" << YAML::Value << poses[i].has_value();
+      if (poses[i]) {
         out << YAML::Key << "pose" << YAML::Value;
+        emit_matrix4(out, poses[i]->matrix());
+      }
+      if (multiview && r.poses[i]) {
+        // The graph solve's pose, before the point-level refinement.
+        out << YAML::Key << "graph_pose" << YAML::Value;
         emit_matrix4(out, r.poses[i]->matrix());
       }
       out << YAML::EndMap;
@@ -116,8 +188,14 @@ class GlobalRelaxationStage : public Stage {
       out << YAML::Key << "target" << YAML::Value << graph.scans[edge.target];
       const auto& a = r.initial_poses[edge.source];
       const auto& b = r.initial_poses[edge.target];
-      if (a && b) out << YAML::Key << "residual_before" << YAML::Value << relax::whitened_residual(edge, *a, *b);
+      if (a && b)
+        out << YAML::Key << "residual_before" << YAML::Value << relax::whitened_residual(edge, *a, *b);
       out << YAML::Key << "residual_after" << YAML::Value << r.edge_residuals[e];
+      // The same edge against the multiview-refined poses: how far the point level disagrees
+      // with the pair's measurement.
+      if (multiview && poses[edge.source] && poses[edge.target])
+        out << YAML::Key << "residual_refined" << YAML::Value
+            << relax::whitened_residual(edge, *poses[edge.source], *poses[edge.target]);
       bool pruned = false;
       for (const auto& p : r.pruned) pruned = pruned || p.edge == static_cast<int>(e);
       out << YAML::Key << "pruned" << YAML::Value << pruned;

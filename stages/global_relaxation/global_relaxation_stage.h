@@ -1,6 +1,7 @@
 // The global_relaxation stage adapter: builds the pose graph from pairwise_icp's accepted pairs,
-// relaxes it with Ceres (relax()), and writes workspace/global_relaxation/poses.yaml (poses,
-// per-edge residuals before/after, pruned edges, solver summary) and poses.conf (Stanford).
+// relaxes it with Ceres (relax()), optionally refines the poses by multiview ICP (multiview_icp()),
+// and writes workspace/global_relaxation/poses.yaml (poses, per-edge residuals before/after,
+// pruned edges, solver and refinement summaries) and poses.conf (Stanford).
 #pragma once
 
 #include <memory>

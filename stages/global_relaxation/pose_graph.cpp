@@ -94,27 +94,21 @@ struct NodeState {
   }
 };
 
-// Edges of the maximum-weight spanning tree over `active` (indices into graph.edges), from `root`.
-std::vector<bool> tree_membership(const PoseGraph& graph, const std::vector<int>& active, int root,
-                                  SpanningTree* tree_out) {
+// The maximum-weight spanning tree over `active` (indices into graph.edges), from `root`.
+SpanningTree start_tree(const PoseGraph& graph, const std::vector<int>& active, int root) {
   std::vector<PoseEdge> pe;
   pe.reserve(active.size());
   for (int e : active) {
     const RelaxEdge& r = graph.edges[e];
     pe.push_back(PoseEdge{r.source, r.target, r.transform, r.weight});
   }
-  SpanningTree tree = spanning_tree_poses(static_cast<int>(graph.scans.size()), pe, root);
-  std::vector<bool> in_tree(graph.edges.size(), false);
-  for (int u : tree.used_edges) in_tree[active[u]] = true;
-  if (tree_out) *tree_out = std::move(tree);
-  return in_tree;
+  return spanning_tree_poses(static_cast<int>(graph.scans.size()), pe, root);
 }
 
 SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
-                        const std::vector<bool>& in_tree, const std::vector<Matrix6d>& sqrt_infos, int fixed,
-                        RobustLoss loss, double scale, const RelaxOptions& options, int threads,
-                        std::vector<NodeState>* nodes, std::string* linear_solver,
-                        std::string* sparse_library) {
+                        const std::vector<Matrix6d>& sqrt_infos, int fixed, RobustLoss loss, double scale,
+                        const RelaxOptions& options, int threads, std::vector<NodeState>* nodes,
+                        std::string* linear_solver, std::string* sparse_library) {
   ceres::Problem::Options problem_options;
   problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
   ceres::Problem problem(problem_options);
@@ -131,7 +125,10 @@ SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
     add_node(edge.source);
     add_node(edge.target);
     ceres::LossFunction* rho = nullptr;
-    if (!in_tree[e] && scale > 0) {
+    // Every edge gets the loss, spanning-tree edges too: a heavy false pair lands in the tree (the
+    // bunny with a false closure copied from its best pair did), and a plain tree edge then
+    // outvotes the robust good edges around it. A bridge keeps zero residual whatever the loss.
+    if (scale > 0) {
       rho = loss == RobustLoss::kHuber ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(scale))
                                        : static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(scale));
     }
@@ -212,7 +209,7 @@ const Schema<RelaxOptions>& relax_schema() {
              "graph in several pieces: fail (name the unconnected scans) or relax the largest piece only");
     s.choice("robust_loss", &O::robust_loss,
              {{"cauchy", RobustLoss::kCauchy}, {"huber", RobustLoss::kHuber}, {"none", RobustLoss::kNone}},
-             "loss on loop-closure (non-spanning-tree) edges");
+             "loss on every edge, spanning-tree edges included (an edge that alone holds the graph together keeps a zero residual)");
     s.option("robust_scale", &O::robust_scale, "whitened residual", Range::AtLeast(0),
              "scale of the robust loss; 0 = auto: max(1, 1.4826 x median whitened edge residual)");
     s.option("prune_threshold", &O::prune_threshold, "whitened residual", Range::AtLeast(0),
@@ -222,6 +219,28 @@ const Schema<RelaxOptions>& relax_schema() {
     s.option("information_sigma", &O::information_sigma, Range::Positive(),
              "point noise the pairs' information matrices are scaled by (whitened residual 1 = RMS "
              "displacement of one sigma)");
+    s.option(
+        "multiview_icp", &O::multiview_icp,
+        "after the graph solve, refine all poses at once by point-level ICP against every overlapping scan");
+    s.choice("multiview_metric", &O::multiview_metric,
+             {{"point_to_plane", MultiviewMetric::kPointToPlane}, {"symmetric", MultiviewMetric::kSymmetric}},
+             "multiview ICP residual: distance along the target normal, or along the sum of both normals");
+    s.option("multiview_rounds", &O::multiview_rounds, "", Range::Closed(1, 1000),
+             "multiview ICP re-association rounds at most (stops earlier once converged)");
+    s.option("multiview_max_distance", &O::multiview_max_distance, Range::Positive(),
+             "multiview ICP correspondence distance of the first round");
+    s.option("multiview_min_distance", &O::multiview_min_distance, Range::Positive(),
+             "multiview ICP distance of the last rounds (shrinks by 0.7 per round from the first)");
+    s.option("multiview_max_points", &O::multiview_max_points, "points", Range::AtLeast(0),
+             "points sampled per scan (evenly spaced) to look for partners; 0 = all");
+    s.option("multiview_max_normal_angle_deg", &O::multiview_max_normal_angle_deg, "deg",
+             Range::OpenClosed(0, 180), "multiview ICP drops correspondences whose normals differ more");
+    s.option("multiview_reject_boundary", &O::multiview_reject_boundary,
+             "multiview ICP drops correspondences at either scan's border (its noisiest points)");
+    s.option("multiview_min_overlap", &O::multiview_min_overlap, "", Range::Closed(0, 1),
+             "share of a scan's sample that must match another scan for the pair to take part");
+    s.option("multiview_robust_scale", &O::multiview_robust_scale, Range::AtLeast(0),
+             "Cauchy loss scale on the point residuals; 0 = plain least squares");
     return s;
   }();
   return schema;
@@ -236,6 +255,28 @@ void check_options(const RelaxOptions& o) {
   if (o.max_iterations < 1) bad("max_iterations: must be >= 1");
   if (!(o.information_sigma.value > 0) || !std::isfinite(o.information_sigma.value))
     bad("information_sigma: must be > 0");
+}
+
+MultiviewSettings resolve_multiview(const RelaxOptions& o, double resolution) {
+  const bool needs_resolution = o.multiview_max_distance.automatic || o.multiview_min_distance.automatic ||
+                                o.multiview_robust_scale.automatic;
+  if (needs_resolution && !(resolution > 0))
+    throw StageError(kStageName,
+                     "multiview_*: 'auto' lengths need the scan resolution, which is unknown (<= 0)");
+  MultiviewSettings s;
+  s.metric = o.multiview_metric;
+  s.rounds = o.multiview_rounds;
+  s.max_distance = o.multiview_max_distance.resolve(resolution);
+  s.min_distance = o.multiview_min_distance.resolve(resolution);
+  s.max_points = static_cast<size_t>(std::max(o.multiview_max_points, 0));
+  s.max_normal_angle_deg = o.multiview_max_normal_angle_deg;
+  s.min_overlap = o.multiview_min_overlap;
+  s.reject_boundary = o.multiview_reject_boundary;
+  s.robust_scale = o.multiview_robust_scale.resolve(resolution);
+  // A round that moves no scan by 1/1000 of the final distance has nothing left to gain.
+  s.translation_epsilon = 1e-3 * s.min_distance;
+  check_multiview_settings(s);
+  return s;
 }
 
 PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vector<std::string>& scans,
@@ -390,8 +431,7 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
     if (relaxed[graph.edges[e].source]) active.push_back(static_cast<int>(e));
 
   // Start poses, in the fixed scan's frame.
-  SpanningTree tree;
-  std::vector<bool> in_tree = tree_membership(graph, active, fixed, &tree);
+  const SpanningTree tree = start_tree(graph, active, fixed);
   std::vector<NodeState> nodes(n);
   for (int s = 0; s < n; ++s) {
     if (!relaxed[s]) continue;
@@ -419,8 +459,8 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
 
   bool all_converged = true;
   const auto run = [&](RobustLoss loss, double scale) {
-    SolveSummary s = solve_once(graph, active, in_tree, sqrt_infos, fixed, loss, scale, options, threads,
-                                &nodes, &result.linear_solver, &result.sparse_library);
+    SolveSummary s = solve_once(graph, active, sqrt_infos, fixed, loss, scale, options, threads, &nodes,
+                                &result.linear_solver, &result.sparse_library);
     all_converged = all_converged && (s.converged || s.iterations == 0);
     result.solves.push_back(std::move(s));
   };
@@ -462,7 +502,6 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
     result.pruned.push_back(
         PrunedEdge{worst, residuals[worst], xi.head<3>().norm() * 180.0 / M_PI, xi.tail<3>().norm()});
     active.erase(std::find(active.begin(), active.end(), worst));
-    in_tree = tree_membership(graph, active, fixed, nullptr);
   }
 
   for (int s = 0; s < n; ++s)

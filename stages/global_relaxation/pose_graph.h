@@ -11,6 +11,7 @@
 
 #include "config/schema.h"
 #include "pipeline/core/pairs.h"
+#include "stages/global_relaxation/multiview_icp.h"
 
 namespace s2m::relax {
 
@@ -31,7 +32,7 @@ enum class RobustLoss {
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
-  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on loop-closure (non-spanning-tree) edges
+  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on every edge (spanning-tree edges included)
   // Scale of the robust loss in whitened residual units; 0 = auto: max(1, 1.4826 x median edge
   // residual), the median taken after a first plain solve, then after each pruning round.
   double robust_scale = 0;
@@ -42,6 +43,20 @@ struct RelaxOptions {
   // Point noise sigma the pairs' Open3D information matrices are divided by (with the median
   // inlier count), so a whitened residual of 1 ~ an RMS point displacement of one sigma.
   Length information_sigma = Length::Auto(1.0);
+
+  // Multiview ICP after the graph solve (multiview_icp.h): every pose refined at once against all
+  // the scans it overlaps, at the point level. Off by default: on the bunny it lowers the max
+  // error against bun.conf but raises the median (docs/stages/global_relaxation.md, Measured).
+  bool multiview_icp = false;
+  MultiviewMetric multiview_metric = MultiviewMetric::kPointToPlane;  // residual of a correspondence
+  int multiview_rounds = 10;                                          // re-association rounds at most
+  Length multiview_max_distance = Length::Auto(4.0);  // correspondence distance of the first round
+  Length multiview_min_distance = Length::Auto(2.0);  // shrinks x0.7 per round down to this
+  int multiview_max_points = 10000;                   // sampled points per scan; 0 = all
+  double multiview_max_normal_angle_deg = 45;  // correspondences with normals further apart are dropped
+  bool multiview_reject_boundary = true;       // drop correspondences at the scans' borders
+  double multiview_min_overlap = 0.05;  // share of a scan's sample matching another scan to use the pair
+  Length multiview_robust_scale = Length::Auto(1.0);  // Cauchy scale on point residuals; 0 = plain
 };
 
 // The declaration of section "global_relaxation": YAML decoding, validation, docs and digest.
@@ -49,6 +64,10 @@ const Schema<RelaxOptions>& relax_schema();
 
 // Cross-field checks; throws StageError("global_relaxation", "FIELD: why").
 void check_options(const RelaxOptions& options);
+
+// The multiview ICP settings of `options` at `resolution` (scan units); throws StageError when an
+// `auto` length meets a resolution <= 0 or a value is out of range.
+MultiviewSettings resolve_multiview(const RelaxOptions& options, double resolution);
 
 // One relative-pose measurement: `transform` maps points of scan `source` into scan `target`'s
 // frame. `information` (6x6, order rotation xyz then translation xyz) weighs the error xi of
@@ -128,8 +147,8 @@ struct RelaxResult {
 };
 
 // Relaxes the graph. `initial` (scan -> world per node; any frame, re-expressed relative to the
-// fixed scan) is the start; empty = the maximum-weight spanning tree of the edges. Spanning-tree
-// edges are plain least squares, the other (loop-closure) edges get the robust loss. Throws
+// fixed scan) is the start; empty = the maximum-weight spanning tree of the edges. Every edge,
+// spanning-tree edges included, gets the robust loss (a heavy false edge can sit in the tree). Throws
 // StageError on a bad fixed scan, a malformed graph, or a disconnected graph with
 // on_disconnected = fail. Identical results for any `threads`: Ceres' threaded evaluator sums
 // costs in scheduling order, so the solve currently uses at most one thread (threads_used).
