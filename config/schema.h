@@ -231,6 +231,61 @@ class Schema : public SectionSchema {
                });
   }
 
+  // A list of enumeration names, in YAML `[a, b]` (a single name stands for a one-item list).
+  // Each name may appear once; the order is kept. An empty list is allowed.
+  template <class E>
+  Schema& choice_list(const char* name, std::vector<E> T::*m, std::vector<std::pair<std::string, E>> names,
+                      const char* doc) {
+    std::string choices;
+    std::vector<std::string> spelled;
+    for (const auto& [s, e] : names) {
+      choices += (choices.empty() ? "" : " | ") + s;
+      spelled.push_back(s);
+    }
+    return add(
+        name, "choice list", "", choices, doc,
+        [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+          std::vector<YAML::Node> items;
+          if (n.IsScalar()) {
+            items.push_back(n);
+          } else if (n.IsSequence()) {
+            for (const auto& item : n) items.push_back(item);
+          } else {
+            is->add(n, p + ": expected a list of " + choices + ", got " + describe(n));
+            return;
+          }
+          std::vector<E> v;
+          std::vector<std::string> seen;
+          bool ok = true;
+          for (const auto& item : items) {
+            const auto match = std::find_if(names.begin(), names.end(), [&](const auto& entry) {
+              return item.IsScalar() && entry.first == item.Scalar();
+            });
+            if (match == names.end()) {
+              is->add(item, p + ": expected one of " + choices + ", got " + describe(item) +
+                                (item.IsScalar() ? did_you_mean(item.Scalar(), spelled) : ""));
+              ok = false;
+            } else if (std::find(seen.begin(), seen.end(), match->first) != seen.end()) {
+              is->add(item, p + ": '" + match->first + "' is listed twice");
+              ok = false;
+            } else {
+              seen.push_back(match->first);
+              v.push_back(match->second);
+            }
+          }
+          if (ok) t.*m = v;
+        },
+        [=](const T& t) {
+          std::string text;
+          for (const E& e : t.*m) {
+            for (const auto& [s, value] : names) {
+              if (value == e) text += (text.empty() ? "" : ", ") + s;
+            }
+          }
+          return "[" + text + "]";
+        });
+  }
+
   // Decodes a section; unknown keys and bad values are appended to `issues`, leaving defaults.
   T decode(const YAML::Node& node, const std::string& path, IssueList* issues) const {
     T t{};

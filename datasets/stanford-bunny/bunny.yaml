@@ -14,3 +14,5 @@ reference_mesh: ${SCAN2MESH_DATA:-../../../shared/datasets}/stanford-bunny/recon
 stages:
   preprocess:
     voxel_size: auto
+  export:
+    formats: [ply, obj]

@@ -10,7 +10,8 @@ add_library(s2m_app
   evaluate.cpp
   registry.cpp
 )
-target_link_libraries(s2m_app PUBLIC s2m_engine s2m_preprocess s2m_initial_alignment s2m_pairwise_icp s2m_global_relaxation CLI11::CLI11)
+target_link_libraries(s2m_app PUBLIC s2m_engine s2m_preprocess s2m_initial_alignment s2m_pairwise_icp s2m_global_relaxation
+  s2m_surface s2m_mesh s2m_export CLI11::CLI11)
 
 add_executable(scan2mesh main.cpp)
 target_link_libraries(scan2mesh PRIVATE s2m_app)

@@ -4,6 +4,7 @@
 
 #include <CLI/CLI.hpp>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
@@ -14,12 +15,17 @@
 #include "pipeline/app/evaluate.h"
 #include "pipeline/app/registry.h"
 #include "pipeline/app/runner.h"
-#include "pipeline/core/errors.h"
 #include "pipeline/core/conf.h"
+#include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/mesh_io.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/text.h"
 #include "scan2mesh/version.h"
+#include "stages/export/export_stage.h"
+#include "stages/preprocess/preprocess_stage.h"
+#include "stages/surface/surface_stage.h"
 
 namespace fs = std::filesystem;
 
@@ -194,9 +200,61 @@ int cmd_init(const std::string& dir, std::string output, const std::string& init
   return kExitOk;
 }
 
-int cmd_evaluate(const std::string& path) {
+// `evaluate --tolerance auto` means this many resolutions.
+constexpr double kAutoToleranceMultiple = 2.0;
+
+// "" when `text` is a positive length for --tolerance, else why not (CLI11 validator).
+std::string check_tolerance(const std::string& text) {
+  Length length;
+  std::string error;
+  if (parse_length(text, kAutoToleranceMultiple, &length, &error) && length.value > 0 &&
+      std::isfinite(length.value)) {
+    return "";
+  }
+  return "expected a positive length in scan units, 'auto' or 'auto*K', got '" + text + "'";
+}
+
+// The mesh part of `evaluate`: a table and workspace/evaluation/mesh.yaml.
+void print_comparison(const MeshComparison& c) {
+  const auto row = [&](const char* what, const DistanceStats& s, double within) {
+    std::printf("  %-13s %12.6g %12.6g %12.6g %12.6g %9.2f%%  (%zu points)\n", what, s.mean, s.median, s.p95,
+                s.max, 100 * within, s.count);
+  };
+  std::printf("  against %s\n", c.against.c_str());
+  std::printf("  %-13s %12s %12s %12s %12s %10s\n", "", "mean", "median", "p95", "max", "<= tol");
+  row("accuracy", c.metrics.accuracy, c.metrics.accuracy_within);
+  row("completeness", c.metrics.completeness, c.metrics.completeness_within);
+}
+
+void evaluate_workspace_mesh(const Project& p, const Workspace& ws, const MeshEvaluationOptions& options) {
+  const std::string mesh_file = surface_mesh_path(ws);
+  if (!file_exists(mesh_file)) {
+    std::printf("mesh: none in the workspace yet (run the surface stage to measure it)\n");
+    return;
+  }
+  const TriangleMesh mesh = read_mesh(mesh_file);
+  const MeshEvaluation ev = evaluate_mesh(p, ws, mesh, mesh_file, options);
+  std::printf("mesh %s: %zu vertices, %zu faces; distances in scan units, tolerance %.6g (%s)\n",
+              mesh_file.c_str(), ev.vertices, ev.faces, ev.tolerance, ev.tolerance_rule.c_str());
+  print_comparison(ev.scans);
+  if (ev.reference_mesh) print_comparison(*ev.reference_mesh);
+  const std::string out = ws.file("evaluation", "mesh.yaml");
+  atomic_write_text(out, mesh_evaluation_to_yaml(ev));
+  std::printf("  written to %s\n", out.c_str());
+}
+
+int cmd_evaluate(const std::string& path, MeshEvaluationOptions mesh_options, const std::string& tolerance) {
   const Project p = load(path);
   const Workspace ws(p.workspace);
+  if (!tolerance.empty()) {
+    // A number in scan units, or auto*K: K x the preprocess resolution (checked by the parser).
+    Length length;
+    std::string error;
+    parse_length(tolerance, kAutoToleranceMultiple, &length, &error);
+    mesh_options.tolerance = length.automatic ? length.resolve(read_preprocess_resolution(ws)) : length.value;
+  }
+  mesh_options.seed = p.seed;
+  mesh_options.threads = resolve_threads(p, 0);
   const RegistrationEvaluation ev = evaluate_registration(p, ws);
   const double res = ev.resolution > 0 ? ev.resolution : 1.0;
   std::printf("registration against %s\n  poses: %s\n", p.ground_truth_file.c_str(), ev.poses_from.c_str());
@@ -225,13 +283,45 @@ int cmd_evaluate(const std::string& path) {
   const std::string out = ws.file("evaluation", "registration.yaml");
   atomic_write_text(out, evaluation_to_yaml(ev));
   std::printf("  written to %s\n", out.c_str());
+  std::fflush(stdout);
+  evaluate_workspace_mesh(p, ws, mesh_options);
   return kExitOk;
 }
 
-int cmd_export(const std::string& path, const std::string& pairs_out, const std::string& poses_out) {
+struct ExportRequest {
+  std::string pairs;   // --pairs FILE.yaml
+  std::string poses;   // --poses FILE.conf
+  std::string mesh;    // --mesh FILE.{ply,obj,off,stl}
+  bool ascii = false;  // --ascii: PLY as text
+  std::string cloud;   // --cloud FILE.ply
+  bool color_by_scan = false;
+};
+
+int cmd_export(const std::string& path, const ExportRequest& request) {
   const Project p = load(path);
   const Workspace ws(p.workspace);
-  if (pairs_out.empty() && poses_out.empty()) throw StageError("export", "nothing to export: give --pairs FILE.yaml or --poses FILE.conf");
+  const std::string& pairs_out = request.pairs;
+  const std::string& poses_out = request.poses;
+  if (pairs_out.empty() && poses_out.empty() && request.mesh.empty() && request.cloud.empty()) {
+    throw StageError(
+        "export",
+        "nothing to export: give --mesh FILE, --cloud FILE.ply, --pairs FILE.yaml or --poses FILE.conf");
+  }
+  // Check both names before any work, so a typo does not fail after a long write.
+  if (!request.mesh.empty()) mesh_format_for(request.mesh);
+  if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
+    throw IoError(request.cloud, "the cloud is written as PLY: use a .ply file name");
+  }
+  if (!request.mesh.empty()) {
+    const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii);
+    std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface_mesh_path(ws).c_str(),
+                mesh_report_brief(report).c_str());
+  }
+  if (!request.cloud.empty()) {
+    const size_t n = export_cloud_file(ws, request.cloud, request.color_by_scan);
+    std::printf("wrote %s (from %s): %zu points%s\n", request.cloud.c_str(), surface_cloud_path(ws).c_str(),
+                n, request.color_by_scan ? ", coloured by scan" : "");
+  }
   if (!pairs_out.empty()) {
     std::string from;
     for (const char* stage : {"pairwise_icp", "initial_alignment"}) {
@@ -288,14 +378,31 @@ int run_cli(int argc, char** argv) {
   init->add_option("--name", init_name, "Project name (default: the folder's name)");
   init->add_flag("--force", init_force, "Overwrite an existing project file");
 
-  auto* evaluate = app.add_subcommand("evaluate", "Compare the workspace's poses and pairs with the ground truth");
+  MeshEvaluationOptions mesh_evaluation;
+  std::string tolerance;
+  auto* evaluate = app.add_subcommand(
+      "evaluate",
+      "Compare the workspace's poses and pairs with the ground truth, and its mesh with the aligned scans");
   evaluate->add_option("project", project, "Project file (YAML)")->required();
+  evaluate
+      ->add_option(
+          "--tolerance", tolerance,
+          "Mesh distance counted as reached, in scan units or auto*K (x resolution); default 1 mm for "
+          "metric units, else 2 x resolution")
+      ->check(check_tolerance);
+  evaluate->add_option("--samples", mesh_evaluation.samples, "Points sampled on the mesh for accuracy")
+      ->check(CLI::PositiveNumber);
 
-  std::string export_pairs, export_poses;
+  ExportRequest export_request;
   auto* exp = app.add_subcommand("export", "Write results for other tools");
   exp->add_option("project", project, "Project file (YAML)")->required();
-  exp->add_option("--pairs", export_pairs, "Pair results as YAML (see docs/formats.md)");
-  exp->add_option("--poses", export_poses, "Global poses as a Stanford .conf");
+  exp->add_option("--mesh", export_request.mesh,
+                  "The surface mesh; format from the extension: .ply .obj .off .stl");
+  exp->add_flag("--ascii", export_request.ascii, "With --mesh FILE.ply: ascii PLY instead of binary");
+  exp->add_option("--cloud", export_request.cloud, "The merged aligned cloud as PLY");
+  exp->add_flag("--color-by-scan", export_request.color_by_scan, "With --cloud: one colour per scan");
+  exp->add_option("--pairs", export_request.pairs, "Pair results as YAML (see docs/formats.md)");
+  exp->add_option("--poses", export_request.poses, "Global poses as a Stanford .conf");
 
   for (CLI::App* sub : {run, status, evaluate, exp}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
@@ -312,8 +419,8 @@ int run_cli(int argc, char** argv) {
     if (*run) return cmd_run(project, run_options, quiet);
     if (*status) return cmd_status(project);
     if (*validate) return cmd_validate(project);
-    if (*evaluate) return cmd_evaluate(project);
-    if (*exp) return cmd_export(project, export_pairs, export_poses);
+    if (*evaluate) return cmd_evaluate(project, mesh_evaluation, tolerance);
+    if (*exp) return cmd_export(project, export_request);
     if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);
   } catch (const ConfigError& e) {
     for (const auto& issue : e.issues()) std::fprintf(stderr, "%s\n", issue.format().c_str());

@@ -3,16 +3,20 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
+#include <map>
 #include <memory>
 
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
-#include "pipeline/core/scan_io.h"
+#include "pipeline/core/mesh_io.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/pose_graph.h"
+#include "pipeline/core/scan_io.h"
+#include "stages/preprocess/preprocess_stage.h"
 
 namespace fs = std::filesystem;
 
@@ -45,6 +49,30 @@ ErrorStats stats(std::vector<double> v) {
   s.max = v.back();
   s.median = v.size() % 2 ? v[v.size() / 2] : 0.5 * (v[v.size() / 2 - 1] + v[v.size() / 2]);
   return s;
+}
+
+// Samples of a mesh's surface as float points (the precision of every point cloud we hold).
+std::vector<Eigen::Vector3f> surface_samples(const TriangleMesh& mesh, const MeshEvaluationOptions& options) {
+  const std::vector<Eigen::Vector3d> samples = sample_mesh_surface(mesh, options.samples, options.seed);
+  std::vector<Eigen::Vector3f> out(samples.size());
+  for (size_t i = 0; i < samples.size(); ++i) out[i] = samples[i].cast<float>();
+  return out;
+}
+
+void emit_distances(YAML::Emitter& out, const char* key, const DistanceStats& s, double within) {
+  out << YAML::Key << key << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "count"
+      << YAML::Value << s.count << YAML::Key << "mean" << YAML::Value << s.mean << YAML::Key << "median"
+      << YAML::Value << s.median << YAML::Key << "p95" << YAML::Value << s.p95 << YAML::Key << "max"
+      << YAML::Value << s.max << YAML::Key << "within_tolerance" << YAML::Value << within << YAML::EndMap;
+}
+
+void emit_comparison(YAML::Emitter& out, const char* key, const MeshComparison& c) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "against" << YAML::Value << c.against;
+  out << YAML::Key << "reference_points" << YAML::Value << c.reference_points;
+  emit_distances(out, "accuracy", c.metrics.accuracy, c.metrics.accuracy_within);
+  emit_distances(out, "completeness", c.metrics.completeness, c.metrics.completeness_within);
+  out << YAML::EndMap;
 }
 
 void emit_stats(YAML::Emitter& out, const char* key, const ErrorStats& s) {
@@ -176,6 +204,126 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
         << p.translation << YAML::Key << "true_overlap" << YAML::Value << p.true_overlap << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
+  if (project.ground_truth_file.empty())
+    throw StageError("evaluate", "the project names no ground_truth .conf");
+  const auto truth = ground_truth(project);
+  std::vector<Eigen::Vector3f> points;
+  for (size_t i = 0; i < project.scans.size(); ++i) {
+    if (!truth[i]) {
+      throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " +
+                                       project.scans[i].name);
+    }
+    const PointCloud cloud = read_point_cloud(project.scans[i].path);
+    const Eigen::Isometry3f pose = truth[i]->cast<float>();
+    for (const Eigen::Vector3f& p : cloud.points) {
+      if (p.allFinite()) points.push_back(pose * p);
+    }
+  }
+  return points;
+}
+
+double default_mesh_tolerance(const Project& project, const Workspace& ws, std::string* rule) {
+  // Metres per unit for the metric length units a project may state.
+  static const std::map<std::string, double> kMetres = {
+      {"m", 1.0}, {"dm", 0.1}, {"cm", 0.01}, {"mm", 0.001}, {"um", 1e-6}};
+  const auto unit = kMetres.find(project.units);
+  if (unit != kMetres.end()) {
+    if (rule != nullptr) *rule = "1 mm (units: " + project.units + ")";
+    return 0.001 / unit->second;
+  }
+  if (!file_exists(preprocess_summary_path(ws))) {
+    throw StageError("evaluate",
+                     "units '" + project.units +
+                         "' are not a metric length and the workspace has no preprocess resolution: "
+                         "give --tolerance");
+  }
+  const double resolution = read_preprocess_resolution(ws);
+  if (rule != nullptr) *rule = "2 x resolution (units '" + project.units + "' are not metric)";
+  return 2.0 * resolution;
+}
+
+// The mesh moved from the frame of the global poses into the ground truth's frame.
+TriangleMesh in_ground_truth_frame(const Project& project, const Workspace& ws, const TriangleMesh& mesh) {
+  const std::string global = ws.file("global_relaxation", "poses.conf");
+  if (!file_exists(global)) throw StageError("evaluate", "the mesh has no global poses beside it: run global_relaxation first");
+  const auto estimate = match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
+  const auto truth = ground_truth(project);
+  for (size_t i = 0; i < estimate.size(); ++i) {
+    if (!estimate[i] || !truth[i]) continue;
+    const Eigen::Isometry3d to_truth = *truth[i] * estimate[i]->inverse();
+    TriangleMesh out = mesh;
+    for (auto& v : out.vertices) v = to_truth * v;
+    for (auto& n : out.normals) n = to_truth.linear() * n;
+    return out;
+  }
+  throw StageError("evaluate", "no scan has both a global pose and a ground-truth pose");
+}
+
+MeshEvaluation evaluate_mesh(const Project& project, const Workspace& ws, const TriangleMesh& estimated_mesh,
+                             const std::string& mesh_file, const MeshEvaluationOptions& options) {
+  MeshEvaluation ev;
+  ev.mesh_file = mesh_file;
+  ev.vertices = estimated_mesh.vertex_count();
+  ev.faces = estimated_mesh.face_count();
+  if (options.tolerance) {
+    if (!(*options.tolerance > 0) || !std::isfinite(*options.tolerance)) {
+      throw StageError("evaluate", "tolerance must be a positive distance");
+    }
+    ev.tolerance = *options.tolerance;
+    ev.tolerance_rule = "given";
+  } else {
+    ev.tolerance = default_mesh_tolerance(project, ws, &ev.tolerance_rule);
+  }
+  MeshMetricsOptions metrics_options;
+  metrics_options.samples = options.samples;
+  metrics_options.seed = options.seed;
+  metrics_options.tolerance = ev.tolerance;
+
+  // The mesh is in the estimated world frame (the fixed scan's), the references in the ground
+  // truth's: map one onto the other through the first scan that has both poses, as the
+  // registration errors are taken relative to the first scan.
+  const TriangleMesh mesh = in_ground_truth_frame(project, ws, estimated_mesh);
+  const std::vector<Eigen::Vector3f> reference = ground_truth_points(project);
+  ev.scans.against = std::to_string(project.scans.size()) + " scans under the ground-truth poses (" +
+                     project.ground_truth_file + ")";
+  ev.scans.reference_points = reference.size();
+  ev.scans.metrics = mesh_metrics(mesh, reference, metrics_options, options.threads);
+
+  if (!project.reference_mesh_file.empty()) {
+    const TriangleMesh ref = read_mesh(project.reference_mesh_file);
+    // Both surfaces sampled by area: vertices would weigh dense regions more, and a reference
+    // mesh may hold vertices no face uses.
+    const std::vector<Eigen::Vector3f> ours = surface_samples(mesh, options);
+    const std::vector<Eigen::Vector3f> theirs = surface_samples(ref, options);
+    MeshComparison c;
+    c.against = "reference mesh " + project.reference_mesh_file;
+    c.reference_points = theirs.size();
+    std::vector<double> accuracy = distances_to_mesh(ref, ours, options.threads);
+    std::vector<double> completeness = distances_to_mesh(mesh, theirs, options.threads);
+    c.metrics.accuracy_within = share_at_most(accuracy, ev.tolerance);
+    c.metrics.completeness_within = share_at_most(completeness, ev.tolerance);
+    c.metrics.accuracy = distance_stats(std::move(accuracy));
+    c.metrics.completeness = distance_stats(std::move(completeness));
+    ev.reference_mesh = c;
+  }
+  return ev;
+}
+
+std::string mesh_evaluation_to_yaml(const MeshEvaluation& ev) {
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  out << YAML::Key << "mesh" << YAML::Value << ev.mesh_file;
+  out << YAML::Key << "vertices" << YAML::Value << ev.vertices;
+  out << YAML::Key << "faces" << YAML::Value << ev.faces;
+  out << YAML::Key << "tolerance" << YAML::Value << ev.tolerance;
+  out << YAML::Key << "tolerance_rule" << YAML::Value << ev.tolerance_rule;
+  emit_comparison(out, "scans", ev.scans);
+  if (ev.reference_mesh) emit_comparison(out, "reference_mesh", *ev.reference_mesh);
+  out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
 }
 

@@ -1,12 +1,18 @@
 // `scan2mesh evaluate`: compares the newest poses the workspace holds (global poses, else the
 // spanning tree of the newest pair results) and every pair result with the project's
 // ground-truth .conf. Errors are relative to the first scan, so the arbitrary world frame drops out.
+// When the workspace holds a surface mesh, it is measured too: accuracy and completeness against
+// the raw scans under the ground-truth poses, and against the project's reference mesh.
 #pragma once
 
+#include <Eigen/Core>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "config/project.h"
+#include "pipeline/core/mesh.h"
+#include "pipeline/core/mesh_metrics.h"
 #include "pipeline/stage/stage.h"
 
 namespace s2m {
@@ -49,5 +55,52 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
 
 // The evaluation as YAML (written to workspace/evaluation/registration.yaml by the CLI).
 std::string evaluation_to_yaml(const RegistrationEvaluation& evaluation);
+
+// ---- mesh evaluation ----
+
+struct MeshEvaluationOptions {
+  // Distance (scan units) within which a point counts as reached, for the *_within shares;
+  // unset: default_mesh_tolerance().
+  std::optional<double> tolerance;
+  size_t samples = 200000;  // points sampled uniformly by area on a mesh
+  uint64_t seed = 1;        // sampling seed
+  int threads = 1;          // result identical for any value
+};
+
+// One comparison: accuracy = our mesh's samples -> the reference, completeness = the reference
+// -> our mesh; each with the share within the tolerance.
+struct MeshComparison {
+  std::string against;          // what the reference is, for people
+  size_t reference_points = 0;  // scan points, or samples of the reference mesh
+  MeshMetrics metrics;
+};
+
+struct MeshEvaluation {
+  std::string mesh_file;
+  size_t vertices = 0;
+  size_t faces = 0;
+  double tolerance = 0;
+  std::string tolerance_rule;                    // how the tolerance was chosen, e.g. "1 mm (units: m)"
+  MeshComparison scans;                          // against the raw scans under the ground-truth poses
+  std::optional<MeshComparison> reference_mesh;  // when the project names a reference_mesh
+};
+
+// Every finite point of every scan file (as read, before any preprocessing), mapped into the
+// world frame by the project's ground-truth poses. Throws StageError when the project has no
+// ground_truth or it lacks a scan.
+std::vector<Eigen::Vector3f> ground_truth_points(const Project& project);
+
+// The default completeness/accuracy tolerance: 1 mm when `units` is a metric length unit (m, dm,
+// cm, mm, um), else 2 x the preprocess resolution recorded in the workspace. Throws StageError when
+// neither is known. `rule` (optional) receives how it was chosen.
+double default_mesh_tolerance(const Project& project, const Workspace& ws, std::string* rule);
+
+// Measures `mesh` against the ground-truth-aligned scans and, when project.reference_mesh_file is
+// set, against that mesh (both meshes sampled by area with the same count and seed).
+MeshEvaluation evaluate_mesh(const Project& project, const Workspace& ws, const TriangleMesh& mesh,
+                             const std::string& mesh_file, const MeshEvaluationOptions& options);
+
+// As YAML (written to workspace/evaluation/mesh.yaml by the CLI); distances in scan units.
+std::string mesh_evaluation_to_yaml(const MeshEvaluation& evaluation);
 
 }  // namespace s2m

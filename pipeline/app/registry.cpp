@@ -1,9 +1,11 @@
 #include "pipeline/app/registry.h"
 
+#include "stages/export/export_stage.h"
 #include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
+#include "stages/surface/surface_stage.h"
 
 namespace s2m {
 
@@ -14,6 +16,8 @@ const std::vector<std::unique_ptr<Stage>>& stage_registry() {
     s.push_back(make_initial_alignment_stage());
     s.push_back(make_pairwise_icp_stage());
     s.push_back(make_global_relaxation_stage());
+    s.push_back(make_surface_stage());
+    s.push_back(make_export_stage());
     return s;
   }();
   return stages;

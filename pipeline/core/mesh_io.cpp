@@ -3,6 +3,7 @@
 // exactly as it is: OpenMesh's halfedge mesh would split or drop faces it cannot connect.
 #include "pipeline/core/mesh_io.h"
 
+#include <Eigen/Geometry>
 #include <OpenMesh/Core/IO/IOManager.hh>
 #include <OpenMesh/Core/IO/exporter/BaseExporter.hh>
 #include <OpenMesh/Core/IO/importer/BaseImporter.hh>
@@ -15,7 +16,6 @@
 #include <OpenMesh/Core/IO/writer/PLYWriter.hh>
 #include <OpenMesh/Core/IO/writer/STLWriter.hh>
 #include <OpenMesh/Core/System/omstream.hh>
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
@@ -96,7 +96,8 @@ om::Vec3f to_om(const Eigen::Vector3d& v) {
 // everything else answers "none".
 class SoupExporter : public omio::BaseExporter {
  public:
-  SoupExporter(const TriangleMesh& mesh, bool normals) : mesh_(mesh), normals_(normals && mesh.has_normals()) {}
+  SoupExporter(const TriangleMesh& mesh, bool normals)
+      : mesh_(mesh), normals_(normals && mesh.has_normals()) {}
 
   om::Vec3f point(om::VertexHandle vh) const override { return to_om(mesh_.vertices[vh.idx()]); }
   om::Vec3d pointd(om::VertexHandle vh) const override {
@@ -222,7 +223,9 @@ class SoupImporter : public omio::BaseImporter {
     if (valid(vh)) vertices_[vh.idx()] = Eigen::Vector3d(p[0], p[1], p[2]);
   }
   void set_halfedge(om::VertexHandle, om::HalfedgeHandle) override {}
-  void set_normal(om::VertexHandle vh, const om::Vec3f& n) override { set_normal(vh, om::Vec3d(n[0], n[1], n[2])); }
+  void set_normal(om::VertexHandle vh, const om::Vec3f& n) override {
+    set_normal(vh, om::Vec3d(n[0], n[1], n[2]));
+  }
   void set_normal(om::VertexHandle vh, const om::Vec3d& n) override {
     if (!valid(vh)) return;
     if (normals_.size() < vertices_.size()) {
@@ -281,7 +284,9 @@ class SoupImporter : public omio::BaseImporter {
   }
 
  private:
-  bool valid(om::VertexHandle vh) const { return vh.is_valid() && static_cast<size_t>(vh.idx()) < vertices_.size(); }
+  bool valid(om::VertexHandle vh) const {
+    return vh.is_valid() && static_cast<size_t>(vh.idx()) < vertices_.size();
+  }
 
   std::vector<Eigen::Vector3d> vertices_;
   std::vector<Eigen::Vector3d> normals_;
@@ -305,8 +310,8 @@ void check_mesh_indices(const std::string& path, const TriangleMesh& mesh) {
   for (size_t f = 0; f < mesh.faces.size(); ++f) {
     for (int32_t v : mesh.faces[f]) {
       if (v < 0 || v >= n) {
-        throw IoError(path, "cannot write mesh: face " + std::to_string(f) + " refers to vertex " + std::to_string(v) +
-                                " of " + std::to_string(n));
+        throw IoError(path, "cannot write mesh: face " + std::to_string(f) + " refers to vertex " +
+                                std::to_string(v) + " of " + std::to_string(n));
       }
     }
   }
@@ -325,10 +330,14 @@ MeshFormat mesh_format_for(const std::string& path) {
 
 const char* mesh_format_name(MeshFormat format) {
   switch (format) {
-    case MeshFormat::kPly: return "ply";
-    case MeshFormat::kObj: return "obj";
-    case MeshFormat::kOff: return "off";
-    case MeshFormat::kStl: return "stl";
+    case MeshFormat::kPly:
+      return "ply";
+    case MeshFormat::kObj:
+      return "obj";
+    case MeshFormat::kOff:
+      return "off";
+    case MeshFormat::kStl:
+      return "stl";
   }
   return "ply";
 }
@@ -371,7 +380,8 @@ TriangleMesh read_mesh(const std::string& path) {
     OpenMeshMessages messages;
     if (!omio::IOManager().read(path, importer, opt)) {
       const std::string said = messages.text();
-      throw IoError(path, "not a readable mesh file" + (said.empty() ? std::string() : " (OpenMesh: " + said + ")"));
+      throw IoError(
+          path, "not a readable mesh file" + (said.empty() ? std::string() : " (OpenMesh: " + said + ")"));
     }
   }
   if (importer.bad_index()) throw IoError(path, "a face refers to a vertex that does not exist");

@@ -62,13 +62,14 @@ double unit_uniform(uint64_t* state) {
   return static_cast<double>(splitmix64(state) >> 11) * 0x1.0p-53;
 }
 
+
+}  // namespace
+
 double share_at_most(const std::vector<double>& values, double limit) {
   if (values.empty()) return 0.0;
   const size_t inside = std::count_if(values.begin(), values.end(), [&](double d) { return d <= limit; });
   return static_cast<double>(inside) / static_cast<double>(values.size());
 }
-
-}  // namespace
 
 DistanceStats distance_stats(std::vector<double> values) {
   DistanceStats s;

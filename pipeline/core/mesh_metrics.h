@@ -52,4 +52,7 @@ std::vector<Eigen::Vector3d> sample_mesh_surface(const TriangleMesh& mesh, size_
 // Mean, median, p95 and max of a list of distances (all zero with count 0 for an empty list).
 DistanceStats distance_stats(std::vector<double> values);
 
+// Share of the values that are <= limit (0 for none).
+double share_at_most(const std::vector<double>& values, double limit);
+
 }  // namespace s2m

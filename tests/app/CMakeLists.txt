@@ -5,3 +5,4 @@ add_test(NAME app_cli_e2e
           ${PROJECT_BINARY_DIR}/test-scratch/cli_e2e)
 
 s2m_add_test(app_config_doc_test SOURCES config_doc_test.cpp LIBS s2m_app)
+s2m_add_test(app_mesh_evaluation_test SOURCES mesh_evaluation_test.cpp LIBS s2m_app)

@@ -258,6 +258,55 @@ TEST(YamlUtil, StrictScalarParsing) {
   EXPECT_FALSE(parse_bool("1", &b));
 }
 
+// A list of choices (e.g. export formats): order kept, single name accepted, names checked.
+enum class Format { kPly, kObj, kStl };
+struct ListOpts {
+  std::vector<Format> formats{Format::kPly};
+};
+
+const Schema<ListOpts>& list_schema() {
+  static const Schema<ListOpts> schema = [] {
+    Schema<ListOpts> s("list", "a stage with a list of choices");
+    s.choice_list("formats", &ListOpts::formats,
+                  {{"ply", Format::kPly}, {"obj", Format::kObj}, {"stl", Format::kStl}}, "files to write");
+    return s;
+  }();
+  return schema;
+}
+
+TEST(Schema, ChoiceListDecodesInOrderAndReportsBadNames) {
+  const auto d = list_schema().declarations();
+  ASSERT_EQ(d.size(), 1u);
+  EXPECT_EQ(d[0].type, "choice list");
+  EXPECT_EQ(d[0].default_text, "[ply]");
+  EXPECT_EQ(d[0].range, "ply | obj | stl");
+
+  IssueList issues("p.yaml");
+  ListOpts o = list_schema().decode(YAML::Load("formats: [stl, ply]"), "stages.list", &issues);
+  EXPECT_TRUE(issues.empty());
+  EXPECT_EQ(o.formats, (std::vector<Format>{Format::kStl, Format::kPly}));
+  EXPECT_EQ(list_schema().canonical_text(o), "formats=[stl, ply]\n");
+  o = list_schema().decode(YAML::Load("formats: obj"), "stages.list", &issues);
+  EXPECT_EQ(o.formats, (std::vector<Format>{Format::kObj}));
+  o = list_schema().decode(YAML::Load("formats: []"), "stages.list", &issues);
+  EXPECT_TRUE(o.formats.empty());
+  EXPECT_TRUE(issues.empty());
+
+  const auto one_issue = [](const std::string& yaml) {
+    IssueList is("p.yaml");
+    const ListOpts bad = list_schema().decode(YAML::Load(yaml), "stages.list", &is);
+    EXPECT_EQ(bad.formats, (std::vector<Format>{Format::kPly})) << "a bad list leaves the default";
+    return is.issues().size() == 1 ? is.issues()[0].format()
+                                   : "issues: " + std::to_string(is.issues().size());
+  };
+  EXPECT_EQ(
+      one_issue("formats: [ply, objj]"),
+      "p.yaml:1:16: stages.list.formats: expected one of ply | obj | stl, got 'objj' (did you mean 'obj'?)");
+  EXPECT_EQ(one_issue("formats: [obj, obj]"), "p.yaml:1:16: stages.list.formats: 'obj' is listed twice");
+  EXPECT_EQ(one_issue("formats: {a: 1}"),
+            "p.yaml:1:10: stages.list.formats: expected a list of ply | obj | stl, got a mapping");
+}
+
 TEST(YamlUtil, NearestNameAndFormatNumber) {
   const std::vector<std::string> names = {"voxel_size", "normal_radius", "outlier_ratio"};
   EXPECT_EQ(nearest_name("voxel_sise", names), "voxel_size");

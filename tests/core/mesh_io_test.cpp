@@ -2,10 +2,10 @@
 // file cross-read by CGAL's polygon-soup reader (and our own PLY reader), plus error cases.
 #include "pipeline/core/mesh_io.h"
 
-#include <gtest/gtest.h>
-
 #include <CGAL/IO/polygon_soup_io.h>
 #include <CGAL/Simple_cartesian.h>
+#include <gtest/gtest.h>
+
 #include <array>
 #include <filesystem>
 #include <fstream>
@@ -30,9 +30,9 @@ TriangleMesh octahedron() {
   TriangleMesh m;
   const Eigen::Vector3d c(0.1, -2.3, 7.0);
   const double r = 0.123456789;
-  const std::array<Eigen::Vector3d, 6> dirs = {Eigen::Vector3d(1, 0, 0),  Eigen::Vector3d(-1, 0, 0),
-                                               Eigen::Vector3d(0, 1, 0),  Eigen::Vector3d(0, -1, 0),
-                                               Eigen::Vector3d(0, 0, 1),  Eigen::Vector3d(0, 0, -1)};
+  const std::array<Eigen::Vector3d, 6> dirs = {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(-1, 0, 0),
+                                               Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0, -1, 0),
+                                               Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 0, -1)};
   for (const auto& d : dirs) {
     m.vertices.push_back(c + r * d);
     m.normals.push_back(d);
@@ -65,7 +65,8 @@ void expect_same_geometry(const TriangleMesh& expected, const TriangleMesh& got,
   for (size_t f = 0; f < expected.faces.size(); ++f) EXPECT_EQ(got.faces[f], expected.faces[f]) << f;
   if (normals) {
     ASSERT_TRUE(got.has_normals());
-    for (size_t i = 0; i < expected.normals.size(); ++i) EXPECT_LT((got.normals[i] - expected.normals[i]).norm(), 1e-6);
+    for (size_t i = 0; i < expected.normals.size(); ++i)
+      EXPECT_LT((got.normals[i] - expected.normals[i]).norm(), 1e-6);
   }
 }
 
@@ -99,7 +100,8 @@ TEST_P(MeshRoundTrip, CountsCoordinatesNormalsAndSecondReader) {
         const Eigen::Vector3d& want = mesh.vertices[mesh.faces[f][k]];
         const Eigen::Vector3d& got = back.vertices[back.faces[f][k]];
         for (int d = 0; d < 3; ++d) {
-          EXPECT_EQ(got[d], static_cast<double>(static_cast<float>(want[d]))) << "face " << f << " corner " << k;
+          EXPECT_EQ(got[d], static_cast<double>(static_cast<float>(want[d])))
+              << "face " << f << " corner " << k;
         }
       }
     }
@@ -137,7 +139,8 @@ TEST_P(MeshRoundTrip, CountsCoordinatesNormalsAndSecondReader) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Formats, MeshRoundTrip,
-                         ::testing::Values(Case{"ply_binary", "ply", true, true}, Case{"ply_ascii", "ply", false, true},
+                         ::testing::Values(Case{"ply_binary", "ply", true, true},
+                                           Case{"ply_ascii", "ply", false, true},
                                            Case{"obj", "obj", false, true}, Case{"off", "off", false, true},
                                            Case{"stl", "stl", true, false}),
                          [](const ::testing::TestParamInfo<Case>& info) { return info.param.name; });

@@ -1,0 +1,397 @@
+// Poisson reconstruction through CGAL's implicit function, meshed by narrow-band marching
+// tetrahedra (ours) or by CGAL's surface mesher (see poisson.h).
+#include "stages/surface/poisson.h"
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/IO/facets_in_complex_2_to_triangle_mesh.h>
+#include <CGAL/Implicit_surface_3.h>
+#include <CGAL/Poisson_reconstruction_function.h>
+#include <CGAL/Random.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/Surface_mesh_default_triangulation_3.h>
+#include <CGAL/make_surface_mesh.h>
+#include <CGAL/property_map.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <streambuf>
+#include <unordered_map>
+#include <unordered_set>
+#include <utility>
+
+#include "pipeline/core/errors.h"
+
+namespace s2m::surface {
+
+namespace {
+
+constexpr const char* kStage = "surface";
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using Vector = Kernel::Vector_3;
+using PointWithNormal = std::pair<Point, Vector>;
+using Function = CGAL::Poisson_reconstruction_function<Kernel>;
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// CGAL's Poisson code writes statistics to std::cerr; library code must not print.
+class QuietStderr {
+ public:
+  QuietStderr() : old_(std::cerr.rdbuf(&sink_)) {}
+  ~QuietStderr() { std::cerr.rdbuf(old_); }
+  QuietStderr(const QuietStderr&) = delete;
+  QuietStderr& operator=(const QuietStderr&) = delete;
+
+ private:
+  struct NullBuffer : std::streambuf {
+    int overflow(int c) override { return traits_type::not_eof(c); }
+  };
+  NullBuffer sink_;
+  std::streambuf* old_;
+};
+
+// ---- grid keys ----------------------------------------------------------------------------------
+// A node or cube (i, j, k), each in [0, 2^20), packed into 60 bits; an edge between two corners of
+// one Kuhn tetrahedron is its lower node's key times 8 plus the axis bits of the step to the upper.
+constexpr int kBits = 20;
+constexpr int64_t kGridSize = int64_t{1} << kBits;
+
+uint64_t pack(int64_t i, int64_t j, int64_t k) {
+  return (static_cast<uint64_t>(i) << (2 * kBits)) | (static_cast<uint64_t>(j) << kBits) |
+         static_cast<uint64_t>(k);
+}
+std::array<int64_t, 3> unpack(uint64_t key) {
+  const uint64_t mask = (uint64_t{1} << kBits) - 1;
+  return {static_cast<int64_t>(key >> (2 * kBits)), static_cast<int64_t>((key >> kBits) & mask),
+          static_cast<int64_t>(key & mask)};
+}
+// Corner c of a cube (bit 0: +x, bit 1: +y, bit 2: +z).
+uint64_t corner_key(uint64_t cell, int c) {
+  return cell + (static_cast<uint64_t>(c & 1) << (2 * kBits)) +
+         (static_cast<uint64_t>((c >> 1) & 1) << kBits) + static_cast<uint64_t>((c >> 2) & 1);
+}
+
+// The six tetrahedra of a cube around its main diagonal (corner 0 to 7): each follows one order
+// of the three axes. Neighbouring cubes split their shared face along the same diagonal, so the
+// tetrahedra fit face to face through the whole grid.
+constexpr int kTets[6][4] = {{0, 1, 3, 7}, {0, 1, 5, 7}, {0, 2, 3, 7},
+                             {0, 2, 6, 7}, {0, 4, 5, 7}, {0, 4, 6, 7}};
+
+// Keeps edge vertices off the grid nodes, so no triangle collapses when a node value is ~0.
+constexpr double kMinEdgeFraction = 1e-3;
+
+}  // namespace
+
+LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<Eigen::Vector3f>& seeds,
+                              const LevelSetGrid& grid, const CancelToken* cancel) {
+  if (!(grid.spacing > 0) || !std::isfinite(grid.spacing)) {
+    throw StageError(kStage, "marching tetrahedra: grid spacing must be > 0");
+  }
+  const auto node_position = [&](uint64_t key) {
+    const auto ijk = unpack(key);
+    return Eigen::Vector3d(grid.origin.x() + grid.spacing * static_cast<double>(ijk[0]),
+                           grid.origin.y() + grid.spacing * static_cast<double>(ijk[1]),
+                           grid.origin.z() + grid.spacing * static_cast<double>(ijk[2]));
+  };
+
+  std::vector<uint64_t> frontier;
+  frontier.reserve(seeds.size());
+  for (const Eigen::Vector3f& s : seeds) {
+    const Eigen::Vector3d g = (s.cast<double>() - grid.origin) / grid.spacing;
+    if (!g.allFinite()) continue;
+    const std::array<double, 3> f = {std::floor(g.x()), std::floor(g.y()), std::floor(g.z())};
+    if (f[0] < 0 || f[1] < 0 || f[2] < 0 || f[0] >= kGridSize - 1 || f[1] >= kGridSize - 1 ||
+        f[2] >= kGridSize - 1)
+      continue;
+    frontier.push_back(
+        pack(static_cast<int64_t>(f[0]), static_cast<int64_t>(f[1]), static_cast<int64_t>(f[2])));
+  }
+  std::sort(frontier.begin(), frontier.end());
+  frontier.erase(std::unique(frontier.begin(), frontier.end()), frontier.end());
+
+  std::unordered_set<uint64_t> visited(frontier.begin(), frontier.end());
+  std::unordered_map<uint64_t, double> values;
+  std::vector<uint64_t> surface_cells;
+  std::vector<uint64_t> need;
+  std::vector<Eigen::Vector3d> positions;
+  std::vector<double> batch;
+  LevelSetResult result;
+
+  // Tracking in waves: every node a wave needs is evaluated in one batch (parallel inside the
+  // evaluator), then the next wave is the sorted set of new neighbours, so the order of work, and
+  // with it the output, does not depend on threads.
+  while (!frontier.empty()) {
+    if (cancel) cancel->check();
+    if (visited.size() > grid.max_cells) {
+      throw StageError(kStage, "marching tetrahedra: more than " + std::to_string(grid.max_cells) +
+                                   " grid cubes; the grid spacing is too fine for this surface");
+    }
+    need.clear();
+    for (uint64_t cell : frontier) {
+      for (int c = 0; c < 8; ++c) {
+        const uint64_t key = corner_key(cell, c);
+        if (values.find(key) == values.end()) need.push_back(key);
+      }
+    }
+    std::sort(need.begin(), need.end());
+    need.erase(std::unique(need.begin(), need.end()), need.end());
+    positions.resize(need.size());
+    for (size_t i = 0; i < need.size(); ++i) positions[i] = node_position(need[i]);
+    batch.assign(need.size(), 0.0);
+    evaluate(positions, &batch);
+    for (size_t i = 0; i < need.size(); ++i) values.emplace(need[i], batch[i]);
+    result.evaluations += need.size();
+
+    std::vector<uint64_t> next;
+    for (uint64_t cell : frontier) {
+      bool negative[8];
+      int count = 0;
+      for (int c = 0; c < 8; ++c) {
+        negative[c] = values.at(corner_key(cell, c)) < 0;
+        count += negative[c] ? 1 : 0;
+      }
+      if (count == 0 || count == 8) continue;
+      surface_cells.push_back(cell);
+      const auto ijk = unpack(cell);
+      for (int axis = 0; axis < 3; ++axis) {
+        for (int side = 0; side < 2; ++side) {
+          int face_negative = 0;
+          for (int c = 0; c < 8; ++c) {
+            if (((c >> axis) & 1) == side) face_negative += negative[c] ? 1 : 0;
+          }
+          if (face_negative == 0 || face_negative == 4) continue;
+          std::array<int64_t, 3> n = ijk;
+          n[axis] += side == 1 ? 1 : -1;
+          if (n[axis] < 0 || n[axis] >= kGridSize - 1) continue;
+          const uint64_t key = pack(n[0], n[1], n[2]);
+          if (visited.insert(key).second) next.push_back(key);
+        }
+      }
+    }
+    std::sort(next.begin(), next.end());
+    frontier.swap(next);
+  }
+  std::sort(surface_cells.begin(), surface_cells.end());
+  result.surface_cells = surface_cells.size();
+
+  // Extraction: one vertex per sign-changing tetrahedron edge, shared through the edge key.
+  TriangleMesh& mesh = result.mesh;
+  std::unordered_map<uint64_t, int32_t> edge_vertex;
+  edge_vertex.reserve(surface_cells.size() * 4);
+  const auto vertex_on = [&](uint64_t cell, int ca, int cb) {
+    if (ca > cb) std::swap(ca, cb);  // Kuhn corners nest: ca's axis bits are a subset of cb's
+    const uint64_t lo = corner_key(cell, ca);
+    const uint64_t hi = corner_key(cell, cb);
+    const uint64_t key = lo * 8 + static_cast<uint64_t>(ca ^ cb);
+    const auto it = edge_vertex.find(key);
+    if (it != edge_vertex.end()) return it->second;
+    const double va = values.at(lo);
+    const double vb = values.at(hi);
+    const double t = std::clamp(va / (va - vb), kMinEdgeFraction, 1.0 - kMinEdgeFraction);
+    const Eigen::Vector3d pa = node_position(lo);
+    const Eigen::Vector3d pb = node_position(hi);
+    const int32_t index = static_cast<int32_t>(mesh.vertices.size());
+    mesh.vertices.push_back(pa + t * (pb - pa));
+    edge_vertex.emplace(key, index);
+    return index;
+  };
+  for (uint64_t cell : surface_cells) {
+    double v[8];
+    Eigen::Vector3d p[8];
+    for (int c = 0; c < 8; ++c) {
+      const uint64_t key = corner_key(cell, c);
+      v[c] = values.at(key);
+      p[c] = node_position(key);
+    }
+    for (const auto& tet : kTets) {
+      int neg[4], pos[4];
+      int n_neg = 0, n_pos = 0;
+      for (int c : tet) {
+        if (v[c] < 0) {
+          neg[n_neg++] = c;
+        } else {
+          pos[n_pos++] = c;
+        }
+      }
+      if (n_neg == 0 || n_pos == 0) continue;
+      Eigen::Vector3d toward_outside = Eigen::Vector3d::Zero();
+      for (int i = 0; i < n_pos; ++i) toward_outside += p[pos[i]] / n_pos;
+      for (int i = 0; i < n_neg; ++i) toward_outside -= p[neg[i]] / n_neg;
+      const auto emit = [&](int32_t a, int32_t b, int32_t c) {
+        const Eigen::Vector3d normal =
+            (mesh.vertices[b] - mesh.vertices[a]).cross(mesh.vertices[c] - mesh.vertices[a]);
+        if (normal.dot(toward_outside) < 0) std::swap(b, c);
+        mesh.faces.push_back({a, b, c});
+      };
+      if (n_neg == 1 || n_pos == 1) {
+        const int lone = n_neg == 1 ? neg[0] : pos[0];
+        const int* others = n_neg == 1 ? pos : neg;
+        emit(vertex_on(cell, lone, others[0]), vertex_on(cell, lone, others[1]),
+             vertex_on(cell, lone, others[2]));
+      } else {
+        // Two against two: the four crossing edges form the cycle ac, ad, bd, bc.
+        const int32_t ac = vertex_on(cell, neg[0], pos[0]);
+        const int32_t ad = vertex_on(cell, neg[0], pos[1]);
+        const int32_t bd = vertex_on(cell, neg[1], pos[1]);
+        const int32_t bc = vertex_on(cell, neg[1], pos[0]);
+        emit(ac, ad, bd);
+        emit(ac, bd, bc);
+      }
+    }
+  }
+  return result;
+}
+
+PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
+                                  const std::vector<Eigen::Vector3f>& normals, const PoissonOptions& options,
+                                  int threads, const CancelToken* cancel) {
+  if (points.size() != normals.size()) {
+    throw StageError(kStage, "poisson: " + std::to_string(points.size()) + " points but " +
+                                 std::to_string(normals.size()) + " normals");
+  }
+  if (points.size() < 10) {
+    throw StageError(kStage,
+                     "poisson: needs at least 10 oriented points, got " + std::to_string(points.size()));
+  }
+  if (options.mesher == PoissonMesher::kMarchingTetrahedra && !(options.grid_spacing > 0)) {
+    throw StageError(kStage, "grid_spacing: must be > 0");
+  }
+  if (options.mesher == PoissonMesher::kDelaunay) {
+    if (!(options.angle > 0 && options.angle <= 30))
+      throw StageError(kStage, "angle: must be in (0, 30] degrees");
+    if (!(options.radius > 0)) throw StageError(kStage, "radius: must be > 0");
+    if (!(options.distance > 0)) throw StageError(kStage, "distance: must be > 0");
+  }
+  threads = std::max(1, threads);
+  PoissonResult result;
+  result.input_points = points.size();
+
+  std::vector<PointWithNormal> input;
+  input.reserve(points.size());
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d hi = -lo;
+  for (size_t i = 0; i < points.size(); ++i) {
+    const Eigen::Vector3d p = points[i].cast<double>();
+    const Eigen::Vector3d n = normals[i].cast<double>();
+    input.emplace_back(Point(p.x(), p.y(), p.z()), Vector(n.x(), n.y(), n.z()));
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+
+  auto start = std::chrono::steady_clock::now();
+  Function function(input.begin(), input.end(), CGAL::First_of_pair_property_map<PointWithNormal>(),
+                    CGAL::Second_of_pair_property_map<PointWithNormal>());
+  bool solved = false;
+  {
+    QuietStderr quiet;
+    solved = function.compute_implicit_function(options.smoother_hole_filling);
+  }
+  if (!solved) throw StageError(kStage, "poisson: CGAL could not solve the Poisson equation");
+  result.solve_seconds = seconds_since(start);
+  result.triangulation_vertices = function.tr().number_of_vertices();
+  if (cancel) cancel->check();
+
+  start = std::chrono::steady_clock::now();
+  if (options.mesher == PoissonMesher::kMarchingTetrahedra) {
+    const Function::Triangulation& tr = function.tr();
+    // The function interpolated linearly in the Delaunay cell holding the point, as CGAL's own
+    // operator() does, but with one walk hint per thread so batches run in parallel.
+    const BatchEvaluator evaluate = [&](const std::vector<Eigen::Vector3d>& at, std::vector<double>* out) {
+      const long long n = static_cast<long long>(at.size());
+#pragma omp parallel num_threads(threads)
+      {
+        Function::Cell_handle hint;
+#pragma omp for schedule(static)
+        for (long long i = 0; i < n; ++i) {
+          const Point q(at[i].x(), at[i].y(), at[i].z());
+          hint = tr.locate(q, hint);
+          double value = 0;
+          if (tr.is_infinite(hint)) {
+            const int inf = hint->index(tr.infinite_vertex());
+            value = hint->vertex((inf + 1) & 3)->f();
+          } else {
+            Eigen::Matrix3d m;
+            Eigen::Vector3d corner[4];
+            for (int k = 0; k < 4; ++k) {
+              const Point& c = hint->vertex(k)->point();
+              corner[k] = Eigen::Vector3d(c.x(), c.y(), c.z());
+            }
+            for (int k = 0; k < 3; ++k) m.col(k) = corner[k] - corner[3];
+            const Eigen::Vector3d w = m.partialPivLu().solve(at[i] - corner[3]);
+            value = w[0] * hint->vertex(0)->f() + w[1] * hint->vertex(1)->f() + w[2] * hint->vertex(2)->f() +
+                    (1.0 - w.sum()) * hint->vertex(3)->f();
+          }
+          (*out)[i] = value;
+        }
+      }
+    };
+    LevelSetGrid grid;
+    grid.spacing = options.grid_spacing;
+    // Room around the data for surface the function closes over holes; nodes are offset by half
+    // a cube from round coordinates so they rarely fall on input points.
+    const double margin = 0.25 * (hi - lo).maxCoeff() + 2 * options.grid_spacing;
+    grid.origin = lo - Eigen::Vector3d::Constant(margin + 0.5 * options.grid_spacing);
+    grid.max_cells = options.max_cells;
+    const double cells_per_axis = ((hi - lo).maxCoeff() + 2 * margin) / options.grid_spacing;
+    if (cells_per_axis >= static_cast<double>(kGridSize - 2)) {
+      throw StageError(kStage,
+                       "grid_spacing: too fine for the extent of the data (more than 2^20 cubes per axis)");
+    }
+    LevelSetResult level = mesh_level_set(evaluate, points, grid, cancel);
+    result.mesh = std::move(level.mesh);
+    result.function_evaluations = level.evaluations;
+    result.surface_cells = level.surface_cells;
+  } else {
+    using STr = CGAL::Surface_mesher::Surface_mesh_default_triangulation_3_generator<Kernel>::Type;
+    using C2t3 = CGAL::Surface_mesh_complex_2_in_triangulation_3<STr>;
+    using Surface = CGAL::Implicit_surface_3<Kernel, Function>;
+    const Point inner = function.get_inner_point();
+    const double bounding_radius = std::sqrt(function.bounding_sphere().squared_radius());
+    const double sphere_radius = 5.0 * bounding_radius;
+    const double dichotomy_error = options.distance / 1000.0;
+    Surface surface(function, Kernel::Sphere_3(inner, sphere_radius * sphere_radius),
+                    dichotomy_error / sphere_radius);
+    CGAL::Surface_mesh_default_criteria_3<STr> criteria(options.angle, options.radius, options.distance);
+    STr tr;
+    C2t3 c2t3(tr);
+    // The mesher's initial points come from CGAL's default generator, seeded from the clock.
+    CGAL::get_default_random() = CGAL::Random(static_cast<unsigned int>(options.seed));
+    CGAL::make_surface_mesh(c2t3, surface, criteria, CGAL::Manifold_with_boundary_tag());
+    CGAL::Surface_mesh<Point> out;
+    CGAL::facets_in_complex_2_to_triangle_mesh(c2t3, out);
+    // The complex lists its facets in handle (memory address) order: sort vertices by position
+    // and faces by index so equal surfaces give equal meshes.
+    std::vector<CGAL::Surface_mesh<Point>::Vertex_index> order(out.vertices().begin(), out.vertices().end());
+    std::sort(order.begin(), order.end(), [&](auto a, auto b) { return out.point(a) < out.point(b); });
+    std::vector<int32_t> index(out.number_of_vertices() + out.number_of_removed_vertices(), -1);
+    for (auto v : order) {
+      index[v.idx()] = static_cast<int32_t>(result.mesh.vertices.size());
+      const Point& p = out.point(v);
+      result.mesh.vertices.emplace_back(p.x(), p.y(), p.z());
+    }
+    for (auto f : out.faces()) {
+      std::array<int32_t, 3> tri{};
+      int k = 0;
+      for (auto v : CGAL::vertices_around_face(out.halfedge(f), out)) {
+        if (k < 3) tri[k] = index[v.idx()];
+        ++k;
+      }
+      if (k != 3) continue;
+      // Smallest index first, orientation kept.
+      std::rotate(tri.begin(), std::min_element(tri.begin(), tri.end()), tri.end());
+      result.mesh.faces.push_back(tri);
+    }
+    std::sort(result.mesh.faces.begin(), result.mesh.faces.end());
+  }
+  result.mesh_seconds = seconds_since(start);
+  return result;
+}
+
+}  // namespace s2m::surface

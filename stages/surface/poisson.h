@@ -1,0 +1,76 @@
+// Poisson surface reconstruction: CGAL's implicit function (Kazhdan et al. 2006, solved on a
+// refined 3D Delaunay triangulation) from oriented points, and its zero level set meshed either
+// by our marching tetrahedra on a narrow-band grid (fast, deterministic, fine) or by CGAL's
+// surface mesher (Delaunay refinement with angle/radius/distance bounds).
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "pipeline/core/mesh.h"
+#include "pipeline/core/progress.h"
+
+namespace s2m::surface {
+
+enum class PoissonMesher {
+  kMarchingTetrahedra,  // zero set tracked through a grid of cubes (6 tetrahedra each) from the input points
+  kDelaunay,            // CGAL make_surface_mesh with Surface_mesh_default_criteria_3
+};
+
+// Lengths here are absolute (scan units); the stage resolves `auto`.
+struct PoissonOptions {
+  PoissonMesher mesher = PoissonMesher::kMarchingTetrahedra;
+  double grid_spacing = 0;  // marching tetrahedra: cube edge (> 0)
+  double angle = 20;        // Delaunay mesher: lower bound of facet angles, degrees (0, 30]
+  double radius = 0;        // Delaunay mesher: upper bound of surface Delaunay ball radii (> 0)
+  double distance = 0;      // Delaunay mesher: upper bound of ball centre to surface distance (> 0)
+  // CGAL's two-pass refinement: a first solve on a 2 % sample sizes the triangulation of the second,
+  // giving smoother surface over holes at roughly twice the solve time.
+  bool smoother_hole_filling = false;
+  uint64_t seed = 1;              // Delaunay mesher: its initial points are random (CGAL's default generator)
+  size_t max_cells = 40'000'000;  // marching tetrahedra: grid cubes visited at most (memory guard)
+};
+
+struct PoissonResult {
+  TriangleMesh mesh;  // no normals; orientation outward (normals point to f > 0)
+  size_t input_points = 0;
+  size_t triangulation_vertices = 0;  // of CGAL's refined Delaunay triangulation
+  size_t function_evaluations = 0;    // grid nodes (marching tetrahedra)
+  size_t surface_cells = 0;           // cubes the zero set crosses (marching tetrahedra)
+  double solve_seconds = 0;           // implicit function: refinement + linear solve
+  double mesh_seconds = 0;
+};
+
+// Throws StageError("surface", ...) for fewer than 10 points, mismatched sizes, bad options, a
+// failed solve or a grid over max_cells; Cancelled between steps when `cancel` says so. The
+// implicit function is negative inside. Output identical for any thread count.
+PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
+                                  const std::vector<Eigen::Vector3f>& normals, const PoissonOptions& options,
+                                  int threads = 1, const CancelToken* cancel = nullptr);
+
+// Marching tetrahedra over any implicit function (negative inside): the zero set is tracked
+// from the grid cubes that contain a seed point, across every cube face whose corners change
+// sign, so each connected piece of the level set that passes through a seed cube is meshed in
+// full (closed when it stays within the bounds). Grid nodes lie at origin + spacing * (i, j, k)
+// for 0 <= i, j, k < 2^20 and `evaluate` gets them in batches (it may evaluate a batch in
+// parallel; it must be a pure function of the position). Exposed for tests with analytic
+// functions. Throws StageError when more than max_cells cubes would be visited.
+struct LevelSetGrid {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  double spacing = 1;
+  size_t max_cells = 40'000'000;
+};
+using BatchEvaluator =
+    std::function<void(const std::vector<Eigen::Vector3d>& positions, std::vector<double>* values)>;
+struct LevelSetResult {
+  TriangleMesh mesh;
+  size_t evaluations = 0;
+  size_t surface_cells = 0;
+};
+LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<Eigen::Vector3f>& seeds,
+                              const LevelSetGrid& grid, const CancelToken* cancel = nullptr);
+
+}  // namespace s2m::surface

@@ -1,0 +1,473 @@
+// The surface stage: merged aligned points -> Poisson or advancing front -> trimming -> cleaning,
+// written as workspace/surface/mesh.ply, merged.ply and surface.yaml (see surface_stage.h).
+#include "stages/surface/surface_stage.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "config/yaml_util.h"
+#include "pipeline/core/conf.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "pipeline/core/mesh_io.h"
+#include "pipeline/core/ply.h"
+#include "pipeline/core/scan_io.h"
+#include "stages/preprocess/preprocess.h"
+#include "stages/preprocess/preprocess_stage.h"
+#include "stages/surface/mesh_finish.h"
+
+namespace fs = std::filesystem;
+
+namespace s2m {
+
+namespace surface {
+
+namespace {
+
+constexpr const char* kStage = "surface";
+
+double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+[[noreturn]] void bad(const std::string& what) { throw StageError(kStage, what); }
+
+}  // namespace
+
+const Schema<SurfaceOptions>& surface_schema() {
+  static const Schema<SurfaceOptions> schema = [] {
+    Schema<SurfaceOptions> s(
+        kStage,
+        "Merge the aligned scans into one oriented point set and reconstruct a mesh (CGAL "
+        "Poisson or advancing front), trimming surface the data does not support.");
+    using O = SurfaceOptions;
+    s.choice(
+        "method", &O::method,
+        {{"poisson", SurfaceMethod::kPoisson}, {"advancing_front", SurfaceMethod::kAdvancingFront}},
+        "poisson: implicit surface, closes holes (then trimmed); advancing_front: interpolates the points, "
+        "for clean dense data");
+    s.choice(
+        "source", &O::source,
+        {{"preprocessed", SurfaceSource::kPreprocessed}, {"full_resolution", SurfaceSource::kFullResolution}},
+        "points merged: the preprocessed (downsampled) clouds, or every valid scan point with normals "
+        "recomputed (preprocess defaults, no voxel grid)");
+    s.option("thin", &O::thin, Range::AtLeast(0),
+             "grid spacing the merged points are thinned to before reconstruction (overlaps no longer "
+             "dominate); 0 = off");
+    s.choice(
+        "mesher", &O::mesher,
+        {{"marching_tetrahedra", PoissonMesher::kMarchingTetrahedra}, {"delaunay", PoissonMesher::kDelaunay}},
+        "poisson: zero set meshed on a narrow-band grid (fast, fine, deterministic) or by CGAL's surface "
+        "mesher (angle, radius, distance; CGAL 5.5 refines in memory-address order: not reproducible)");
+    s.option("grid_spacing", &O::grid_spacing, Range::Positive(),
+             "poisson, marching_tetrahedra: cube edge of the level-set grid (mesh detail)");
+    s.option("depth", &O::depth, "", Range::Closed(0, 19),
+             "poisson, marching_tetrahedra: octree-depth equivalent, grid_spacing = largest extent of the "
+             "points / 2^depth; 0 = use grid_spacing");
+    s.option("angle", &O::angle, "degrees", Range::OpenClosed(0, 30),
+             "poisson, delaunay mesher: lower bound of the facet angles");
+    s.option("radius", &O::radius, Range::Positive(),
+             "poisson, delaunay mesher: upper bound of the surface Delaunay ball radii");
+    s.option("distance", &O::distance, Range::Positive(),
+             "poisson, delaunay mesher: upper bound of the distance from a ball centre to the surface");
+    s.option("smoother_hole_filling", &O::smoother_hole_filling,
+             "poisson: CGAL's two-pass Delaunay refinement, smoother surface over holes, about twice the "
+             "solve time");
+    s.option("seed", &O::seed, "", Range::AtLeast(0),
+             "poisson, delaunay mesher: seed of its random initial points");
+    s.option("radius_ratio_bound", &O::radius_ratio_bound, "", Range::Positive(),
+             "advancing_front: CGAL's radius_ratio_bound (larger accepts longer triangles at the border)");
+    s.option("beta", &O::beta, "radians", Range::Closed(0.01, 1.5),
+             "advancing_front: CGAL's beta wedge angle");
+    s.option("watertight", &O::watertight, "keep the closed Poisson surface: no trimming");
+    s.option("trim_distance", &O::trim_distance, Range::AtLeast(0),
+             "drop faces with a probe point (corner, edge midpoint, centroid) farther than this from the "
+             "merged points; 0 = off");
+    s.option("min_density", &O::min_density, "points per resolution^2", Range::AtLeast(0),
+             "drop faces with fewer merged points per area around their centroid; 0 = off");
+    s.option("density_radius", &O::density_radius, Range::Positive(),
+             "radius around a face centroid the density is counted in");
+    s.option("min_component_share", &O::min_component_share, "", Range::Closed(0, 1),
+             "after trimming, drop face-connected pieces with less than this share of the area; 0 = off");
+    return s;
+  }();
+  return schema;
+}
+
+void check_options(const SurfaceOptions& o) {
+  const auto length_ok = [](const Length& l, bool positive) {
+    return std::isfinite(l.value) && (positive ? l.value > 0 : l.value >= 0);
+  };
+  if (!length_ok(o.thin, false)) bad("thin: must be a finite length >= 0");
+  if (!length_ok(o.grid_spacing, true)) bad("grid_spacing: must be a finite length > 0");
+  if (o.depth < 0 || o.depth > 19) bad("depth: must be in [0, 19]");
+  if (!(o.angle > 0 && o.angle <= 30)) bad("angle: must be in (0, 30] degrees");
+  if (!length_ok(o.radius, true)) bad("radius: must be a finite length > 0");
+  if (!length_ok(o.distance, true)) bad("distance: must be a finite length > 0");
+  if (o.seed < 0) bad("seed: must be >= 0");
+  if (!(o.radius_ratio_bound > 0) || !std::isfinite(o.radius_ratio_bound))
+    bad("radius_ratio_bound: must be > 0");
+  if (!(o.beta >= 0.01 && o.beta <= 1.5)) bad("beta: must be in [0.01, 1.5] radians");
+  if (!length_ok(o.trim_distance, false)) bad("trim_distance: must be a finite length >= 0");
+  if (!(o.min_density >= 0) || !std::isfinite(o.min_density))
+    bad("min_density: must be a finite number >= 0");
+  if (!length_ok(o.density_radius, true)) bad("density_radius: must be a finite length > 0");
+  if (!(o.min_component_share >= 0 && o.min_component_share <= 1))
+    bad("min_component_share: must be in [0, 1]");
+}
+
+std::string SurfaceResult::brief_report() const {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "%zu points (%zu after thinning) -> %zu vertices, %zu faces%s%s",
+                merged_points, reconstruction_points, report.vertices, report.faces,
+                report.closed ? ", closed" : "", report.manifold() ? ", manifold" : ", NOT manifold");
+  std::string out = buf;
+  if (trimmed) {
+    std::snprintf(buf, sizeof buf, "; trimmed %zu of %zu faces (%.3g of %.3g area)",
+                  trim.faces_before - trim.faces_after, trim.faces_before, trim.area_removed,
+                  trim.area_before);
+    out += buf;
+  }
+  return out;
+}
+
+SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOptions& options, double resolution,
+                                  int threads, const CancelToken* cancel) {
+  check_options(options);
+  if (!(resolution > 0) || !std::isfinite(resolution)) bad("the scan resolution is unknown (<= 0)");
+  if (merged.size() == 0) bad("no points to reconstruct from (no scan has a pose and points)");
+  threads = std::max(1, threads);
+  const auto checkpoint = [&] {
+    if (cancel) cancel->check();
+  };
+  SurfaceResult r;
+  ResolvedLengths& L = r.lengths;
+  L.resolution = resolution;
+  L.thin = options.thin.resolve(resolution);
+  L.grid_spacing = options.grid_spacing.resolve(resolution);
+  L.radius = options.radius.resolve(resolution);
+  L.distance = options.distance.resolve(resolution);
+  L.trim_distance = options.trim_distance.resolve(resolution);
+  L.density_radius = options.density_radius.resolve(resolution);
+  L.min_density = options.min_density / (resolution * resolution);
+  if (options.depth > 0) {
+    Eigen::Vector3f lo = merged.points[0], hi = merged.points[0];
+    for (const auto& p : merged.points) {
+      lo = lo.cwiseMin(p);
+      hi = hi.cwiseMax(p);
+    }
+    L.grid_spacing = static_cast<double>((hi - lo).maxCoeff()) / std::ldexp(1.0, options.depth);
+    if (!(L.grid_spacing > 0)) bad("depth: the points have no extent to divide");
+  }
+  r.merged_points = merged.size();
+
+  auto start = std::chrono::steady_clock::now();
+  const MergedCloud thinned = thin_cloud(merged, L.thin);
+  r.reconstruction_points = thinned.size();
+  r.thin_seconds = seconds_since(start);
+  checkpoint();
+
+  TriangleMesh mesh;
+  if (options.method == SurfaceMethod::kPoisson) {
+    PoissonOptions po;
+    po.mesher = options.mesher;
+    po.grid_spacing = L.grid_spacing;
+    po.angle = options.angle;
+    po.radius = L.radius;
+    po.distance = L.distance;
+    po.smoother_hole_filling = options.smoother_hole_filling;
+    po.seed = static_cast<uint64_t>(options.seed);
+    PoissonResult p = poisson_reconstruct(thinned.points, thinned.normals, po, threads, cancel);
+    mesh = std::move(p.mesh);
+    r.triangulation_vertices = p.triangulation_vertices;
+    r.function_evaluations = p.function_evaluations;
+    r.solve_seconds = p.solve_seconds;
+    r.mesh_seconds = p.mesh_seconds;
+  } else {
+    AdvancingFrontOptions ao;
+    ao.radius_ratio_bound = options.radius_ratio_bound;
+    ao.beta = options.beta;
+    AdvancingFrontResult a = advancing_front_reconstruct(thinned.points, thinned.normals, ao);
+    mesh = std::move(a.mesh);
+    r.mesh_seconds = a.seconds;
+  }
+  r.raw_vertices = mesh.vertex_count();
+  r.raw_faces = mesh.face_count();
+  checkpoint();
+
+  start = std::chrono::steady_clock::now();
+  if (!options.watertight) {
+    TrimOptions to;
+    to.max_distance = L.trim_distance;
+    to.min_density = L.min_density;
+    to.density_radius = L.density_radius;
+    to.min_component_share = options.min_component_share;
+    r.trim = trim_mesh(mesh, merged.points, to, threads);
+    r.trimmed = true;
+  }
+  r.trim_seconds = seconds_since(start);
+  checkpoint();
+
+  start = std::chrono::steady_clock::now();
+  // Trimming can leave two fans touching at one vertex; one vertex per fan keeps the mesh manifold.
+  r.vertices_split = split_nonmanifold_vertices(mesh);
+  r.report = check_and_clean_mesh(mesh);
+  compute_vertex_normals(mesh);
+  r.clean_seconds = seconds_since(start);
+  if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
+  r.mesh = std::move(mesh);
+  return r;
+}
+
+}  // namespace surface
+
+namespace {
+
+constexpr const char* kName = "surface";
+constexpr const char* kPosesStage = "global_relaxation";
+
+void write_merged_cloud(const std::string& path, const surface::MergedCloud& cloud) {
+  PlyData ply;
+  ply.comments.push_back("scan2mesh merged aligned cloud; scan = index of the scan in project order");
+  PlyElement vertex;
+  vertex.name = "vertex";
+  vertex.count = cloud.size();
+  const char* names[6] = {"x", "y", "z", "nx", "ny", "nz"};
+  for (int a = 0; a < 6; ++a) {
+    PlyProperty p;
+    p.name = names[a];
+    p.type = PlyType::kFloat32;
+    p.values.resize(cloud.size());
+    for (size_t i = 0; i < cloud.size(); ++i)
+      p.values[i] = a < 3 ? cloud.points[i][a] : cloud.normals[i][a - 3];
+    vertex.properties.push_back(std::move(p));
+  }
+  PlyProperty scan;
+  scan.name = "scan";
+  scan.type = PlyType::kUInt16;
+  scan.values.assign(cloud.scan.begin(), cloud.scan.end());
+  vertex.properties.push_back(std::move(scan));
+  ply.elements.push_back(std::move(vertex));
+  write_ply(path, ply, PlyFormat::kBinaryLittleEndian);
+}
+
+void emit_mesh_report(YAML::Emitter& out, const MeshReport& m) {
+  out << YAML::BeginMap;
+  out << YAML::Key << "vertices" << YAML::Value << m.vertices;
+  out << YAML::Key << "faces" << YAML::Value << m.faces;
+  out << YAML::Key << "degenerate_faces_removed" << YAML::Value << m.degenerate_faces_removed;
+  out << YAML::Key << "duplicate_faces_removed" << YAML::Value << m.duplicate_faces_removed;
+  out << YAML::Key << "unreferenced_vertices_removed" << YAML::Value << m.unreferenced_vertices_removed;
+  out << YAML::Key << "faces_flipped" << YAML::Value << m.faces_flipped;
+  out << YAML::Key << "boundary_edges" << YAML::Value << m.boundary_edges;
+  out << YAML::Key << "non_manifold_edges" << YAML::Value << m.non_manifold_edges;
+  out << YAML::Key << "non_manifold_vertices" << YAML::Value << m.non_manifold_vertices;
+  out << YAML::Key << "components" << YAML::Value << m.components;
+  out << YAML::Key << "closed" << YAML::Value << m.closed;
+  out << YAML::Key << "manifold" << YAML::Value << m.manifold();
+  out << YAML::EndMap;
+}
+
+class SurfaceStage : public Stage {
+ public:
+  const std::string& name() const override { return name_; }
+  const SectionSchema& schema() const override { return surface::surface_schema(); }
+
+  std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
+    std::vector<std::string> in = preprocess_outputs(project, ws);
+    in.push_back(ws.file(kPosesStage, "poses.conf"));
+    // Full resolution reads the scan files themselves. An invalid section is reported by run().
+    IssueList ignored(project.file);
+    const surface::SurfaceOptions o =
+        surface::surface_schema().decode(project.stage_section(name_), "stages.surface", &ignored);
+    if (o.source == surface::SurfaceSource::kFullResolution) {
+      for (const auto& s : project.scans) in.push_back(s.path);
+    }
+    return in;
+  }
+
+  std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
+    return {surface_mesh_path(ws), surface_cloud_path(ws), ws.file(name_, "surface.yaml")};
+  }
+
+  void run(StageContext& ctx) const override;
+
+ private:
+  std::string name_ = kName;
+};
+
+void SurfaceStage::run(StageContext& ctx) const {
+  const Project& project = *ctx.project;
+  const Workspace& ws = *ctx.workspace;
+  const int threads = std::max(1, ctx.threads);
+  const auto checkpoint = [&] {
+    if (ctx.cancel) ctx.cancel->check();
+  };
+  const surface::SurfaceOptions options =
+      surface::surface_schema().decode_or_throw(project.stage_section(name_), project.file);
+  surface::check_options(options);
+  const double resolution = read_preprocess_resolution(ws);
+
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::string> paths, names;
+  for (const auto& s : project.scans) {
+    paths.push_back(s.path);
+    names.push_back(s.name);
+  }
+  const ConfFile conf = read_conf(ws.file(kPosesStage, "poses.conf"));
+  const std::vector<std::optional<Eigen::Isometry3d>> poses = match_conf_poses(conf, paths, names);
+  std::vector<std::string> missing;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    if (!poses[i]) missing.push_back(names[i]);
+  }
+  if (missing.size() == names.size())
+    throw StageError(kName, "no scan has a pose in " + ws.file(kPosesStage, "poses.conf"));
+
+  ProgressCounter progress(ctx.progress, kName, "surface", 3);
+  std::vector<PointCloud> clouds;
+  if (options.source == surface::SurfaceSource::kPreprocessed) {
+    clouds = read_preprocessed_clouds(project, ws);
+  } else {
+    PreprocessOptions full;
+    full.voxel_size = Length::Absolute(0);
+    clouds.resize(project.scans.size());
+    for (size_t i = 0; i < project.scans.size(); ++i) {
+      checkpoint();
+      if (!poses[i]) continue;
+      clouds[i] =
+          preprocess_scan(read_point_cloud(project.scans[i].path), full, resolution, threads, ctx.cancel)
+              .cloud;
+    }
+  }
+  const surface::MergedCloud merged = surface::merge_clouds(clouds, poses);
+  clouds.clear();
+  clouds.shrink_to_fit();
+  const double merge_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  progress.add();
+  checkpoint();
+
+  const surface::SurfaceResult r =
+      surface::reconstruct_surface(merged, options, resolution, threads, ctx.cancel);
+  progress.add();
+  checkpoint();
+
+  write_mesh(surface_mesh_path(ws), r.mesh, MeshWriteOptions{true, true});
+  write_merged_cloud(surface_cloud_path(ws), merged);
+  const auto& s = surface::surface_schema();
+
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  out << YAML::Key << "method" << YAML::Value
+      << (options.method == surface::SurfaceMethod::kPoisson ? "poisson" : "advancing_front");
+  out << YAML::Key << "options" << YAML::Value << YAML::BeginMap;
+  {
+    // The decoded options as "name=value" lines, the same text that decides staleness.
+    const std::string canonical = s.canonical_text(options);
+    size_t pos = 0;
+    while (pos < canonical.size()) {
+      const size_t end = canonical.find('\n', pos);
+      const std::string line = canonical.substr(pos, end - pos);
+      const size_t eq = line.find('=');
+      out << YAML::Key << line.substr(0, eq) << YAML::Value << line.substr(eq + 1);
+      pos = end == std::string::npos ? canonical.size() : end + 1;
+    }
+  }
+  out << YAML::EndMap;
+  const surface::ResolvedLengths& L = r.lengths;
+  out << YAML::Key << "resolved" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "resolution" << YAML::Value << format_number(L.resolution);
+  out << YAML::Key << "thin" << YAML::Value << format_number(L.thin);
+  if (options.method == surface::SurfaceMethod::kPoisson) {
+    if (options.mesher == surface::PoissonMesher::kMarchingTetrahedra) {
+      out << YAML::Key << "grid_spacing" << YAML::Value << format_number(L.grid_spacing);
+    } else {
+      out << YAML::Key << "radius" << YAML::Value << format_number(L.radius);
+      out << YAML::Key << "distance" << YAML::Value << format_number(L.distance);
+    }
+  }
+  if (r.trimmed) {
+    out << YAML::Key << "trim_distance" << YAML::Value << format_number(L.trim_distance);
+    out << YAML::Key << "min_density" << YAML::Value << format_number(L.min_density);
+    out << YAML::Key << "density_radius" << YAML::Value << format_number(L.density_radius);
+  }
+  out << YAML::EndMap;
+  out << YAML::Key << "points" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "merged" << YAML::Value << r.merged_points;
+  out << YAML::Key << "reconstruction_input" << YAML::Value << r.reconstruction_points;
+  out << YAML::Key << "scans_without_pose" << YAML::Value << YAML::Flow << missing;
+  out << YAML::EndMap;
+  out << YAML::Key << "reconstruction" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "vertices" << YAML::Value << r.raw_vertices;
+  out << YAML::Key << "faces" << YAML::Value << r.raw_faces;
+  if (options.method == surface::SurfaceMethod::kPoisson) {
+    out << YAML::Key << "triangulation_vertices" << YAML::Value << r.triangulation_vertices;
+    out << YAML::Key << "function_evaluations" << YAML::Value << r.function_evaluations;
+  }
+  out << YAML::Key << "vertices_split" << YAML::Value << r.vertices_split;
+  out << YAML::EndMap;
+  out << YAML::Key << "trim" << YAML::Value;
+  if (r.trimmed) {
+    out << YAML::BeginMap;
+    out << YAML::Key << "faces_before" << YAML::Value << r.trim.faces_before;
+    out << YAML::Key << "faces_removed_distance" << YAML::Value << r.trim.faces_removed_distance;
+    out << YAML::Key << "faces_removed_density" << YAML::Value << r.trim.faces_removed_density;
+    out << YAML::Key << "faces_removed_components" << YAML::Value << r.trim.faces_removed_components;
+    out << YAML::Key << "components_removed" << YAML::Value << r.trim.components_removed;
+    out << YAML::Key << "area_before" << YAML::Value << format_number(r.trim.area_before);
+    out << YAML::Key << "area_removed" << YAML::Value << format_number(r.trim.area_removed);
+    out << YAML::Key << "faces_after" << YAML::Value << r.trim.faces_after;
+    out << YAML::EndMap;
+  } else {
+    out << "off (watertight)";
+  }
+  out << YAML::Key << "mesh" << YAML::Value;
+  emit_mesh_report(out, r.report);
+  out << YAML::Key << "seconds" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "merge" << YAML::Value << format_number(merge_seconds);
+  out << YAML::Key << "thin" << YAML::Value << format_number(r.thin_seconds);
+  out << YAML::Key << "solve" << YAML::Value << format_number(r.solve_seconds);
+  out << YAML::Key << "mesh" << YAML::Value << format_number(r.mesh_seconds);
+  out << YAML::Key << "trim" << YAML::Value << format_number(r.trim_seconds);
+  out << YAML::Key << "clean" << YAML::Value << format_number(r.clean_seconds);
+  out << YAML::EndMap;
+  out << YAML::EndMap;
+  atomic_write_text(ws.file(name_, "surface.yaml"), std::string(out.c_str()) + "\n");
+  progress.add();
+
+  ctx.metrics["method"] = options.method == surface::SurfaceMethod::kPoisson ? "poisson" : "advancing_front";
+  ctx.metrics["merged_points"] = r.merged_points;
+  ctx.metrics["reconstruction_points"] = r.reconstruction_points;
+  ctx.metrics["vertices"] = r.report.vertices;
+  ctx.metrics["faces"] = r.report.faces;
+  ctx.metrics["closed"] = r.report.closed;
+  ctx.metrics["manifold"] = r.report.manifold();
+  ctx.metrics["components"] = r.report.components;
+  if (r.trimmed) {
+    ctx.metrics["faces_trimmed"] = r.trim.faces_before - r.trim.faces_after;
+    ctx.metrics["area_trimmed"] = r.trim.area_removed;
+  }
+  ctx.metrics["solve_seconds"] = r.solve_seconds;
+  ctx.metrics["mesh_seconds"] = r.mesh_seconds;
+  ctx.metrics["trim_seconds"] = r.trim_seconds;
+  ctx.summary.push_back(r.brief_report());
+  if (!missing.empty()) {
+    std::string list;
+    for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
+    ctx.summary.push_back("left out (no pose): " + list);
+  }
+}
+
+}  // namespace
+
+std::unique_ptr<Stage> make_surface_stage() { return std::make_unique<SurfaceStage>(); }
+
+std::string surface_mesh_path(const Workspace& ws) { return ws.file(kName, "mesh.ply"); }
+std::string surface_cloud_path(const Workspace& ws) { return ws.file(kName, "merged.ply"); }
+
+}  // namespace s2m

@@ -1,0 +1,106 @@
+// The surface stage adapter: merges the preprocessed scans under the global poses into one
+// oriented point set, reconstructs a surface (Poisson or advancing front), trims unsupported
+// surface, and writes workspace/surface/mesh.ply, merged.ply and surface.yaml.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include "config/schema.h"
+#include "pipeline/core/mesh_check.h"
+#include "pipeline/stage/stage.h"
+#include "stages/surface/advancing_front.h"
+#include "stages/surface/merge.h"
+#include "stages/surface/poisson.h"
+#include "stages/surface/trim.h"
+
+namespace s2m {
+
+std::unique_ptr<Stage> make_surface_stage();
+
+// workspace/surface/mesh.ply: binary PLY, vertex normals.
+std::string surface_mesh_path(const Workspace& ws);
+// workspace/surface/merged.ply: the merged aligned cloud (x y z nx ny nz float, scan ushort =
+// index of the scan in project order).
+std::string surface_cloud_path(const Workspace& ws);
+
+namespace surface {
+
+enum class SurfaceMethod { kPoisson, kAdvancingFront };
+enum class SurfaceSource { kPreprocessed, kFullResolution };
+
+// What the user writes under `stages.surface:`. `auto` lengths are multiples of the project's
+// scan resolution (preprocess summary).
+struct SurfaceOptions {
+  SurfaceMethod method = SurfaceMethod::kPoisson;       // reconstruction algorithm
+  SurfaceSource source = SurfaceSource::kPreprocessed;  // which points are merged
+  Length thin = Length::Auto(2.0);                      // thinning grid for the reconstruction input; 0 = off
+  // Poisson
+  PoissonMesher mesher =
+      PoissonMesher::kMarchingTetrahedra;   // how the implicit function's zero set is meshed
+  Length grid_spacing = Length::Auto(2.0);  // marching tetrahedra cube edge
+  int depth = 0;  // octree-depth equivalent: grid_spacing = largest extent / 2^depth; 0 = use grid_spacing
+  double angle = 20;                    // Delaunay mesher: minimum facet angle, degrees
+  Length radius = Length::Auto(3.0);    // Delaunay mesher: largest surface Delaunay ball radius
+  Length distance = Length::Auto(0.3);  // Delaunay mesher: largest ball centre to surface distance
+  bool smoother_hole_filling = false;   // CGAL's two-pass refinement (smoother over holes, slower)
+  int seed = 1;                         // Delaunay mesher's random initial points
+  // Advancing front
+  double radius_ratio_bound = 5.0;  // CGAL's radius_ratio_bound
+  double beta = 0.52;               // CGAL's beta, radians
+  // Trimming (Poisson closes every hole; this removes what the data does not support)
+  bool watertight = false;                   // keep the closed surface: no trimming at all
+  Length trim_distance = Length::Auto(3.0);  // drop faces with a probe point farther from the data; 0 = off
+  double min_density = 0;  // drop faces with fewer points per resolution^2 around them; 0 = off
+  Length density_radius = Length::Auto(4.0);  // radius the density is counted in
+  double min_component_share = 0.01;          // drop pieces with less than this share of the area; 0 = off
+};
+
+// The declaration of section "surface": YAML decoding, validation, docs and digest.
+const Schema<SurfaceOptions>& surface_schema();
+
+// Cross-field checks; throws StageError("surface", "FIELD: why").
+void check_options(const SurfaceOptions& options);
+
+// Every length resolved, as used.
+struct ResolvedLengths {
+  double resolution = 0;
+  double thin = 0;
+  double grid_spacing = 0;
+  double radius = 0;
+  double distance = 0;
+  double trim_distance = 0;
+  double density_radius = 0;
+  double min_density = 0;  // points per unit area
+};
+
+struct SurfaceResult {
+  TriangleMesh mesh;  // cleaned, with vertex normals
+  ResolvedLengths lengths;
+  size_t merged_points = 0;
+  size_t reconstruction_points = 0;   // after thinning
+  size_t triangulation_vertices = 0;  // Poisson: CGAL's refined Delaunay triangulation
+  size_t function_evaluations = 0;    // Poisson, marching tetrahedra
+  size_t raw_vertices = 0;            // as reconstructed, before trimming and cleaning
+  size_t raw_faces = 0;
+  size_t vertices_split = 0;  // bow-tie vertices given one copy per extra fan (after trimming)
+  bool trimmed = false;
+  surface::TrimReport trim;
+  MeshReport report;  // of the mesh as written
+  double thin_seconds = 0;
+  double solve_seconds = 0;  // Poisson implicit function
+  double mesh_seconds = 0;   // meshing (Poisson) or the whole advancing front
+  double trim_seconds = 0;
+  double clean_seconds = 0;
+
+  std::string brief_report() const;  // one line for `status`
+};
+
+// The whole surface computation in memory: thin -> reconstruct -> trim (unless watertight) ->
+// clean -> vertex normals. `resolution` (> 0) resolves the `auto` lengths. Throws StageError or
+// Cancelled. Identical output for any thread count.
+SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOptions& options, double resolution,
+                                  int threads = 1, const CancelToken* cancel = nullptr);
+
+}  // namespace surface
+}  // namespace s2m

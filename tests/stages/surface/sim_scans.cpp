@@ -1,0 +1,58 @@
+// Simulated scans for the surface tests, written as a project by the simulator library.
+#include "tests/stages/surface/sim_scans.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "pipeline/core/conf.h"
+#include "pipeline/core/scan_io.h"
+#include "tests/test_support.h"
+#include "tools/simulator/shapes.h"
+#include "tools/simulator/simulator.h"
+
+namespace s2m::test {
+
+void write_shape_project(const std::string& dir, const std::string& shape, const SimulatedRig& rig) {
+  const Shape kind = parse_shape(shape);
+  ShapeParams params = shape_params_for_size(kind, 1.0);  // size 1: the sphere's radius, the torus's R + r
+  params.max_relative_sag = 1e-4;
+  check_shape_params(kind, params);
+  ScannerRig scanner;
+  scanner.ring_views = rig.ring_views;
+  scanner.elevation_deg = rig.elevation_deg;
+  scanner.top_view = rig.top_view;
+  scanner.bottom_view = rig.bottom_view;
+  scanner.rows = rig.rows;
+  scanner.cols = rig.cols;
+  scanner.noise_sigma = rig.noise_sigma;
+  scanner.seed = rig.seed;
+  scanner.check();
+  write_simulated_project(dir, shape, simulate_scans(make_shape(kind, params), scanner));
+}
+
+SimulatedSet simulate_shape(const std::string& shape, const SimulatedRig& rig) {
+  std::ostringstream name;
+  name << "surface_sim_" << shape << "_" << rig.ring_views << "_" << rig.elevation_deg << "_" << rig.top_view
+       << rig.bottom_view << "_" << rig.rows << "x" << rig.cols << "_" << rig.noise_sigma << "_" << rig.seed;
+  const std::string dir = scratch_dir(name.str());
+  write_shape_project(dir, shape, rig);
+  const ConfFile conf = read_conf(dir + "/ground_truth.conf");
+  std::vector<std::string> paths;
+  for (const auto& entry : std::filesystem::directory_iterator(dir + "/scans"))
+    paths.push_back(entry.path().string());
+  std::sort(paths.begin(), paths.end());
+  std::vector<std::string> names;
+  for (const auto& p : paths) names.push_back(std::filesystem::path(p).stem().string());
+  const auto poses = match_conf_poses(conf, paths, names);
+  SimulatedSet out;
+  for (size_t i = 0; i < paths.size(); ++i) {
+    if (!poses[i]) throw std::runtime_error("no ground-truth pose for " + paths[i]);
+    out.clouds.push_back(read_point_cloud(paths[i]));
+    out.poses.push_back(*poses[i]);
+  }
+  return out;
+}
+
+}  // namespace s2m::test
