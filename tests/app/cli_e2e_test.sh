@@ -117,5 +117,34 @@ for name in truncated wrong-count text empty; do
   check "$name scan: no stage output left" test -z "$(find "$c/work" -name '*.ply' 2>/dev/null)"
 done
 
+# The whole pipeline to a mesh and its export. Poses given (registration is the registration
+# tests' business), so the run is quick and always connected.
+full=$root/full
+"$sim" --shape blob --views 8 --top --bottom --rows 60 --cols 80 --noise 0.002 --seed 4 -o "$full" >/dev/null ||
+  fail "simulator (full pipeline)"
+printf 'initial_poses: ground_truth.conf\nstages:\n  initial_alignment:\n    method: given\n  export:\n    formats: [ply, obj, off, stl]\n' >>"$full/project.yaml"
+"$s2m" run -q "$full/project.yaml" >"$full/run.log" 2>&1
+check "full run succeeds" test $? -eq 0
+for ext in ply obj off stl; do
+  check "export stage wrote mesh.$ext" test -s "$full/work/export/mesh.$ext"
+done
+check "surface wrote the merged cloud" test -s "$full/work/surface/merged.ply"
+"$s2m" run -q "$full/project.yaml" >"$full/run2.log" 2>&1
+check "second full run runs nothing" grep -q "nothing to do" "$full/run2.log"
+for ext in ply obj off stl; do
+  "$s2m" export "$full/project.yaml" --mesh "$full/out.$ext" >/dev/null 2>&1
+  check "export --mesh out.$ext" test -s "$full/out.$ext"
+done
+"$s2m" export "$full/project.yaml" --cloud "$full/cloud.ply" --color-by-scan >/dev/null 2>&1
+check "export --cloud --color-by-scan writes colours" grep -aq "property uchar red" "$full/cloud.ply"
+"$s2m" export "$full/project.yaml" --mesh "$full/out.foo" >/dev/null 2>"$full/bad.log"
+check "export --mesh with an unknown extension: exit 1" test $? -eq 1
+check "export --mesh with an unknown extension: one error line naming the file" \
+  test "$(grep -c out.foo "$full/bad.log")" -eq 1
+"$s2m" evaluate "$full/project.yaml" >"$full/eval.log" 2>&1
+check "evaluate succeeds with a mesh" test $? -eq 0
+check "evaluate measures the mesh" grep -q "completeness" "$full/eval.log"
+check "evaluate writes mesh.yaml" test -s "$full/work/evaluation/mesh.yaml"
+
 echo "cli e2e: $failures failure(s)"
 [ "$failures" -eq 0 ]
