@@ -4,8 +4,11 @@
 // loop closure (30 deg, and 100 x resolution) injected into the bunny's pairs, and the residuals of
 // the worst accepted pair. A measurement tool, not a unit test (the pairs take minutes to make):
 //   build/tools/acceptance/bunny_relaxation WORKSPACE [DATASETS_DIR] [OPTIONS_YAML] [--clean-only]
-// OPTIONS_YAML overrides the global_relaxation options (e.g. "{multiview_metric: symmetric}");
-// --clean-only stops after the clean run's table. Exits 1 when a criterion fails.
+// OPTIONS_YAML overrides the global_relaxation options (e.g. "{multiview_icp: true}"); the
+// criteria apply to what the stage would output with them (the graph solve, refined by multiview
+// ICP when it is on; the "multiview" columns repeat the graph solve when it is off).
+// --clean-only stops after the clean run's table. Exits 1 when a criterion fails; tests/app runs
+// it on the bunny (app_bunny_relaxation).
 
 #include <algorithm>
 #include <chrono>
@@ -86,10 +89,14 @@ Run run_relaxation(const Data& d, const std::vector<PairResult>& pairs, const re
   const relax::PoseGraph g = relax::graph_from_pairs(pairs, d.names, o, d.resolution);
   out.graph = relax::relax(g, o, {}, threads);
   out.graph_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  std::vector<const PointCloud*> refs;
-  for (const PointCloud& c : d.clouds) refs.push_back(&c);
-  out.multiview = relax::multiview_icp(refs, out.graph.poses, out.graph.fixed,
-                                       relax::resolve_multiview(o, d.resolution), threads);
+  if (o.multiview_icp) {
+    std::vector<const PointCloud*> refs;
+    for (const PointCloud& c : d.clouds) refs.push_back(&c);
+    out.multiview = relax::multiview_icp(refs, out.graph.poses, out.graph.fixed,
+                                         relax::resolve_multiview(o, d.resolution), threads);
+  } else {
+    out.multiview.poses = out.graph.poses;  // the stage's result is the graph solve's
+  }
   return out;
 }
 
@@ -237,9 +244,9 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   }
 
   std::printf("\n");
-  bool ok = verdict("all scans within 0.5 deg and 1 mm (multiview)",
+  bool ok = verdict("all scans within 0.5 deg and 1 mm",
                     em.max_rotation <= 0.5 && em.max_translation <= 1e-3);
-  ok = verdict("median <= 0.15 deg and <= 0.3 mm (multiview)",
+  ok = verdict("median <= 0.15 deg and <= 0.3 mm",
                em.median_rotation <= 0.15 && em.median_translation <= 0.3e-3) &&
        ok;
   ok = verdict("identical poses for -j 1 and -j 2", same) && ok;
