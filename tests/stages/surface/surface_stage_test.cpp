@@ -7,6 +7,7 @@
 #include <yaml-cpp/yaml.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -17,7 +18,9 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/mesh_io.h"
 #include "pipeline/core/ply.h"
+#include "pipeline/core/scan_io.h"
 #include "stages/preprocess/preprocess.h"
 #include "stages/preprocess/preprocess_stage.h"
 #include "tests/stages/surface/sim_scans.h"
@@ -211,8 +214,7 @@ TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
   EXPECT_EQ(digests[0][0], digests[1][0]);  // identical for 1 and 2 threads
   EXPECT_EQ(digests[0][1], digests[1][1]);
 
-  // Read back with our own PLY reader: s2m::read_mesh would clash at link time with the
-  // simulator's function of the same signature (tools/simulator/shapes.h).
+  // Read back with our own PLY reader (format and properties as written).
   const PlyData mesh = read_ply(outputs[0]);
   EXPECT_EQ(mesh.format, PlyFormat::kBinaryLittleEndian);
   ASSERT_NE(mesh.find("vertex"), nullptr);
@@ -242,6 +244,53 @@ TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
     ASSERT_NE(vertex->find(name), nullptr) << name;
     EXPECT_EQ(vertex->find(name)->type, PlyType::kFloat32);
   }
+}
+
+// The other source and method through the stage: full-resolution scans (normals recomputed) and
+// the interpolating advancing front, whose vertices are scan points on the unit sphere.
+TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
+  const std::string dir = test::scratch_dir("surface_stage_afront");
+  test::SimulatedRig rig;
+  rig.ring_views = 6;
+  rig.rows = 60;
+  rig.cols = 80;
+  test::write_shape_project(dir, "sphere", rig);
+  {
+    std::ofstream f(dir + "/project.yaml", std::ios::app);
+    f << "stages:\n  surface:\n    source: full_resolution\n    method: advancing_front\n";
+  }
+  const Project project = load_project(dir + "/project.yaml", schemas());
+  const Workspace ws(project.workspace);
+  StageContext ctx;
+  ctx.project = &project;
+  ctx.workspace = &ws;
+  ctx.threads = 2;
+  make_preprocess_stage()->run(ctx);
+  std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
+  write_conf(ws.file("global_relaxation", "poses.conf"), read_conf(dir + "/ground_truth.conf"));
+
+  const auto stage = make_surface_stage();
+  const auto inputs = stage->inputs(project, ws);
+  for (const auto& scan : project.scans)  // the raw scans are inputs now
+    EXPECT_NE(std::find(inputs.begin(), inputs.end(), scan.path), inputs.end()) << scan.path;
+  stage->run(ctx);
+
+  const YAML::Node summary = YAML::LoadFile(ws.file("surface", "surface.yaml"));
+  EXPECT_EQ(summary["method"].as<std::string>(), "advancing_front");
+  size_t preprocessed = 0, raw = 0;
+  for (const auto& c : read_preprocessed_clouds(project, ws)) preprocessed += c.size();
+  for (const auto& scan : project.scans) raw += read_point_cloud(scan.path).size();
+  EXPECT_EQ(summary["points"]["merged"].as<size_t>(), raw);
+  EXPECT_GT(raw, preprocessed);
+
+  const TriangleMesh mesh = read_mesh(surface_mesh_path(ws));
+  ASSERT_GT(mesh.face_count(), 1000u);
+  ASSERT_TRUE(mesh.has_normals());
+  const double resolution = read_preprocess_resolution(ws);
+  EXPECT_LT(rms_distance(mesh, sphere_distance), 0.01 * resolution);  // vertices are scan points
+  size_t outward = 0;
+  for (size_t v = 0; v < mesh.vertex_count(); ++v) outward += mesh.normals[v].dot(mesh.vertices[v]) > 0;
+  EXPECT_GT(outward, mesh.vertex_count() * 99 / 100);
 }
 
 TEST(SurfaceStage, InvalidSectionIsAConfigErrorNamingTheField) {
