@@ -10,7 +10,7 @@ endif()
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 
 option(SCAN2MESH_BUILD_TESTS "Build the unit tests" ON)
-option(SCAN2MESH_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks" OFF)
+option(SCAN2MESH_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks (when libbenchmark is installed)" ON)
 
 # CGAL: keep its own flags from forcing a build type on us.
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
@@ -53,3 +53,6 @@ if(SCAN2MESH_BUILD_TESTS)
 endif()
 add_subdirectory(tools/config_doc)
 add_subdirectory(tools/acceptance)
+if(SCAN2MESH_BUILD_BENCHMARKS)
+  add_subdirectory(tools/microbench)
+endif()
