@@ -100,28 +100,6 @@ void remove_bad_faces(TriangleMesh& mesh, MeshReport* report) {
   mesh.faces = std::move(unique);
 }
 
-void remove_unreferenced_vertices(TriangleMesh& mesh, MeshReport* report) {
-  std::vector<int32_t> remap(mesh.vertices.size(), -1);
-  for (const Face& t : mesh.faces) {
-    for (const int32_t v : t) remap[v] = 0;
-  }
-  const bool normals = mesh.has_normals();
-  int32_t next = 0;
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    if (remap[v] < 0) continue;
-    remap[v] = next;
-    mesh.vertices[next] = mesh.vertices[v];
-    if (normals) mesh.normals[next] = mesh.normals[v];
-    ++next;
-  }
-  report->unreferenced_vertices_removed = mesh.vertices.size() - static_cast<size_t>(next);
-  mesh.vertices.resize(next);
-  if (normals) mesh.normals.resize(next);
-  for (Face& t : mesh.faces) {
-    for (int32_t& v : t) v = remap[v];
-  }
-}
-
 // One directed edge of a face: corner k to corner k + 1.
 struct HalfEdge {
   uint64_t key;
@@ -314,7 +292,7 @@ MeshReport check_and_clean_mesh(TriangleMesh& mesh) {
   check_indices(mesh);
   MeshReport report;
   remove_bad_faces(mesh, &report);
-  remove_unreferenced_vertices(mesh, &report);
+  report.unreferenced_vertices_removed = remove_unreferenced_vertices(mesh);
   orient_and_report(mesh, &report);
   align_vertex_normals(mesh);
   report.vertices = mesh.vertices.size();
@@ -325,6 +303,29 @@ MeshReport check_and_clean_mesh(TriangleMesh& mesh) {
 MeshReport inspect_mesh(const TriangleMesh& mesh) {
   TriangleMesh copy = mesh;
   return check_and_clean_mesh(copy);
+}
+
+size_t remove_unreferenced_vertices(TriangleMesh& mesh) {
+  std::vector<int32_t> remap(mesh.vertices.size(), -1);
+  for (const auto& t : mesh.faces) {
+    for (const int32_t v : t) remap[v] = 0;
+  }
+  const bool normals = mesh.has_normals();
+  int32_t next = 0;
+  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
+    if (remap[v] < 0) continue;
+    remap[v] = next;
+    mesh.vertices[next] = mesh.vertices[v];
+    if (normals) mesh.normals[next] = mesh.normals[v];
+    ++next;
+  }
+  const size_t removed = mesh.vertices.size() - static_cast<size_t>(next);
+  mesh.vertices.resize(next);
+  if (normals) mesh.normals.resize(next);
+  for (auto& t : mesh.faces) {
+    for (int32_t& v : t) v = remap[v];
+  }
+  return removed;
 }
 
 }  // namespace s2m

@@ -43,6 +43,10 @@ struct MeshReport {
 // refers to a vertex that does not exist.
 MeshReport check_and_clean_mesh(TriangleMesh& mesh);
 
+// Drops vertices no face uses (and their normals); survivors keep their order and the faces are
+// renumbered. Returns how many were dropped. Face indices must be valid.
+size_t remove_unreferenced_vertices(TriangleMesh& mesh);
+
 // Reports without changing anything: exactly what check_and_clean_mesh would report on a copy
 // (removal and flip counts are what it would remove / flip; topology is of the cleaned mesh).
 MeshReport inspect_mesh(const TriangleMesh& mesh);

@@ -13,6 +13,7 @@
 #include <utility>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/mesh_check.h"
 
 namespace s2m::surface {
 
@@ -323,26 +324,7 @@ TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& poi
   mesh.faces = std::move(kept);
   report.faces_after = mesh.faces.size();
 
-  // Drop vertices no face uses; survivors keep their order.
-  std::vector<int32_t> remap(mesh.vertices.size(), -1);
-  for (const auto& t : mesh.faces) {
-    for (const int32_t v : t) remap[v] = 0;
-  }
-  const bool normals = mesh.has_normals();
-  int32_t next = 0;
-  for (size_t v = 0; v < mesh.vertices.size(); ++v) {
-    if (remap[v] < 0) continue;
-    remap[v] = next;
-    mesh.vertices[next] = mesh.vertices[v];
-    if (normals) mesh.normals[next] = mesh.normals[v];
-    ++next;
-  }
-  report.vertices_removed = mesh.vertices.size() - static_cast<size_t>(next);
-  mesh.vertices.resize(next);
-  if (normals) mesh.normals.resize(next);
-  for (auto& t : mesh.faces) {
-    for (int32_t& v : t) v = remap[v];
-  }
+  report.vertices_removed = remove_unreferenced_vertices(mesh);  // survivors keep their order
   return report;
 }
 
