@@ -10,6 +10,7 @@
 #include <utility>
 
 #include "pipeline/core/errors.h"
+#include "tests/mesh_support.h"
 
 namespace s2m {
 namespace {
@@ -26,40 +27,6 @@ TriangleMesh corner_tetrahedron() {
   TriangleMesh m;
   m.vertices = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
   m.faces = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
-  return m;
-}
-
-// Icosahedron subdivided `levels` times, vertices pushed onto the unit sphere.
-TriangleMesh unit_icosphere(int levels) {
-  TriangleMesh m;
-  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  m.vertices = {{-1, t, 0},  {1, t, 0},  {-1, -t, 0}, {1, -t, 0}, {0, -1, t},  {0, 1, t},
-                {0, -1, -t}, {0, 1, -t}, {t, 0, -1},  {t, 0, 1},  {-t, 0, -1}, {-t, 0, 1}};
-  for (auto& v : m.vertices) v.normalize();
-  m.faces = {{0, 11, 5},  {0, 5, 1},  {0, 1, 7},  {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
-             {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
-             {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
-  for (int l = 0; l < levels; ++l) {
-    std::map<std::pair<int, int>, int> midpoint;
-    auto mid = [&](int a, int b) {
-      const auto key = std::minmax(a, b);
-      auto it = midpoint.find(key);
-      if (it != midpoint.end()) return it->second;
-      m.vertices.push_back((m.vertices[a] + m.vertices[b]).normalized());
-      const int id = static_cast<int>(m.vertices.size()) - 1;
-      midpoint.emplace(key, id);
-      return id;
-    };
-    std::vector<std::array<int32_t, 3>> next;
-    for (const auto& f : m.faces) {
-      const int ab = mid(f[0], f[1]), bc = mid(f[1], f[2]), ca = mid(f[2], f[0]);
-      next.push_back({f[0], ab, ca});
-      next.push_back({f[1], bc, ab});
-      next.push_back({f[2], ca, bc});
-      next.push_back({ab, bc, ca});
-    }
-    m.faces = std::move(next);
-  }
   return m;
 }
 
@@ -248,7 +215,7 @@ TEST(MeshMetrics, SphereAgainstBiggerSphere) {
   // Unit icosphere (vertices on the sphere, faces inside it) against points on the sphere of
   // radius 1.2: every mesh point has rho <= |x| <= 1 (rho: nearest face plane), so each distance
   // lies in [0.2, 1.2 - rho] both ways (for accuracy, up to the reference spacing).
-  const TriangleMesh m = unit_icosphere(4);
+  const TriangleMesh m = test::unit_icosphere(4);
   const double rho = min_plane_distance(m);
   ASSERT_GT(rho, 0.99);
   const std::vector<Eigen::Vector3f> ref = fibonacci_sphere(60000, 1.2);
@@ -278,7 +245,7 @@ TEST(MeshMetrics, SphereAgainstBiggerSphere) {
 }
 
 TEST(MeshMetrics, IdenticalForAnyThreadCount) {
-  const TriangleMesh m = unit_icosphere(3);
+  const TriangleMesh m = test::unit_icosphere(3);
   std::vector<Eigen::Vector3f> ref = fibonacci_sphere(20000, 1.05);
   for (size_t i = 0; i < ref.size(); i += 3) ref[i] *= 0.9f;
   MeshMetricsOptions o;
