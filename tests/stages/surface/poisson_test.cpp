@@ -92,36 +92,21 @@ TEST(MarchingTetrahedra, CellLimitIsAnError) {
 }
 
 // The preprocessed, merged points of simulated sphere scans under their true poses.
-struct SphereData {
-  MergedCloud merged;
-  double resolution = 0;
-};
-const SphereData& sphere_data() {
-  static const SphereData data = [] {
+
+// Noisy sphere scans preprocessed and merged under their true poses, made once.
+const test::MergedScans& sphere_data() {
+  static const test::MergedScans data = [] {
     test::SimulatedRig rig;
     rig.noise_sigma = 0.002;
     rig.rows = 90;
     rig.cols = 120;
-    test::SimulatedSet set = test::simulate_shape("sphere", rig);
-    SphereData d;
-    std::vector<double> res;
-    for (const auto& c : set.clouds) res.push_back(scan_resolution(c, 2));
-    std::sort(res.begin(), res.end());
-    d.resolution = res[res.size() / 2];
-    std::vector<PointCloud> clouds;
-    std::vector<std::optional<Eigen::Isometry3d>> poses;
-    for (size_t i = 0; i < set.clouds.size(); ++i) {
-      clouds.push_back(preprocess_scan(set.clouds[i], PreprocessOptions(), d.resolution, 2).cloud);
-      poses.push_back(set.poses[i]);
-    }
-    d.merged = merge_clouds(clouds, poses);
-    return d;
+    return test::merged_shape_scans("sphere", rig);
   }();
   return data;
 }
 
 TEST(PoissonReconstruct, SimulatedSphereIsAccurateClosedAndManifold) {
-  const SphereData& d = sphere_data();
+  const test::MergedScans& d = sphere_data();
   PoissonOptions o;
   o.grid_spacing = 2 * d.resolution;
   const MergedCloud thin = thin_cloud(d.merged, 2 * d.resolution);
@@ -139,7 +124,7 @@ TEST(PoissonReconstruct, SimulatedSphereIsAccurateClosedAndManifold) {
 }
 
 TEST(PoissonReconstruct, IdenticalForAnyThreadCount) {
-  const SphereData& d = sphere_data();
+  const test::MergedScans& d = sphere_data();
   PoissonOptions o;
   o.grid_spacing = 2 * d.resolution;
   const MergedCloud thin = thin_cloud(d.merged, 3 * d.resolution);
@@ -151,7 +136,7 @@ TEST(PoissonReconstruct, IdenticalForAnyThreadCount) {
 }
 
 TEST(PoissonReconstruct, DelaunayMesherIsClosedAndNearTheSurface) {
-  const SphereData& d = sphere_data();
+  const test::MergedScans& d = sphere_data();
   PoissonOptions o;
   o.mesher = PoissonMesher::kDelaunay;
   o.radius = 4 * d.resolution;
@@ -177,7 +162,7 @@ TEST(PoissonReconstruct, BadInputsNameTheProblem) {
   PoissonOptions o;
   o.grid_spacing = 0.1;
   EXPECT_THROW(poisson_reconstruct(few, few, o), StageError);
-  const SphereData& d = sphere_data();
+  const test::MergedScans& d = sphere_data();
   o.grid_spacing = 0;
   try {
     poisson_reconstruct(d.merged.points, d.merged.normals, o);

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/core/point_cloud.h"
+#include "stages/surface/merge.h"
 
 namespace s2m::test {
 
@@ -34,5 +35,13 @@ void write_shape_project(const std::string& dir, const std::string& shape, const
 
 // The scans and their true poses (simulated into a scratch folder).
 SimulatedSet simulate_shape(const std::string& shape, const SimulatedRig& rig);
+
+// The shape's scans preprocessed with the default options at their median resolution and merged
+// under the true poses, as the surface stage does.
+struct MergedScans {
+  surface::MergedCloud merged;
+  double resolution = 0;
+};
+MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig);
 
 }  // namespace s2m::test

@@ -40,29 +40,6 @@ double rms_distance(const TriangleMesh& mesh, double (*f)(const Eigen::Vector3d&
   return std::sqrt(sum / static_cast<double>(mesh.vertices.size()));
 }
 
-struct Data {
-  MergedCloud merged;
-  double resolution = 0;
-};
-
-// Scans preprocessed with the defaults and merged under the true poses, as the stage does.
-Data merged_scans(const std::string& shape, const test::SimulatedRig& rig) {
-  test::SimulatedSet set = test::simulate_shape(shape, rig);
-  Data d;
-  std::vector<double> res;
-  for (const auto& c : set.clouds) res.push_back(scan_resolution(c, 2));
-  std::sort(res.begin(), res.end());
-  d.resolution = res[res.size() / 2];
-  std::vector<PointCloud> clouds;
-  std::vector<std::optional<Eigen::Isometry3d>> poses;
-  for (size_t i = 0; i < set.clouds.size(); ++i) {
-    clouds.push_back(preprocess_scan(set.clouds[i], PreprocessOptions(), d.resolution, 2).cloud);
-    poses.push_back(set.poses[i]);
-  }
-  d.merged = merge_clouds(clouds, poses);
-  return d;
-}
-
 test::SimulatedRig noisy_rig() {
   test::SimulatedRig rig;
   rig.noise_sigma = 0.002;
@@ -72,7 +49,7 @@ test::SimulatedRig noisy_rig() {
 }
 
 TEST(ReconstructSurface, WatertightSphereIsAccurateClosedManifold) {
-  const Data d = merged_scans("sphere", noisy_rig());
+  const test::MergedScans d = test::merged_shape_scans("sphere", noisy_rig());
   SurfaceOptions o;
   o.watertight = true;
   const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
@@ -89,7 +66,7 @@ TEST(ReconstructSurface, WatertightSphereIsAccurateClosedManifold) {
 }
 
 TEST(ReconstructSurface, WatertightTorusIsAccurateClosedManifoldGenusOne) {
-  const Data d = merged_scans("torus", noisy_rig());
+  const test::MergedScans d = test::merged_shape_scans("torus", noisy_rig());
   SurfaceOptions o;
   o.watertight = true;
   const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
@@ -106,7 +83,7 @@ TEST(ReconstructSurface, TrimmedSphereKeepsOnlySurfaceNearTheData) {
   test::SimulatedRig rig = noisy_rig();
   rig.bottom_view = false;
   rig.elevation_deg = 40;
-  const Data d = merged_scans("sphere", rig);
+  const test::MergedScans d = test::merged_shape_scans("sphere", rig);
   SurfaceOptions o;  // defaults: trimmed
   const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
   ASSERT_TRUE(r.trimmed);
