@@ -10,12 +10,50 @@
 namespace s2m {
 
 struct KdTree::Impl {
-  using Index = flann::Index<flann::L2_Simple<float>>;
+  // The index itself, not flann::Index: its findNeighbors() lets the batch loop below choose the
+  // result set (plain k-NN or bounded) and the schedule, and writes into the caller's arrays.
+  using Index = flann::KDTreeSingleIndex<flann::L2_Simple<float>>;
   std::unique_ptr<Index> index;
 };
 
 namespace {
+
 int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
+
+// Queries per dynamically scheduled chunk: large enough to amortise the scheduling, small
+// enough that a thread slowed by a busy core takes fewer chunks instead of stalling the batch.
+constexpr int kChunk = 256;
+
+// Runs `search(result_set, query)` for every query with a fresh result set of the given kind and
+// copies its k sorted neighbours into row i of the outputs (already filled with -1 / +inf).
+template <class MakeSet>
+void batch_search(const flann::KDTreeSingleIndex<flann::L2_Simple<float>>& index, const Eigen::Vector3f* queries,
+                  size_t count, int k, int threads, MakeSet make_set, std::vector<int>* indices,
+                  std::vector<float>* squared_distances) {
+  const flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
+  const long n = static_cast<long>(count);
+#pragma omp parallel num_threads(resolve_threads(threads)) if (n > kChunk)
+  {
+    auto set = make_set();
+    std::vector<size_t> idx(static_cast<size_t>(k));
+    std::vector<float> dst(static_cast<size_t>(k));
+#pragma omp for schedule(dynamic, kChunk)
+    for (long i = 0; i < n; ++i) {
+      set.clear();
+      index.findNeighbors(set, queries[i].data(), params);
+      const size_t found = std::min(set.size(), static_cast<size_t>(k));
+      if (found == 0) continue;
+      set.copy(idx.data(), dst.data(), found, true);
+      int* out_i = &(*indices)[static_cast<size_t>(i) * k];
+      float* out_d = &(*squared_distances)[static_cast<size_t>(i) * k];
+      for (size_t j = 0; j < found; ++j) {
+        out_i[j] = static_cast<int>(idx[j]);
+        out_d[j] = dst[j];
+      }
+    }
+  }
+}
+
 }  // namespace
 
 KdTree::KdTree(const std::vector<Eigen::Vector3f>& points) : impl_(new Impl), size_(points.size()) {
@@ -30,22 +68,27 @@ KdTree::~KdTree() = default;
 
 void KdTree::knn(const Eigen::Vector3f* queries, size_t count, int k, std::vector<int>* indices,
                  std::vector<float>* squared_distances, int threads) const {
-  indices->assign(count * static_cast<size_t>(k), -1);
-  squared_distances->assign(count * static_cast<size_t>(k), std::numeric_limits<float>::infinity());
+  indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
+  squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
   if (count == 0 || size_ == 0 || k <= 0) return;
-  const int kk = static_cast<int>(std::min<size_t>(static_cast<size_t>(k), size_));
-  std::vector<int> idx(count * kk);
-  std::vector<float> dst(count * kk);
-  flann::Matrix<float> q(const_cast<float*>(queries->data()), count, 3);
-  flann::Matrix<int> mi(idx.data(), count, kk);
-  flann::Matrix<float> md(dst.data(), count, kk);
-  flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
-  params.cores = resolve_threads(threads);
-  impl_->index->knnSearch(q, mi, md, kk, params);
-  for (size_t i = 0; i < count; ++i) {
-    std::copy_n(&idx[i * kk], kk, &(*indices)[i * k]);
-    std::copy_n(&dst[i * kk], kk, &(*squared_distances)[i * k]);
-  }
+  const size_t kk = std::min<size_t>(static_cast<size_t>(k), size_);
+  batch_search(
+      *impl_->index, queries, count, k, threads, [kk] { return flann::KNNSimpleResultSet<float>(kk); }, indices,
+      squared_distances);
+}
+
+void KdTree::knn_within(const Eigen::Vector3f* queries, size_t count, int k, float max_distance,
+                        std::vector<int>* indices, std::vector<float>* squared_distances, int threads) const {
+  indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
+  squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
+  if (count == 0 || size_ == 0 || k <= 0 || !(max_distance >= 0)) return;
+  const size_t kk = std::min<size_t>(static_cast<size_t>(k), size_);
+  // FLANN keeps a neighbour only when strictly closer than the bound: nudge it up one ulp so a
+  // point at exactly max_distance counts, as documented.
+  const float bound = std::nextafter(max_distance * max_distance, std::numeric_limits<float>::infinity());
+  batch_search(
+      *impl_->index, queries, count, k, threads, [kk, bound] { return flann::KNNRadiusResultSet<float>(bound, kk); },
+      indices, squared_distances);
 }
 
 int KdTree::nearest(const Eigen::Vector3f& query, float* squared_distance) const {
@@ -78,9 +121,8 @@ double share_within(const std::vector<Eigen::Vector3f>& points, const Eigen::Iso
   for (size_t i = 0; i < points.size(); ++i) moved[i] = t * points[i];
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(moved.data(), moved.size(), 1, &idx, &d2, threads);
-  const float limit = static_cast<float>(distance * distance);
-  const size_t inside = std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; });
+  tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(distance), &idx, &d2, threads);
+  const size_t inside = std::count_if(idx.begin(), idx.end(), [](int i) { return i >= 0; });
   return static_cast<double>(inside) / static_cast<double>(points.size());
 }
 

@@ -1,5 +1,7 @@
 // Exact nearest-neighbour search over a cloud's points (FLANN single KD-tree), built once and
-// queried in batches: per-call overhead, not the tree, dominates single queries.
+// queried in batches: per-call overhead, not the tree, dominates single queries. Batches are
+// split over threads in small dynamic chunks, so a thread that shares its core with another
+// process does not hold the others up.
 #pragma once
 
 #include <Eigen/Core>
@@ -24,6 +26,13 @@ class KdTree {
   // `threads` (0 = all); exact, so the result does not depend on the thread count.
   void knn(const Eigen::Vector3f* queries, size_t count, int k, std::vector<int>* indices,
            std::vector<float>* squared_distances, int threads = 1) const;
+
+  // The same, but only neighbours within `max_distance` (inclusive) count: the search prunes
+  // every branch beyond it, so a query far from the cloud costs about as little as one near it
+  // (an unbounded exact search backtracks through much of the tree for such queries; ICP and
+  // hypothesis checks from a poor pose are full of them). Missing neighbours are -1 / +inf.
+  void knn_within(const Eigen::Vector3f* queries, size_t count, int k, float max_distance,
+                  std::vector<int>* indices, std::vector<float>* squared_distances, int threads = 1) const;
 
   // Single-query conveniences (slower per query; for tests and small jobs).
   int nearest(const Eigen::Vector3f& query, float* squared_distance = nullptr) const;

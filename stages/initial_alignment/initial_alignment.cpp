@@ -76,14 +76,14 @@ Verification verify_transform(const ScanFeatures& source, const PointCloud& targ
   for (size_t i = 0; i < n; ++i) moved[i] = t * source.verify_points[i];
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(moved.data(), n, 1, &idx, &d2, threads);
+  tree.knn_within(moved.data(), n, 1, static_cast<float>(max_distance), &idx, &d2, threads);
   const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * M_PI / 180.0);
   const Eigen::Matrix3d r = transform.linear();
   double sse = 0, plane_sse = 0;
   std::vector<double> abs_plane;
   abs_plane.reserve(n);
   for (size_t i = 0; i < n; ++i) {
-    if (idx[i] < 0 || d2[i] > max_distance * max_distance) continue;
+    if (idx[i] < 0) continue;
     const Eigen::Vector3d nt = target.normals[idx[i]].cast<double>();
     if ((r * source.verify_normals[i].cast<double>()).dot(nt) < cos_max) continue;
     const double plane = nt.dot((moved[i] - target.points[idx[i]]).cast<double>());

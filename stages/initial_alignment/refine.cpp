@@ -26,12 +26,11 @@ Pairing pair_points(const std::vector<Eigen::Vector3f>& moved,
   Pairing p;
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(moved.data(), moved.size(), 1, &idx, &d2, threads);
-  const double max_d2 = max_distance * max_distance;
+  tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(max_distance), &idx, &d2, threads);
   const bool check_normals = normal_angle_deg < 180 && !moved_normals.empty() && !target_normals.empty();
   const float min_cos = static_cast<float>(std::cos(normal_angle_deg * kPi / 180.0));
   for (size_t i = 0; i < moved.size(); ++i) {
-    if (idx[i] < 0 || !(d2[i] <= max_d2)) continue;
+    if (idx[i] < 0) continue;
     if (check_normals && moved_normals[i].dot(target_normals[idx[i]]) < min_cos) continue;
     p.source.push_back(static_cast<int>(i));
     p.target.push_back(idx[i]);

@@ -493,7 +493,7 @@ Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
   transform_points(source, transform, &moved, threads);
   std::vector<int> nn;
   std::vector<float> d2;
-  target_tree.knn(moved.data(), moved.size(), 1, &nn, &d2, threads);
+  target_tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(max_distance), &nn, &d2, threads);
   return evaluate(target, nn, d2, moved.size(), max_distance, threads).information;
 }
 
@@ -703,7 +703,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       const Eigen::Vector3d c = pose * centroid;
       const Eigen::Matrix3f rot = pose.linear().cast<float>();
       transform_points(sp, pose, &buf.moved, threads);
-      target_tree.knn(buf.moved.data(), n, 1, &buf.nn, &buf.d2, threads);
+      target_tree.knn_within(buf.moved.data(), n, 1, static_cast<float>(distance), &buf.nn, &buf.d2, threads);
 
       // Residual of every source point under the metric; NaN when it has no usable partner.
       const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
@@ -912,7 +912,8 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 
   // Final evaluation on every source point at the final pose (Open3D's fitness, rmse, information).
   transform_points(source.points, pose, &buf.moved, threads);
-  target_tree.knn(buf.moved.data(), buf.moved.size(), 1, &buf.nn, &buf.d2, threads);
+  target_tree.knn_within(buf.moved.data(), buf.moved.size(), 1, static_cast<float>(last_distance), &buf.nn,
+                         &buf.d2, threads);
   const Evaluation eval = evaluate(tp, buf.nn, buf.d2, buf.moved.size(), last_distance, threads);
   result.transform = pose;
   result.max_distance = last_distance;

@@ -68,7 +68,7 @@ double overlap_plane_rmse(const PointCloud& source, const PointCloud& target, co
   for (size_t i = 0; i < source.size(); ++i) moved[i] = x * source.points[i];
   std::vector<int> nn;
   std::vector<float> d2;
-  tree.knn(moved.data(), moved.size(), 1, &nn, &d2, threads);
+  tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(distance), &nn, &d2, threads);
   const Eigen::Matrix3f r = x.linear();
   const float limit = static_cast<float>(distance * distance);
   double sum = 0;

@@ -63,6 +63,55 @@ TEST(KdTree, ResultIndependentOfThreadCount) {
   EXPECT_EQ(median_spacing(pts, 0, 1), median_spacing(pts, 0, 2));
 }
 
+// knn_within is knn with every neighbour beyond the bound dropped (-1 / +inf), for queries near
+// the cloud and far from it; 1 and 2 threads agree.
+TEST(KdTree, KnnWithinIsKnnCutAtTheBound) {
+  const auto pts = random_points(5000, 5);
+  auto queries = random_points(1500, 6, 1.5f);
+  for (auto& q : random_points(500, 7)) queries.push_back(q + Eigen::Vector3f(4, 0, 0));  // far away
+  const KdTree tree(pts);
+  const int k = 3;
+  const float bound = 0.08f;
+  std::vector<int> all_i, in_i, in_i2;
+  std::vector<float> all_d, in_d, in_d2;
+  tree.knn(queries.data(), queries.size(), k, &all_i, &all_d, 1);
+  tree.knn_within(queries.data(), queries.size(), k, bound, &in_i, &in_d, 1);
+  tree.knn_within(queries.data(), queries.size(), k, bound, &in_i2, &in_d2, 2);
+  ASSERT_EQ(in_i.size(), queries.size() * k);
+  EXPECT_EQ(in_i, in_i2);
+  EXPECT_EQ(in_d, in_d2);
+  size_t kept = 0, dropped = 0;
+  for (size_t j = 0; j < all_i.size(); ++j) {
+    if (all_d[j] <= bound * bound) {
+      EXPECT_EQ(in_i[j], all_i[j]) << j;
+      EXPECT_EQ(in_d[j], all_d[j]) << j;
+      ++kept;
+    } else {
+      EXPECT_EQ(in_i[j], -1) << j;
+      EXPECT_TRUE(std::isinf(in_d[j])) << j;
+      ++dropped;
+    }
+  }
+  EXPECT_GT(kept, 100u);  // both cases occur
+  EXPECT_GT(dropped, 500u);
+}
+
+// The bound is inclusive: a point at exactly the bound is found, one just beyond it is not.
+TEST(KdTree, KnnWithinBoundIsInclusive) {
+  const std::vector<Eigen::Vector3f> pts{{0.5f, 0, 0}, {0, 0.75f, 0}};
+  const KdTree tree(pts);
+  const Eigen::Vector3f q(0, 0, 0);
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn_within(&q, 1, 2, 0.5f, &idx, &d2, 1);
+  EXPECT_EQ(idx, (std::vector<int>{0, -1}));
+  EXPECT_EQ(d2[0], 0.25f);
+  tree.knn_within(&q, 1, 2, std::nextafter(0.5f, 0.0f), &idx, &d2, 1);
+  EXPECT_EQ(idx, (std::vector<int>{-1, -1}));
+  tree.knn_within(&q, 1, 2, 0.75f, &idx, &d2, 1);
+  EXPECT_EQ(idx, (std::vector<int>{0, 1}));
+}
+
 TEST(KdTree, NearestAndRadiusMatchBruteForce) {
   const auto pts = random_points(1500, 5);
   const KdTree tree(pts);
