@@ -171,6 +171,12 @@ const Schema<AlignOptions>& align_schema() {
              "accept (fpfh, given): dense plane RMSE <= this x what the two scans' own noise leaves");
     s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
              "accept: a distinct runner-up transform has < this share of the best's inliers; 1 = off");
+    s.option("complete_pairs", &O::complete_pairs,
+             "after matching, pairs joined by the accepted ones (rejected, or never candidates) with a predicted "
+             "overlap >= min_overlap are aligned again from the pose composed through the accepted pairs' "
+             "spanning tree (method tree)");
+    s.option("complete_min_overlap", &O::complete_min_overlap, "fraction", Range::Closed(0, 1),
+             "complete_pairs: predicted and final overlap of a pair from the tree >= this");
     s.option("all_pairs_up_to", &O::all_pairs_up_to, "scans", Range::AtLeast(2),
              "with at most this many scans every pair is tried; beyond, each scan is tried with its "
              "neighbors_per_scan scans sharing the most mutual FPFH matches with it");

@@ -68,6 +68,18 @@ struct AlignOptions {
   // near-equal answers. 1 = off, the default: with a few dozen inliers the ratio is noise (right
   // pairs of simulated blob scans ranged 0.53-1.00) and 0.8 rejected right pairs, no wrong one.
   double max_ambiguity = 1.0;
+  // After feature matching (fpfh, multistart), every pair of scans that the accepted pairs join,
+  // rejected or not a candidate, whose predicted overlap under the pose composed through the
+  // maximum-weight spanning tree of the accepted pairs is at least complete_min_overlap, is aligned
+  // again from that pose (polish and verification as for method given) and kept when it passes
+  // the usual checks with that overlap. Descriptors miss some true pairs (bunny: bun270->bun000,
+  // 34 % overlap, had no consistent RANSAC sample for some keypoint grids), and retrieval never
+  // proposes others; the tree finds them at the cost of a polish.
+  bool complete_pairs = false;
+  // The bar is above min_overlap: the pairs features miss below it are weak links that cost
+  // accuracy (bunny: adding five 16-22 % pairs this way raised the median pose error after the
+  // relaxation from 0.147 to 0.179 degrees).
+  double complete_min_overlap = 0.2;
   // Candidate pairs (the stage, not align_scans, applies these):
   int all_pairs_up_to = 40;     // with at most this many scans every pair is tried
   // beyond it: each scan is tried with the scans sharing the most mutual FPFH matches with it

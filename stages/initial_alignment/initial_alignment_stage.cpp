@@ -1,13 +1,21 @@
 #include "stages/initial_alignment/initial_alignment_stage.h"
 
+#include <omp.h>
+
+#include <exception>
+
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
+#include <numeric>
 #include <set>
+#include <tuple>
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/pairs.h"
+#include "pipeline/core/pose_graph.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
@@ -48,6 +56,76 @@ int index_of(const std::vector<std::string>& names, const std::string& name) {
 }
 
 std::pair<int, int> ordered(int a, int b) { return a > b ? std::make_pair(a, b) : std::make_pair(b, a); }
+
+// Each scan's pose in the frame of its group's root, through the maximum-weight spanning tree of
+// the accepted pairs (one tree per group of scans the accepted pairs join); group = the root.
+struct TreePoses {
+  std::vector<std::optional<Eigen::Isometry3d>> pose;
+  std::vector<int> group;
+};
+
+TreePoses tree_poses(int n, const std::vector<std::pair<int, int>>& pairs, const std::vector<PairAlignment>& aligned) {
+  std::vector<PoseEdge> edges;
+  for (size_t k = 0; k < pairs.size(); ++k) {
+    // The weight edges_from_pairs gives the same pairs once written: fitness x inliers.
+    if (aligned[k].accepted)
+      edges.push_back(PoseEdge{pairs[k].first, pairs[k].second, aligned[k].transform,
+                               aligned[k].overlap * static_cast<double>(aligned[k].inliers)});
+  }
+  TreePoses out{std::vector<std::optional<Eigen::Isometry3d>>(n), std::vector<int>(n, -1)};
+  for (int root = 0; root < n; ++root) {
+    if (out.group[root] >= 0) continue;
+    const SpanningTree tree = spanning_tree_poses(n, edges, root);
+    for (int i = 0; i < n; ++i) {
+      if (tree.poses[i] && out.group[i] < 0) {
+        out.group[i] = root;
+        out.pose[i] = tree.poses[i];
+      }
+    }
+  }
+  return out;
+}
+
+// At most this many evenly spaced source keypoints predict a pair's overlap under a tree pose.
+constexpr size_t kPredictionPoints = 2000;
+
+// The pairs worth aligning again from their tree pose (see AlignOptions::complete_pairs): joined
+// by the accepted pairs, not accepted already, not excluded, with a predicted overlap of at least
+// complete_min_overlap. The prediction counts keypoints within max_correspondence_distance (not the
+// tighter overlap_distance), so a tree pose that has drifted by a few resolutions still counts.
+// Returns (source, target, tree transform) with source > target, in (target, source) order.
+std::vector<std::tuple<int, int, Eigen::Isometry3d>> tree_retries(
+    const std::vector<std::string>& names, const std::vector<ScanFeatures>& features,
+    const std::vector<std::unique_ptr<KdTree>>& trees, const std::vector<std::pair<int, int>>& pairs,
+    const std::vector<PairAlignment>& aligned, const AlignOptions& options, double resolution, int threads) {
+  const int n = static_cast<int>(names.size());
+  const TreePoses tp = tree_poses(n, pairs, aligned);
+  std::set<std::pair<int, int>> skip;
+  for (size_t k = 0; k < pairs.size(); ++k)
+    if (aligned[k].accepted) skip.insert(pairs[k]);
+  for (const auto& [a, b] : options.exclude_pairs) skip.insert(ordered(index_of(names, a), index_of(names, b)));
+  std::vector<std::pair<int, int>> joined;
+  for (int t = 0; t < n; ++t)
+    for (int s = t + 1; s < n; ++s)
+      if (tp.group[s] >= 0 && tp.group[s] == tp.group[t] && !skip.count({s, t})) joined.emplace_back(s, t);
+  const double distance = resolve_lengths(options, resolution).max_correspondence_distance;
+  std::vector<char> keep(joined.size(), 0);
+  std::vector<Eigen::Isometry3d> transform(joined.size());
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (long long lk = 0; lk < static_cast<long long>(joined.size()); ++lk) {
+    const auto [s, t] = joined[static_cast<size_t>(lk)];
+    transform[lk] = tp.pose[t]->inverse() * *tp.pose[s];
+    const std::vector<Eigen::Vector3f>& kp = features[s].keypoints;
+    const size_t step = std::max<size_t>(1, (kp.size() + kPredictionPoints - 1) / kPredictionPoints);
+    std::vector<Eigen::Vector3f> sample;
+    for (size_t i = 0; i < kp.size(); i += step) sample.push_back(kp[i]);
+    keep[lk] = share_within(sample, transform[lk], *trees[t], distance, 1) >= options.complete_min_overlap;
+  }
+  std::vector<std::tuple<int, int, Eigen::Isometry3d>> out;
+  for (size_t k = 0; k < joined.size(); ++k)
+    if (keep[k]) out.emplace_back(joined[k].first, joined[k].second, transform[k]);
+  return out;
+}
 
 class InitialAlignmentStage : public Stage {
  public:
@@ -154,40 +232,134 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     }
   }
   PairSetAlignment result;
+  // Scans, then pairs, are spread over the threads one at a time, each worked single-threaded:
+  // on a bunny-sized project that scales far better than splitting each pair's many small
+  // searches, and every pair's result is the same for any thread count (its own seed, no shared
+  // state), so the whole is.
+  const int nt = threads > 0 ? threads : omp_get_max_threads();
   std::vector<ScanFeatures> features(n);
   std::vector<std::unique_ptr<KdTree>> trees(n);
-  ProgressCounter feature_progress(progress, kName, "features", n);
-  for (size_t i = 0; i < n; ++i) {
+  {
+    std::vector<std::exception_ptr> errors(n);
+    ProgressCounter feature_progress(progress, kName, "features", n);
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
+    for (long long li = 0; li < static_cast<long long>(n); ++li) {
+      const size_t i = static_cast<size_t>(li);
+      try {
+        if (cancel && cancel->requested()) continue;
+        features[i] = compute_scan_features(clouds[i], options, resolution, 1);
+        trees[i] = std::make_unique<KdTree>(clouds[i].points);
+        feature_progress.add();
+      } catch (...) {
+        errors[i] = std::current_exception();
+      }
+    }
     if (cancel) cancel->check();
-    features[i] = compute_scan_features(clouds[i], options, resolution, threads);
-    trees[i] = std::make_unique<KdTree>(clouds[i].points);
-    result.feature_seconds += features[i].seconds;
-    feature_progress.add();
+    for (const auto& e : errors)
+      if (e) std::rethrow_exception(e);
+    for (const ScanFeatures& f : features) result.feature_seconds += f.seconds;
   }
   const auto candidates = candidate_pairs(names, features, options);
-  ProgressCounter pair_progress(progress, kName, "pairs", candidates.size());
-  for (const auto& [s, t] : candidates) {
+  std::vector<PairAlignment> aligned(candidates.size());
+  {
+    std::vector<std::exception_ptr> errors(candidates.size());
+    ProgressCounter pair_progress(progress, kName, "pairs", candidates.size());
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
+    for (long long lk = 0; lk < static_cast<long long>(candidates.size()); ++lk) {
+      const size_t k = static_cast<size_t>(lk);
+      try {
+        if (cancel && cancel->requested()) continue;
+        const auto [s, t] = candidates[k];
+        Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
+        if (options.method == AlignMethod::kGiven) initial = initial_poses[t]->inverse() * *initial_poses[s];
+        // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
+        const uint64_t pair_seed =
+            seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
+        aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], options, resolution, pair_seed, 1,
+                                 initial);
+        pair_progress.add();
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    }
     if (cancel) cancel->check();
-    Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
-    if (options.method == AlignMethod::kGiven) initial = initial_poses[t]->inverse() * *initial_poses[s];
-    // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
-    const uint64_t pair_seed = seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
-    const PairAlignment a =
-        align_scans(features[s], features[t], clouds[t], *trees[t], options, resolution, pair_seed, threads, initial);
+    for (const auto& e : errors)
+      if (e) std::rethrow_exception(e);
+  }
+  // The pairs the accepted ones imply (AlignOptions::complete_pairs), aligned from their tree pose.
+  std::vector<std::pair<int, int>> pairs = candidates;
+  std::vector<char> from_tree(pairs.size(), 0);
+  if (options.complete_pairs && options.method != AlignMethod::kGiven) {
+    const auto retries = tree_retries(names, features, trees, pairs, aligned, options, resolution, nt);
+    AlignOptions given = options;
+    given.method = AlignMethod::kGiven;
+    std::vector<PairAlignment> retried(retries.size());
+    std::vector<std::exception_ptr> errors(retries.size());
+    ProgressCounter retry_progress(progress, kName, "pairs from the tree", retries.size());
+#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
+    for (long long lk = 0; lk < static_cast<long long>(retries.size()); ++lk) {
+      const size_t k = static_cast<size_t>(lk);
+      try {
+        if (cancel && cancel->requested()) continue;
+        const auto& [s, t, start] = retries[k];
+        const uint64_t pair_seed =
+            seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
+        retried[k] = align_scans(features[s], features[t], clouds[t], *trees[t], given, resolution, pair_seed, 1, start);
+        retry_progress.add();
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    }
+    if (cancel) cancel->check();
+    for (const auto& e : errors)
+      if (e) std::rethrow_exception(e);
+    std::map<std::pair<int, int>, size_t> slot;
+    for (size_t k = 0; k < pairs.size(); ++k) slot[pairs[k]] = k;
+    for (size_t k = 0; k < retries.size(); ++k) {
+      const std::pair<int, int> st{std::get<0>(retries[k]), std::get<1>(retries[k])};
+      const auto it = slot.find(st);
+      PairAlignment a = retried[k];
+      if (a.accepted && a.overlap < options.complete_min_overlap) {
+        a.accepted = false;
+        a.reason = "overlap " + std::to_string(static_cast<int>(std::lround(100 * a.overlap))) + " % < " +
+                   std::to_string(static_cast<int>(std::lround(100 * options.complete_min_overlap))) +
+                   " % (complete_min_overlap)";
+      }
+      if (it == slot.end()) {  // never a candidate: listed only when the tree pose holds
+        if (!a.accepted) continue;
+        pairs.push_back(st);
+        aligned.push_back(a);
+        from_tree.push_back(1);
+      } else if (a.accepted) {
+        a.seconds += aligned[it->second].seconds;
+        aligned[it->second] = a;
+        from_tree[it->second] = 1;
+      } else {
+        aligned[it->second].reason += "; from the tree pose: " + a.reason;
+      }
+    }
+  }
+  // Written in candidate_pairs' order (by target, then source), pairs from the tree included.
+  std::vector<size_t> order(pairs.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::sort(order.begin(), order.end(), [&](size_t x, size_t y) {
+    return std::make_pair(pairs[x].second, pairs[x].first) < std::make_pair(pairs[y].second, pairs[y].first);
+  });
+  for (const size_t k : order) {
+    const PairAlignment& a = aligned[k];
     result.pair_seconds += a.seconds;
     PairResult p;
-    p.source = names[s];
-    p.target = names[t];
+    p.source = names[pairs[k].first];
+    p.target = names[pairs[k].second];
     p.accepted = a.accepted;
     p.reason = a.reason;
-    p.method = align_method_name(a.method);
+    p.method = from_tree[k] ? "tree" : align_method_name(a.method);
     p.transform = a.transform;
     p.fitness = a.overlap;
     p.inlier_rmse = a.inlier_rmse;
     p.inliers = static_cast<size_t>(a.inliers);
     p.overlap = a.overlap;
     result.pairs.push_back(std::move(p));
-    pair_progress.add();
   }
   return result;
 }

@@ -20,6 +20,8 @@ std::unique_ptr<Stage> make_initial_alignment_stage();
 
 struct PairSetAlignment {
   std::vector<PairResult> pairs;  // one per candidate pair, accepted or rejected with a reason
+  // Summed over the scans and pairs (each timed on its own thread), so with several threads these
+  // exceed the stage's wall time.
   double feature_seconds = 0;
   double pair_seconds = 0;
 };

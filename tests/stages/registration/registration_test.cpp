@@ -360,27 +360,48 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
   for (const auto& p : without) EXPECT_TRUE(contains(with, p.first, p.second));
 }
 
-// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
-// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
-TEST(RegistrationOptions, DISABLED_NeighbourRetrievalStillFindsTheOverlappingPairs) {
+// Retrieval alone proposes only some of the overlapping pairs (14 of 21 here); with
+// complete_pairs the spanning tree of the pairs it did align predicts the others, and every
+// overlapping pair comes out accepted, none that does not overlap.
+TEST(RegistrationOptions, NeighbourRetrievalWithTreeCompletionFindsEveryOverlappingPair) {
   const test::ScanSet& set = scan_set(kBlob);
   const auto& overlap = overlaps(kBlob);
   AlignOptions options;
-  options.all_pairs_up_to = 8;  // 9 scans: retrieval by mean descriptor
+  options.all_pairs_up_to = 8;  // 9 scans: retrieval
   options.neighbors_per_scan = 4;
   const auto candidates = candidate_pairs(set.names, blob_features(), options);
-  EXPECT_LT(candidates.size(), 36u);
-  int overlapping = 0, found = 0;
-  for (int s = 1; s < 9; ++s)
+  ASSERT_LT(candidates.size(), 36u);
+  options.complete_pairs = true;
+  const PairSetAlignment r =
+      align_all_pairs(set.clouds, set.names, std::vector<std::optional<Eigen::Isometry3d>>(set.clouds.size()),
+                      options, set.resolution, kSeed, kThreads);
+  int overlapping = 0, proposed = 0, from_tree = 0;
+  for (int s = 1; s < 9; ++s) {
     for (int t = 0; t < s; ++t) {
-      if (std::max(overlap[s][t], overlap[t][s]) < kFoundOverlap) continue;
+      const double v = std::max(overlap[s][t], overlap[t][s]);
+      const PairResult* p = find_pair(r.pairs, set.names[s], set.names[t]);
+      const std::string pair = set.names[s] + " -> " + set.names[t];
+      if (v < kNoOverlap) {
+        EXPECT_TRUE(p == nullptr || !p->accepted) << pair << " overlaps " << v << " but is accepted";
+        continue;
+      }
+      if (v < kFoundOverlap) continue;
       ++overlapping;
-      if (contains(candidates, s, t)) ++found;
-      EXPECT_TRUE(contains(candidates, s, t)) << set.names[s] << " -> " << set.names[t] << " overlaps "
-                                              << overlap[s][t] << " but is no candidate";
+      if (contains(candidates, s, t)) ++proposed;
+      ASSERT_NE(p, nullptr) << pair << " overlaps " << v << " but was never aligned";
+      EXPECT_TRUE(p->accepted) << pair << " overlaps " << v << " but is rejected: " << p->reason;
+      if (p->method == "tree") ++from_tree;
+      // A tree pair is as good as one matched directly: it starts within the initial alignment's
+      // tolerance of the truth.
+      const test::PairError e = test::pair_error(set, *p);
+      EXPECT_LT(e.rotation_deg, 2.0) << pair;
+      EXPECT_LT(e.translation, 2.0 * set.resolution) << pair;
     }
-  std::printf("[ info ] retrieval: %zu candidates, %d of %d overlapping pairs among them\n", candidates.size(),
-              found, overlapping);
+  }
+  EXPECT_LT(proposed, overlapping) << "the retrieval alone should miss some pairs, or this test tests nothing";
+  EXPECT_GT(from_tree, 0);
+  std::printf("[ info ] retrieval: %zu candidates, %d of %d overlapping pairs among them; %d accepted from the tree\n",
+              candidates.size(), proposed, overlapping, from_tree);
 }
 
 TEST(RegistrationOptions, HighMinOverlapOfPairwiseIcpRejectsWithTheOverlapReason) {
