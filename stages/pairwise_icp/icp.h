@@ -47,7 +47,11 @@ struct IcpOptions {
   Length min_correspondence_distance = Length::Auto(2.0);  // the decay stops here
   double outlier_k_sigma = 0;       // reject residuals > k x robust sigma (1.4826 x median |r|); 0 = off
   double trim_fraction = 1.0;       // keep this fraction of correspondences with the smallest residuals
-  double max_normal_angle_deg = 0;  // reject pairs whose normals differ by more; 0 = off (needs normals)
+  // Reject pairs whose normals differ by more; 0 = off (needs normals). On by default: a point
+  // near a thin part (an ear, a sheet seen from both sides) has its nearest neighbour on the far
+  // side within the correspondence distance, with the opposite normal; such pairs turned good
+  // initial alignments of simulated bunny scans (0.02-0.08 deg) into 0.8-2.2 deg fits.
+  double max_normal_angle_deg = 45;
   // Ignore correspondences whose target point lies on the target scan's boundary (Turk & Levoy
   // 1994): a source point beyond the target's border has its nearest neighbour there, off the
   // surface's continuation, and pulls the pose (needs target normals; ignored without them).

@@ -178,7 +178,8 @@ TEST(Icp, PointToPointErrorNeverIncreasesWithoutRejection) {
   IcpOptions o;
   o.metric = Metric::kPointToPoint;
   o.max_correspondence_distance = Length::Absolute(0);
-  o.reject_boundaries = false;  // a rejection too
+  o.reject_boundaries = false;  // rejections too
+  o.max_normal_angle_deg = 0;
   o.max_iterations = 40;
   o.transformation_epsilon = Length::Absolute(0);
   o.rotation_epsilon_deg = 0;
@@ -571,6 +572,7 @@ TEST(Icp, RejectsMissingNormalsAndBadInputs) {
   EXPECT_THROW(align(p.source, bare_target, bare_tree, Eigen::Isometry3d::Identity(), plane), StageError);
   IcpOptions o = base_options();
   o.metric = Metric::kPointToPoint;
+  o.max_normal_angle_deg = 0;  // the normal check needs normals too
   o.max_iterations = 3;
   EXPECT_NO_THROW(
       align(p.source, bare_target, bare_tree, Eigen::Isometry3d::Identity(), resolve(o, p.resolution)));
