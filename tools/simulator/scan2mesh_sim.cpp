@@ -18,16 +18,6 @@ constexpr int kExitOk = 0;
 constexpr int kExitIo = 1;
 constexpr int kExitUsage = 2;
 
-// Scales a mesh about its bounding-box centre so that half its largest extent is `size`.
-void rescale(s2m::TriangleMesh* mesh, double size) {
-  Eigen::Vector3d lo, hi;
-  s2m::mesh_bounds(*mesh, &lo, &hi);
-  const Eigen::Vector3d centre = 0.5 * (lo + hi);
-  const double half = 0.5 * (hi - lo).maxCoeff();
-  if (!(half > 0)) throw std::invalid_argument("the mesh has zero extent; cannot apply --size");
-  for (auto& v : mesh->vertices) v = centre + (v - centre) * (size / half);
-}
-
 int run(int argc, char** argv) {
   CLI::App app{"scan2mesh-sim: simulated range scans of a shape or mesh, as a scan2mesh project"};
   std::string shape_text, mesh_path, out_dir, name;
@@ -98,7 +88,7 @@ int run(int argc, char** argv) {
     } else {
       mesh = s2m::read_mesh(mesh_path);
       if (mesh.faces.empty()) throw s2m::IoError(mesh_path, "the file holds no faces (a mesh is needed to scan)");
-      if (size > 0) rescale(&mesh, size);
+      if (size > 0) s2m::rescale_mesh(&mesh, size);
       what = std::filesystem::path(mesh_path).stem().string();
     }
     if (name.empty()) name = what;

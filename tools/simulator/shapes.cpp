@@ -452,4 +452,13 @@ void mesh_bounds(const TriangleMesh& mesh, Eigen::Vector3d* min, Eigen::Vector3d
   }
 }
 
+void rescale_mesh(TriangleMesh* mesh, double size) {
+  Eigen::Vector3d lo, hi;
+  mesh_bounds(*mesh, &lo, &hi);
+  const Eigen::Vector3d centre = 0.5 * (lo + hi);
+  const double half = 0.5 * (hi - lo).maxCoeff();
+  if (!(half > 0)) throw std::invalid_argument("the mesh has zero extent; cannot rescale it");
+  for (auto& v : mesh->vertices) v = centre + (v - centre) * (size / half);
+}
+
 }  // namespace s2m

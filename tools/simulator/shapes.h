@@ -84,4 +84,8 @@ double measure_sag(const TriangleMesh& mesh, Shape shape, const ShapeParams& par
 // Axis-aligned bounding box of the vertices (min, max); throws std::invalid_argument when empty.
 void mesh_bounds(const TriangleMesh& mesh, Eigen::Vector3d* min, Eigen::Vector3d* max);
 
+// Scales the mesh about its bounding-box centre so that half its largest extent is `size` (the
+// simulator's --size for a mesh). Throws std::invalid_argument for a mesh of zero extent.
+void rescale_mesh(TriangleMesh* mesh, double size);
+
 }  // namespace s2m

@@ -8,8 +8,11 @@
 // Errors of a pair are the rotation angle of T_est T_true^-1 and the displacement of the source's
 // centroid between T_est and T_true (see test::pair_error).
 //
-// Setups: the default blob (ring at 25 degrees) and a lumpier blob (its harmonics x 1.3, ring at
-// 30 degrees), each 8 ring views + a top view. Left out on purpose: the sphere and the plain torus
+// Setups, each 8 ring views + a top view: the default blob (ring at 25 degrees) and a lumpier blob
+// (its harmonics x 1.3, ring at 30 degrees), 120 x 160 images; and Stanford's bunny mesh
+// (bun_zipper.ply from the shared data, half its largest extent 1, ring at 25 degrees), 240 x 320
+// images. The acceptance holds on the bunny mesh; the blobs' tests stay disabled (below). Left out
+// on purpose: the sphere and the plain torus
 // (invariant under continuous rotations: a pair has no unique relative pose), and the rounded box
 // (its symmetries and flat faces give many pairs several exact fits: with the default pipeline 19
 // of its 36 pairs were accepted at a wrong pose of > 3 degrees or > 3 x resolution, as measured
@@ -17,6 +20,9 @@
 // noise 0.1 x resolution the noise-only (Cramer-Rao) 1-sigma rotation error of the default blob's
 // >= 30 % pairs is 0.04-0.12 degree (ring pairs) and 0.10-0.26 degree (top-view pairs), and ICP
 // started at the true pose lands 0.02-0.42 degree off, within ~2 sigma (docs/stages/pairwise_icp.md).
+// Finer images do not rescue the smooth blobs: at 240 x 320 the FPFH support (10 x resolution)
+// halves and RANSAC finds 1 of their 36 pairs; with feature_radius auto*20 the blob's top-view
+// pairs still end 0.04-0.08 degree off. The bunny's ears, face and feet constrain every pair.
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -25,9 +31,11 @@
 #include <optional>
 #include <random>
 
+#include "pipeline/core/mesh_io.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "tests/stages/registration/scan_set.h"
+#include "tests/test_support.h"
 
 namespace s2m {
 namespace {
@@ -46,12 +54,16 @@ struct Setup {
   Shape shape;
   double lumpiness;  // the blob's harmonic coefficients are the defaults x this
   double elevation_deg;
+  int rows;                 // range image rows (columns: 4/3 of them)
+  const char* mesh = nullptr;  // a mesh file in the bunny data folder instead of the shape
 };
-// Turntable ring of 8 views plus a top view, 120 x 160 range images.
+// Turntable ring of 8 views plus a top view.
 const Setup kSetups[] = {
-    {"blob", Shape::kBlob, 1.0, 25.0},
-    {"lumpy_blob", Shape::kBlob, 1.3, 30.0},
+    {"blob", Shape::kBlob, 1.0, 25.0, 120},
+    {"lumpy_blob", Shape::kBlob, 1.3, 30.0, 120},
+    {"bunny_mesh", Shape::kBlob, 1.0, 25.0, 240, "reconstruction/bun_zipper.ply"},
 };
+constexpr int kBunnyMesh = 2;
 
 ShapeParams params_for(const Setup& s) {
   ShapeParams p = shape_params_for_size(s.shape, 1.0);
@@ -65,8 +77,8 @@ ScannerRig rig_for(const Setup& s) {
   rig.ring_views = 8;
   rig.elevation_deg = s.elevation_deg;
   rig.top_view = true;
-  rig.rows = 120;
-  rig.cols = 160;
+  rig.rows = s.rows;
+  rig.cols = s.rows * 4 / 3;
   rig.seed = 5;
   return rig;
 }
@@ -81,7 +93,13 @@ const test::ScanSet& scan_set(int k) {
   auto it = cache.find(k);
   if (it == cache.end()) {
     const Setup& s = kSetups[k];
-    it = cache.emplace(k, test::make_scan_set(s.label, s.shape, params_for(s), rig_for(s), kNoise, kThreads)).first;
+    if (s.mesh) {
+      TriangleMesh mesh = read_mesh(test::bunny_dir() + "/" + s.mesh);
+      rescale_mesh(&mesh, 1.0);
+      it = cache.emplace(k, test::make_scan_set(s.label, mesh, rig_for(s), kNoise, kThreads)).first;
+    } else {
+      it = cache.emplace(k, test::make_scan_set(s.label, s.shape, params_for(s), rig_for(s), kNoise, kThreads)).first;
+    }
     const test::ScanSet& set = it->second;
     size_t points = 0;
     for (const auto& c : set.clouds) points += c.size();
@@ -200,24 +218,22 @@ void expect_acceptance(const test::ScanSet& set, const std::vector<std::vector<d
   }
 }
 
-class Registration : public ::testing::TestWithParam<int> {};
+// Skips a setup whose mesh is not on this machine (the shared bunny data).
+#define SKIP_WITHOUT_DATA(k)                                                             \
+  if (kSetups[k].mesh && test::bunny_dir().empty()) GTEST_SKIP() << "shared bunny data not found"
 
-// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
-// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
-TEST_P(Registration, DISABLED_FindsAndRefinesEveryOverlappingPairFromTheScansOwnFrames) {
-  const test::ScanSet& set = scan_set(GetParam());
-  const Outcome& o = default_outcome(GetParam());
-  print_pairs(set, overlaps(GetParam()), o);
-  print_summary(set, overlaps(GetParam()), o);
+void check_finds_and_refines(int k) {
+  const test::ScanSet& set = scan_set(k);
+  const Outcome& o = default_outcome(k);
+  print_pairs(set, overlaps(k), o);
+  print_summary(set, overlaps(k), o);
   EXPECT_NEAR(set.noise_sigma / set.resolution, kNoise, 0.01);
-  expect_acceptance(set, overlaps(GetParam()), o);
+  expect_acceptance(set, overlaps(k), o);
 }
 
-// Not met yet (issue 3 stays open): see the lead's closing note. Disabled, not deleted, so the
-// next session runs them with --gtest_also_run_disabled_tests while improving the alignment.
-TEST_P(Registration, DISABLED_RigidMotionsOfTheScansChangeNeitherDecisionsNorErrors) {
-  const test::ScanSet& base = scan_set(GetParam());
-  const Outcome& before = default_outcome(GetParam());
+void check_motion_invariance(int k) {
+  const test::ScanSet& base = scan_set(k);
+  const Outcome& before = default_outcome(k);
   // Every scan moved by its own arbitrary rigid motion X_i (points, sensor), then preprocessed
   // again: its true pose becomes P_i X_i^-1.
   test::ScanSet moved = base;
@@ -253,7 +269,35 @@ TEST_P(Registration, DISABLED_RigidMotionsOfTheScansChangeNeitherDecisionsNorErr
   print_summary(moved, test::true_overlaps(moved, kThreads), after);
 }
 
-INSTANTIATE_TEST_SUITE_P(Shapes, Registration, ::testing::Values(0, 1),
+// The setups that meet the acceptance.
+class Registration : public ::testing::TestWithParam<int> {};
+
+TEST_P(Registration, FindsAndRefinesEveryOverlappingPairFromTheScansOwnFrames) {
+  SKIP_WITHOUT_DATA(GetParam());
+  check_finds_and_refines(GetParam());
+}
+
+TEST_P(Registration, RigidMotionsOfTheScansChangeNeitherDecisionsNorErrors) {
+  SKIP_WITHOUT_DATA(GetParam());
+  check_motion_invariance(GetParam());
+}
+
+INSTANTIATE_TEST_SUITE_P(Meshes, Registration, ::testing::Values(kBunnyMesh),
+                         [](const ::testing::TestParamInfo<int>& info) { return kSetups[info.param].label; });
+
+// The smooth blobs: not met (see the top of the file). Disabled, not deleted, so a session
+// improving the alignment runs them with --gtest_also_run_disabled_tests.
+class SmoothRegistration : public ::testing::TestWithParam<int> {};
+
+TEST_P(SmoothRegistration, DISABLED_FindsAndRefinesEveryOverlappingPairFromTheScansOwnFrames) {
+  check_finds_and_refines(GetParam());
+}
+
+TEST_P(SmoothRegistration, DISABLED_RigidMotionsOfTheScansChangeNeitherDecisionsNorErrors) {
+  check_motion_invariance(GetParam());
+}
+
+INSTANTIATE_TEST_SUITE_P(Shapes, SmoothRegistration, ::testing::Values(0, 1),
                          [](const ::testing::TestParamInfo<int>& info) { return kSetups[info.param].label; });
 
 // ---- on the blob only (the setups share the code paths) -----------------------------------------

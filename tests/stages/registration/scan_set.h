@@ -53,14 +53,13 @@ inline void preprocess_all(ScanSet* set, int threads) {
     set->clouds.push_back(preprocess_scan(c, PreprocessOptions{}, set->resolution, threads).cloud);
 }
 
-// Simulates the rig on `shape` with range noise `noise_factor` x the scans' resolution:
+// Simulates the rig on `mesh` with range noise `noise_factor` x the scans' resolution:
 // a noise-free pass measures the resolution the rig gives, the real pass adds the noise. Then
 // preprocesses every scan with default options.
-inline ScanSet make_scan_set(const std::string& label, Shape shape, const ShapeParams& params, ScannerRig rig,
+inline ScanSet make_scan_set(const std::string& label, const TriangleMesh& mesh, ScannerRig rig,
                              double noise_factor, int threads) {
   ScanSet set;
   set.label = label;
-  const TriangleMesh mesh = make_shape(shape, params);
   const auto t0 = std::chrono::steady_clock::now();
   rig.noise_sigma = 0;
   {
@@ -80,6 +79,12 @@ inline ScanSet make_scan_set(const std::string& label, Shape shape, const ShapeP
   set.simulate_seconds = std::chrono::duration<double>(t1 - t0).count();
   set.preprocess_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
   return set;
+}
+
+// The same on an analytic shape.
+inline ScanSet make_scan_set(const std::string& label, Shape shape, const ShapeParams& params, ScannerRig rig,
+                             double noise_factor, int threads) {
+  return make_scan_set(label, make_shape(shape, params), rig, noise_factor, threads);
 }
 
 // Applies a rigid motion to a raw scan: points, normals and the sensor description.
