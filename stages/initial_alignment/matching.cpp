@@ -44,9 +44,25 @@ std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& so
   std::vector<int> s2t;
   std::vector<float> s2t_d2;
   knn_descriptors(target, source, k, threads, &s2t, &s2t_d2);
-  std::vector<int> t2s;
-  std::vector<float> t2s_d2;
-  if (options.mutual_filter) knn_descriptors(source, target, 1, threads, &t2s, &t2s_d2);
+  // The mutual check reads the nearest source of the matched target descriptors only: query just
+  // those (about half of them on bunny scans), not every target descriptor.
+  std::vector<int> t2s(target.size(), -1);
+  if (options.mutual_filter) {
+    std::vector<char> matched(target.size(), 0);
+    for (size_t i = 0; i < source.size(); ++i)
+      if (s2t[i * k] >= 0) matched[s2t[i * k]] = 1;
+    std::vector<int> which;
+    std::vector<FpfhDescriptor> queries;
+    for (size_t j = 0; j < target.size(); ++j) {
+      if (!matched[j]) continue;
+      which.push_back(static_cast<int>(j));
+      queries.push_back(target[j]);
+    }
+    std::vector<int> nearest;
+    std::vector<float> nearest_d2;
+    knn_descriptors(source, queries, 1, threads, &nearest, &nearest_d2);
+    for (size_t q = 0; q < which.size(); ++q) t2s[which[q]] = nearest[q];
+  }
 
   for (size_t i = 0; i < source.size(); ++i) {
     const int j = s2t[i * k];
