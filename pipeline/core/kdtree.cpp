@@ -24,8 +24,45 @@ int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_th
 // enough that a thread slowed by a busy core takes fewer chunks instead of stalling the batch.
 constexpr int kChunk = 256;
 
-// Runs `search(result_set, query)` for every query with a fresh result set of the given kind and
-// copies its k sorted neighbours into row i of the outputs (already filled with -1 / +inf).
+// The k nearest within a bound: KNNSimpleResultSet's sorted insertion, its slots starting at the
+// bound instead of +inf. FLANN's own KNNRadiusResultSet keeps a heap, which cost ICP's k = 1
+// searches ~10 % of their time in heap upkeep (perf, bunny pair).
+class BoundedKnnSet : public flann::ResultSet<float> {
+ public:
+  BoundedKnnSet(size_t k, float bound) : bound_(bound), dist_(k), index_(k) { clear(); }
+  void clear() {
+    count_ = 0;
+    std::fill(dist_.begin(), dist_.end(), bound_);
+  }
+  size_t size() const { return count_; }
+  bool full() const override { return count_ == dist_.size(); }
+  float worstDist() const override { return dist_.back(); }
+  void addPoint(float dist, size_t index) override {
+    if (dist >= dist_.back()) return;
+    if (count_ < dist_.size()) ++count_;
+    size_t i = count_ - 1;
+    for (; i > 0 && dist_[i - 1] > dist; --i) {
+      dist_[i] = dist_[i - 1];
+      index_[i] = index_[i - 1];
+    }
+    dist_[i] = dist;
+    index_[i] = index;
+  }
+  void copy(size_t* indices, float* dists, size_t n, bool /*sorted: always*/) const {
+    std::copy_n(index_.begin(), n, indices);
+    std::copy_n(dist_.begin(), n, dists);
+  }
+
+ private:
+  float bound_;
+  size_t count_ = 0;
+  std::vector<float> dist_;
+  std::vector<size_t> index_;
+};
+
+// Runs the search for every query with a result set of the given kind and writes its k sorted
+// neighbours into row i of the outputs (sized count x k), -1 / +inf past the last one found. Rows
+// are written whole, so reused output buffers need no clearing first.
 template <class MakeSet>
 void batch_search(const flann::KDTreeSingleIndex<flann::L2_Simple<float>>& index, const Eigen::Vector3f* queries,
                   size_t count, int k, int threads, MakeSet make_set, std::vector<int>* indices,
@@ -42,13 +79,16 @@ void batch_search(const flann::KDTreeSingleIndex<flann::L2_Simple<float>>& index
       set.clear();
       index.findNeighbors(set, queries[i].data(), params);
       const size_t found = std::min(set.size(), static_cast<size_t>(k));
-      if (found == 0) continue;
-      set.copy(idx.data(), dst.data(), found, true);
+      if (found > 0) set.copy(idx.data(), dst.data(), found, true);
       int* out_i = &(*indices)[static_cast<size_t>(i) * k];
       float* out_d = &(*squared_distances)[static_cast<size_t>(i) * k];
       for (size_t j = 0; j < found; ++j) {
         out_i[j] = static_cast<int>(idx[j]);
         out_d[j] = dst[j];
+      }
+      for (size_t j = found; j < static_cast<size_t>(k); ++j) {
+        out_i[j] = -1;
+        out_d[j] = std::numeric_limits<float>::infinity();
       }
     }
   }
@@ -68,9 +108,13 @@ KdTree::~KdTree() = default;
 
 void KdTree::knn(const Eigen::Vector3f* queries, size_t count, int k, std::vector<int>* indices,
                  std::vector<float>* squared_distances, int threads) const {
-  indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
-  squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
-  if (count == 0 || size_ == 0 || k <= 0) return;
+  if (count == 0 || size_ == 0 || k <= 0) {
+    indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
+    squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
+    return;
+  }
+  indices->resize(count * static_cast<size_t>(k));
+  squared_distances->resize(count * static_cast<size_t>(k));
   const size_t kk = std::min<size_t>(static_cast<size_t>(k), size_);
   batch_search(
       *impl_->index, queries, count, k, threads, [kk] { return flann::KNNSimpleResultSet<float>(kk); }, indices,
@@ -79,16 +123,20 @@ void KdTree::knn(const Eigen::Vector3f* queries, size_t count, int k, std::vecto
 
 void KdTree::knn_within(const Eigen::Vector3f* queries, size_t count, int k, float max_distance,
                         std::vector<int>* indices, std::vector<float>* squared_distances, int threads) const {
-  indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
-  squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
-  if (count == 0 || size_ == 0 || k <= 0 || !(max_distance >= 0)) return;
+  if (count == 0 || size_ == 0 || k <= 0 || !(max_distance >= 0)) {
+    indices->assign(count * static_cast<size_t>(std::max(k, 0)), -1);
+    squared_distances->assign(count * static_cast<size_t>(std::max(k, 0)), std::numeric_limits<float>::infinity());
+    return;
+  }
+  indices->resize(count * static_cast<size_t>(k));
+  squared_distances->resize(count * static_cast<size_t>(k));
   const size_t kk = std::min<size_t>(static_cast<size_t>(k), size_);
   // FLANN keeps a neighbour only when strictly closer than the bound: nudge it up one ulp so a
   // point at exactly max_distance counts, as documented.
   const float bound = std::nextafter(max_distance * max_distance, std::numeric_limits<float>::infinity());
   batch_search(
-      *impl_->index, queries, count, k, threads, [kk, bound] { return flann::KNNRadiusResultSet<float>(bound, kk); },
-      indices, squared_distances);
+      *impl_->index, queries, count, k, threads, [kk, bound] { return BoundedKnnSet(kk, bound); }, indices,
+      squared_distances);
 }
 
 int KdTree::nearest(const Eigen::Vector3f& query, float* squared_distance) const {
