@@ -280,6 +280,12 @@ int cmd_evaluate(const std::string& path, MeshEvaluationOptions mesh_options, co
   std::printf("  pairs (%s): %zu accepted of %zu; median %.4f deg / %.6g, max %.4f deg / %.6g\n",
               ev.pairs_from.c_str(), ev.pair_rotation.count, ev.pairs.size(), ev.pair_rotation.median,
               ev.pair_translation.median, ev.pair_rotation.max, ev.pair_translation.max);
+  if (ev.spread.pairs > 0) {
+    std::printf("  overlap spread (1.4826 x median point-to-plane distance, %zu pairs overlapping >= %.0f %%): "
+                "sum %.6g under these poses, %.6g under the ground truth; these poses lower in %zu of %zu\n",
+                ev.spread.pairs, 100 * kSpreadMinOverlap, ev.spread.estimate_sum, ev.spread.truth_sum,
+                ev.spread.estimate_lower, ev.spread.pairs);
+  }
   const std::string out = ws.file("evaluation", "registration.yaml");
   atomic_write_text(out, evaluation_to_yaml(ev));
   std::printf("  written to %s\n", out.c_str());

@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "pipeline/core/conf.h"
+#include "pipeline/core/overlap.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
@@ -163,6 +164,19 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
       const size_t si_index = si - names.begin(), ti_index = ti - names.begin();
       if (!trees[ti_index]) trees[ti_index] = std::make_unique<KdTree>(clouds[ti_index].points);
       e.true_overlap = share_within(clouds[si_index].points, t, *trees[ti_index], 2.0 * ev.resolution, 0);
+      const bool both_placed = estimate[si_index] && estimate[ti_index];
+      if (e.true_overlap >= kSpreadMinOverlap && both_placed && clouds[si_index].has_normals() &&
+          clouds[ti_index].has_normals()) {
+        const Eigen::Isometry3d s = estimate[ti_index]->inverse() * *estimate[si_index];
+        e.spread_estimate =
+            overlap_spread(clouds[si_index], clouds[ti_index], *trees[ti_index], s, 2.0 * ev.resolution, 45, 0).spread;
+        e.spread_truth =
+            overlap_spread(clouds[si_index], clouds[ti_index], *trees[ti_index], t, 2.0 * ev.resolution, 45, 0).spread;
+        ++ev.spread.pairs;
+        ev.spread.estimate_sum += e.spread_estimate;
+        ev.spread.truth_sum += e.spread_truth;
+        if (e.spread_estimate < e.spread_truth) ++ev.spread.estimate_lower;
+      }
     }
     if (e.accepted) {
       rot.push_back(e.rotation_deg);
@@ -185,6 +199,10 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
   emit_stats(out, "scan_translation", ev.scan_translation);
   emit_stats(out, "pair_rotation_deg", ev.pair_rotation);
   emit_stats(out, "pair_translation", ev.pair_translation);
+  out << YAML::Key << "overlap_spread" << YAML::Value << YAML::Flow << YAML::BeginMap << YAML::Key << "pairs"
+      << YAML::Value << ev.spread.pairs << YAML::Key << "estimate_sum" << YAML::Value << ev.spread.estimate_sum
+      << YAML::Key << "truth_sum" << YAML::Value << ev.spread.truth_sum << YAML::Key << "estimate_lower"
+      << YAML::Value << ev.spread.estimate_lower << YAML::EndMap;
   out << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
   for (const auto& s : ev.scans) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << s.scan << YAML::Key << "registered"
@@ -201,7 +219,12 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
     out << YAML::Flow << YAML::BeginMap << YAML::Key << "source" << YAML::Value << p.source << YAML::Key << "target"
         << YAML::Value << p.target << YAML::Key << "accepted" << YAML::Value << p.accepted << YAML::Key
         << "rotation_deg" << YAML::Value << p.rotation_deg << YAML::Key << "translation" << YAML::Value
-        << p.translation << YAML::Key << "true_overlap" << YAML::Value << p.true_overlap << YAML::EndMap;
+        << p.translation << YAML::Key << "true_overlap" << YAML::Value << p.true_overlap;
+    if (p.spread_estimate >= 0) {
+      out << YAML::Key << "spread_estimate" << YAML::Value << p.spread_estimate << YAML::Key << "spread_truth"
+          << YAML::Value << p.spread_truth;
+    }
+    out << YAML::EndMap;
   }
   out << YAML::EndSeq << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -33,6 +33,23 @@ struct PairPoseError {
   // Share of the source's preprocessed points within 2 x resolution of the target's under the
   // true poses (-1 when the preprocessed clouds are not in the workspace).
   double true_overlap = -1;
+  // The scans' own verdict, no ground truth needed: the robust spread of point-to-plane distances
+  // where the pair overlaps (overlap_spread, within 2 x resolution), under the estimated poses
+  // and under the ground truth's. -1 when not measured (true overlap below
+  // kSpreadMinOverlap, a scan without an estimated pose, or no preprocessed clouds).
+  double spread_estimate = -1;
+  double spread_truth = -1;
+};
+
+// Pairs overlapping less than this (true_overlap) get no spread: too few points to judge.
+constexpr double kSpreadMinOverlap = 0.2;
+
+// Over the pairs with both spreads: their sums, and in how many the estimate's is the smaller.
+struct SpreadSummary {
+  size_t pairs = 0;
+  double estimate_sum = 0;
+  double truth_sum = 0;
+  size_t estimate_lower = 0;
 };
 
 struct ErrorStats {
@@ -48,6 +65,7 @@ struct RegistrationEvaluation {
   std::vector<ScanPoseError> scans;
   std::vector<PairPoseError> pairs;
   ErrorStats scan_rotation, scan_translation, pair_rotation, pair_translation;  // registered / accepted only
+  SpreadSummary spread;
 };
 
 // Throws StageError when the project has no ground_truth or the workspace holds no pair results.

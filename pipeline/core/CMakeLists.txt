@@ -3,6 +3,7 @@ add_library(s2m_core
   errors.cpp
   files.cpp
   kdtree.cpp
+  overlap.cpp
   pairs.cpp
   pose_graph.cpp
   ply.cpp

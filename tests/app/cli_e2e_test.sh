@@ -144,6 +144,8 @@ check "export --mesh with an unknown extension: one error line naming the file" 
 "$s2m" evaluate "$full/project.yaml" >"$full/eval.log" 2>&1
 check "evaluate succeeds with a mesh" test $? -eq 0
 check "evaluate measures the mesh" grep -q "completeness" "$full/eval.log"
+check "evaluate compares the overlap spread under both pose sets" grep -q "overlap spread .* under the ground truth" "$full/eval.log"
+check "registration.yaml holds the overlap spread" grep -q "^overlap_spread: {pairs: [1-9]" "$full/work/evaluation/registration.yaml"
 check "evaluate writes mesh.yaml" test -s "$full/work/evaluation/mesh.yaml"
 
 echo "cli e2e: $failures failure(s)"

@@ -1,0 +1,28 @@
+// How well two overlapping scans agree under a relative pose, without a ground truth: the spread
+// of the point-to-plane distances where they overlap. A better registration of the same data
+// leaves a smaller spread; comparing it under two pose sets (ours and a reference's) tells which
+// one the scans themselves support.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <cstddef>
+
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/point_cloud.h"
+
+namespace s2m {
+
+struct OverlapSpread {
+  size_t pairs = 0;   // source points with a target partner (within the distance, normals agreeing)
+  double spread = 0;  // 1.4826 x median |n_t . (T p - q)| over them, scan units (0 without pairs)
+};
+
+// For each source point moved by `transform` (source frame -> target frame), its nearest target
+// point within `max_distance` counts when the two normals (both clouds need them) agree within
+// `max_normal_angle_deg`; the result is the robust spread of the distances to the target's
+// tangent planes there. `tree` indexes target.points. Exact, so independent of `threads`.
+OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target, const KdTree& tree,
+                             const Eigen::Isometry3d& transform, double max_distance,
+                             double max_normal_angle_deg = 45, int threads = 1);
+
+}  // namespace s2m
