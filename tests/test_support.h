@@ -1,6 +1,8 @@
 // Shared helpers for tests: where the shared datasets are, and scratch folders.
 #pragma once
 
+#include <unistd.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -23,10 +25,12 @@ inline std::string bunny_dir() {
   return std::filesystem::is_directory(b) ? b : "";
 }
 
-// A fresh, empty folder under the build tree for one test.
+// A fresh, empty folder under the build tree for one test. The process id is part of the name:
+// ctest runs test cases as parallel processes, and two of them asking for the same name (a shared
+// simulation helper) must not delete each other's files.
 inline std::string scratch_dir(const std::string& name) {
   namespace fs = std::filesystem;
-  const fs::path p = fs::path(S2M_BINARY_DIR) / "test-scratch" / name;
+  const fs::path p = fs::path(S2M_BINARY_DIR) / "test-scratch" / (name + "." + std::to_string(::getpid()));
   fs::remove_all(p);
   fs::create_directories(p);
   return p.string();
