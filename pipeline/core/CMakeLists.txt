@@ -5,6 +5,7 @@ add_library(s2m_core
   kdtree.cpp
   overlap.cpp
   pairs.cpp
+  parallel.cpp
   pose_graph.cpp
   ply.cpp
   progress.cpp

@@ -2,8 +2,6 @@
 
 #include <omp.h>
 
-#include <exception>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -15,6 +13,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/pairs.h"
+#include "pipeline/core/parallel.h"
 #include "pipeline/core/pose_graph.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/initial_alignment/matching.h"
@@ -56,6 +55,11 @@ int index_of(const std::vector<std::string>& names, const std::string& name) {
 }
 
 std::pair<int, int> ordered(int a, int b) { return a > b ? std::make_pair(a, b) : std::make_pair(b, a); }
+
+// Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
+uint64_t pair_seed(uint64_t seed, int s, int t) {
+  return seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
+}
 
 // Each scan's pose in the frame of its group's root, through the maximum-weight spanning tree of
 // the accepted pairs (one tree per group of scans the accepted pairs join); group = the root.
@@ -240,51 +244,26 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
   std::vector<ScanFeatures> features(n);
   std::vector<std::unique_ptr<KdTree>> trees(n);
   {
-    std::vector<std::exception_ptr> errors(n);
     ProgressCounter feature_progress(progress, kName, "features", n);
-#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
-    for (long long li = 0; li < static_cast<long long>(n); ++li) {
-      const size_t i = static_cast<size_t>(li);
-      try {
-        if (cancel && cancel->requested()) continue;
-        features[i] = compute_scan_features(clouds[i], options, resolution, 1);
-        trees[i] = std::make_unique<KdTree>(clouds[i].points);
-        feature_progress.add();
-      } catch (...) {
-        errors[i] = std::current_exception();
-      }
-    }
-    if (cancel) cancel->check();
-    for (const auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    parallel_each(n, nt, cancel, [&](size_t i) {
+      features[i] = compute_scan_features(clouds[i], options, resolution, 1);
+      trees[i] = std::make_unique<KdTree>(clouds[i].points);
+      feature_progress.add();
+    });
     for (const ScanFeatures& f : features) result.feature_seconds += f.seconds;
   }
   const auto candidates = candidate_pairs(names, features, options);
   std::vector<PairAlignment> aligned(candidates.size());
   {
-    std::vector<std::exception_ptr> errors(candidates.size());
     ProgressCounter pair_progress(progress, kName, "pairs", candidates.size());
-#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
-    for (long long lk = 0; lk < static_cast<long long>(candidates.size()); ++lk) {
-      const size_t k = static_cast<size_t>(lk);
-      try {
-        if (cancel && cancel->requested()) continue;
-        const auto [s, t] = candidates[k];
-        Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
-        if (options.method == AlignMethod::kGiven) initial = initial_poses[t]->inverse() * *initial_poses[s];
-        // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
-        const uint64_t pair_seed =
-            seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
-        aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], options, resolution, pair_seed, 1,
-                                 initial);
-        pair_progress.add();
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
-    }
-    if (cancel) cancel->check();
-    for (const auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    parallel_each(candidates.size(), nt, cancel, [&](size_t k) {
+      const auto [s, t] = candidates[k];
+      Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
+      if (options.method == AlignMethod::kGiven) initial = initial_poses[t]->inverse() * *initial_poses[s];
+      aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], options, resolution,
+                               pair_seed(seed, s, t), 1, initial);
+      pair_progress.add();
+    });
   }
   // The pairs the accepted ones imply (AlignOptions::complete_pairs), aligned from their tree pose.
   std::vector<std::pair<int, int>> pairs = candidates;
@@ -294,25 +273,13 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     AlignOptions given = options;
     given.method = AlignMethod::kGiven;
     std::vector<PairAlignment> retried(retries.size());
-    std::vector<std::exception_ptr> errors(retries.size());
     ProgressCounter retry_progress(progress, kName, "pairs from the tree", retries.size());
-#pragma omp parallel for num_threads(nt) schedule(dynamic, 1)
-    for (long long lk = 0; lk < static_cast<long long>(retries.size()); ++lk) {
-      const size_t k = static_cast<size_t>(lk);
-      try {
-        if (cancel && cancel->requested()) continue;
-        const auto& [s, t, start] = retries[k];
-        const uint64_t pair_seed =
-            seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
-        retried[k] = align_scans(features[s], features[t], clouds[t], *trees[t], given, resolution, pair_seed, 1, start);
-        retry_progress.add();
-      } catch (...) {
-        errors[k] = std::current_exception();
-      }
-    }
-    if (cancel) cancel->check();
-    for (const auto& e : errors)
-      if (e) std::rethrow_exception(e);
+    parallel_each(retries.size(), nt, cancel, [&](size_t k) {
+      const auto& [s, t, start] = retries[k];
+      retried[k] =
+          align_scans(features[s], features[t], clouds[t], *trees[t], given, resolution, pair_seed(seed, s, t), 1, start);
+      retry_progress.add();
+    });
     std::map<std::pair<int, int>, size_t> slot;
     for (size_t k = 0; k < pairs.size(); ++k) slot[pairs[k]] = k;
     for (size_t k = 0; k < retries.size(); ++k) {

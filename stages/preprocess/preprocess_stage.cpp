@@ -7,13 +7,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <exception>
 #include <filesystem>
 #include <optional>
 
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/parallel.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/preprocess/preprocess.h"
 
@@ -92,24 +92,13 @@ void PreprocessStage::run(StageContext& context) const {
   // Read every scan (in parallel over files) and measure its resolution on its valid points.
   std::vector<PointCloud> clouds(n);
   std::vector<double> resolutions(n, 0.0);
-  std::vector<std::exception_ptr> errors(n);
   ProgressCounter reading(context.progress, kName, "reading scans", n);
-#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
-  for (long long li = 0; li < static_cast<long long>(n); ++li) {
-    const size_t i = static_cast<size_t>(li);
-    try {
-      if (context.cancel && context.cancel->requested()) continue;
-      clouds[i] = read_point_cloud(project.scans[i].path);
-      resolutions[i] = scan_resolution(clouds[i], 1);
-      reading.add();
-    } catch (...) {
-      errors[i] = std::current_exception();
-    }
-  }
-  checkpoint();
-  for (size_t i = 0; i < n; ++i) {  // the first failure in scan order, whatever the scheduling
-    if (errors[i]) std::rethrow_exception(errors[i]);
-  }
+  // The first failure in scan order, whatever the scheduling.
+  parallel_each(n, threads, context.cancel, [&](size_t i) {
+    clouds[i] = read_point_cloud(project.scans[i].path);
+    resolutions[i] = scan_resolution(clouds[i], 1);
+    reading.add();
+  });
   for (size_t i = 0; i < n; ++i) {
     const auto& points = clouds[i].points;
     const bool any_valid =
