@@ -8,31 +8,40 @@
 
 namespace s2m {
 
-OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target, const KdTree& tree,
-                             const Eigen::Isometry3d& transform, double max_distance, double max_normal_angle_deg,
-                             int threads) {
+std::vector<double> overlap_plane_distances(const PointCloud& source, const PointCloud& target, const KdTree& tree,
+                                            const Eigen::Isometry3d& transform, double max_distance, double min_cos,
+                                            const std::vector<uint8_t>& target_excluded, int threads) {
   if (!source.has_normals() || !target.has_normals())
-    throw StageError("overlap_spread", "both clouds need normals");
-  if (tree.size() != target.size()) throw StageError("overlap_spread", "the KD-tree does not index the target");
-  OverlapSpread out;
-  if (source.size() == 0 || target.size() == 0) return out;
+    throw StageError("overlap_plane_distances", "both clouds need normals");
+  if (tree.size() != target.size()) throw StageError("overlap_plane_distances", "the KD-tree does not index the target");
+  std::vector<double> d;
+  if (source.size() == 0 || target.size() == 0) return d;
   const Eigen::Isometry3f x = transform.cast<float>();
   std::vector<Eigen::Vector3f> moved(source.size());
   for (size_t i = 0; i < source.size(); ++i) moved[i] = x * source.points[i];
   std::vector<int> nn;
   std::vector<float> d2;
   tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(max_distance), &nn, &d2, threads);
-  const float min_cos = static_cast<float>(std::cos(max_normal_angle_deg * M_PI / 180.0));
-  std::vector<double> d;
+  const Eigen::Matrix3f r = x.linear();
   d.reserve(source.size());
   for (size_t i = 0; i < moved.size(); ++i) {
     const int j = nn[i];
-    if (j < 0) continue;
-    if ((x.linear() * source.normals[i]).dot(target.normals[j]) < min_cos) continue;
-    d.push_back(std::fabs(static_cast<double>(target.normals[j].dot(moved[i] - target.points[j]))));
+    if (j < 0 || (!target_excluded.empty() && target_excluded[j])) continue;
+    if ((r * source.normals[i]).dot(target.normals[j]) < min_cos) continue;
+    d.push_back(target.normals[j].cast<double>().dot((moved[i] - target.points[j]).cast<double>()));
   }
+  return d;
+}
+
+OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target, const KdTree& tree,
+                             const Eigen::Isometry3d& transform, double max_distance, double max_normal_angle_deg,
+                             int threads) {
+  std::vector<double> d = overlap_plane_distances(source, target, tree, transform, max_distance,
+                                                  std::cos(max_normal_angle_deg * M_PI / 180.0), {}, threads);
+  OverlapSpread out;
   out.pairs = d.size();
   if (d.empty()) return out;
+  for (double& v : d) v = std::fabs(v);
   const auto mid = d.begin() + d.size() / 2;
   std::nth_element(d.begin(), mid, d.end());
   out.spread = 1.4826 * *mid;

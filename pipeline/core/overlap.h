@@ -6,11 +6,22 @@
 
 #include <Eigen/Geometry>
 #include <cstddef>
+#include <cstdint>
+#include <vector>
 
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 
 namespace s2m {
+
+// The signed distances n_t . (T p - q), in source order, of the source points (moved by
+// `transform`, source frame -> target frame) whose nearest target point q lies within
+// `max_distance`, is not flagged in `target_excluded` (empty = none; one flag per target point),
+// and has a normal n_t with n_t . (R n_p) >= min_cos. Both clouds need normals; `tree` indexes
+// target.points. Exact, so independent of `threads`.
+std::vector<double> overlap_plane_distances(const PointCloud& source, const PointCloud& target, const KdTree& tree,
+                                            const Eigen::Isometry3d& transform, double max_distance, double min_cos,
+                                            const std::vector<uint8_t>& target_excluded = {}, int threads = 1);
 
 struct OverlapSpread {
   size_t pairs = 0;   // source points with a target partner (within the distance, normals agreeing)

@@ -9,6 +9,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/pairwise_icp/icp.h"
@@ -63,24 +64,11 @@ double overlap_plane_rmse(const PointCloud& source, const PointCloud& target, co
                           const std::vector<uint8_t>& boundary, const Eigen::Isometry3d& transform,
                           double distance, int threads) {
   if (!source.has_normals() || !target.has_normals()) return 0;
-  std::vector<Eigen::Vector3f> moved(source.size());
-  const Eigen::Isometry3f x = transform.cast<float>();
-  for (size_t i = 0; i < source.size(); ++i) moved[i] = x * source.points[i];
-  std::vector<int> nn;
-  std::vector<float> d2;
-  tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(distance), &nn, &d2, threads);
-  const Eigen::Matrix3f r = x.linear();
-  const float limit = static_cast<float>(distance * distance);
+  const std::vector<double> d =
+      overlap_plane_distances(source, target, tree, transform, distance, kCosNoiseCheckAngle, boundary, threads);
   double sum = 0;
-  size_t count = 0;
-  for (size_t i = 0; i < moved.size(); ++i) {  // sequential: the sum's order is fixed
-    const int j = nn[i];
-    if (j < 0 || !(d2[i] <= limit) || (!boundary.empty() && boundary[j])) continue;
-    if ((r * source.normals[i]).dot(target.normals[j]) < kCosNoiseCheckAngle) continue;
-    const double d = target.normals[j].cast<double>().dot((moved[i] - target.points[j]).cast<double>());
-    sum += d * d;
-    ++count;
-  }
+  for (const double v : d) sum += v * v;  // in source order: the sum's order is fixed
+  const size_t count = d.size();
   return count > 0 ? std::sqrt(sum / static_cast<double>(count)) : 0.0;
 }
 
