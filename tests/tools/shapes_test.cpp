@@ -368,5 +368,55 @@ TEST(ReadMeshTest, ErrorsNameTheFile) {
   expect_io_error(dir + "/mesh.xyz");
 }
 
+TEST(RadialBumps, HandComputedDisplacements) {
+  TriangleMesh mesh;
+  // On the bump's axis, 90 degrees off it, and opposite; plus the origin, which stays.
+  mesh.vertices = {{0, 0, 2}, {3, 0, 0}, {0, 0, -1}, {0, 0, 0}};
+  mesh.normals = {{0, 0, 1}, {1, 0, 0}, {0, 0, -1}, {0, 0, 1}};
+  mesh.faces = {{0, 1, 2}};
+  add_radial_bumps(&mesh, {RadialBump{Eigen::Vector3d::UnitZ(), 0.1, 0.5}});
+  // scale = 1 + 0.1 exp(-(1 - cos angle) / 0.25): 1.1 on the axis, 1 + 0.1 e^-4 at 90 degrees,
+  // 1 + 0.1 e^-8 opposite.
+  expect_vec_near(mesh.vertices[0], {0, 0, 2.2}, 1e-12);
+  expect_vec_near(mesh.vertices[1], {3 * (1 + 0.1 * std::exp(-4.0)), 0, 0}, 1e-12);
+  expect_vec_near(mesh.vertices[2], {0, 0, -(1 + 0.1 * std::exp(-8.0))}, 1e-12);
+  expect_vec_near(mesh.vertices[3], {0, 0, 0}, 0);
+  EXPECT_TRUE(mesh.normals.empty()) << "the old normals no longer hold";
+  EXPECT_EQ(mesh.faces.size(), 1u);
+
+  // A dent deeper than the radius would turn the surface inside out.
+  TriangleMesh deep;
+  deep.vertices = {{1, 0, 0}};
+  EXPECT_THROW(add_radial_bumps(&deep, {RadialBump{Eigen::Vector3d::UnitX(), -1.5, 0.3}}), std::invalid_argument);
+}
+
+TEST(RadialBumps, RandomBumpsFollowTheirRangesAndTheSeed) {
+  const std::vector<RadialBump> a = random_bumps(200, 0.06, 0.05, 0.12, 3);
+  const std::vector<RadialBump> b = random_bumps(200, 0.06, 0.05, 0.12, 3);
+  const std::vector<RadialBump> c = random_bumps(200, 0.06, 0.05, 0.12, 4);
+  ASSERT_EQ(a.size(), 200u);
+  int positive = 0;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_NEAR(a[i].direction.norm(), 1.0, 1e-12);
+    EXPECT_GE(std::abs(a[i].height), 0.03);
+    EXPECT_LE(std::abs(a[i].height), 0.06);
+    EXPECT_GE(a[i].width, 0.05);
+    EXPECT_LE(a[i].width, 0.12);
+    EXPECT_EQ(a[i].direction, b[i].direction);
+    EXPECT_EQ(a[i].height, b[i].height);
+    positive += a[i].height > 0;
+    mean += a[i].direction / 200.0;
+  }
+  EXPECT_NE(a[0].direction, c[0].direction);
+  // Both signs, and directions spread over the sphere (the mean of 200 uniform unit vectors has
+  // a standard deviation of about 0.04 per axis).
+  EXPECT_GT(positive, 60);
+  EXPECT_LT(positive, 140);
+  EXPECT_LT(mean.norm(), 0.25);
+  EXPECT_THROW(random_bumps(5, 0, 0.05, 0.12, 1), std::invalid_argument);
+  EXPECT_THROW(random_bumps(5, 0.06, 0.2, 0.1, 1), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace s2m

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <unordered_map>
@@ -459,6 +460,39 @@ void rescale_mesh(TriangleMesh* mesh, double size) {
   const double half = 0.5 * (hi - lo).maxCoeff();
   if (!(half > 0)) throw std::invalid_argument("the mesh has zero extent; cannot rescale it");
   for (auto& v : mesh->vertices) v = centre + (v - centre) * (size / half);
+}
+
+std::vector<RadialBump> random_bumps(int count, double max_height, double min_width, double max_width,
+                                     uint64_t seed) {
+  if (count < 0 || !(max_height > 0) || !(min_width > 0) || !(max_width >= min_width))
+    throw std::invalid_argument("random_bumps: need count >= 0, max_height > 0, 0 < min_width <= max_width");
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  std::vector<RadialBump> bumps(static_cast<size_t>(count));
+  for (RadialBump& b : bumps) {
+    Eigen::Vector3d d;
+    do d = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    while (d.norm() < 1e-9);
+    b.direction = d.normalized();
+    const double magnitude = max_height * (0.5 + 0.5 * unit(rng));
+    b.height = unit(rng) < 0.5 ? -magnitude : magnitude;
+    b.width = min_width + (max_width - min_width) * unit(rng);
+  }
+  return bumps;
+}
+
+void add_radial_bumps(TriangleMesh* mesh, const std::vector<RadialBump>& bumps) {
+  for (Eigen::Vector3d& v : mesh->vertices) {
+    const double r = v.norm();
+    if (r == 0) continue;
+    const Eigen::Vector3d d = v / r;
+    double scale = 1.0;
+    for (const RadialBump& b : bumps) scale += b.height * std::exp(-(1.0 - d.dot(b.direction)) / (b.width * b.width));
+    if (!(scale > 0)) throw std::invalid_argument("add_radial_bumps: the dents reach through the origin");
+    v *= scale;
+  }
+  mesh->normals.clear();
 }
 
 }  // namespace s2m

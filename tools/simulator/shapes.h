@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -87,5 +88,25 @@ void mesh_bounds(const TriangleMesh& mesh, Eigen::Vector3d* min, Eigen::Vector3d
 // Scales the mesh about its bounding-box centre so that half its largest extent is `size` (the
 // simulator's --size for a mesh). Throws std::invalid_argument for a mesh of zero extent.
 void rescale_mesh(TriangleMesh* mesh, double size);
+
+// A Gaussian bump on a star-shaped surface around the origin: the vertex in direction d (unit)
+// moves from radius r to r * (1 + height * exp(-(1 - d.direction) / width^2)). `width` is about
+// the bump's angular radius in radians for small widths.
+struct RadialBump {
+  Eigen::Vector3d direction = Eigen::Vector3d::UnitZ();  // unit
+  double height = 0.1;                                   // relative; negative makes a dent
+  double width = 0.2;
+};
+
+// `count` bumps in directions uniform on the sphere, heights uniform in +-[max_height / 2,
+// max_height] (both signs), widths uniform in [min_width, max_width]; the same for a given seed.
+std::vector<RadialBump> random_bumps(int count, double max_height, double min_width, double max_width,
+                                     uint64_t seed);
+
+// Moves every vertex radially by the bumps (about the origin) and drops the vertex normals, which
+// no longer hold. For a star-shaped mesh such as the blob's, the result stays star-shaped when
+// the sum of |height| stays below 1. The faces need to be fine against the widths (a blob at the
+// default sag bound has edges about 0.01 of its radius).
+void add_radial_bumps(TriangleMesh* mesh, const std::vector<RadialBump>& bumps);
 
 }  // namespace s2m
