@@ -2,6 +2,7 @@ add_library(s2m_core
   conf.cpp
   errors.cpp
   files.cpp
+  intrinsic_frame.cpp
   kdtree.cpp
   overlap.cpp
   pairs.cpp

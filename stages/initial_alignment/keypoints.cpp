@@ -2,14 +2,14 @@
 // first of each voxel.
 #include "stages/initial_alignment/keypoints.h"
 
-#include <Eigen/Eigenvalues>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <numeric>
 #include <stdexcept>
 #include <tuple>
+
+#include "pipeline/core/intrinsic_frame.h"
 
 namespace s2m {
 
@@ -51,19 +51,9 @@ std::vector<int> voxel_keypoints(const std::vector<Eigen::Vector3f>& points, dou
 
 std::vector<int> intrinsic_voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size) {
   if (voxel_size <= 0 || points.size() < 3) return voxel_keypoints(points, voxel_size);
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : points) centroid += p.cast<double>();
-  centroid /= static_cast<double>(points.size());
-  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-  for (const auto& p : points) {
-    const Eigen::Vector3d d = p.cast<double>() - centroid;
-    cov += d * d.transpose();
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-  const Eigen::Matrix3d axes = eig.eigenvectors();  // columns, ascending eigenvalue
+  const IntrinsicFrame frame = intrinsic_frame(points);
   std::vector<Eigen::Vector3f> local(points.size());
-  for (size_t i = 0; i < points.size(); ++i)
-    local[i] = (axes.transpose() * (points[i].cast<double>() - centroid)).cast<float>();
+  for (size_t i = 0; i < points.size(); ++i) local[i] = frame.local(points[i].cast<double>()).cast<float>();
   return voxel_keypoints(local, voxel_size);
 }
 

@@ -13,13 +13,12 @@ namespace s2m {
 // selects every point. Throws std::invalid_argument when the grid would overflow 64-bit keys.
 std::vector<int> voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size);
 
-// voxel_keypoints on a grid attached to the cloud itself: origin at the centroid, axes along the
-// principal axes of the point covariance. A rigid motion of the cloud moves the grid with it, so
-// the same points are picked (up to rounding) whatever frame the scan comes in; a grid fixed in
-// the scan's frame picks different points after a motion and flipped marginal pair decisions.
-// The axes' signs do not matter: the grid's cell boundaries sit at multiples of voxel_size on
-// both sides of the centroid. (Principal axes of near-equal spread are ill-defined; then the
-// choice still does not depend on the frame more than on noise.)
+// voxel_keypoints on a grid in the cloud's intrinsic frame (pipeline/core/intrinsic_frame.h). A
+// rigid motion of the cloud moves the grid with it, so the same points are picked (up to
+// rounding) whatever frame the scan comes in; a grid fixed in the scan's frame picks different
+// points after a motion and flipped marginal pair decisions. The cells sit at multiples of
+// voxel_size on both sides of the centroid, so an axis whose sign the data leave open does not
+// matter either.
 std::vector<int> intrinsic_voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size);
 
 }  // namespace s2m
