@@ -36,7 +36,7 @@ struct AlignOptions {
   Length max_correspondence_distance = Length::Auto(3.0);
   double edge_length_similarity = 0.9;  // sample prerejection: shorter / longer edge >= this
   double normal_angle_deg = 30;         // sample prerejection and overlap: normals agree within, degrees
-  int max_iterations = 100000;          // RANSAC samples at most
+  int max_iterations = 1000000;         // RANSAC samples at most (see docs/stages/initial_alignment.md)
   double confidence = 0.999;            // RANSAC stops once a better sample is this unlikely
   // Point-to-plane ICP iterations polishing each hypothesis before the decision (0 = none); the
   // pairwise_icp stage does the real refinement.

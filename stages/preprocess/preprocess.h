@@ -101,10 +101,13 @@ struct VoxelResult {
   size_t points_in = 0;
   size_t voxels = 0;  // = points out
 };
-// Replaces the points of each occupied voxel (cubes of edge voxel_size aligned at the origin) by
-// their centroid; normals (zero = none), colours and intensities are averaged alike (an averaged
-// normal is renormalised, or zero when none or they cancel). Output ordered by voxel key (x, y, z),
-// without a grid. voxel_size <= 0 leaves the cloud as it is.
+// Replaces the points of each occupied voxel by their centroid; normals (zero = none), colours
+// and intensities are averaged alike (an averaged normal is renormalised, or zero when none or
+// they cancel). The voxels are cubes of edge voxel_size in the cloud's intrinsic frame
+// (pipeline/core/intrinsic_frame.h), and the output lists them in the order of their first input
+// point, without a grid: a scan moved rigidly before the run gives the same points, moved, in
+// the same order (a grid fixed in the scan's frame picked other points and flipped marginal pair
+// decisions downstream). voxel_size <= 0 leaves the cloud as it is.
 VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads);
 
 struct NormalResult {

@@ -179,34 +179,80 @@ TEST(StatisticalOutliers, PclRuleAloneEatsTheBordersOfACleanPlane) {
   }
 }
 
-TEST(VoxelDownsample, HandComputedCentroidsInKeyOrder) {
+// A factorial design around (10, 20, 30) whose intrinsic frame is the identity axes at that centre
+// (x has the widest spread, then y, then z; x and y have their long tail on the positive side):
+// x in {-1.1, -1.0, -0.9, 3.0}, y in {-0.55, -0.5, -0.45, 1.5}, z in {-0.25, 0.25}, x fastest.
+PointCloud factorial_cloud() {
+  const double xs[] = {-1.1, -1.0, -0.9, 3.0}, ys[] = {-0.55, -0.5, -0.45, 1.5}, zs[] = {-0.25, 0.25};
   PointCloud cloud;
-  // voxel (0,0,0): two points; voxel (1,0,0): one; voxel (-1,0,0): two; voxel (0,0,-1): one.
-  cloud.points = {{0.1f, 0.1f, 0.1f},  {1.5f, 0.5f, 0.5f},  {0.3f, 0.2f, 0.7f},
-                  {-0.5f, 0.2f, 0.2f}, {-0.1f, 0.4f, 0.6f}, {0.5f, 0.5f, -0.5f}};
-  cloud.normals = {{0, 0, 1}, {1, 0, 0}, {0, 1, 0}, {0, 0, 0}, {0, 0, 0}, {0, 0, -1}};
-  cloud.intensity = {1, 2, 3, 4, 6, 8};
-  cloud.grid = RangeGrid{2, 3, {0, 1, 2, 3, 4, 5}};
+  for (double z : zs)
+    for (double y : ys)
+      for (double x : xs) {
+        cloud.points.push_back(Eigen::Vector3d(10 + x, 20 + y, 30 + z).cast<float>());
+        cloud.normals.push_back(x < 0 ? Eigen::Vector3f(0, 0, 1) : Eigen::Vector3f(0, 1, 0));
+        cloud.intensity.push_back(static_cast<float>(cloud.intensity.size()));
+      }
+  cloud.grid = RangeGrid{4, 8, std::vector<int32_t>(32)};
+  std::iota(cloud.grid->index.begin(), cloud.grid->index.end(), 0);
+  return cloud;
+}
 
-  const VoxelResult r = voxel_downsample(cloud, 1.0, 2);
-  EXPECT_EQ(r.points_in, 6u);
-  EXPECT_EQ(r.voxels, 4u);
-  ASSERT_EQ(cloud.size(), 4u);
+TEST(VoxelDownsample, HandComputedCentroidsOfTheIntrinsicCellsInFirstPointOrder) {
+  PointCloud cloud = factorial_cloud();
+  // Cells of 0.8 from the centre: x -> {-2 (three values), 3}, y -> {-1 (three values), 1},
+  // z -> {-1, 0}: eight voxels of 9, 3, 3 and 1 points per z layer.
+  const VoxelResult r = voxel_downsample(cloud, 0.8, 2);
+  EXPECT_EQ(r.points_in, 32u);
+  EXPECT_EQ(r.voxels, 8u);
+  ASSERT_EQ(cloud.size(), 8u);
   EXPECT_FALSE(cloud.grid.has_value());
-  // Order by key (x, y, z): (-1,0,0) < (0,0,-1) < (0,0,0) < (1,0,0).
-  EXPECT_TRUE(cloud.points[0].isApprox(Eigen::Vector3f(-0.3f, 0.3f, 0.4f), 1e-6f));
-  EXPECT_TRUE(cloud.points[1].isApprox(Eigen::Vector3f(0.5f, 0.5f, -0.5f), 1e-6f));
-  EXPECT_TRUE(cloud.points[2].isApprox(Eigen::Vector3f(0.2f, 0.15f, 0.4f), 1e-6f));
-  EXPECT_TRUE(cloud.points[3].isApprox(Eigen::Vector3f(1.5f, 0.5f, 0.5f), 1e-6f));
-  // Reference normals: none in voxel (-1,0,0); (0,0,1)+(0,1,0) renormalised in (0,0,0).
-  EXPECT_EQ(cloud.normals[0], Eigen::Vector3f::Zero());
-  EXPECT_TRUE(cloud.normals[1].isApprox(Eigen::Vector3f(0, 0, -1)));
-  EXPECT_TRUE(cloud.normals[2].isApprox(Eigen::Vector3f(0, 1, 1).normalized(), 1e-6f));
-  EXPECT_TRUE(cloud.normals[3].isApprox(Eigen::Vector3f(1, 0, 0)));
-  EXPECT_FLOAT_EQ(cloud.intensity[0], 5.f);
-  EXPECT_FLOAT_EQ(cloud.intensity[1], 8.f);
-  EXPECT_FLOAT_EQ(cloud.intensity[2], 2.f);
-  EXPECT_FLOAT_EQ(cloud.intensity[3], 2.f);
+  // In the order of each voxel's first point (indices 0, 3, 12, 15, 16, 19, 28, 31), not by key.
+  const Eigen::Vector3d expected[] = {{-1, -0.5, -0.25}, {3, -0.5, -0.25}, {-1, 1.5, -0.25}, {3, 1.5, -0.25},
+                                      {-1, -0.5, 0.25},  {3, -0.5, 0.25},  {-1, 1.5, 0.25},  {3, 1.5, 0.25}};
+  // Mean indices: the x values of a cell are 0..2 or 3 apart, the y rows 4 apart, the layers 16.
+  const float intensity[] = {5, 7, 13, 15, 21, 23, 29, 31};
+  for (int v = 0; v < 8; ++v) {
+    EXPECT_LT((cloud.points[v].cast<double>() - (Eigen::Vector3d(10, 20, 30) + expected[v])).norm(), 1e-5) << v;
+    EXPECT_TRUE(cloud.normals[v].isApprox(expected[v].x() < 0 ? Eigen::Vector3f(0, 0, 1) : Eigen::Vector3f(0, 1, 0)))
+        << v;
+    EXPECT_FLOAT_EQ(cloud.intensity[v], intensity[v]) << v;
+  }
+}
+
+TEST(VoxelDownsample, AveragesNormalsAndLeavesNoneWhereTheyCancelOrAreMissing) {
+  PointCloud cloud;
+  // Two tight clusters far apart along x (one voxel each at edge 1): normals (0,0,1) + (0,1,0),
+  // and (1,0,0) + (-1,0,0), which cancel; plus a lone point without a normal.
+  cloud.points = {{0, 0, 0}, {0.01f, 0, 0}, {5, 0, 0}, {5.01f, 0, 0}, {9, 0.01f, 0}};
+  cloud.normals = {{0, 0, 1}, {0, 1, 0}, {1, 0, 0}, {-1, 0, 0}, {0, 0, 0}};
+  voxel_downsample(cloud, 1.0, 1);
+  ASSERT_EQ(cloud.size(), 3u);
+  EXPECT_TRUE(cloud.normals[0].isApprox(Eigen::Vector3f(0, 1, 1).normalized(), 1e-6f));
+  EXPECT_EQ(cloud.normals[1], Eigen::Vector3f::Zero());
+  EXPECT_EQ(cloud.normals[2], Eigen::Vector3f::Zero());
+  EXPECT_TRUE(cloud.points[1].isApprox(Eigen::Vector3f(5.005f, 0, 0), 1e-6f));
+}
+
+TEST(VoxelDownsample, AMovedCloudGivesTheSamePointsMovedInTheSameOrder) {
+  const PointCloud base = factorial_cloud();
+  PointCloud reference = base;
+  voxel_downsample(reference, 0.8, 1);
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> g(0.0, 1.0);
+  for (int trial = 0; trial < 10; ++trial) {
+    const Eigen::Quaterniond q = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized();
+    const Eigen::Vector3d t(100 * g(rng), 100 * g(rng), 100 * g(rng));
+    PointCloud moved = base;
+    for (auto& p : moved.points) p = (q * p.cast<double>() + t).cast<float>();
+    for (auto& n : moved.normals) n = (q * n.cast<double>()).cast<float>();
+    voxel_downsample(moved, 0.8, 2);
+    ASSERT_EQ(moved.size(), reference.size()) << trial;
+    for (size_t v = 0; v < moved.size(); ++v) {
+      EXPECT_LT((moved.points[v].cast<double>() - (q * reference.points[v].cast<double>() + t)).norm(), 1e-4)
+          << trial << " " << v;
+      EXPECT_LT((moved.normals[v].cast<double>() - q * reference.normals[v].cast<double>()).norm(), 1e-5);
+    }
+  }
 }
 
 TEST(EstimateNormals, PlaneNormalOrientedTowardViewDirection) {
