@@ -9,9 +9,14 @@
 // centroid between T_est and T_true (see test::pair_error).
 //
 // Setups, each 8 ring views + a top view: the default blob (ring at 25 degrees) and a lumpier blob
-// (its harmonics x 1.3, ring at 30 degrees), 120 x 160 images; and Stanford's bunny mesh
+// (its harmonics x 1.3, ring at 30 degrees), 120 x 160 images; Stanford's bunny mesh
 // (bun_zipper.ply from the shared data, half its largest extent 1, ring at 25 degrees), 240 x 320
-// images. The acceptance holds on the bunny mesh; the blobs' tests stay disabled (below). Left out
+// images; and a bumpy blob (the default blob's mesh with 120 random Gaussian bumps and dents of
+// 3-6 % of its radius, 0.05-0.12 rad wide), 240 x 320 images. The acceptance holds on the bunny
+// mesh and the bumpy blob; the smooth blobs' tests stay disabled (below). The bumpy blob passes
+// both tests for bump seeds 3-7 at 240 x 320; at 200 x 266 every seed found and refined all its
+// >= 30 % pairs, but motions flipped one 14-25 % pair per seed (marginal plane-RMSE or RANSAC
+// outcomes, measured for issue 3). Left out
 // on purpose: the sphere and the plain torus
 // (invariant under continuous rotations: a pair has no unique relative pose), and the rounded box
 // (its symmetries and flat faces give many pairs several exact fits: with the default pipeline 19
@@ -56,14 +61,20 @@ struct Setup {
   double elevation_deg;
   int rows;                 // range image rows (columns: 4/3 of them)
   const char* mesh = nullptr;  // a mesh file in the bunny data folder instead of the shape
+  int bumps = 0;               // this many random_bumps (kBump*) added to the shape's mesh
 };
+constexpr double kBumpHeight = 0.06;
+constexpr double kBumpMinWidth = 0.05, kBumpMaxWidth = 0.12;
+constexpr uint64_t kBumpSeed = 3;
 // Turntable ring of 8 views plus a top view.
 const Setup kSetups[] = {
     {"blob", Shape::kBlob, 1.0, 25.0, 120},
     {"lumpy_blob", Shape::kBlob, 1.3, 30.0, 120},
     {"bunny_mesh", Shape::kBlob, 1.0, 25.0, 240, "reconstruction/bun_zipper.ply"},
+    {"bumpy_blob", Shape::kBlob, 1.0, 25.0, 240, nullptr, 120},
 };
 constexpr int kBunnyMesh = 2;
+constexpr int kBumpyBlob = 3;
 
 ShapeParams params_for(const Setup& s) {
   ShapeParams p = shape_params_for_size(s.shape, 1.0);
@@ -96,6 +107,10 @@ const test::ScanSet& scan_set(int k) {
     if (s.mesh) {
       TriangleMesh mesh = read_mesh(test::bunny_dir() + "/" + s.mesh);
       rescale_mesh(&mesh, 1.0);
+      it = cache.emplace(k, test::make_scan_set(s.label, mesh, rig_for(s), kNoise, kThreads)).first;
+    } else if (s.bumps > 0) {
+      TriangleMesh mesh = make_shape(s.shape, params_for(s));
+      add_radial_bumps(&mesh, random_bumps(s.bumps, kBumpHeight, kBumpMinWidth, kBumpMaxWidth, kBumpSeed));
       it = cache.emplace(k, test::make_scan_set(s.label, mesh, rig_for(s), kNoise, kThreads)).first;
     } else {
       it = cache.emplace(k, test::make_scan_set(s.label, s.shape, params_for(s), rig_for(s), kNoise, kThreads)).first;
@@ -255,7 +270,10 @@ void check_motion_invariance(int k) {
     const PairResult& b = after.refined.pairs[i];
     ASSERT_EQ(a.source, b.source);
     ASSERT_EQ(a.target, b.target);
-    EXPECT_EQ(a.accepted, b.accepted) << a.source << " -> " << a.target << ": " << a.reason << " | " << b.reason;
+    EXPECT_EQ(a.accepted, b.accepted) << a.source << " -> " << a.target << ": " << a.reason << " | " << b.reason
+        << " | moved: initial alignment " << test::pair_error(moved, after.initial.pairs[i]).rotation_deg
+        << " deg off, RANSAC inliers " << before.initial.pairs[i].inliers << " before, "
+        << after.initial.pairs[i].inliers << " moved";
     if (a.accepted && b.accepted) {
       const double change =
           std::fabs(test::pair_error(base, a).rotation_deg - test::pair_error(moved, b).rotation_deg);
@@ -282,7 +300,7 @@ TEST_P(Registration, RigidMotionsOfTheScansChangeNeitherDecisionsNorErrors) {
   check_motion_invariance(GetParam());
 }
 
-INSTANTIATE_TEST_SUITE_P(Meshes, Registration, ::testing::Values(kBunnyMesh),
+INSTANTIATE_TEST_SUITE_P(Meshes, Registration, ::testing::Values(kBunnyMesh, kBumpyBlob),
                          [](const ::testing::TestParamInfo<int>& info) { return kSetups[info.param].label; });
 
 // The smooth blobs: not met (see the top of the file). Disabled, not deleted, so a session
