@@ -5,7 +5,8 @@
 // pairwise_icp sections, its seed and its scan order (sorted file names, as its glob gives) are
 // used, so the run is the one `scan2mesh run PROJECT --until pairwise_icp` makes. Also prints the
 // time of each stage and, per pair, the error of ICP started at the bun.conf pose (what the data
-// and the ground truth allow). Prints a table and a verdict per criterion; exits 1 when one fails.
+// and the ground truth allow; an INFO line says whether the run sits there). Prints a table and a verdict per
+// criterion; exits 1 when one fails.
 // A measurement tool (minutes of work), not a unit test:
 //   build/tools/acceptance/bunny_registration [DATASETS_DIR] [--project FILE.yaml]
 
@@ -135,6 +136,9 @@ struct PairError {
   double translation = 0;
   double truth_start_rotation_deg = 0;  // ICP (the stage's settings) started at the bun.conf pose
   double truth_start_translation = 0;
+  // Between our estimate and that ICP-from-truth pose: how far the run is from what the data allow.
+  double to_truth_start_rotation_deg = 0;
+  double to_truth_start_translation = 0;
 };
 
 // Errors of each pair in the original scan frames, and its true overlap.
@@ -170,6 +174,8 @@ std::map<std::string, PairError> pair_errors(const Registration& r,
     const Eigen::Isometry3d refined = motions[t].inverse() * from_truth.transform * motions[s];
     e.truth_start_rotation_deg = rotation_angle_deg((truth.inverse() * refined).linear());
     e.truth_start_translation = (refined.translation() - truth.translation()).norm();
+    e.to_truth_start_rotation_deg = rotation_angle_deg((refined.inverse() * estimate).linear());
+    e.to_truth_start_translation = (estimate.translation() - refined.translation()).norm();
     out[p.source + "->" + p.target] = e;
   }
   return out;
@@ -197,6 +203,8 @@ int run() {
   const auto eb = pair_errors(b, motions);
 
   bool found = true, accurate = true, none_wrong = true, same_decisions = true, same_errors = true;
+  bool at_data_limit = true;
+  double worst_to_truth_start_deg = 0, worst_to_truth_start = 0;
   size_t overlapping = 0;
   std::printf(
       "resolution %.6g; stage seconds (2 threads): preprocess %.1f, initial_alignment %.1f, pairwise_icp "
@@ -219,6 +227,12 @@ int run() {
       ++overlapping;
       if (!p.accepted) found = false;
       if (p.accepted && (e.rotation_deg > 0.2 || e.translation > 0.0003)) accurate = false;
+      if (p.accepted) {
+        worst_to_truth_start_deg = std::max(worst_to_truth_start_deg, e.to_truth_start_rotation_deg);
+        worst_to_truth_start = std::max(worst_to_truth_start, e.to_truth_start_translation);
+        if (e.to_truth_start_rotation_deg > 0.02 || e.to_truth_start_translation > 0.1 * a.resolution)
+          at_data_limit = false;
+      }
     }
     if (p.accepted != b.pairs[i].accepted) same_decisions = false;
     if (p.accepted && b.pairs[i].accepted && std::abs(e.rotation_deg - m.rotation_deg) > 0.02)
@@ -231,6 +245,11 @@ int run() {
   ok = verdict("no accepted pair is off by more than 1 deg", none_wrong) && ok;
   ok = verdict("moving the scans changes no decision", same_decisions) && ok;
   ok = verdict("moving the scans changes no error by more than 0.02 deg", same_errors) && ok;
+  // Not one of issue 3's criteria: where criterion 3's accuracy fails, whether the scans allow
+  // better (ICP started at bun.conf lands elsewhere) or not (it lands on our pose).
+  std::printf("%s  the >= 30 %% pairs are within 0.02 deg and 0.1 x resolution of ICP started at bun.conf "
+              "(worst %.4f deg, %.4f mm); informational\n",
+              at_data_limit ? "INFO yes" : "INFO no ", worst_to_truth_start_deg, 1000 * worst_to_truth_start);
   return ok ? 0 : 1;
 }
 
