@@ -337,7 +337,7 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
   std::iota(order.begin(), order.end(), 0u);
   std::sort(order.begin(), order.end(),
             [&](uint32_t a, uint32_t b) { return keys[a] != keys[b] ? keys[a] < keys[b] : a < b; });
-  std::vector<size_t> group;  // voxel v holds order[group[v] .. group[v + 1])
+  std::vector<size_t> group;  // group g (one voxel) holds order[group[g] .. group[g + 1])
   for (size_t j = 0; j < n; ++j) {
     if (j == 0 || keys[order[j]] != keys[order[j - 1]]) group.push_back(j);
   }
