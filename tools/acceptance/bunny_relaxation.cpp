@@ -250,7 +250,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
                     em.max_rotation <= 0.5 && em.max_translation <= 1e-3);
   // Issue 4 asked for a median of 0.15 deg. That held only while the registration missed true
   // pairs: with every pair the scans support (since the frame-invariant preprocess grid, e.g.
-  // bun270->bun000 at 35 % overlap), the relaxed poses sit 0.17-0.19 deg from bun.conf under every
+  // bun270->bun000 at 35 % overlap), the relaxed poses sit 0.17-0.24 deg from bun.conf under every
   // weighting tried, while fitting the scans more tightly than bun.conf does
   // (docs/stages/global_relaxation.md, "Against bun.conf"). The gate is therefore 0.2 deg; the
   // 0.15 deg figure is reported, not enforced.
