@@ -107,7 +107,8 @@ struct VoxelResult {
 // (pipeline/core/intrinsic_frame.h), and the output lists them in the order of their first input
 // point, without a grid: a scan moved rigidly before the run gives the same points, moved, in
 // the same order (a grid fixed in the scan's frame picked other points and flipped marginal pair
-// decisions downstream). voxel_size <= 0 leaves the cloud as it is.
+// decisions downstream). voxel_size <= 0 leaves the cloud as it is. The points must be finite (the
+// chain drops invalid points first): one NaN would move every point's cell through the frame.
 VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads);
 
 struct NormalResult {
