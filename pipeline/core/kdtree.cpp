@@ -196,4 +196,52 @@ double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_sam
   return d[d.size() / 2];
 }
 
+
+SurfaceSpacing surface_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_samples, int threads) {
+  SurfaceSpacing out;
+  if (points.size() < 2) return out;
+  const size_t n = points.size();
+  const size_t m = (max_samples == 0 || max_samples >= n) ? n : max_samples;
+  std::vector<Eigen::Vector3f> queries(m);
+  for (size_t i = 0; i < m; ++i) queries[i] = points[(i * n) / m];
+  KdTree tree(points);
+  const int k = kSpacingNeighbors + 1;  // the first hit is the query itself
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(queries.data(), m, k, &idx, &d2, threads);
+  constexpr double kCos45 = 0.7071067811865476;
+  std::vector<double> along, across;
+  along.reserve(m);
+  across.reserve(m);
+  for (size_t q = 0; q < m; ++q) {
+    const int* id = &idx[q * k];
+    const float* dd = &d2[q * k];
+    if (id[1] < 0 || !std::isfinite(dd[1])) continue;
+    along.push_back(std::sqrt(static_cast<double>(dd[1])));
+    // The line is set by the first neighbour at a positive distance (duplicates say nothing).
+    Eigen::Vector3d u = Eigen::Vector3d::Zero();
+    for (int j = 1; j < k && id[j] >= 0; ++j) {
+      const Eigen::Vector3d v = (points[id[j]] - queries[q]).cast<double>();
+      const double len = v.norm();
+      if (len <= 0) continue;
+      if (u.isZero()) {
+        u = v / len;
+        continue;
+      }
+      if (std::fabs(u.dot(v) / len) < kCos45) {
+        across.push_back(len);
+        break;
+      }
+    }
+  }
+  auto median = [](std::vector<double>& v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  out.along = median(along);
+  out.across = median(across);
+  return out;
+}
+
 }  // namespace s2m

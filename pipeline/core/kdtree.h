@@ -56,4 +56,18 @@ double share_within(const std::vector<Eigen::Vector3f>& points, const Eigen::Iso
 // lengths. Uses at most `max_samples` evenly spaced points (0 = all). 0 for fewer than 2 points.
 double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_samples = 20000, int threads = 1);
 
+// How a scan samples its surface, in two directions. `along` is the median distance to the nearest
+// other point (median_spacing); `across` the median distance to the nearest point that lies off
+// the line through the first one (more than 45 degrees from it, either way), searched among the
+// kSpacingNeighbors nearest. On an isotropic sampling across is about 1-1.6 x along; on scan lines
+// or LiDAR rings it is the spacing between lines, many times along. Points whose neighbours all
+// lie on one line do not count in `across` (0 when none has an off-line neighbour).
+constexpr int kSpacingNeighbors = 64;
+struct SurfaceSpacing {
+  double along = 0;
+  double across = 0;
+};
+SurfaceSpacing surface_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_samples = 20000,
+                               int threads = 1);
+
 }  // namespace s2m

@@ -36,4 +36,16 @@ OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target,
                              const Eigen::Isometry3d& transform, double max_distance,
                              double max_normal_angle_deg = 45, int threads = 1);
 
+// A scan's own noise as two overlapping scans would see it: 1.4826 x the median distance of each
+// query (a point of `cloud`) to the tangent plane of its nearest neighbour across the sampling
+// line, i.e. the nearest of its kNoiseNeighbors neighbours lying more than 45 degrees off the line
+// to its nearest one (directions taken in the query's tangent plane). The neighbour along the line shares the scan line's systematic error (a
+// LiDAR beam's bias, a scanner row's), which another scan does not: multi-beam LiDAR scans fit
+// their own ring 2.7x tighter than their neighbouring rings, while on isotropic range grids the
+// two agree within 5 % (docs/stages/pairwise_icp.md). `tree` indexes cloud.points; the cloud
+// needs normals. 0 when no query has such a neighbour. Exact, so independent of `threads`.
+constexpr int kNoiseNeighbors = 16;
+double self_plane_noise(const PointCloud& cloud, const KdTree& tree, const std::vector<Eigen::Vector3f>& queries,
+                        int threads = 1);
+
 }  // namespace s2m

@@ -8,6 +8,7 @@
 #include <cstdio>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/overlap.h"
 #include "stages/initial_alignment/keypoints.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/initial_alignment/multistart.h"
@@ -34,26 +35,8 @@ void require(bool ok, const std::string& message) {
   if (!ok) throw StageError(kStage, message);
 }
 
-// Robust RMS of the distances of `queries` (points of `cloud`) to the tangent plane of their
-// nearest other point of the cloud; see ScanFeatures::plane_noise.
-double self_plane_noise(const PointCloud& cloud, const std::vector<Eigen::Vector3f>& queries, int threads) {
-  if (cloud.size() < 2 || queries.empty()) return 0;
-  const KdTree tree(cloud.points);
-  std::vector<int> idx;
-  std::vector<float> d2;
-  tree.knn(queries.data(), queries.size(), 2, &idx, &d2, threads);
-  std::vector<double> residual;
-  residual.reserve(queries.size());
-  for (size_t q = 0; q < queries.size(); ++q) {
-    const int j = idx[2 * q + 1];  // [0] is the query itself
-    if (j < 0) continue;
-    residual.push_back(std::fabs(cloud.normals[j].cast<double>().dot((queries[q] - cloud.points[j]).cast<double>())));
-  }
-  if (residual.empty()) return 0;
-  const auto mid = residual.begin() + residual.size() / 2;
-  std::nth_element(residual.begin(), mid, residual.end());
-  return 1.4826 * *mid;
-}
+// Method auto has no prior at this level (the stage resolves priors per pair): it matches features.
+bool matches_features(AlignMethod method) { return method == AlignMethod::kFpfh || method == AlignMethod::kAuto; }
 
 // A transform checked on the source's verification points against the whole target.
 struct Verification {
@@ -116,6 +99,8 @@ const char* align_method_name(AlignMethod method) {
       return "multistart";
     case AlignMethod::kGiven:
       return "given";
+    case AlignMethod::kAuto:
+      return "auto";
   }
   return "?";
 }
@@ -127,11 +112,13 @@ const Schema<AlignOptions>& align_schema() {
                            "or the given poses), accepted only when the pair really overlaps.");
     using O = AlignOptions;
     s.choice("method", &O::method,
-             {{"fpfh", AlignMethod::kFpfh},
+             {{"auto", AlignMethod::kAuto},
+              {"fpfh", AlignMethod::kFpfh},
               {"multistart", AlignMethod::kMultistart},
               {"given", AlignMethod::kGiven}},
-             "fpfh = descriptor matches + RANSAC; multistart = ICP from many start rotations; given = check "
-             "the initial poses only");
+             "auto = pairs whose scans both have a prior pose are aligned from it, by fpfh where that fails, "
+             "the others by fpfh; fpfh = descriptor matches + RANSAC; multistart = ICP from many start "
+             "rotations; given = the initial poses only");
     s.option("keypoint_voxel", &O::keypoint_voxel, Range::Positive(),
              "keypoints: one point per voxel of this edge (the one nearest the voxel centre)");
     s.option("feature_radius", &O::feature_radius, Range::Positive(),
@@ -156,6 +143,12 @@ const Schema<AlignOptions>& align_schema() {
              "point-to-plane ICP iterations polishing each hypothesis before the decision; 0 = none");
     s.option("multistart_rotations", &O::multistart_rotations, "", Range::Closed(24, 100000),
              "multistart: start rotations (24 = the cube group, more = a Super-Fibonacci set)");
+    s.option("prior_translation", &O::prior_translation, Range::Positive(),
+             "auto, given: how far a prior relative pose may be off in translation (odometry grade); the "
+             "polish from it starts pairing points this far apart, plus the rotation's share");
+    s.option("prior_rotation_deg", &O::prior_rotation_deg, "degrees", Range::Closed(0, 90),
+             "auto, given: how far a prior relative pose may be off in rotation; adds this angle x the source "
+             "points' median range to the starting pair distance");
     s.option("overlap_distance", &O::overlap_distance, Range::Positive(),
              "overlap: a source keypoint overlaps when the target is within this (normals agreeing)");
     s.option("verify_hypotheses", &O::verify_hypotheses, "", Range::Closed(1, 1000),
@@ -198,6 +191,8 @@ void check_options(const AlignOptions& o) {
   positive(o.max_correspondence_distance, "max_correspondence_distance");
   positive(o.overlap_distance, "overlap_distance");
   positive(o.max_plane_rmse, "max_plane_rmse");
+  positive(o.prior_translation, "prior_translation");
+  require(o.prior_rotation_deg >= 0 && o.prior_rotation_deg <= 90, "prior_rotation_deg: must be in [0, 90]");
   require(o.min_feature_neighbors >= 1, "min_feature_neighbors: must be >= 1");
   require(o.ratio_test > 0 && o.ratio_test <= 1, "ratio_test: must be in (0, 1]");
   require(o.edge_length_similarity >= 0 && o.edge_length_similarity <= 1,
@@ -234,6 +229,36 @@ AlignLengths resolve_lengths(const AlignOptions& o, double resolution) {
   return l;
 }
 
+double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, const AlignOptions& options,
+                      double resolution) {
+  std::vector<double> range;
+  range.reserve(source_keypoints.size());
+  for (const auto& p : source_keypoints) range.push_back(p.cast<double>().norm());
+  double median_range = 0;
+  if (!range.empty()) {
+    std::nth_element(range.begin(), range.begin() + range.size() / 2, range.end());
+    median_range = range[range.size() / 2];
+  }
+  return options.prior_translation.resolve(resolution) + options.prior_rotation_deg * M_PI / 180.0 * median_range;
+}
+
+void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOptions& options, double resolution,
+                     int threads) {
+  if (f.has_descriptors) return;
+  const auto t0 = std::chrono::steady_clock::now();
+  const AlignLengths len = resolve_lengths(options, resolution);
+  const std::vector<FpfhDescriptor> d = compute_fpfh(cloud.points, cloud.normals, f.keypoint_indices,
+                                                     len.feature_radius, threads, options.min_feature_neighbors);
+  for (size_t k = 0; k < d.size(); ++k) {
+    if (!fpfh_valid(d[k])) continue;
+    f.feature_points.push_back(f.keypoints[k]);
+    f.feature_normals.push_back(f.keypoint_normals[k]);
+    f.descriptors.push_back(d[k]);
+  }
+  f.has_descriptors = true;
+  f.seconds += seconds_since(t0);
+}
+
 ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
                                    int threads) {
   const auto t0 = std::chrono::steady_clock::now();
@@ -245,23 +270,13 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
     f.keypoints.push_back(cloud.points[i]);
     f.keypoint_normals.push_back(cloud.normals[i]);
   }
-  if (options.method == AlignMethod::kFpfh) {
-    const std::vector<FpfhDescriptor> d =
-        compute_fpfh(cloud.points, cloud.normals, f.keypoint_indices, len.feature_radius, threads,
-                     options.min_feature_neighbors);
-    for (size_t k = 0; k < d.size(); ++k) {
-      if (!fpfh_valid(d[k])) continue;
-      f.feature_points.push_back(f.keypoints[k]);
-      f.feature_normals.push_back(f.keypoint_normals[k]);
-      f.descriptors.push_back(d[k]);
-    }
-  }
+  if (matches_features(options.method)) add_descriptors(f, cloud, options, resolution, threads);
   const std::vector<int> verify = intrinsic_voxel_keypoints(cloud.points, resolution > 0 ? resolution : 0.0);
   for (int i : verify) {
     f.verify_points.push_back(cloud.points[i]);
     f.verify_normals.push_back(cloud.normals[i]);
   }
-  f.plane_noise = self_plane_noise(cloud, f.verify_points, threads);
+  f.plane_noise = self_plane_noise(cloud, KdTree(cloud.points), f.verify_points, threads);
   f.seconds = seconds_since(t0);
   return f;
 }
@@ -269,7 +284,7 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
 std::string PairAlignment::brief() const {
   std::string s = accepted ? "accepted" : "rejected (" + reason + ")";
   s += std::string(": ") + align_method_name(method);
-  if (method == AlignMethod::kFpfh)
+  if (matches_features(method))
     s += ", " + std::to_string(inliers) + " inliers of " + std::to_string(correspondences) + " matches";
   s += ", overlap " + fmt("%.1f %%", 100.0 * overlap) + ", rmse " + fmt("%.4g", inlier_rmse) +
        ", plane rmse " + fmt("%.4g", plane_rmse);
@@ -288,7 +303,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   require(target_tree.size() == target_cloud.size(), "the KD-tree is not built over the target cloud");
   const AlignLengths len = resolve_lengths(options, resolution);
   PairAlignment out;
-  out.method = options.method;
+  out.method = matches_features(options.method) ? AlignMethod::kFpfh : options.method;  // what was run
   auto finish = [&](std::string reason) {
     out.accepted = reason.empty();
     out.reason = std::move(reason);
@@ -301,7 +316,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   std::vector<Eigen::Isometry3d> hypotheses;
   std::vector<Correspondence> matches;
   RansacResult ransac;
-  if (options.method == AlignMethod::kFpfh) {
+  if (matches_features(options.method)) {
     require(source.descriptors.size() == source.feature_points.size() &&
                 target.descriptors.size() == target.feature_points.size(),
             "features were computed for another method (no descriptors)");
@@ -344,6 +359,10 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   polish.iterations = options.method == AlignMethod::kMultistart ? 0 : options.refine_iterations;
   polish.max_correspondence_distance = len.overlap_distance;
   polish.initial_distance = std::max(len.max_correspondence_distance, len.overlap_distance);
+  const double search_distance = polish.initial_distance;
+  // From a prior pose, the pairing starts as far apart as the prior may be off.
+  if (options.method == AlignMethod::kGiven)
+    polish.initial_distance = std::max(search_distance, prior_distance(source.keypoints, options, resolution));
   polish.normal_angle_deg = options.normal_angle_deg;
   polish.convergence_distance = 1e-3 * len.overlap_distance;
   auto polished = [&](const Eigen::Isometry3d& start) {
@@ -381,6 +400,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     // decision's numbers from them.
     if (polish.iterations > 0) {
       RefineOptions dense = polish;
+      dense.initial_distance = search_distance;  // the polish has come within it
       dense.iterations = std::max(polish.iterations * 2 / 3, 3);
       chosen_t = refine_icp(source.verify_points, source.verify_normals, target_cloud.points, target_cloud.normals,
                             target_tree, chosen_t, dense, threads)
@@ -403,7 +423,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     out.inlier_rmse = best.rmse;
     out.plane_rmse = best.plane_rmse;
   }
-  if (options.method == AlignMethod::kFpfh) {
+  if (matches_features(options.method)) {
     if (ransac.hypotheses.size() > 1 && ransac.hypotheses[0].inliers > 0)
       out.ambiguity = static_cast<double>(ransac.hypotheses[1].inliers) / ransac.hypotheses[0].inliers;
     // Inliers of the matches under the final transform.

@@ -17,6 +17,7 @@
 namespace s2m {
 
 enum class AlignMethod {
+  kAuto,        // pairs whose scans both have a prior pose: from the prior, FPFH where that fails; others FPFH
   kFpfh,        // FPFH matches + RANSAC (docs/stages/initial_alignment.md)
   kMultistart,  // ICP from a uniform set of start rotations about the centroids
   kGiven,       // the caller's initial transform (e.g. from the scanner's own registration), checked only
@@ -24,7 +25,7 @@ enum class AlignMethod {
 const char* align_method_name(AlignMethod method);
 
 struct AlignOptions {
-  AlignMethod method = AlignMethod::kFpfh;  // how a pair's transform is found
+  AlignMethod method = AlignMethod::kAuto;  // how a pair's transform is found
   // Keypoints: one point per voxel of this edge (the point nearest the centre); descriptors,
   // multistart ICP and the overlap estimate use them.
   Length keypoint_voxel = Length::Auto(2.0);
@@ -42,6 +43,11 @@ struct AlignOptions {
   // pairwise_icp stage does the real refinement.
   int refine_iterations = 15;
   int multistart_rotations = 64;  // multistart: start rotations (24 = the cube group)
+  // How far a prior pose (initial_poses, a scan's pose) may be off, per pair, odometry-grade by
+  // default: the polish from the prior starts pairing points this far apart (translation plus
+  // the rotation times the source's median point range), then narrows to overlap_distance.
+  Length prior_translation = Length::Auto(4.0);
+  double prior_rotation_deg = 2.0;
   // Overlap: share of source keypoints within this of the target (normals agreeing) after the transform.
   Length overlap_distance = Length::Auto(1.0);
   // fpfh: the distinct RANSAC hypotheses (best first) polished and verified on the dense points;
@@ -54,9 +60,10 @@ struct AlignOptions {
   // scans were moved.
   int min_inliers = 3;
   double min_overlap = 0.10;  // accept: overlap >= this share of the source keypoints
-  // accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this.
-  // A right alignment leaves about the scan noise; surfaces slid onto each other leave more.
-  Length max_plane_rmse = Length::Auto(0.4);
+  // accept: RMSE of the overlapping verification points' distances to the target's tangent
+  // planes <= this: a coarse cap (one resolution, which is at least three noise sigmas, so a right
+  // fit of noisy scans passes it); max_noise_ratio is the test that tells slid fits apart.
+  Length max_plane_rmse = Length::Auto(1.0);
   // accept (fpfh, given): the dense plane RMSE <= this x the residual the two scans' own noise
   // leaves (PairAlignment::expected_plane_rmse). Noise differs between data sets, so a multiple of
   // the resolution alone cannot separate right from slid fits everywhere; measured on the
@@ -105,6 +112,12 @@ struct AlignLengths {
 };
 AlignLengths resolve_lengths(const AlignOptions& options, double resolution);
 
+// How far apart the points of a pair may be under its prior relative pose: prior_translation +
+// prior_rotation_deg (radians) x the median distance of the source keypoints from their frame's
+// origin (a prior's rotation error turns the scan about its own origin).
+double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, const AlignOptions& options,
+                      double resolution);
+
 // What a scan contributes to every pair it is part of; computed once per scan.
 struct ScanFeatures {
   std::vector<int> keypoint_indices;       // into the cloud, ascending
@@ -114,15 +127,16 @@ struct ScanFeatures {
   std::vector<Eigen::Vector3f> feature_points;
   std::vector<Eigen::Vector3f> feature_normals;
   std::vector<FpfhDescriptor> descriptors;
+  bool has_descriptors = false;  // the three arrays above were filled (add_descriptors)
   // The verification sample: points on an intrinsic grid of edge `resolution` (about every
   // preprocessed point), with normals. A pair's transform is checked on these, not on the
   // sparser keypoints, so the decision rests on many residuals.
   std::vector<Eigen::Vector3f> verify_points;
   std::vector<Eigen::Vector3f> verify_normals;
-  // The scan's own plane residual: RMS over its verification points of the distance to the
-  // tangent plane of the nearest other point of the scan (robust: 1.4826 x median |d|). It
-  // measures the scan's noise the way a pair's plane RMSE does, so a right alignment of scans a
-  // and b leaves a plane RMSE of about sqrt((self_a^2 + self_b^2) / 2).
+  // The scan's own plane residual over its verification points (self_plane_noise in
+  // pipeline/core/overlap.h: the nearest neighbour across the scan line). It measures the scan's
+  // noise the way a pair's plane RMSE does, so a right alignment of scans a and b leaves a plane
+  // RMSE of about sqrt((self_a^2 + self_b^2) / 2).
   double plane_noise = 0;
   double seconds = 0;  // wall time (metrics only)
 };
@@ -132,6 +146,11 @@ struct ScanFeatures {
 // own plane noise. Throws StageError when the cloud lacks normals.
 ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
                                    int threads);
+
+// Adds the FPFH descriptors to features computed without them (method auto computes them only
+// for the scans of pairs that need feature matching). No-op when they are there.
+void add_descriptors(ScanFeatures& features, const PointCloud& cloud, const AlignOptions& options,
+                     double resolution, int threads);
 
 struct PairAlignment {
   bool accepted = false;

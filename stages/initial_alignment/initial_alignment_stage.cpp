@@ -90,6 +90,10 @@ TreePoses tree_poses(int n, const std::vector<std::pair<int, int>>& pairs, const
   return out;
 }
 
+// A feature match of a pair with priors is rejected when it differs from them by more than this
+// many times the priors' stated uncertainty (prior_rotation_deg, at least 1 degree; prior_distance).
+constexpr double kPriorContradiction = 10.0;
+
 // At most this many evenly spaced source keypoints predict a pair's overlap under a tree pose.
 constexpr size_t kPredictionPoints = 2000;
 
@@ -221,6 +225,72 @@ std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>&
   return out;
 }
 
+std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::string>& names,
+                                                       const std::vector<ScanFeatures>& features,
+                                                       const std::vector<std::unique_ptr<KdTree>>& trees,
+                                                       const std::vector<std::optional<Eigen::Isometry3d>>& poses,
+                                                       const AlignOptions& options, double resolution, int threads) {
+  const int n = static_cast<int>(names.size());
+  auto has_prior = [&](int i) { return i < static_cast<int>(poses.size()) && poses[i].has_value(); };
+  std::set<std::pair<int, int>> chosen;
+  // Pairs without a prior on both sides: the feature rule (all pairs, or retrieval).
+  bool all_prior = true;
+  for (int i = 0; i < n; ++i) all_prior = all_prior && has_prior(i);
+  if (!all_prior)
+    for (const auto& st : candidate_pairs(names, features, options))
+      if (!(has_prior(st.first) && has_prior(st.second))) chosen.insert(st);
+  // Pairs with priors: neighbours in the scan order (a sequence's temporal neighbours), and every
+  // pair the priors make overlap (loop closures). Each scan's keypoints are bounded by a sphere in
+  // the world frame first, so that far-apart scans cost nothing.
+  std::vector<Eigen::Vector3d> centre(n, Eigen::Vector3d::Zero());
+  std::vector<double> radius(n, 0.0), slack(n, 0.0);
+  for (int i = 0; i < n; ++i) {
+    if (!has_prior(i) || features[i].keypoints.empty()) continue;
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& p : features[i].keypoints) c += p.cast<double>();
+    c /= static_cast<double>(features[i].keypoints.size());
+    double r = 0;
+    for (const auto& p : features[i].keypoints) r = std::max(r, (p.cast<double>() - c).norm());
+    centre[i] = *poses[i] * c;
+    radius[i] = r;
+    slack[i] = prior_distance(features[i].keypoints, options, resolution);
+  }
+  std::vector<std::pair<int, int>> tested;
+  for (int s = 1; s < n; ++s)
+    for (int t = 0; t < s; ++t) {
+      if (!has_prior(s) || !has_prior(t)) continue;
+      if (s == t + 1) {
+        chosen.insert({s, t});
+      } else if ((centre[s] - centre[t]).norm() <= radius[s] + radius[t] + slack[s]) {
+        tested.emplace_back(s, t);
+      }
+    }
+  std::vector<char> overlaps(tested.size(), 0);
+#pragma omp parallel for num_threads(threads) schedule(dynamic, 1)
+  for (long long lk = 0; lk < static_cast<long long>(tested.size()); ++lk) {
+    const auto [s, t] = tested[static_cast<size_t>(lk)];
+    const std::vector<Eigen::Vector3f>& kp = features[s].keypoints;
+    const size_t step = std::max<size_t>(1, (kp.size() + kPredictionPoints - 1) / kPredictionPoints);
+    std::vector<Eigen::Vector3f> sample;
+    for (size_t i = 0; i < kp.size(); i += step) sample.push_back(kp[i]);
+    const Eigen::Isometry3d relative = poses[t]->inverse() * *poses[s];
+    overlaps[lk] = share_within(sample, relative, *trees[t], slack[s], 1) >= options.min_overlap;
+  }
+  for (size_t k = 0; k < tested.size(); ++k)
+    if (overlaps[k]) chosen.insert(tested[k]);
+  for (const auto& [a, b] : options.pairs) {
+    const int ia = index_of(names, a), ib = index_of(names, b);
+    if (ia == ib) throw StageError(kName, "pair [" + a + ", " + b + "] names one scan twice");
+    chosen.insert(ordered(ia, ib));
+  }
+  for (const auto& [a, b] : options.exclude_pairs) chosen.erase(ordered(index_of(names, a), index_of(names, b)));
+  std::vector<std::pair<int, int>> out(chosen.begin(), chosen.end());
+  std::sort(out.begin(), out.end(), [](const auto& x, const auto& y) {
+    return x.second != y.second ? x.second < y.second : x.first < y.first;
+  });
+  return out;
+}
+
 PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
                                  const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
                                  const AlignOptions& options, double resolution, uint64_t seed, int threads,
@@ -241,33 +311,100 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
   // searches, and every pair's result is the same for any thread count (its own seed, no shared
   // state), so the whole is.
   const int nt = threads > 0 ? threads : omp_get_max_threads();
+  auto has_prior = [&](int i) { return i < static_cast<int>(initial_poses.size()) && initial_poses[i].has_value(); };
+  bool any_prior = false, all_prior = true;
+  for (size_t i = 0; i < n; ++i) {
+    any_prior = any_prior || has_prior(static_cast<int>(i));
+    all_prior = all_prior && has_prior(static_cast<int>(i));
+  }
+  // Method auto with priors: pairs of two scans with a prior pose are aligned from it, and
+  // descriptors are computed only for the scans of pairs that need feature matching.
+  const bool use_priors = options.method == AlignMethod::kAuto && any_prior;
+  AlignOptions feature_options = options;
+  if (use_priors) feature_options.method = AlignMethod::kGiven;
   std::vector<ScanFeatures> features(n);
   std::vector<std::unique_ptr<KdTree>> trees(n);
   {
     ProgressCounter feature_progress(progress, kName, "features", n);
     parallel_each(n, nt, cancel, [&](size_t i) {
-      features[i] = compute_scan_features(clouds[i], options, resolution, 1);
+      features[i] = compute_scan_features(clouds[i], feature_options, resolution, 1);
+      if (use_priors && !all_prior) add_descriptors(features[i], clouds[i], options, resolution, 1);
       trees[i] = std::make_unique<KdTree>(clouds[i].points);
       feature_progress.add();
     });
-    for (const ScanFeatures& f : features) result.feature_seconds += f.seconds;
   }
-  const auto candidates = candidate_pairs(names, features, options);
+  const auto candidates = use_priors ? prior_candidate_pairs(names, features, trees, initial_poses, options, resolution, nt)
+                                     : candidate_pairs(names, features, options);
   std::vector<PairAlignment> aligned(candidates.size());
+  std::vector<char> from_prior(candidates.size(), 0);
   {
-    ProgressCounter pair_progress(progress, kName, "pairs", candidates.size());
+    ProgressCounter pair_progress(progress, kName, use_priors ? "pairs from the priors" : "pairs",
+                                  candidates.size());
+    AlignOptions given = options;
+    given.method = AlignMethod::kGiven;
     parallel_each(candidates.size(), nt, cancel, [&](size_t k) {
       const auto [s, t] = candidates[k];
       Eigen::Isometry3d initial = Eigen::Isometry3d::Identity();
-      if (options.method == AlignMethod::kGiven) initial = initial_poses[t]->inverse() * *initial_poses[s];
-      aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], options, resolution,
-                               pair_seed(seed, s, t), 1, initial);
+      if (options.method == AlignMethod::kGiven || (use_priors && has_prior(s) && has_prior(t)))
+        initial = initial_poses[t]->inverse() * *initial_poses[s];
+      if (use_priors && !(has_prior(s) && has_prior(t))) return;  // feature matching below
+      from_prior[k] = use_priors;
+      aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], use_priors ? given : options,
+                               resolution, pair_seed(seed, s, t), 1, initial);
       pair_progress.add();
     });
   }
+  if (use_priors) {
+    // Feature matching where no prior covers the pair or verification from the prior failed.
+    std::vector<size_t> matched;
+    std::vector<char> needs(n, 0);
+    for (size_t k = 0; k < candidates.size(); ++k) {
+      if (from_prior[k] && aligned[k].accepted) continue;
+      matched.push_back(k);
+      needs[candidates[k].first] = needs[candidates[k].second] = 1;
+    }
+    parallel_each(n, nt, cancel, [&](size_t i) {
+      if (needs[i]) add_descriptors(features[i], clouds[i], options, resolution, 1);
+    });
+    AlignOptions fpfh = options;
+    fpfh.method = AlignMethod::kFpfh;
+    ProgressCounter match_progress(progress, kName, "pairs by features", matched.size());
+    parallel_each(matched.size(), nt, cancel, [&](size_t m) {
+      const size_t k = matched[m];
+      const auto [s, t] = candidates[k];
+      PairAlignment a = align_scans(features[s], features[t], clouds[t], *trees[t], fpfh, resolution,
+                                    pair_seed(seed, s, t), 1);
+      if (from_prior[k] && a.accepted) {
+        // A feature match far outside what the priors allow is a symmetric or repetitive scene
+        // answering wrongly (a corridor turned by half a turn, slid by a door spacing), not a
+        // prior that failed.
+        const Eigen::Isometry3d prior = initial_poses[t]->inverse() * *initial_poses[s];
+        const Eigen::Isometry3d delta = prior.inverse() * a.transform;
+        const double angle = rotation_angle_deg(delta.linear());
+        const double shift = (a.transform.translation() - prior.translation()).norm();
+        const double allowed = kPriorContradiction * prior_distance(features[s].keypoints, options, resolution);
+        if (angle > kPriorContradiction * std::max(options.prior_rotation_deg, 1.0) || shift > allowed) {
+          char why[160];
+          std::snprintf(why, sizeof why, "contradicts the prior by %.1f deg / %.3g (allowed %.1f deg / %.3g)", angle,
+                        shift, kPriorContradiction * std::max(options.prior_rotation_deg, 1.0), allowed);
+          a.accepted = false;
+          a.reason = why;
+        }
+      }
+      if (from_prior[k]) {
+        a.seconds += aligned[k].seconds;
+        if (!a.accepted) a.reason = "from the prior: " + aligned[k].reason + "; by features: " + a.reason;
+      }
+      from_prior[k] = 0;
+      aligned[k] = a;
+      match_progress.add();
+    });
+  }
+  for (const ScanFeatures& f : features) result.feature_seconds += f.seconds;
   // The pairs the accepted ones imply (AlignOptions::complete_pairs), aligned from their tree pose.
   std::vector<std::pair<int, int>> pairs = candidates;
   std::vector<char> from_tree(pairs.size(), 0);
+  from_prior.resize(pairs.size(), 0);
   if (options.complete_pairs && options.method != AlignMethod::kGiven) {
     const auto retries = tree_retries(names, features, trees, pairs, aligned, options, resolution, nt);
     AlignOptions given = options;
@@ -297,10 +434,12 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
         pairs.push_back(st);
         aligned.push_back(a);
         from_tree.push_back(1);
+        from_prior.push_back(0);
       } else if (a.accepted) {
         a.seconds += aligned[it->second].seconds;
         aligned[it->second] = a;
         from_tree[it->second] = 1;
+        from_prior[it->second] = 0;
       } else {
         aligned[it->second].reason += "; from the tree pose: " + a.reason;
       }
@@ -320,7 +459,7 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     p.target = names[pairs[k].second];
     p.accepted = a.accepted;
     p.reason = a.reason;
-    p.method = from_tree[k] ? "tree" : align_method_name(a.method);
+    p.method = from_tree[k] ? "tree" : from_prior[k] ? "prior" : align_method_name(a.method);
     p.transform = a.transform;
     p.fitness = a.overlap;
     p.inlier_rmse = a.inlier_rmse;

@@ -27,8 +27,11 @@ struct PairSetAlignment {
 };
 
 // Aligns every candidate pair of the preprocessed `clouds` (oriented normals required). For
-// method given, `initial_poses` (scan -> world) must hold every scan's pose; otherwise it is not
-// used. Deterministic for `seed`, identical for any `threads`. Checks `cancel` between scans/pairs.
+// method given, `initial_poses` (scan -> world) must hold every scan's pose. For method auto, a
+// pair whose two scans have a pose there is aligned from it (as method given, its pairing distance
+// starting at prior_distance) and by features only when that fails; candidates come from
+// prior_candidate_pairs. fpfh and multistart ignore the poses. Deterministic for `seed`, identical
+// for any `threads`. Checks `cancel` between scans/pairs.
 PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
                                  const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
                                  const AlignOptions& options, double resolution, uint64_t seed, int threads,
@@ -41,5 +44,17 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
 std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
                                                  const std::vector<ScanFeatures>& features,
                                                  const AlignOptions& options);
+
+// Candidate pairs when some scans have prior poses (method auto): the pairs of two scans with a
+// prior that are neighbours in the scan order (a sequence's temporal neighbours) or whose
+// predicted overlap under the priors -- share of up to 2,000 source keypoints within
+// prior_distance of the target -- reaches min_overlap (loop closures); pairs involving a scan
+// without a prior by candidate_pairs' rule; then `pairs` added and `exclude_pairs` removed. Order
+// as candidate_pairs. `trees` index the clouds' points.
+std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::string>& names,
+                                                       const std::vector<ScanFeatures>& features,
+                                                       const std::vector<std::unique_ptr<KdTree>>& trees,
+                                                       const std::vector<std::optional<Eigen::Isometry3d>>& poses,
+                                                       const AlignOptions& options, double resolution, int threads);
 
 }  // namespace s2m

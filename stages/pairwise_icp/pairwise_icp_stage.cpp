@@ -37,27 +37,6 @@ std::string number(double v) {
   return buf;
 }
 
-// A scan's own noise: 1.4826 x the median distance of each point to the tangent plane of its
-// nearest other point (the residual a perfect alignment of two such scans leaves).
-double self_plane_noise(const PointCloud& cloud, const KdTree& tree, int threads) {
-  if (cloud.size() < 2 || !cloud.has_normals()) return 0;
-  std::vector<int> idx;
-  std::vector<float> d2;
-  tree.knn(cloud.points.data(), cloud.size(), 2, &idx, &d2, threads);
-  std::vector<double> residual;
-  residual.reserve(cloud.size());
-  for (size_t q = 0; q < cloud.size(); ++q) {
-    const int j = idx[2 * q + 1];  // [0] is the point itself
-    if (j < 0) continue;
-    residual.push_back(
-        std::fabs(cloud.normals[j].cast<double>().dot((cloud.points[q] - cloud.points[j]).cast<double>())));
-  }
-  if (residual.empty()) return 0;
-  const auto mid = residual.begin() + static_cast<std::ptrdiff_t>(residual.size() / 2);
-  std::nth_element(residual.begin(), mid, residual.end());
-  return 1.4826 * *mid;
-}
-
 // RMS distance of the source points within `distance` of the target (normals agreeing, target
 // partner not on its boundary) to the target's tangent planes, under `transform`.
 double overlap_plane_rmse(const PointCloud& source, const PointCloud& target, const KdTree& tree,
@@ -148,7 +127,7 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     if (settings.reject_boundaries)
       boundaries[i] = icp::boundary_points(clouds[i], *trees[i], settings.boundary_radius,
                                            settings.boundary_angle_deg, threads);
-    noise[i] = options.max_noise_ratio > 0 ? self_plane_noise(clouds[i], *trees[i], threads) : 0.0;
+    noise[i] = options.max_noise_ratio > 0 ? self_plane_noise(clouds[i], *trees[i], clouds[i].points, threads) : 0.0;
   };
   PairSetRefinement out;
   ProgressCounter counter(progress, stage, "pairs", initial.size());

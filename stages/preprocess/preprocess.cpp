@@ -32,6 +32,7 @@ bool finite(const Eigen::Vector3f& p) {
   return std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z());
 }
 
+
 template <class V>
 void compact(std::vector<V>& values, const std::vector<bool>& keep) {
   if (values.size() != keep.size()) return;  // absent (empty) arrays stay empty
@@ -82,7 +83,7 @@ const Schema<PreprocessOptions>& preprocess_schema() {
          {"grid", NormalOrientation::kGrid},
          {"sensor", NormalOrientation::kSensor},
          {"view_direction", NormalOrientation::kViewDirection}},
-        "normal signs: auto = grid if the scan has one, else sensor origin if known, else view_direction");
+        "normal signs: auto = grid if the scan has one, else the sensor origin or view direction the file gives, else toward the scan origin (the scanner's place in LiDAR, terrestrial and depth-camera files)");
     s.option("view_direction", &O::view_direction, "unit vector",
              "direction from the surface toward the scanner (scan frame), for scans that do not give one");
     s.option("max_edge", &O::max_edge, Range::Positive(),
@@ -138,7 +139,7 @@ size_t remove_points(PointCloud& cloud, const std::vector<bool>& keep) {
 
 DropInvalidResult drop_invalid(PointCloud& cloud) {
   std::vector<bool> keep(cloud.size());
-  for (size_t i = 0; i < cloud.size(); ++i) keep[i] = finite(cloud.points[i]);
+  for (size_t i = 0; i < cloud.size(); ++i) keep[i] = is_valid_point(cloud.points[i]);
   DropInvalidResult r;
   r.dropped = remove_points(cloud, keep);
   r.kept = cloud.size();
@@ -473,12 +474,22 @@ NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, i
   return r;
 }
 
+bool is_valid_point(const Eigen::Vector3f& p) {
+  return finite(p) && !(p.x() == 0 && p.y() == 0 && p.z() == 0);
+}
+
+double working_resolution(double spacing, double noise) { return std::max(spacing, kNoiseScale * noise); }
+
+double resolution_of(const SurfaceSpacing& spacing) {
+  return std::max(spacing.along, kAcrossShare * spacing.across);
+}
+
 double scan_resolution(const PointCloud& cloud, int threads) {
   std::vector<Eigen::Vector3f> valid;
   valid.reserve(cloud.size());
   for (const auto& p : cloud.points)
-    if (finite(p)) valid.push_back(p);
-  return median_spacing(valid, 20000, resolve_threads(threads));
+    if (is_valid_point(p)) valid.push_back(p);
+  return resolution_of(surface_spacing(valid, 20000, resolve_threads(threads)));
 }
 
 std::string PreprocessSummary::brief() const {
@@ -518,6 +529,10 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   switch (options.orientation) {
     case NormalOrientation::kAuto:
       use_grid = has_grid;
+      // An unorganised scan that says nothing of its scanner is taken in the scanner's frame
+      // (LiDAR, terrestrial and depth-camera exports are): the sensor sits at the scan origin.
+      if (!has_grid && !cloud.sensor.origin && !cloud.sensor.view_direction)
+        cloud.sensor.origin = Eigen::Vector3d::Zero();
       break;
     case NormalOrientation::kGrid:
       if (!has_grid) throw StageError(kStage, "orientation 'grid' needs a range grid, but the scan has none");

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "config/schema.h"
+#include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
 
@@ -16,7 +17,7 @@ namespace s2m {
 
 // How the sign of each normal is decided (docs/stages/preprocess.md, "Orientation").
 enum class NormalOrientation {
-  kAuto,           // grid if the scan has one, else sensor origin if known, else view direction
+  kAuto,  // grid if the scan has one, else the sensor origin (the scan origin when the file names none)
   kGrid,           // range-grid winding (needs a grid); points without a grid normal fall back as in kAuto
   kSensor,         // toward the sensor origin stored in the scan (needs one)
   kViewDirection,  // toward the view direction (the scan's own, else the option)
@@ -61,8 +62,12 @@ void check_options(const PreprocessOptions& options);
 // Returns how many points were removed.
 size_t remove_points(PointCloud& cloud, const std::vector<bool>& keep);
 
+// Finite and not exactly (0, 0, 0): LiDAR and terrestrial scanners write their no-returns there,
+// and no surface a scanner sees lies exactly at its own origin.
+bool is_valid_point(const Eigen::Vector3f& p);
+
 struct DropInvalidResult {
-  size_t dropped = 0;  // points with a NaN or Inf coordinate
+  size_t dropped = 0;  // points with a NaN or Inf coordinate, or exactly (0, 0, 0) (a no-return)
   size_t kept = 0;
 };
 DropInvalidResult drop_invalid(PointCloud& cloud);
@@ -171,7 +176,22 @@ struct PreprocessResult {
 PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& options, double resolution,
                                  int threads, const CancelToken* cancel = nullptr);
 
-// Median nearest-neighbour spacing of the finite points of a cloud (the cloud is not changed).
+// The unit of a scan's `auto` lengths: its median nearest-neighbour spacing, or, where the scan
+// samples along lines far apart (scan lines, LiDAR rings), kAcrossShare of the spacing between the
+// lines when that is larger, so that neighbourhoods of a few resolutions reach the next line (a
+// normal fitted to one ring is undefined). Isotropic samplings (across <= 1.6 x along) keep the
+// nearest-neighbour spacing. Valid points only (the cloud is not changed).
+constexpr double kAcrossShare = 0.5;
+
+// The project's working resolution: the median spacing of the scans, or kNoiseScale times their
+// median own plane noise (self_plane_noise of the preprocessed clouds) when that is larger. A
+// length below a few noise sigmas carries no geometry: overlap, correspondence and acceptance
+// distances must exceed the noise however finely the scanner samples (a LiDAR with 2 cm noise
+// samples a nearby wall every 6 mm). On the bunny and the LiDAR pair the spacing wins (noise x 3
+// = 0.22 and 27 mm against 0.53 and 53 mm): their resolution is the sampling's.
+constexpr double kNoiseScale = 3.0;
+double working_resolution(double spacing, double noise);
+double resolution_of(const SurfaceSpacing& spacing);
 double scan_resolution(const PointCloud& cloud, int threads);
 
 }  // namespace s2m

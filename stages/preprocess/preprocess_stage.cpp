@@ -13,6 +13,8 @@
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/kdtree.h"
+#include "pipeline/core/overlap.h"
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/preprocess/preprocess.h"
@@ -102,7 +104,7 @@ void PreprocessStage::run(StageContext& context) const {
   for (size_t i = 0; i < n; ++i) {
     const auto& points = clouds[i].points;
     const bool any_valid =
-        std::any_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return p.allFinite(); });
+        std::any_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return is_valid_point(p); });
     if (!any_valid) throw StageError(kName, project.scans[i].path + ": the scan has no valid point");
   }
   std::vector<double> measured;
@@ -111,28 +113,53 @@ void PreprocessStage::run(StageContext& context) const {
   if (measured.empty()) {
     throw StageError(kName, "cannot measure the scan resolution: no scan has two distinct points");
   }
-  // One resolution for the project, so an `auto` length means the same in every scan.
-  const double resolution = median_of(measured);
+  // One resolution for the project, so an `auto` length means the same in every scan: the
+  // sampling's, unless the scans' noise is coarser (see working_resolution).
+  const double spacing = median_of(measured);
+  std::vector<PointCloud> raw = clouds;  // kept until the resolution is settled
+  std::vector<PreprocessResult> results(n);
+  auto preprocess_all = [&](double resolution, const char* what) {
+    ProgressCounter processing(context.progress, kName, what, n);
+    for (size_t i = 0; i < n; ++i) {
+      checkpoint();
+      try {
+        results[i] = preprocess_scan(raw[i], options, resolution, threads, context.cancel);
+      } catch (const StageError& e) {
+        throw StageError(kName, project.scans[i].path + ": " + bare_message(e));
+      }
+      processing.add();
+    }
+  };
+  preprocess_all(spacing, "scans");
+  std::vector<double> noise(n, 0.0);
+  parallel_each(n, threads, context.cancel, [&](size_t i) {
+    const PointCloud& c = results[i].cloud;
+    noise[i] = self_plane_noise(c, KdTree(c.points), c.points, 1);
+  });
+  std::vector<double> noisy;
+  for (double v : noise)
+    if (v > 0) noisy.push_back(v);
+  const double project_noise = noisy.empty() ? 0.0 : median_of(noisy);
+  const double resolution = working_resolution(spacing, project_noise);
+  if (resolution > spacing) preprocess_all(resolution, "scans at the noise's scale");
+  raw.clear();
+  clouds.clear();
 
   YAML::Emitter summary;
   summary << YAML::BeginMap;
   summary << YAML::Key << "resolution" << YAML::Value << format_number(resolution);
+  summary << YAML::Key << "spacing" << YAML::Value << format_number(spacing);
+  summary << YAML::Key << "noise" << YAML::Value << format_number(project_noise);
   summary << YAML::Key << "units" << YAML::Value << project.units;
   summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
 
   YAML::Node scan_metrics;
   size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0;
-  ProgressCounter processing(context.progress, kName, "scans", n);
   for (size_t i = 0; i < n; ++i) {
     checkpoint();
     const ScanEntry& scan = project.scans[i];
-    PreprocessResult result;
-    try {
-      result = preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel);
-    } catch (const StageError& e) {
-      throw StageError(kName, scan.path + ": " + bare_message(e));
-    }
-    clouds[i] = PointCloud();  // release the input early
+    PreprocessResult result = std::move(results[i]);
+    results[i] = PreprocessResult();  // release early
     const PreprocessSummary& s = result.summary;
     const std::string file_name = scan.name + ".ply";
     write_point_cloud(ws.file(kName, file_name), result.cloud);
@@ -147,6 +174,7 @@ void PreprocessStage::run(StageContext& context) const {
     summary << YAML::Key << "no_normal" << YAML::Value << s.no_normal;
     summary << YAML::Key << "points_out" << YAML::Value << s.points_out;
     summary << YAML::Key << "resolution" << YAML::Value << format_number(s.resolution);
+    summary << YAML::Key << "noise" << YAML::Value << format_number(noise[i]);
     summary << YAML::Key << "voxel_size" << YAML::Value << format_number(s.voxel_size);
     summary << YAML::Key << "orientation" << YAML::Value << s.orientation;
     summary << YAML::Key << "turned_by_grid" << YAML::Value << s.normals.flipped_by_reference;
@@ -159,6 +187,7 @@ void PreprocessStage::run(StageContext& context) const {
     m["no_normal"] = s.no_normal;
     m["points_out"] = s.points_out;
     m["resolution"] = s.resolution;
+    m["noise"] = noise[i];
     m["orientation"] = s.orientation;
     m["grid_normals"] = s.grid.with_normal;
     m["grid_long_triangles"] = s.grid.long_triangles;
@@ -171,7 +200,6 @@ void PreprocessStage::run(StageContext& context) const {
     total_invalid += s.invalid;
     total_outliers += s.outliers;
     total_turned += s.normals.flipped_by_reference;
-    processing.add();
   }
   summary << YAML::EndSeq << YAML::EndMap;
   atomic_write_text(ws.file(kName, "summary.yaml"), std::string(summary.c_str()) + "\n");
@@ -179,6 +207,8 @@ void PreprocessStage::run(StageContext& context) const {
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   context.metrics["scans"] = static_cast<unsigned long long>(n);
   context.metrics["resolution"] = resolution;
+  context.metrics["spacing"] = spacing;
+  context.metrics["noise"] = project_noise;
   context.metrics["points_in"] = total_in;
   context.metrics["points_out"] = total_out;
   context.metrics["invalid"] = total_invalid;
@@ -187,7 +217,8 @@ void PreprocessStage::run(StageContext& context) const {
   context.metrics["per_scan"] = scan_metrics;
   context.summary.push_back(std::to_string(n) + " scans, " + thousands(total_in) + " -> " +
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
-                            project.units);
+                            project.units + " (spacing " + short_number(spacing) + ", noise " +
+                            short_number(project_noise) + ")");
   context.summary.push_back(thousands(total_invalid) + " invalid, " + thousands(total_outliers) +
                             " outliers dropped; " + thousands(total_turned) +
                             " normals oriented by the grid against the view direction");

@@ -6,3 +6,4 @@ s2m_add_test(sample_consensus_test SOURCES sample_consensus_test.cpp LIBS s2m_al
 s2m_add_test(multistart_test SOURCES multistart_test.cpp LIBS s2m_align s2m_sim)
 s2m_add_test(refine_test SOURCES refine_test.cpp LIBS s2m_align s2m_sim)
 s2m_add_test(initial_alignment_test SOURCES initial_alignment_test.cpp LIBS s2m_align s2m_sim)
+s2m_add_test(initial_alignment_stage_test SOURCES initial_alignment_stage_test.cpp LIBS s2m_initial_alignment)

@@ -178,7 +178,9 @@ TEST(AlignOptionsSchema, DecodesValidatesAndResolves) {
   IssueList issues("project.yaml");
   const AlignOptions d = schema.decode(YAML::Node(), "stages.initial_alignment", &issues);
   EXPECT_TRUE(issues.empty());
-  EXPECT_EQ(d.method, AlignMethod::kFpfh);
+  EXPECT_EQ(d.method, AlignMethod::kAuto);
+  EXPECT_TRUE(d.prior_translation == Length::Auto(4.0));
+  EXPECT_EQ(d.prior_rotation_deg, 2.0);
   EXPECT_TRUE(d.feature_radius == Length::Auto(10.0));
 
   const YAML::Node node =

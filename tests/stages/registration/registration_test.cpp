@@ -513,5 +513,64 @@ TEST(RegistrationOptions, GivenPosesPerturbedByTwoDegreesAreAcceptedAndRefined) 
 
 TEST(RegistrationOptions, DISABLED_GivenPosesPerturbedByTwoDegreesOnTheBlob) { check_given_poses(kBlob); }
 
+// Method auto (the default) with priors stated good to 5 degrees: poses turned by 2 degrees, but
+// one scan's prior 40 degrees and a fifth of the object's size off -- beyond the polish's reach
+// (it recovers 15 degrees on this object), within the ten times the stated uncertainty past which
+// a feature match would contradict the prior. Pairs of two good priors are aligned from them
+// ("prior"); the bad scan's pairs fail from the prior and are found by features ("fpfh"); every
+// overlapping pair is tried and ends as accurate as from the scans' own frames.
+TEST(RegistrationOptions, AutoMethodAlignsFromPriorsAndMatchesFeaturesWhereTheyFail) {
+  SKIP_WITHOUT_DATA(kBunnyMesh);
+  const test::ScanSet& set = scan_set(kBunnyMesh);
+  const auto& overlap = overlaps(kBunnyMesh);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const size_t bad = 3;
+  std::vector<std::optional<Eigen::Isometry3d>> poses;
+  for (size_t i = 0; i < set.poses.size(); ++i) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
+    Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+    turn.linear() = Eigen::AngleAxisd((i == bad ? 40.0 : 2.0) * M_PI / 180.0, axis).toRotationMatrix();
+    if (i == bad) turn.translation() = Eigen::Vector3d(0.2, -0.1, 0.1);  // the object's half-size is 1
+    poses.push_back(turn * set.poses[i]);
+  }
+  AlignOptions align;
+  align.prior_rotation_deg = 5;
+  const Outcome o = register_scans(set.clouds, set.names, set.resolution, align, icp::IcpOptions{}, kThreads, poses);
+  print_pairs(set, overlap, o);
+  const size_t n = set.clouds.size();
+  size_t bad_by_features = 0;
+  for (size_t i = 0; i < o.refined.pairs.size(); ++i) {
+    const PairResult& a = o.initial.pairs[i];
+    const PairResult& p = o.refined.pairs[i];
+    const test::PairError e = test::pair_error(set, p);
+    const std::string pair = p.source + " -> " + p.target;
+    const bool with_bad = static_cast<size_t>(e.source) == bad || static_cast<size_t>(e.target) == bad;
+    if (a.accepted) EXPECT_EQ(a.method, with_bad ? "fpfh" : "prior") << pair;
+    if (with_bad && a.accepted) ++bad_by_features;
+    const double v = overlap[e.source][e.target];
+    if (v >= kFoundOverlap) {
+      EXPECT_TRUE(p.accepted) << pair << " (true overlap " << v << ") rejected: " << p.reason;
+      if (p.accepted) {
+        EXPECT_LT(e.rotation_deg, kMaxRotationDeg) << pair;
+        EXPECT_LT(e.translation, kMaxTranslation * set.resolution) << pair;
+      }
+    } else if (v < kNoOverlap) {
+      EXPECT_FALSE(p.accepted) << pair << " (true overlap " << v << ") accepted";
+    }
+  }
+  EXPECT_GE(bad_by_features, 2u);
+  // Every truly overlapping pair is among the candidates (none lost to the priors' overlap test).
+  for (size_t s = 1; s < n; ++s)
+    for (size_t t = 0; t < s; ++t) {
+      if (overlap[s][t] < kFoundOverlap && overlap[t][s] < kFoundOverlap) continue;
+      const bool listed = std::any_of(o.initial.pairs.begin(), o.initial.pairs.end(), [&](const PairResult& p) {
+        return (p.source == set.names[s] && p.target == set.names[t]) ||
+               (p.source == set.names[t] && p.target == set.names[s]);
+      });
+      EXPECT_TRUE(listed) << set.names[s] << " / " << set.names[t];
+    }
+}
+
 }  // namespace
 }  // namespace s2m

@@ -1,0 +1,74 @@
+// Tests of the stage-level pair choice with prior poses (prior_candidate_pairs): a sequence's
+// temporal neighbours always, loop closures where the priors make scans overlap, nothing else.
+#include "stages/initial_alignment/initial_alignment_stage.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+
+namespace s2m {
+namespace {
+
+// A 3 x 1 m floor patch sampled every 5 cm, in its own frame (x along the strip).
+std::vector<Eigen::Vector3f> patch() {
+  std::vector<Eigen::Vector3f> p;
+  for (int i = 0; i <= 60; ++i)
+    for (int j = 0; j <= 20; ++j) p.emplace_back(0.05f * i, 0.05f * j, 0.0f);
+  return p;
+}
+
+TEST(PriorCandidatePairs, TemporalNeighboursAndLoopClosuresOnly) {
+  // Scans 0..4 step 2 m along x (consecutive ones share 1 m), scan 5 back at x = 0.5: it closes
+  // the loop with scans 0 (2.5 m shared) and 1 (1.5 m), and follows scan 4 (8 m away) in time.
+  const std::vector<double> x = {0, 2, 4, 6, 8, 0.5};
+  const size_t n = x.size();
+  std::vector<std::string> names;
+  std::vector<ScanFeatures> features(n);
+  std::vector<std::vector<Eigen::Vector3f>> points(n);
+  std::vector<std::unique_ptr<KdTree>> trees;
+  std::vector<std::optional<Eigen::Isometry3d>> poses;
+  for (size_t i = 0; i < n; ++i) {
+    names.push_back("scan" + std::to_string(i));
+    points[i] = patch();
+    features[i].keypoints = points[i];
+    trees.push_back(std::make_unique<KdTree>(points[i]));
+    poses.emplace_back(Eigen::Isometry3d(Eigen::Translation3d(x[i], 0, 0)));
+  }
+  AlignOptions options;  // prior 4 x 5 cm + 2 degrees x ~1.6 m: about 0.26 m of slack
+  const double resolution = 0.05;
+  const auto pairs = prior_candidate_pairs(names, features, trees, poses, options, resolution, 2);
+  const std::vector<std::pair<int, int>> expected = {{1, 0}, {5, 0}, {2, 1}, {5, 1}, {3, 2}, {4, 3}, {5, 4}};
+  EXPECT_EQ(pairs, expected);
+
+  // The options' own pairs are added and excluded ones removed, as without priors.
+  options.pairs = {{"scan4", "scan0"}};
+  options.exclude_pairs = {{"scan1", "scan5"}};
+  const auto edited = prior_candidate_pairs(names, features, trees, poses, options, resolution, 2);
+  const std::vector<std::pair<int, int>> expected_edited = {{1, 0}, {4, 0}, {5, 0}, {2, 1}, {3, 2}, {4, 3}, {5, 4}};
+  EXPECT_EQ(edited, expected_edited);
+}
+
+TEST(PriorCandidatePairs, ScansWithoutAPriorArePairedByTheFeatureRule) {
+  // Three scans, the last without a prior: its pairs come from candidate_pairs (every pair with
+  // few scans).
+  std::vector<std::string> names = {"a", "b", "c"};
+  std::vector<ScanFeatures> features(3);
+  std::vector<std::vector<Eigen::Vector3f>> points(3, patch());
+  std::vector<std::unique_ptr<KdTree>> trees;
+  for (size_t i = 0; i < 3; ++i) {
+    features[i].keypoints = points[i];
+    trees.push_back(std::make_unique<KdTree>(points[i]));
+  }
+  std::vector<std::optional<Eigen::Isometry3d>> poses = {
+      Eigen::Isometry3d(Eigen::Translation3d(0, 0, 0)), Eigen::Isometry3d(Eigen::Translation3d(0, 0, 0)),
+      std::nullopt};
+  const auto pairs = prior_candidate_pairs(names, features, trees, poses, AlignOptions{}, 0.05, 1);
+  const std::vector<std::pair<int, int>> expected = {{1, 0}, {2, 0}, {2, 1}};
+  EXPECT_EQ(pairs, expected);
+  // Scans 0 and 1 follow each other in the order: tried even when the priors keep them 5 m apart.
+  poses[1] = Eigen::Isometry3d(Eigen::Translation3d(0, 0, 5));
+  EXPECT_EQ(prior_candidate_pairs(names, features, trees, poses, AlignOptions{}, 0.05, 1), expected);
+}
+
+}  // namespace
+}  // namespace s2m
