@@ -86,4 +86,50 @@ TEST(SimCliTest, ScansAMeshFile) {
   EXPECT_TRUE(std::filesystem::exists(dir + "/p/scans/view_02.ply"));
 }
 
+TEST(SimCliTest, LidarSubcommandWritesASequenceWithOdometry) {
+  const std::string dir = s2m::test::scratch_dir("sim_cli_lidar");
+  const Result r =
+      run_sim("lidar --scene corridor --frames 4 --beams 8 --azimuth 90 --noise 0.02 --odometry 0.02,1 -o " +
+                  dir + "/l",
+              dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(lines(r.out), 4 + 1);                                   // 4 frames + the summary
+  EXPECT_NE(r.out.find("720 points"), std::string::npos) << r.out;  // 8 x 90, no-returns as zeros
+  for (const char* f : {"project.yaml", "ground_truth.conf", "odometry.conf", "reference.ply",
+                        "scans/frame_000.ply", "scans/frame_003.ply"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir + "/l/" + f)) << f;
+  }
+  std::ifstream in(dir + "/l/project.yaml");
+  std::stringstream yaml;
+  yaml << in.rdbuf();
+  EXPECT_NE(yaml.str().find("initial_poses: odometry.conf"), std::string::npos) << yaml.str();
+  EXPECT_NE(yaml.str().find("name: lidar_corridor"), std::string::npos) << yaml.str();
+}
+
+TEST(SimCliTest, DepthSubcommandWritesASequence) {
+  const std::string dir = s2m::test::scratch_dir("sim_cli_depth");
+  const Result r =
+      run_sim("depth --scene room --frames 3 --rows 30 --cols 40 --no-reference -o " + dir + "/d", dir);
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_EQ(lines(r.out), 3 + 1);
+  EXPECT_TRUE(std::filesystem::exists(dir + "/d/scans/frame_002.ply"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/d/reference.ply"));
+  EXPECT_FALSE(std::filesystem::exists(dir + "/d/odometry.conf"));
+}
+
+TEST(SimCliTest, BadSequenceArgumentsExitTwoWithOneLine) {
+  const std::string dir = s2m::test::scratch_dir("sim_cli_seq_bad");
+  const std::string out = " -o " + dir + "/x";
+  for (const std::string& args :
+       {"lidar --beams 0" + out, "lidar --scene forest" + out, "lidar --odometry 0.02" + out,
+        "lidar --frames 100" + out,  // runs past the corridor's end
+        "lidar --vfov 10,-10" + out, "lidar --odometry 0.02,-1" + out, "depth --max-depth 0.1" + out,
+        std::string("lidar --frames 3")}) {
+    const Result r = run_sim(args, dir);
+    EXPECT_EQ(r.code, 2) << args << ": " << r.err;
+    EXPECT_EQ(lines(r.err), 1) << args << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(dir + "/x")) << args;
+  }
+}
+
 }  // namespace

@@ -63,12 +63,17 @@ void write_mesh_ply(const std::string& path, const TriangleMesh& mesh) {
 }
 
 void write_simulated_project(const std::string& dir, const std::string& name,
-                             const std::vector<SimulatedScan>& scans, const TriangleMesh* reference_mesh) {
+                             const std::vector<SimulatedScan>& scans, const TriangleMesh* reference_mesh,
+                             const std::vector<Eigen::Isometry3d>* initial_poses) {
   if (!valid_file_name(name)) {
     throw std::invalid_argument("project name '" + name +
                                 "' may hold only letters, digits, '_', '-' and '.'");
   }
   if (scans.empty()) throw std::invalid_argument("no scans to write");
+  if (initial_poses != nullptr && initial_poses->size() != scans.size()) {
+    throw std::invalid_argument("initial poses: " + std::to_string(initial_poses->size()) + " given for " +
+                                std::to_string(scans.size()) + " scans");
+  }
   std::set<std::string> seen;
   for (const auto& s : scans) {
     if (!valid_file_name(s.name))
@@ -83,6 +88,12 @@ void write_simulated_project(const std::string& dir, const std::string& name,
     conf.entries.push_back(ConfEntry{s.name + ".ply", s.pose});
   }
   write_conf((root / "ground_truth.conf").string(), conf);
+  if (initial_poses != nullptr) {
+    ConfFile odometry;
+    for (size_t i = 0; i < scans.size(); ++i)
+      odometry.entries.push_back(ConfEntry{scans[i].name + ".ply", (*initial_poses)[i]});
+    write_conf((root / "odometry.conf").string(), odometry);
+  }
   if (reference_mesh != nullptr) write_mesh_ply((root / "reference.ply").string(), *reference_mesh);
 
   std::ostringstream yaml;
@@ -93,6 +104,7 @@ void write_simulated_project(const std::string& dir, const std::string& name,
        << "  directory: scans\n"
        << "  glob: \"*.ply\"\n"
        << "ground_truth: ground_truth.conf\n";
+  if (initial_poses != nullptr) yaml << "initial_poses: odometry.conf\n";
   if (reference_mesh != nullptr) yaml << "reference_mesh: reference.ply\n";
   atomic_write_text((root / "project.yaml").string(), yaml.str());
 }

@@ -2,11 +2,6 @@
 // seeded per-view noise so that every test gets the same scans on any machine and thread count.
 #include "tools/simulator/simulator.h"
 
-#include <CGAL/AABB_traits.h>
-#include <CGAL/AABB_tree.h>
-#include <CGAL/AABB_triangle_primitive.h>
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -15,70 +10,21 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "tools/simulator/ray_caster.h"
+#include "tools/simulator/sim_random.h"
+
 namespace s2m {
 
 namespace {
 
-// Exact predicates: with Simple_cartesian<double> a ray passing (within rounding) through an
-// edge shared by two triangles can miss both, and the scanner then sees through a closed
-// surface; symmetric rigs and meshes make such rays common. Constructions stay in double.
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Triangle = Kernel::Triangle_3;
-using TriangleIterator = std::vector<Triangle>::const_iterator;
-using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleIterator>;
-using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+using sim::kCellStream;
+using sim::kJitterStream;
+using sim::make_generator;
+using sim::standard_normal;
+using sim::uniform01;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kDeg = kPi / 180.0;
-
-// Independent random streams of one run; a stream's draws never shift when another is used.
-enum Stream : uint32_t { kCellStream = 0, kJitterStream = 1 };
-
-std::mt19937_64 make_generator(uint64_t seed, uint64_t view, Stream stream) {
-  // seed_seq's mixing is specified by the standard, so this is the same on every platform.
-  std::seed_seq seq{static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32),
-                    static_cast<uint32_t>(view), static_cast<uint32_t>(view >> 32),
-                    static_cast<uint32_t>(stream)};
-  return std::mt19937_64(seq);
-}
-
-// Uniform in [0, 1) from the top 53 bits. Our own transforms (not std::*_distribution, whose
-// algorithms differ between standard libraries) keep the scans identical across platforms.
-double uniform01(std::mt19937_64& g) { return static_cast<double>(g() >> 11) * 0x1.0p-53; }
-
-// Standard normal by Box-Muller from two uniform draws (one output used: fixed draws per cell).
-double standard_normal(std::mt19937_64& g) {
-  const double u1 = 1.0 - uniform01(g);  // (0, 1]: log is finite
-  const double u2 = uniform01(g);
-  return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
-}
-
-// The mesh as the ray caster needs it: non-degenerate triangles, their unit normals, and the tree.
-struct RayCaster {
-  std::vector<Triangle> triangles;
-  std::vector<Eigen::Vector3d> normals;
-  Tree tree;
-
-  explicit RayCaster(const TriangleMesh& mesh) {
-    triangles.reserve(mesh.faces.size());
-    normals.reserve(mesh.faces.size());
-    const int nv = static_cast<int>(mesh.vertices.size());
-    for (const auto& f : mesh.faces) {
-      if (*std::min_element(f.begin(), f.end()) < 0 || *std::max_element(f.begin(), f.end()) >= nv) throw std::invalid_argument("mesh face index out of range");
-      const Eigen::Vector3d& a = mesh.vertices[f[0]];
-      const Eigen::Vector3d& b = mesh.vertices[f[1]];
-      const Eigen::Vector3d& c = mesh.vertices[f[2]];
-      const Eigen::Vector3d n = (b - a).cross(c - a);
-      if (!(n.norm() > 0)) continue;  // a zero-area triangle cannot be hit and upsets CGAL
-      triangles.emplace_back(Kernel::Point_3(a.x(), a.y(), a.z()), Kernel::Point_3(b.x(), b.y(), b.z()),
-                             Kernel::Point_3(c.x(), c.y(), c.z()));
-      normals.push_back(n.normalized());
-    }
-    if (triangles.empty()) throw std::invalid_argument("mesh has no non-degenerate triangle");
-    tree.insert(triangles.cbegin(), triangles.cend());
-    tree.build();  // now, not lazily on the first query: queries run concurrently
-  }
-};
 
 void bounding_sphere(const TriangleMesh& mesh, Eigen::Vector3d* centre, double* radius) {
   Eigen::Vector3d lo, hi;
@@ -121,7 +67,6 @@ SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, cons
   const double min_cos = std::cos(rig.max_incidence_deg * kDeg);
   const Eigen::Matrix3d rotation = pose.linear();
   const Eigen::Vector3d origin = pose.translation();
-  const Kernel::Point_3 ray_origin(origin.x(), origin.y(), origin.z());
   std::mt19937_64 gen = make_generator(rig.seed, static_cast<uint64_t>(view_index), kCellStream);
 
   for (int r = 0; r < rig.rows; ++r) {
@@ -135,25 +80,14 @@ SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, cons
           Eigen::Vector3d((c + 0.5 - 0.5 * rig.cols) / focal, (0.5 * rig.rows - r - 0.5) / focal, -1.0)
               .normalized();
       const Eigen::Vector3d dir = rotation * dir_scan;
-      const Kernel::Ray_3 ray(ray_origin, Kernel::Vector_3(dir.x(), dir.y(), dir.z()));
-      const auto hit = caster.tree.first_intersection(ray);
+      const std::optional<RayHit> hit = caster.cast(origin, dir);
       if (!hit) continue;
-      const Kernel::Point_3* point = boost::get<Kernel::Point_3>(&hit->first);
-      if (point == nullptr) continue;  // the ray runs inside a triangle's plane: no return
-      const size_t face = static_cast<size_t>(hit->second - caster.triangles.cbegin());
-      Eigen::Vector3d normal = caster.normals[face];
-      double cos_incidence = -dir.dot(normal);
-      if (cos_incidence < 0) {  // meshes read from files may be oriented either way
-        normal = -normal;
-        cos_incidence = -cos_incidence;
-      }
-      if (cos_incidence < min_cos) continue;  // grazing: a real scanner gets no return
+      if (hit->cos_incidence < min_cos) continue;  // grazing: a real scanner gets no return
       if (drop_draw < rig.dropout) continue;
-      const double range = (Eigen::Vector3d(point->x(), point->y(), point->z()) - origin).dot(dir);
-      const double measured = range + rig.noise_sigma * noise_draw;
+      const double measured = hit->range + rig.noise_sigma * noise_draw;
       grid.index[static_cast<size_t>(r) * rig.cols + c] = static_cast<int32_t>(cloud.points.size());
       cloud.points.push_back((measured * dir_scan).cast<float>());
-      if (rig.store_normals) cloud.normals.push_back((rotation.transpose() * normal).cast<float>());
+      if (rig.store_normals) cloud.normals.push_back((rotation.transpose() * hit->normal).cast<float>());
     }
   }
   cloud.grid = std::move(grid);

@@ -64,15 +64,19 @@ std::vector<SimulatedScan> simulate_scans(const TriangleMesh& mesh, const Scanne
 std::vector<SimulatedScan> simulate_scans_from_poses(const TriangleMesh& mesh, const ScannerRig& rig,
                                                      const std::vector<Eigen::Isometry3d>& poses);
 
-// Writes a ready-to-run project: DIR/scans/<name>.ply (binary PLY with range grid),
-// DIR/ground_truth.conf (Stanford format, file names relative to scans/), and DIR/project.yaml
-// (name, workspace: work, scans: {directory: scans, glob: "*.ply"}, ground_truth). When
-// `reference_mesh` is given it is also written as DIR/reference.ply and named in the project as
-// `reference_mesh: reference.ply`. `name` may hold only letters, digits, '_', '-' and '.'
-// (std::invalid_argument otherwise); files are written atomically, IoError on failure.
+// Writes a ready-to-run project: DIR/scans/<name>.ply (binary PLY with the range grid when the
+// cloud has one, and the sensor origin / view direction as obj_info), DIR/ground_truth.conf
+// (Stanford format, file names relative to scans/), and DIR/project.yaml (name, workspace: work,
+// scans: {directory: scans, glob: "*.ply"}, ground_truth). When `reference_mesh` is given it is
+// also written as DIR/reference.ply and named in the project as `reference_mesh: reference.ply`.
+// When `initial_poses` is given (one scan -> world pose per scan, e.g. odometry) it is written as
+// DIR/odometry.conf and named as `initial_poses: odometry.conf`. `name` may hold only letters,
+// digits, '_', '-' and '.' (std::invalid_argument otherwise, as for a wrong number of initial
+// poses); files are written atomically, IoError on failure.
 void write_simulated_project(const std::string& dir, const std::string& name,
                              const std::vector<SimulatedScan>& scans,
-                             const TriangleMesh* reference_mesh = nullptr);
+                             const TriangleMesh* reference_mesh = nullptr,
+                             const std::vector<Eigen::Isometry3d>* initial_poses = nullptr);
 
 // Writes a triangle mesh as binary PLY (double vertices, int indices) through pipeline/core/ply.
 void write_mesh_ply(const std::string& path, const TriangleMesh& mesh);
