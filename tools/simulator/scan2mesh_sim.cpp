@@ -217,6 +217,13 @@ int run(int argc, char** argv) {
     std::cerr << "scan2mesh-sim: " << e.what() << " (see --help)\n";
     return kExitUsage;
   }
+  size_t turntable_options = 0;  // options of the top level, given alongside a subcommand
+  for (const CLI::Option* opt : app.get_options()) turntable_options += opt->count();
+  if ((lidar_cmd->parsed() || depth_cmd->parsed()) && turntable_options > 0) {
+    std::cerr << "scan2mesh-sim: options before `lidar` or `depth` belong to turntable scans; put the "
+                 "subcommand first (see --help)\n";
+    return kExitUsage;
+  }
   if (lidar_cmd->parsed()) {
     return guarded([&] {
       lidar.lowest_elevation_deg = vfov[0];
