@@ -185,5 +185,22 @@ TEST(DepthCameraTest, CheckNamesTheBadField) {
   EXPECT_NE(message(m).find("noise_quadratic"), std::string::npos);
 }
 
+// Realistic size, not in the default run (--gtest_also_run_disabled_tests): 30 handheld frames
+// of 640 x 480 in the room. Every valid pixel's depth lies in the working range (plus noise), and
+// a third or more of the pixels (measured: about half) see furniture, floor and walls within 4 m.
+TEST(DepthCameraTest, DISABLED_RealisticRoomSequence) {
+  const DepthCameraModel m;
+  const RoomParams room;
+  const auto scans = simulate_depth_camera(make_room(room), m, camera_poses(room_trajectory(room, 30)));
+  ASSERT_EQ(scans.size(), 30u);
+  for (const auto& s : scans) {
+    EXPECT_GT(s.cloud.size(), 640u * 480u / 3) << s.name;
+    for (const auto& p : s.cloud.points) {
+      ASSERT_GT(-p.z(), m.min_depth - 5 * m.depth_sigma(m.min_depth));
+      ASSERT_LT(-p.z(), m.max_depth + 5 * m.depth_sigma(m.max_depth));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace s2m

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "tools/simulator/scenes.h"
+#include "tools/simulator/trajectory.h"
 
 namespace s2m {
 namespace {
@@ -277,6 +278,34 @@ TEST(LidarTest, CheckNamesTheBadField) {
   m.dropout = 1;
   EXPECT_NE(message(m).find("dropout"), std::string::npos);
   EXPECT_THROW(simulate_lidar(TriangleMesh(), LidarModel(), {}), std::invalid_argument);
+}
+
+// Realistic size, not in the default run (--gtest_also_run_disabled_tests): a 64-beam,
+// 1024-step LiDAR on 30 street frames. Every frame has one point per cell; the sky (beams above
+// the roofs) gives zeros, the street (ground, facades, cars) the rest; no return beyond range.
+TEST(LidarTest, DISABLED_RealisticStreetSequence) {
+  LidarModel m;
+  m.beams = 64;
+  m.lowest_elevation_deg = -22.5;
+  m.highest_elevation_deg = 22.5;
+  m.azimuth_steps = 1024;
+  const StreetParams street;
+  const auto scans = simulate_lidar(make_street(street), m, street_trajectory(street, 30));
+  ASSERT_EQ(scans.size(), 30u);
+  for (const auto& s : scans) {
+    ASSERT_EQ(s.cloud.size(), 64u * 1024u);
+    size_t zeros = 0;
+    for (const auto& p : s.cloud.points) {
+      if (p.isZero()) {
+        ++zeros;
+        continue;
+      }
+      ASSERT_LE(p.norm(), m.max_range + 1);
+      ASSERT_GE(p.norm(), m.min_range - 0.1);
+    }
+    EXPECT_GT(zeros, 0u) << s.name;               // some beams see the sky
+    EXPECT_LT(zeros, 64u * 1024u / 4) << s.name;  // most of them see the street
+  }
 }
 
 }  // namespace
