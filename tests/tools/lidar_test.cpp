@@ -99,6 +99,33 @@ TEST(LidarTest, WorldPointsLieOnTheFloorForAnyPose) {
   }
 }
 
+TEST(LidarTest, WorldPointsLieOnTheWallsOfABoxRoomForAnyPose) {
+  // Inside a closed 10 x 6 x 3 m room (hollow: six slabs), every return mapped by its pose lies
+  // on one of the six inner faces; a wrong translation or turn would put points off them.
+  TriangleMesh room;
+  add_box_between(&room, {-1, -1, -1}, {11, 7, 0});
+  add_box_between(&room, {-1, -1, 3}, {11, 7, 4});
+  add_box_between(&room, {-1, -1, 0}, {0, 7, 3});
+  add_box_between(&room, {10, -1, 0}, {11, 7, 3});
+  add_box_between(&room, {0, -1, 0}, {10, 0, 3});
+  add_box_between(&room, {0, 6, 0}, {10, 7, 3});
+  LidarModel m = downward_model();
+  m.lowest_elevation_deg = -40;
+  m.highest_elevation_deg = 40;
+  m.min_range = 0.1;
+  const std::vector<Eigen::Isometry3d> poses = {sensor_at({2.5, 1.5, 1.2}, 37), sensor_at({8, 4.5, 2}, -100)};
+  const auto scans = simulate_lidar(room, m, poses);
+  for (const auto& s : scans) {
+    ASSERT_EQ(s.cloud.size(), 16u * 360u);  // closed: every beam returns
+    for (const auto& p : s.cloud.points) {
+      const Eigen::Vector3d w = s.pose * p.cast<double>();
+      const double off = std::min({std::abs(w.x()), std::abs(w.x() - 10), std::abs(w.y()), std::abs(w.y() - 6),
+                                   std::abs(w.z()), std::abs(w.z() - 3)});
+      ASSERT_LT(off, 1e-5) << w.transpose();
+    }
+  }
+}
+
 // 16 beams from -21 to +16.5 degrees (2.5 degree steps): 9 beams hit the floor, 7 see the sky.
 LidarModel half_sky_model() {
   LidarModel m = downward_model();

@@ -10,6 +10,7 @@
 #include <string>
 
 #include "tools/simulator/ray_caster.h"
+#include "tools/simulator/shapes.h"  // mesh_bounds
 
 namespace s2m {
 namespace {
@@ -183,10 +184,10 @@ TEST(ScenesTest, StreetIsLongWithFacadesPolesAndCars) {
   for (int side = -1; side <= 1; side += 2) {
     for (double x = 0; x <= p.length; x += 0.5) {
       // Across the street at 7 m height (above cars, poles and their arms, below the lowest
-      // roof): a facade, set back by 0 to 1.5 m, or its window recesses 0.25 m deeper.
+      // roof): a facade, set back by 0 to 1.5 m, or its window recesses 0.15-0.35 m deeper.
       const double r = range_along(caster, Eigen::Vector3d(x, 0, 7.0), Eigen::Vector3d(0, side, 0));
       ASSERT_GE(r, facade - 1e-9) << x << " " << side;
-      ASSERT_LE(r, facade + 1.5 + 0.25 + 1e-9) << x << " " << side;
+      ASSERT_LE(r, facade + 1.5 + 0.35 + 1e-9) << x << " " << side;
       facade_depths.insert(std::lround(100 * (r - facade)));
       // The ground: the road's top is z = 0.
       ASSERT_NEAR(range_along(caster, Eigen::Vector3d(x, side * 0.5, 5.0), {0, 0, -1}), 5.0, 1e-9);
@@ -222,6 +223,26 @@ TEST(ScenesTest, StreetLayoutDependsOnlyOnTheSeed) {
   EXPECT_NE(a.vertices, make_street(p).vertices);
   p.length = 10;
   EXPECT_THROW(make_street(p), std::invalid_argument);
+}
+
+TEST(ScenesTest, EverySeedGivesAValidLayout) {
+  // Random sizes never produce a degenerate solid (add_box_between would throw), and the
+  // sizes stay those of a street and a room.
+  for (uint64_t seed = 1; seed <= 40; ++seed) {
+    StreetParams street;
+    street.seed = seed;
+    RoomParams room;
+    room.seed = seed;
+    TriangleMesh a, b;
+    ASSERT_NO_THROW(a = make_street(street)) << seed;
+    ASSERT_NO_THROW(b = make_room(room)) << seed;
+    Eigen::Vector3d lo, hi;
+    mesh_bounds(a, &lo, &hi);
+    EXPECT_GE(hi.x() - lo.x(), street.length) << seed;
+    EXPECT_LE(hi.z(), 20.0 + 1e-9) << seed;  // the tallest building
+    mesh_bounds(b, &lo, &hi);
+    EXPECT_NEAR(hi.x() - lo.x(), room.length + 2 * room.wall_thickness, 1e-9) << seed;
+  }
 }
 
 TEST(ScenesTest, SceneNamesRoundTrip) {

@@ -262,38 +262,54 @@ void StreetParams::check() const {
 
 namespace {
 
-constexpr double kStoreyHeight = 3.0;  // metres
-constexpr double kWindowDepth = 0.25;  // window recess behind the facade face, metres
-constexpr double kBay = 2.5;           // window column pitch, metres
-constexpr double kWindowWidth = 1.2;   // metres
-constexpr double kSill = 0.9;          // window bottom above the storey floor, metres
-constexpr double kWindowHeight = 1.5;  // metres
+// One building's facade rhythm: each building has its own, as in a real street, so that a
+// facade does not repeat at the next building's pitch.
+struct Facade {
+  double storey = 3.0;         // storey height, metres
+  double bay = 2.5;            // nominal window column pitch, metres
+  double window_width = 1.2;   // metres
+  double window_height = 1.5;  // metres
+  double sill = 0.9;           // window bottom above the storey floor, metres
+  double recess = 0.25;        // window recess behind the facade face, metres
+};
+
+Facade random_facade(std::mt19937_64& g) {
+  Facade f;
+  f.storey = sim::uniform(g, 2.8, 3.6);
+  f.bay = sim::uniform(g, 2.0, 4.0);
+  f.window_width = sim::uniform(g, 0.4, 0.7) * f.bay;
+  f.window_height = sim::uniform(g, 1.2, 1.8);
+  f.sill = sim::uniform(g, 0.6, 1.0);
+  f.recess = sim::uniform(g, 0.15, 0.35);
+  return f;
+}
 
 // One building on one side: facade face at |y| = face over x in [x0, x1]. The body sits
-// kWindowDepth behind the face; piers and spandrels in front of it leave the windows recessed.
+// f.recess behind the face; piers and spandrels in front of it leave the windows recessed.
 void add_building(TriangleMesh* mesh, int side, double x0, double x1, double face, double height,
-                  double depth) {
+                  double depth, const Facade& f) {
   auto slab = [&](double a, double b, double z0, double z1, double near, double far) {
     const double y0 = side * near, y1 = side * far;
     add_box_between(mesh, {a, std::min(y0, y1), z0}, {b, std::max(y0, y1), z1});
   };
-  slab(x0, x1, 0, height, face + kWindowDepth, face + depth);  // body
-  const int bays = std::max(1, static_cast<int>(std::floor((x1 - x0) / kBay)));
+  slab(x0, x1, 0, height, face + f.recess, face + depth);  // body
+  const int bays = std::max(1, static_cast<int>(std::floor((x1 - x0) / f.bay)));
   const double bay = (x1 - x0) / bays;
-  const double pier = 0.5 * (bay - kWindowWidth);
-  for (int i = 0; i <= bays; ++i) {  // piers: full height, between the window columns
+  const double pier =
+      0.5 * (bay - std::min(f.window_width, 0.7 * bay));  // a narrow building: narrower windows
+  for (int i = 0; i <= bays; ++i) {                       // piers: full height, between the window columns
     const double at = x0 + i * bay;
-    slab(std::max(x0, at - pier), std::min(x1, at + pier), 0, height, face, face + kWindowDepth);
+    slab(std::max(x0, at - pier), std::min(x1, at + pier), 0, height, face, face + f.recess);
   }
   // Spandrels: the ground storey is solid; above it, a strip between each window row and the next.
   double z = 0;
   for (int storey = 1;; ++storey) {
-    const double sill = storey * kStoreyHeight + kSill;
-    if (sill + kWindowHeight > height - 0.3) break;
-    slab(x0, x1, z, sill, face, face + kWindowDepth);
-    z = sill + kWindowHeight;
+    const double sill = storey * f.storey + f.sill;
+    if (sill + f.window_height > height - 0.3) break;
+    slab(x0, x1, z, sill, face, face + f.recess);
+    z = sill + f.window_height;
   }
-  slab(x0, x1, z, height, face, face + kWindowDepth);
+  slab(x0, x1, z, height, face, face + f.recess);
 }
 
 }  // namespace
@@ -312,9 +328,11 @@ TriangleMesh make_street(const StreetParams& p) {
     // Buildings, edge to edge, each with its own width, height and setback.
     for (double x = -kMargin; x < L + kMargin;) {
       const double w = sim::uniform(g, 8, 20);
-      const double end = std::min(x + w, L + kMargin);
-      add_building(&mesh, side, x, end, facade + sim::uniform(g, 0, 1.5), sim::uniform(g, 8, 20),
-                   sim::uniform(g, 8, 14));
+      // The last building takes what is left rather than leave a sliver.
+      const double end = x + w > L + kMargin - 8 ? L + kMargin : x + w;
+      const double setback = sim::uniform(g, 0, 1.5), height = sim::uniform(g, 8, 20),
+                   depth = sim::uniform(g, 8, 14);
+      add_building(&mesh, side, x, end, facade + setback, height, depth, random_facade(g));
       x = end;
     }
     // Light poles on the sidewalk, 0.6 m from the kerb, each with an arm over the road.

@@ -61,7 +61,8 @@ TriangleMesh make_room(const RoomParams& params);
 Eigen::Vector3d room_focus(const RoomParams& params);
 
 // An outdoor street along +x: a ground slab, a road with sidewalks (kerbs 0.15 m high), rows of
-// buildings on both sides whose facades step back and forth and carry recessed windows, light
+// buildings on both sides whose facades step back and forth and carry recessed windows (each
+// building with its own storey height, window pitch, size and recess depth), light
 // poles on both sidewalks and parked cars (boxes) along both kerbs. The road is
 // y in [-road_width/2, road_width/2] over x in [0, length]; the ground top is z = 0.
 struct StreetParams {
