@@ -18,12 +18,15 @@
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <memory>
 #include <streambuf>
 #include <unordered_map>
 #include <unordered_set>
 #include <utility>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/kdtree.h"
+#include "stages/surface/trim.h"
 
 namespace s2m::surface {
 
@@ -90,7 +93,8 @@ constexpr double kMinEdgeFraction = 1e-3;
 }  // namespace
 
 LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<Eigen::Vector3f>& seeds,
-                              const LevelSetGrid& grid, const CancelToken* cancel) {
+                              const LevelSetGrid& grid, const CancelToken* cancel,
+                              const BatchCellFilter& in_band) {
   if (!(grid.spacing > 0) || !std::isfinite(grid.spacing)) {
     throw StageError(kStage, "marching tetrahedra: grid spacing must be > 0");
   }
@@ -99,6 +103,25 @@ LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<
     return Eigen::Vector3d(grid.origin.x() + grid.spacing * static_cast<double>(ijk[0]),
                            grid.origin.y() + grid.spacing * static_cast<double>(ijk[1]),
                            grid.origin.z() + grid.spacing * static_cast<double>(ijk[2]));
+  };
+
+  LevelSetResult result;
+  std::vector<Eigen::Vector3d> centres;
+  std::vector<uint8_t> keep;
+  // Keeps the cubes of `cells` that in_band accepts (all of them without a band), in their order.
+  const auto keep_in_band = [&](std::vector<uint64_t>* cells) {
+    if (!in_band || cells->empty()) return;
+    centres.resize(cells->size());
+    for (size_t i = 0; i < cells->size(); ++i)
+      centres[i] = node_position((*cells)[i]) + Eigen::Vector3d::Constant(0.5 * grid.spacing);
+    keep.assign(cells->size(), 0);
+    in_band(centres, &keep);
+    size_t n = 0;
+    for (size_t i = 0; i < cells->size(); ++i) {
+      if (keep[i]) (*cells)[n++] = (*cells)[i];
+    }
+    result.cells_outside_band += cells->size() - n;
+    cells->resize(n);
   };
 
   std::vector<uint64_t> frontier;
@@ -116,13 +139,13 @@ LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<
   std::sort(frontier.begin(), frontier.end());
   frontier.erase(std::unique(frontier.begin(), frontier.end()), frontier.end());
 
-  std::unordered_set<uint64_t> visited(frontier.begin(), frontier.end());
+  std::unordered_set<uint64_t> visited(frontier.begin(), frontier.end());  // entered or refused
+  keep_in_band(&frontier);
   std::unordered_map<uint64_t, double> values;
   std::vector<uint64_t> surface_cells;
   std::vector<uint64_t> need;
   std::vector<Eigen::Vector3d> positions;
   std::vector<double> batch;
-  LevelSetResult result;
 
   // Tracking in waves: every node a wave needs is evaluated in one batch (parallel inside the
   // evaluator), then the next wave is the sorted set of new neighbours, so the order of work, and
@@ -176,6 +199,7 @@ LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<
       }
     }
     std::sort(next.begin(), next.end());
+    keep_in_band(&next);
     frontier.swap(next);
   }
   std::sort(surface_cells.begin(), surface_cells.end());
@@ -269,6 +293,12 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
     if (!(options.radius > 0)) throw StageError(kStage, "radius: must be > 0");
     if (!(options.distance > 0)) throw StageError(kStage, "distance: must be > 0");
   }
+  if (!(options.band_distance >= 0) || !std::isfinite(options.band_distance)) {
+    throw StageError(kStage, "band_distance: must be a finite length >= 0 (0 = no band)");
+  }
+  if (options.band_distance > 0 && options.band_points && options.band_points->empty()) {
+    throw StageError(kStage, "band_points: the band needs at least one point");
+  }
   threads = std::max(1, threads);
   PoissonResult result;
   result.input_points = points.size();
@@ -286,8 +316,11 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
   }
 
   auto start = std::chrono::steady_clock::now();
-  Function function(input.begin(), input.end(), CGAL::First_of_pair_property_map<PointWithNormal>(),
-                    CGAL::Second_of_pair_property_map<PointWithNormal>());
+  // On the heap, so marching tetrahedra can free the triangulation before the band's face test.
+  auto owned = std::make_unique<Function>(input.begin(), input.end(),
+                                          CGAL::First_of_pair_property_map<PointWithNormal>(),
+                                          CGAL::Second_of_pair_property_map<PointWithNormal>());
+  Function& function = *owned;
   bool solved = false;
   {
     QuietStderr quiet;
@@ -344,10 +377,40 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
       throw StageError(kStage,
                        "grid_spacing: too fine for the extent of the data (more than 2^20 cubes per axis)");
     }
-    LevelSetResult level = mesh_level_set(evaluate, points, grid, cancel);
+    std::unique_ptr<KdTree> band_tree;
+    BatchCellFilter in_band;
+    if (options.band_distance > 0) {
+      band_tree = std::make_unique<KdTree>(options.band_points ? *options.band_points : points);
+      // A cube can hold a face that passes the distance test only if its centre is within
+      // band_distance + half a diagonal of the data. The cubes around those (one diagonal further)
+      // are entered too: every vertex of a kept face is then made by the same cube, in the same
+      // order, as without the band. Where tracking inside the band reaches the cubes it reached
+      // without it, the result is the unbanded mesh trimmed by distance, vertex order included.
+      // 1 % of a cube of slack covers float rounding.
+      const float reach =
+          static_cast<float>(options.band_distance + (1.5 * std::sqrt(3.0) + 0.01) * options.grid_spacing);
+      in_band = [&band_tree, reach, threads](const std::vector<Eigen::Vector3d>& centres,
+                                             std::vector<uint8_t>* keep) {
+        std::vector<Eigen::Vector3f> queries(centres.size());
+        for (size_t i = 0; i < centres.size(); ++i) queries[i] = centres[i].cast<float>();
+        std::vector<int> nearest;
+        std::vector<float> squared;
+        band_tree->knn_within(queries.data(), queries.size(), 1, reach, &nearest, &squared, threads);
+        for (size_t i = 0; i < centres.size(); ++i) (*keep)[i] = nearest[i] >= 0 ? 1 : 0;
+      };
+    }
+    LevelSetResult level = mesh_level_set(evaluate, points, grid, cancel, in_band);
+    owned.reset();
+    input.clear();
+    input.shrink_to_fit();
+    result.faces_built = level.mesh.face_count();
+    if (band_tree) {
+      result.band_faces_dropped = remove_far_faces(level.mesh, *band_tree, options.band_distance, threads);
+    }
     result.mesh = std::move(level.mesh);
     result.function_evaluations = level.evaluations;
     result.surface_cells = level.surface_cells;
+    result.cells_outside_band = level.cells_outside_band;
   } else {
     using STr = CGAL::Surface_mesher::Surface_mesh_default_triangulation_3_generator<Kernel>::Type;
     using C2t3 = CGAL::Surface_mesh_complex_2_in_triangulation_3<STr>;
@@ -390,6 +453,7 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
     }
     std::sort(result.mesh.faces.begin(), result.mesh.faces.end());
   }
+  if (options.mesher != PoissonMesher::kMarchingTetrahedra) result.faces_built = result.mesh.face_count();
   result.mesh_seconds = seconds_since(start);
   return result;
 }

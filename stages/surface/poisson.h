@@ -32,6 +32,14 @@ struct PoissonOptions {
   bool smoother_hole_filling = false;
   uint64_t seed = 1;              // Delaunay mesher: its initial points are random (CGAL's default generator)
   size_t max_cells = 40'000'000;  // marching tetrahedra: grid cubes visited at most (memory guard)
+  // Marching tetrahedra only where distance trimming could keep surface: when > 0, only cubes whose
+  // centre lies within band_distance + 1.5 cube diagonals of a band point are evaluated, and faces
+  // with a probe point (trim.h) farther than band_distance from the band points are dropped. 0 = off:
+  // every level-set piece through the data is meshed in full (watertight).
+  double band_distance = 0;
+  // The points the band is measured from (trimming's data, e.g. the unthinned merged points); they
+  // must outlive the call. nullptr: the input points.
+  const std::vector<Eigen::Vector3f>* band_points = nullptr;
 };
 
 struct PoissonResult {
@@ -40,6 +48,9 @@ struct PoissonResult {
   size_t triangulation_vertices = 0;  // of CGAL's refined Delaunay triangulation
   size_t function_evaluations = 0;    // grid nodes (marching tetrahedra)
   size_t surface_cells = 0;           // cubes the zero set crosses (marching tetrahedra)
+  size_t faces_built = 0;             // marching tetrahedra: every face extracted, before the band's edge
+  size_t band_faces_dropped = 0;      // of those, dropped at the band's edge (a probe beyond band_distance)
+  size_t cells_outside_band = 0;      // cubes the tracking reached but did not enter (outside the band)
   double solve_seconds = 0;           // implicit function: refinement + linear solve
   double mesh_seconds = 0;
 };
@@ -58,6 +69,10 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
 // for 0 <= i, j, k < 2^20 and `evaluate` gets them in batches (it may evaluate a batch in
 // parallel; it must be a pure function of the position). Exposed for tests with analytic
 // functions. Throws StageError when more than max_cells cubes would be visited.
+// With `in_band`, tracking enters only the cubes it accepts (seed cubes included): it gets cube
+// centres in batches and sets (*keep)[i] to 1 for a cube that may be visited, 0 otherwise (a pure
+// function of the position). The level set is then meshed within the accepted cubes only, open
+// where it leaves them; neighbouring cubes still share their vertices.
 struct LevelSetGrid {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   double spacing = 1;
@@ -65,12 +80,16 @@ struct LevelSetGrid {
 };
 using BatchEvaluator =
     std::function<void(const std::vector<Eigen::Vector3d>& positions, std::vector<double>* values)>;
+using BatchCellFilter =
+    std::function<void(const std::vector<Eigen::Vector3d>& centres, std::vector<uint8_t>* keep)>;
 struct LevelSetResult {
   TriangleMesh mesh;
   size_t evaluations = 0;
   size_t surface_cells = 0;
+  size_t cells_outside_band = 0;  // cubes tracking reached (seeds included) that in_band refused
 };
 LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<Eigen::Vector3f>& seeds,
-                              const LevelSetGrid& grid, const CancelToken* cancel = nullptr);
+                              const LevelSetGrid& grid, const CancelToken* cancel = nullptr,
+                              const BatchCellFilter& in_band = nullptr);
 
 }  // namespace s2m::surface

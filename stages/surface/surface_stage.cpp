@@ -123,8 +123,9 @@ void check_options(const SurfaceOptions& o) {
 
 std::string SurfaceResult::brief_report() const {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%zu points (%zu after thinning) -> %zu vertices, %zu faces%s%s",
-                merged_points, reconstruction_points, report.vertices, report.faces,
+  std::snprintf(buf, sizeof buf,
+                "%zu points (%zu after thinning) -> %zu faces built -> %zu vertices, %zu faces%s%s",
+                merged_points, reconstruction_points, faces_built, report.vertices, report.faces,
                 report.closed ? ", closed" : "", report.manifold() ? ", manifold" : ", NOT manifold");
   std::string out = buf;
   if (trimmed) {
@@ -182,10 +183,20 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     po.distance = L.distance;
     po.smoother_hole_filling = options.smoother_hole_filling;
     po.seed = static_cast<uint64_t>(options.seed);
+    // Surface that distance trimming would remove is never built (the watertight surface is
+    // wanted whole).
+    r.banded =
+        options.mesher == PoissonMesher::kMarchingTetrahedra && !options.watertight && L.trim_distance > 0;
+    if (r.banded) {
+      po.band_distance = L.trim_distance;
+      po.band_points = &merged.points;
+    }
     PoissonResult p = poisson_reconstruct(thinned.points, thinned.normals, po, threads, cancel);
     mesh = std::move(p.mesh);
     r.triangulation_vertices = p.triangulation_vertices;
     r.function_evaluations = p.function_evaluations;
+    r.faces_built = p.faces_built;
+    r.band_faces_dropped = p.band_faces_dropped;
     r.solve_seconds = p.solve_seconds;
     r.mesh_seconds = p.mesh_seconds;
   } else {
@@ -195,6 +206,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     AdvancingFrontResult a = advancing_front_reconstruct(thinned.points, thinned.normals, ao);
     mesh = std::move(a.mesh);
     r.mesh_seconds = a.seconds;
+    r.faces_built = mesh.face_count();
   }
   r.raw_vertices = mesh.vertex_count();
   r.raw_faces = mesh.face_count();
@@ -203,7 +215,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   start = std::chrono::steady_clock::now();
   if (!options.watertight) {
     TrimOptions to;
-    to.max_distance = L.trim_distance;
+    to.max_distance = r.banded ? 0.0 : L.trim_distance;  // the band already applied it
     to.min_density = L.min_density;
     to.density_radius = L.density_radius;
     to.min_component_share = options.min_component_share;
@@ -403,6 +415,8 @@ void SurfaceStage::run(StageContext& ctx) const {
   out << YAML::Key << "scans_without_pose" << YAML::Value << YAML::Flow << missing;
   out << YAML::EndMap;
   out << YAML::Key << "reconstruction" << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "faces_built" << YAML::Value << r.faces_built;
+  if (r.banded) out << YAML::Key << "band_faces_dropped" << YAML::Value << r.band_faces_dropped;
   out << YAML::Key << "vertices" << YAML::Value << r.raw_vertices;
   out << YAML::Key << "faces" << YAML::Value << r.raw_faces;
   if (options.method == surface::SurfaceMethod::kPoisson) {
@@ -445,6 +459,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   ctx.metrics["reconstruction_points"] = r.reconstruction_points;
   ctx.metrics["vertices"] = r.report.vertices;
   ctx.metrics["faces"] = r.report.faces;
+  ctx.metrics["faces_built"] = r.faces_built;
   ctx.metrics["closed"] = r.report.closed;
   ctx.metrics["manifold"] = r.report.manifold();
   ctx.metrics["components"] = r.report.components;

@@ -81,7 +81,13 @@ struct SurfaceResult {
   size_t reconstruction_points = 0;   // after thinning
   size_t triangulation_vertices = 0;  // Poisson: CGAL's refined Delaunay triangulation
   size_t function_evaluations = 0;    // Poisson, marching tetrahedra
-  size_t raw_vertices = 0;            // as reconstructed, before trimming and cleaning
+  // Poisson, marching tetrahedra, trimmed by distance: meshed only in the band of cubes where that
+  // trimming could keep surface, and the faces there with a probe beyond trim_distance dropped at
+  // once, so every raw face already passes the distance rule (which trimming then skips).
+  bool banded = false;
+  size_t faces_built = 0;         // faces the reconstruction made (band-edge faces included)
+  size_t band_faces_dropped = 0;  // of those, dropped at the band's edge
+  size_t raw_vertices = 0;        // as reconstructed, before trimming and cleaning
   size_t raw_faces = 0;
   size_t vertices_split = 0;  // bow-tie vertices given one copy per extra fan (after trimming)
   bool trimmed = false;
@@ -97,8 +103,9 @@ struct SurfaceResult {
 };
 
 // The whole surface computation in memory: thin -> reconstruct -> trim (unless watertight) ->
-// clean -> vertex normals. `resolution` (> 0) resolves the `auto` lengths. Throws StageError or
-// Cancelled. Identical output for any thread count.
+// clean -> vertex normals. With watertight (or trim_distance 0) Poisson meshes every level-set
+// piece through the data in full; otherwise only within the trim band (see `banded`). `resolution` (> 0)
+// resolves the `auto` lengths. Throws StageError or Cancelled. Identical output for any thread count.
 SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOptions& options, double resolution,
                                   int threads = 1, const CancelToken* cancel = nullptr);
 

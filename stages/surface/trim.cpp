@@ -29,8 +29,8 @@ void check_faces(const TriangleMesh& mesh) {
   for (size_t f = 0; f < mesh.faces.size(); ++f) {
     for (const int32_t v : mesh.faces[f]) {
       if (v < 0 || v >= n) {
-        throw StageError("surface", "trim: face " + std::to_string(f) + " refers to vertex " + std::to_string(v) + " of " +
-                    std::to_string(n));
+        throw StageError("surface", "trim: face " + std::to_string(f) + " refers to vertex " +
+                                        std::to_string(v) + " of " + std::to_string(n));
       }
     }
   }
@@ -107,8 +107,10 @@ std::vector<int> kept_components(const TriangleMesh& mesh, const std::vector<uin
 
 // Each face's largest probe distance, with every shared probe queried once: a corner per vertex,
 // a midpoint per edge (0.5 (a + b) is the same number from either face), a centroid per face.
-// The same values face_distance_to_points computes face by face.
-std::vector<double> face_scores(const TriangleMesh& mesh, const KdTree& tree, int threads) {
+// The same values face_distance_to_points computes face by face, up to `limit`: a face with a
+// probe farther than that scores +inf. The bounded search keeps probes far from the data (the
+// surface Poisson invents over large holes) from backtracking through the whole tree.
+std::vector<double> face_scores(const TriangleMesh& mesh, const KdTree& tree, double limit, int threads) {
   const size_t nf = mesh.faces.size();
   std::vector<std::pair<uint64_t, int32_t>> edges(3 * nf);  // (edge key, face * 3 + k)
   for (size_t f = 0; f < nf; ++f) {
@@ -141,7 +143,9 @@ std::vector<double> face_scores(const TriangleMesh& mesh, const KdTree& tree, in
   }
   std::vector<int> indices;
   std::vector<float> d2;
-  tree.knn(queries.data(), queries.size(), 1, &indices, &d2, threads);
+  // A bound a little above the limit, so float rounding never hides a neighbour within it.
+  tree.knn_within(queries.data(), queries.size(), 1, static_cast<float>(limit * (1 + 1e-5)), &indices, &d2,
+                  threads);
   std::vector<double> score(nf);
   for (size_t f = 0; f < nf; ++f) {
     const auto& t = mesh.faces[f];
@@ -150,7 +154,7 @@ std::vector<double> face_scores(const TriangleMesh& mesh, const KdTree& tree, in
       worst = std::max(worst, d2[t[k]]);
       worst = std::max(worst, d2[edge_base + edge_slot[3 * f + k]]);
     }
-    score[f] = std::sqrt(static_cast<double>(worst));
+    score[f] = std::sqrt(static_cast<double>(worst));  // +inf beyond the limit
   }
   return score;
 }
@@ -226,11 +230,13 @@ void TrimOptions::check() const {
 
 double face_distance_to_points(const TriangleMesh& mesh, size_t face, const KdTree& data_tree) {
   if (face >= mesh.faces.size()) {
-    throw StageError("surface", "trim: face " + std::to_string(face) + " of " + std::to_string(mesh.faces.size()));
+    throw StageError("surface",
+                     "trim: face " + std::to_string(face) + " of " + std::to_string(mesh.faces.size()));
   }
   for (const int32_t v : mesh.faces[face]) {
     if (v < 0 || static_cast<size_t>(v) >= mesh.vertices.size()) {
-      throw StageError("surface", "trim: face " + std::to_string(face) + " refers to vertex " + std::to_string(v));
+      throw StageError("surface",
+                       "trim: face " + std::to_string(face) + " refers to vertex " + std::to_string(v));
     }
   }
   std::array<Eigen::Vector3f, kProbes> probes;
@@ -239,6 +245,24 @@ double face_distance_to_points(const TriangleMesh& mesh, size_t face, const KdTr
   std::vector<float> d2;
   data_tree.knn(probes.data(), kProbes, 1, &indices, &d2, 1);
   return max_probe_distance(d2.data());
+}
+
+size_t remove_far_faces(TriangleMesh& mesh, const KdTree& data_tree, double max_distance, int threads) {
+  if (!(max_distance > 0) || !std::isfinite(max_distance)) {
+    throw StageError("surface", "trim: the distance faces are removed beyond must be > 0");
+  }
+  check_faces(mesh);
+  if (mesh.faces.empty()) return 0;
+  const std::vector<double> score = face_scores(mesh, data_tree, max_distance, resolve_threads(threads));
+  std::vector<std::array<int32_t, 3>> kept;
+  kept.reserve(mesh.faces.size());
+  for (size_t f = 0; f < mesh.faces.size(); ++f) {
+    if (score[f] <= max_distance) kept.push_back(mesh.faces[f]);
+  }
+  const size_t removed = mesh.faces.size() - kept.size();
+  mesh.faces = std::move(kept);
+  remove_unreferenced_vertices(mesh);
+  return removed;
 }
 
 TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& points,
@@ -258,7 +282,7 @@ TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& poi
 
   if (options.max_distance > 0 && nf > 0) {
     const KdTree tree(points);
-    const std::vector<double> score = face_scores(mesh, tree, nthreads);
+    const std::vector<double> score = face_scores(mesh, tree, options.max_distance, nthreads);
     for (size_t f = 0; f < nf; ++f) {
       if (score[f] > options.max_distance) {
         reason[f] = kDistance;

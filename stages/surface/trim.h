@@ -16,8 +16,8 @@ struct TrimOptions {
   double density_radius = 0;       // radius the density is measured in (needed when min_density > 0)
   double min_component_share = 0;  // drop face-connected pieces with less than this share of the area
 
-  // Throws StageError("surface", ...) naming the first field out of range (negative lengths or density, a share
-  // outside [0, 1], min_density without a density_radius).
+  // Throws StageError("surface", ...) naming the first field out of range (negative lengths or density, a
+  // share outside [0, 1], min_density without a density_radius).
   void check() const;
 };
 
@@ -51,6 +51,12 @@ struct TrimReport {
 // Vertices no kept face uses are removed (survivors keep their order; normals follow them).
 TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& points,
                      const TrimOptions& options, int threads = 1);
+
+// Rule 1 of trim_mesh alone, against a tree over the data: removes the faces with a probe point
+// farther than max_distance (> 0) and the vertices no kept face uses (survivors keep their order).
+// Scores faces exactly as trim_mesh does, so trimming the result with max_distance removes nothing
+// more. Returns the number of faces removed. Deterministic for any thread count.
+size_t remove_far_faces(TriangleMesh& mesh, const KdTree& data_tree, double max_distance, int threads = 1);
 
 // Largest distance from any point of face f (corners, edge midpoints, centroid) to the data.
 // Exposed for tests: after trimming with max_distance d, every face scores <= d.

@@ -5,3 +5,8 @@ s2m_add_test(surface_poisson_test SOURCES poisson_test.cpp sim_scans.cpp LIBS s2
 s2m_add_test(surface_mesh_finish_test SOURCES mesh_finish_test.cpp LIBS s2m_surface_algo)
 s2m_add_test(surface_advancing_front_test SOURCES advancing_front_test.cpp LIBS s2m_surface_algo)
 s2m_add_test(surface_stage_test SOURCES surface_stage_test.cpp sim_scans.cpp LIBS s2m_surface s2m_sim)
+s2m_add_test(surface_open_scene_test SOURCES open_scene_test.cpp open_scenes.cpp LIBS s2m_surface s2m_mesh)
+# Open room-scale scenes measured against their true surface: a program, not a ctest test.
+add_executable(surface_open_scene_bench open_scene_bench.cpp open_scenes.cpp)
+target_link_libraries(surface_open_scene_bench PRIVATE s2m_surface s2m_mesh OpenMP::OpenMP_CXX)
+target_include_directories(surface_open_scene_bench PRIVATE ${PROJECT_SOURCE_DIR})

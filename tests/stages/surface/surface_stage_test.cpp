@@ -79,7 +79,8 @@ TEST(ReconstructSurface, WatertightTorusIsAccurateClosedManifoldGenusOne) {
 
 TEST(ReconstructSurface, TrimmedSphereKeepsOnlySurfaceNearTheData) {
   // No view from below and a high ring: the bottom cap is never seen, Poisson closes it, and
-  // trimming must take that invented cap away again.
+  // the trim band must leave that invented cap out (only its rim, in the band's edge, is built
+  // and dropped there), so distance trimming finds nothing left to remove.
   test::SimulatedRig rig = noisy_rig();
   rig.bottom_view = false;
   rig.elevation_deg = 40;
@@ -87,8 +88,11 @@ TEST(ReconstructSurface, TrimmedSphereKeepsOnlySurfaceNearTheData) {
   SurfaceOptions o;  // defaults: trimmed
   const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
   ASSERT_TRUE(r.trimmed);
-  EXPECT_GT(r.trim.faces_removed_distance, 0u);
-  EXPECT_GT(r.trim.area_removed, 0.0);
+  ASSERT_TRUE(r.banded);
+  EXPECT_GT(r.band_faces_dropped, 0u);
+  EXPECT_EQ(r.faces_built, r.raw_faces + r.band_faces_dropped);
+  EXPECT_EQ(r.trim.faces_before, r.raw_faces);
+  EXPECT_EQ(r.trim.faces_removed_distance, 0u);
   EXPECT_FALSE(r.report.closed);
   EXPECT_TRUE(r.report.manifold());
   const double threshold = r.lengths.trim_distance;

@@ -55,6 +55,28 @@ double lowest_latitude(const TriangleMesh& m, const std::array<int32_t, 3>& f) {
   return std::asin(z);
 }
 
+TEST(RemoveFarFaces, IsTheDistanceRuleAloneAndDecidesAsTheUnboundedScore) {
+  const TriangleMesh sphere = unit_icosphere(4);
+  const std::vector<Eigen::Vector3f> data = upper_hemisphere_points(100000);
+  const double d = 0.1;
+  TriangleMesh trimmed = sphere;
+  TrimOptions o;
+  o.max_distance = d;
+  const TrimReport r = trim_mesh(trimmed, data, o, 2);
+  ASSERT_GT(r.faces_removed_distance, 0u);
+  TriangleMesh removed = sphere;
+  const KdTree tree(data);
+  EXPECT_EQ(remove_far_faces(removed, tree, d, 2), r.faces_removed_distance);
+  EXPECT_EQ(removed.faces, trimmed.faces);
+  EXPECT_EQ(removed.vertices, trimmed.vertices);
+  // The bounded search behind both keeps exactly the faces whose full (unbounded) score is <= d.
+  size_t within = 0;
+  for (size_t f = 0; f < sphere.faces.size(); ++f)
+    within += face_distance_to_points(sphere, f, tree) <= d ? 1 : 0;
+  EXPECT_EQ(within, removed.faces.size());
+  EXPECT_THROW(remove_far_faces(removed, tree, 0, 1), StageError);
+}
+
 TEST(TrimMesh, SphereWithDataOnTheUpperHalf) {
   const TriangleMesh sphere = unit_icosphere(5);  // 20480 faces, edges ~0.03
   const std::vector<Eigen::Vector3f> data = upper_hemisphere_points(400000);
