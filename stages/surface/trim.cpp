@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <string>
 #include <utility>
@@ -105,58 +106,58 @@ std::vector<int> kept_components(const TriangleMesh& mesh, const std::vector<uin
   return label;
 }
 
-// Each face's largest probe distance, with every shared probe queried once: a corner per vertex,
-// a midpoint per edge (0.5 (a + b) is the same number from either face), a centroid per face.
-// The same values face_distance_to_points computes face by face, up to `limit`: a face with a
-// probe farther than that scores +inf. The bounded search keeps probes far from the data (the
-// surface Poisson invents over large holes) from backtracking through the whole tree.
-std::vector<double> face_scores(const TriangleMesh& mesh, const KdTree& tree, double limit, int threads) {
+// For each face, whether one of its probes (face_probes) lies farther than `limit` from the data:
+// exactly the decision face_distance_to_points(f) > limit. The centroid is queried first; a face
+// inside the ball of radius (centroid's distance to the data) + (farthest corner from the
+// centroid) that is short of the limit by more than float rounding passes without its other
+// probes, which is nearly every face near dense data. Searches are bounded by the limit, so probes
+// far from the data (surface Poisson invents over large holes) do not backtrack through the tree.
+std::vector<uint8_t> far_faces(const TriangleMesh& mesh, const KdTree& tree, double limit, int threads) {
   const size_t nf = mesh.faces.size();
-  std::vector<std::pair<uint64_t, int32_t>> edges(3 * nf);  // (edge key, face * 3 + k)
+  // A bound a little above the limit, so float rounding never hides a neighbour within it.
+  const auto bound = static_cast<float>(limit * (1 + 1e-5));
+  std::vector<Eigen::Vector3f> centroids(nf);
+  std::vector<double> reach(nf);  // farthest corner from the centroid, plus rounding slack
   for (size_t f = 0; f < nf; ++f) {
     const auto& t = mesh.faces[f];
-    for (int k = 0; k < 3; ++k) {
-      const auto [lo, hi] = std::minmax(t[k], t[(k + 1) % 3]);
-      edges[3 * f + k] = {(static_cast<uint64_t>(lo) << 32) | static_cast<uint32_t>(hi),
-                          static_cast<int32_t>(3 * f + k)};
-    }
-  }
-  std::sort(edges.begin(), edges.end());
-  std::vector<int32_t> edge_slot(3 * nf);  // face corner k -> unique edge index
-  std::vector<Eigen::Vector3f> queries;
-  queries.reserve(mesh.vertices.size() + 4 * nf);
-  for (const auto& v : mesh.vertices) queries.push_back(v.cast<float>());
-  const size_t edge_base = queries.size();
-  for (size_t i = 0; i < edges.size(); ++i) {
-    if (i == 0 || edges[i].first != edges[i - 1].first) {
-      const auto lo = static_cast<int32_t>(edges[i].first >> 32);
-      const auto hi = static_cast<int32_t>(edges[i].first & 0xffffffffu);
-      queries.push_back((0.5 * (mesh.vertices[lo] + mesh.vertices[hi])).cast<float>());
-    }
-    edge_slot[edges[i].second] = static_cast<int32_t>(queries.size() - 1 - edge_base);
-  }
-  const size_t centroid_base = queries.size();
-  for (size_t f = 0; f < nf; ++f) {
-    const auto& t = mesh.faces[f];
-    queries.push_back(
-        ((mesh.vertices[t[0]] + mesh.vertices[t[1]] + mesh.vertices[t[2]]) / 3.0).cast<float>());
+    const Eigen::Vector3d& a = mesh.vertices[t[0]];
+    const Eigen::Vector3d& b = mesh.vertices[t[1]];
+    const Eigen::Vector3d& c = mesh.vertices[t[2]];
+    const Eigen::Vector3d centroid = (a + b + c) / 3.0;
+    centroids[f] = centroid.cast<float>();
+    const double corner = std::max({(a - centroid).norm(), (b - centroid).norm(), (c - centroid).norm()});
+    const double magnitude =
+        std::max({a.cwiseAbs().maxCoeff(), b.cwiseAbs().maxCoeff(), c.cwiseAbs().maxCoeff()});
+    reach[f] = corner + 1e-4 * limit + 16 * std::numeric_limits<float>::epsilon() * magnitude;
   }
   std::vector<int> indices;
   std::vector<float> d2;
-  // A bound a little above the limit, so float rounding never hides a neighbour within it.
-  tree.knn_within(queries.data(), queries.size(), 1, static_cast<float>(limit * (1 + 1e-5)), &indices, &d2,
-                  threads);
-  std::vector<double> score(nf);
+  tree.knn_within(centroids.data(), nf, 1, bound, &indices, &d2, threads);
+  std::vector<uint8_t> far(nf, 0);
+  std::vector<size_t> unsure;
   for (size_t f = 0; f < nf; ++f) {
-    const auto& t = mesh.faces[f];
-    float worst = d2[centroid_base + f];
-    for (int k = 0; k < 3; ++k) {
-      worst = std::max(worst, d2[t[k]]);
-      worst = std::max(worst, d2[edge_base + edge_slot[3 * f + k]]);
+    const double centre = std::sqrt(static_cast<double>(d2[f]));  // +inf beyond the bound
+    if (centre > limit) {
+      far[f] = 1;
+    } else if (centre + reach[f] > limit) {
+      unsure.push_back(f);
     }
-    score[f] = std::sqrt(static_cast<double>(worst));  // +inf beyond the limit
   }
-  return score;
+  // The other six probes of the faces the ball does not settle.
+  constexpr int kOther = kProbes - 1;
+  std::vector<Eigen::Vector3f> probes(kOther * unsure.size());
+  for (size_t i = 0; i < unsure.size(); ++i) {
+    Eigen::Vector3f all[kProbes];
+    face_probes(mesh, unsure[i], all);
+    std::copy(all, all + kOther, probes.begin() + static_cast<long>(kOther * i));
+  }
+  tree.knn_within(probes.data(), probes.size(), 1, bound, &indices, &d2, threads);
+  for (size_t i = 0; i < unsure.size(); ++i) {
+    float worst = 0;
+    for (int j = 0; j < kOther; ++j) worst = std::max(worst, d2[kOther * i + j]);
+    far[unsure[i]] = std::sqrt(static_cast<double>(worst)) > limit ? 1 : 0;
+  }
+  return far;
 }
 
 // Points bucketed in cubes of the query radius, stored cube by cube in (x, y, z) order: a radius
@@ -253,11 +254,11 @@ size_t remove_far_faces(TriangleMesh& mesh, const KdTree& data_tree, double max_
   }
   check_faces(mesh);
   if (mesh.faces.empty()) return 0;
-  const std::vector<double> score = face_scores(mesh, data_tree, max_distance, resolve_threads(threads));
+  const std::vector<uint8_t> far = far_faces(mesh, data_tree, max_distance, resolve_threads(threads));
   std::vector<std::array<int32_t, 3>> kept;
   kept.reserve(mesh.faces.size());
   for (size_t f = 0; f < mesh.faces.size(); ++f) {
-    if (score[f] <= max_distance) kept.push_back(mesh.faces[f]);
+    if (!far[f]) kept.push_back(mesh.faces[f]);
   }
   const size_t removed = mesh.faces.size() - kept.size();
   mesh.faces = std::move(kept);
@@ -282,9 +283,9 @@ TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& poi
 
   if (options.max_distance > 0 && nf > 0) {
     const KdTree tree(points);
-    const std::vector<double> score = face_scores(mesh, tree, options.max_distance, nthreads);
+    const std::vector<uint8_t> far = far_faces(mesh, tree, options.max_distance, nthreads);
     for (size_t f = 0; f < nf; ++f) {
-      if (score[f] > options.max_distance) {
+      if (far[f]) {
         reason[f] = kDistance;
         ++report.faces_removed_distance;
       }
