@@ -297,7 +297,7 @@ void list_scans(Loader* ld, const YAML::Node& list, std::vector<RawScan>* out) {
       continue;
     }
     if (!is_point_cloud_file(raw.entry.path)) {
-      ld->issues.add(file_node, "not a point cloud file (expected .ply, .xyz or .pcd): " + raw.entry.path);
+      ld->issues.add(file_node, std::string("not a point cloud file (expected ") + kScanExtensions + "): " + raw.entry.path);
       continue;
     }
     if (!ok) continue;
@@ -335,9 +335,10 @@ void directory_scans(Loader* ld, const YAML::Node& map, std::vector<RawScan>* ou
   for (const auto& e : fs::directory_iterator(dir, ec)) {
     if (!e.is_regular_file(ec)) continue;
     const std::string name = e.path().filename().string();
-    // Hidden files (".x.ply", editor backups) are left out unless the pattern names them.
+    // Hidden files (".x.ply", editor backups) are left out unless the pattern names them; so are
+    // meshes (.obj, .stl), which a scan folder may hold as references.
     const bool match =
-        pattern.empty() ? name[0] != '.' && is_point_cloud_file(name) : glob_match(pattern, name);
+        pattern.empty() ? name[0] != '.' && is_point_format_file(name) : glob_match(pattern, name);
     if (match) files.push_back(e.path());
   }
   if (ec) {
@@ -348,7 +349,7 @@ void directory_scans(Loader* ld, const YAML::Node& map, std::vector<RawScan>* ou
     return a.filename().string() < b.filename().string();
   });
   if (files.empty()) {
-    ld->issues.add(at, pattern.empty() ? "no point cloud files (.ply, .xyz, .pcd) in " + dir
+    ld->issues.add(at, pattern.empty() ? std::string("no point cloud files (") + kPointFormatExtensions + ") in " + dir
                                        : "no file in " + dir + " matches '" + pattern + "'");
     return;
   }

@@ -80,7 +80,7 @@ std::string project_template(const std::string& project_name, const std::string&
   t += "scans:\n";
   if (scan_files.empty()) {
     t += "  directory: " + yaml_scalar(scan_dir.empty() ? "." : scan_dir) + "\n";
-    t += "  # glob: \"*.ply\"  # which files (* and ?); default: every .ply, .xyz and .pcd file, by name\n";
+    t += "  # glob: \"*.ply\"  # which files (* and ?); default: every .ply .xyz .pcd .bin .las .ptx .pts file, by name\n";
   } else {
     for (const auto& f : scan_files) {
       const std::filesystem::path p(f);
@@ -144,8 +144,10 @@ std::string config_reference_markdown(const std::vector<const SectionSchema*>& s
   m += "- a mapping `{file: PATH, name: NAME, pose: POSE}`; `name` defaults to the file name without\n";
   m += "  extension and must be unique; `pose` is optional.\n\n";
   m += "or a mapping `{directory: DIR, glob: PATTERN}`: the files of DIR whose names match PATTERN\n";
-  m += "(`*` any run of characters, `?` one character; default: every `.ply`, `.xyz` and `.pcd`\n";
-  m += "file), sorted by file name. Every scan file must exist.\n\n";
+  m += "(`*` any run of characters, `?` one character; default: every point-format file, `.ply`,\n";
+  m += "`.xyz`, `.pcd`, `.bin`, `.las`, `.ptx` and `.pts`, but not the meshes `.obj` and `.stl`, which a\n";
+  m += "scan folder may hold as references: list them or name them in the glob), sorted by file name.\n";
+  m += "Every scan file must exist; `docs/io.md` describes each format.\n\n";
   m += "### Poses\n\n";
   m += "A pose maps scan points into the common (world) frame. `POSE` is either\n\n";
   m += "- `{translation: [x, y, z], quaternion: [x, y, z, w]}`, meaning what a Stanford `.conf` line\n";

@@ -4,12 +4,15 @@ add_library(s2m_core
   files.cpp
   intrinsic_frame.cpp
   kdtree.cpp
+  las.cpp
+  mesh_scan.cpp
   overlap.cpp
   pairs.cpp
   parallel.cpp
   pose_graph.cpp
   ply.cpp
   progress.cpp
+  ptx.cpp
   scan_io.cpp
   text.cpp
 )

@@ -1,4 +1,5 @@
-// PointCloud <-> files: PLY through the generic PLY table, ASCII XYZ and PCD (v0.7) parsed here.
+// PointCloud <-> files: PLY through the generic PLY table, ASCII XYZ, PCD (v0.7) and KITTI .bin
+// parsed here; LAS, PTX/PTS and OBJ/STL meshes through their own units.
 #include "pipeline/core/scan_io.h"
 
 #include <algorithm>
@@ -13,46 +14,14 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/las.h"
+#include "pipeline/core/mesh_scan.h"
+#include "pipeline/core/ptx.h"
 #include "pipeline/core/text.h"
 
 namespace s2m {
 
 namespace {
-
-
-
-
-// A whole token as a number; false when it is not one (or has trailing characters).
-template <typename T>
-bool parse_number(std::string_view s, T* out) {
-  if (!s.empty() && s.front() == '+') s.remove_prefix(1);
-  const auto r = std::from_chars(s.data(), s.data() + s.size(), *out);
-  return r.ec == std::errc() && r.ptr == s.data() + s.size();
-}
-
-// Iterates over lines (LF or CRLF), counting them from 1.
-class LineReader {
- public:
-  explicit LineReader(std::string_view buf, size_t offset = 0) : buf_(buf), pos_(offset) {}
-  bool next(std::string_view* line) {
-    if (pos_ >= buf_.size()) return false;
-    size_t eol = buf_.find('\n', pos_);
-    const size_t next = eol == std::string_view::npos ? buf_.size() : eol + 1;
-    if (eol == std::string_view::npos) eol = buf_.size();
-    *line = buf_.substr(pos_, eol - pos_);
-    if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
-    pos_ = next;
-    ++line_no_;
-    return true;
-  }
-  long line_no() const { return line_no_; }
-  size_t position() const { return pos_; }
-
- private:
-  std::string_view buf_;
-  size_t pos_;
-  long line_no_ = 0;
-};
 
 std::string vec_text(const Eigen::Vector3d& v) {
   std::string s;
@@ -244,6 +213,61 @@ std::string encode_xyz(const PointCloud& cloud) {
     out.push_back('\n');
   }
   return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// KITTI Velodyne .bin: bare little-endian float32 records x y z reflectance, sensor at the origin.
+
+PointCloud read_kitti_bin(const std::string& path) {
+  constexpr size_t kRecord = 16;
+  const std::string buf = read_text_file(path);
+  if (buf.size() % kRecord != 0) {
+    throw IoError(path, "size " + std::to_string(buf.size()) +
+                            " bytes is not a multiple of 16 (KITTI .bin records are float32 x y z intensity)");
+  }
+  const size_t n = buf.size() / kRecord;
+  PointCloud cloud;
+  cloud.points.resize(n);
+  cloud.intensity.resize(n);
+  auto load = [&](size_t at) {
+    unsigned char b[4];
+    std::memcpy(b, buf.data() + at, 4);
+    if constexpr (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__) {
+      std::swap(b[0], b[3]);
+      std::swap(b[1], b[2]);
+    }
+    float f;
+    std::memcpy(&f, b, 4);
+    return f;
+  };
+  for (size_t i = 0; i < n; ++i) {
+    for (int k = 0; k < 3; ++k) cloud.points[i][k] = load(i * kRecord + 4 * k);
+    cloud.intensity[i] = load(i * kRecord + 12);
+  }
+  cloud.sensor.origin = Eigen::Vector3d::Zero();
+  return cloud;
+}
+
+// Area-weighted vertex normals from a PLY face element, for scans delivered as meshes.
+std::vector<Eigen::Vector3f> ply_face_normals(const PlyElement& faces, const std::vector<Eigen::Vector3f>& points,
+                                              const std::string& path) {
+  const PlyProperty* list = faces.find("vertex_indices");
+  if (!list) list = faces.find("vertex_index");
+  if (!list || !list->is_list)
+    throw IoError(path, "face element has no list property vertex_indices (or vertex_index)");
+  PolygonSoup mesh;
+  mesh.vertices = points;
+  mesh.offsets = list->list_offsets;
+  mesh.indices.resize(list->values.size());
+  for (size_t k = 0; k < list->values.size(); ++k) {
+    const double v = list->values[k];
+    if (!(v >= 0 && v < static_cast<double>(points.size()))) {
+      throw IoError(path, "face refers to vertex " + std::to_string(static_cast<long long>(v)) + ", but there are " +
+                              std::to_string(points.size()) + " vertices");
+    }
+    mesh.indices[k] = static_cast<int32_t>(v);
+  }
+  return area_weighted_vertex_normals(mesh);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -619,9 +643,15 @@ void write_bytes(const std::string& path, const std::string& bytes) {
 
 }  // namespace
 
+bool is_point_format_file(const std::string& path) {
+  const std::string ext = lower_extension(path);
+  return ext == ".ply" || ext == ".xyz" || ext == ".pcd" || ext == ".bin" || ext == ".las" || ext == ".ptx" ||
+         ext == ".pts";
+}
+
 bool is_point_cloud_file(const std::string& path) {
   const std::string ext = lower_extension(path);
-  return ext == ".ply" || ext == ".xyz" || ext == ".pcd";
+  return is_point_format_file(path) || ext == ".obj" || ext == ".stl";
 }
 
 PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
@@ -662,11 +692,15 @@ PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
     }
   }
   const PlyProperty* s = scalar(*v, "intensity", path);
+  if (!s) s = scalar(*v, "scalar_intensity", path);  // CloudCompare's name for a scalar field "intensity"
   if (!s) s = scalar(*v, "confidence", path);
   if (s) {
     cloud.intensity.resize(n);
     for (size_t i = 0; i < n; ++i) cloud.intensity[i] = static_cast<float>(s->values[i]);
   }
+  // A mesh's winding gives its vertices a reference orientation, unless the file has normals.
+  const PlyElement* faces = ply.find("face");
+  if (faces && faces->count > 0 && !nx) cloud.normals = ply_face_normals(*faces, cloud.points, path);
   if (const PlyElement* cells = ply.find("range_grid")) cloud.grid = grid_from_ply(ply, *cells, n, path);
   std::vector<double> vals;
   if (obj_info_values(ply, "sensor_origin", 3, &vals, path))
@@ -741,7 +775,17 @@ PointCloud read_point_cloud(const std::string& path) {
   if (ext == ".ply") return cloud_from_ply(read_ply(path), path);
   if (ext == ".xyz") return read_xyz(path);
   if (ext == ".pcd") return read_pcd(path);
-  throw IoError(path, "unsupported point cloud format '" + ext + "' (expected .ply, .xyz or .pcd)");
+  if (ext == ".bin") return read_kitti_bin(path);
+  if (ext == ".las") return read_las(path);
+  if (ext == ".ptx") return read_ptx(path);
+  if (ext == ".pts") return read_pts(path);
+  if (ext == ".obj") return cloud_from_polygons(read_obj_polygons(path));
+  if (ext == ".stl") return cloud_from_polygons(read_stl_polygons(path));
+  if (ext == ".laz") {
+    throw IoError(path, "LAZ (compressed LAS) is not supported: decompress it to .las first (laszip -i IN.laz -o "
+                        "OUT.las, or pdal translate IN.laz OUT.las)");
+  }
+  throw IoError(path, "unsupported point cloud format '" + ext + "' (expected " + std::string(kScanExtensions) + ")");
 }
 
 void write_point_cloud(const std::string& path, const PointCloud& cloud, PlyFormat ply_format) {

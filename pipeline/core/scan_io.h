@@ -1,6 +1,6 @@
 // Reading and writing scans as PointClouds, whatever the file format: PLY (incl. Stanford range
-// grids), ASCII XYZ (x y z [nx ny nz]) and PCD (ascii and binary). The format comes from the
-// file extension.
+// grids and meshes), ASCII XYZ (x y z [nx ny nz]), PCD (ascii and binary), KITTI .bin, LAS, PTX,
+// PTS, OBJ and STL. The format comes from the file extension; docs/io.md describes each.
 #pragma once
 
 #include <string>
@@ -10,14 +10,25 @@
 
 namespace s2m {
 
-// True for the extensions read_point_cloud understands (.ply .xyz .pcd, case-insensitive).
-bool is_point_cloud_file(const std::string& path);
+// Every extension read_point_cloud reads, for messages.
+inline constexpr const char* kScanExtensions = ".ply, .xyz, .pcd, .bin, .las, .ptx, .pts, .obj or .stl";
+// The point formats alone: what a scan directory takes by default (a folder may also hold
+// reference meshes, so .obj and .stl must be named to be taken).
+inline constexpr const char* kPointFormatExtensions = ".ply, .xyz, .pcd, .bin, .las, .ptx, .pts";
 
-// Throws IoError naming the file and what is wrong. Points with NaN/Inf coordinates are kept
-// as read: dropping them (with a count) is the preprocess stage's job, so a reader never hides data.
+// True for the extensions read_point_cloud reads (kScanExtensions, case-insensitive).
+bool is_point_cloud_file(const std::string& path);
+// True for the point formats (kPointFormatExtensions): is_point_cloud_file less .obj and .stl.
+bool is_point_format_file(const std::string& path);
+
+// Throws IoError naming the file and what is wrong. Points are kept as read (NaN/Inf coordinates,
+// LiDAR no-returns at exactly (0,0,0)): dropping them with a count is the preprocess stage's job,
+// so a reader never hides data. Meshes (.obj, .stl, PLY with faces) give their vertices, with
+// area-weighted face normals as reference normals.
 PointCloud read_point_cloud(const std::string& path);
 
-// PLY <-> PointCloud. Vertex properties x y z, nx ny nz, red green blue, intensity/confidence;
+// PLY <-> PointCloud. Vertex properties x y z, nx ny nz, red green blue, intensity (else
+// scalar_intensity, else confidence); element face (normals from it when there is no nx ny nz);
 // element range_grid with obj_info num_cols/num_rows; obj_info sensor_origin / view_direction.
 PointCloud cloud_from_ply(const PlyData& ply, const std::string& path_for_errors);
 PlyData cloud_to_ply(const PointCloud& cloud);

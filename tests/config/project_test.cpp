@@ -265,7 +265,7 @@ TEST(Project, ScanEntryProblemsAreAllReported) {
   EXPECT_TRUE(has_issue(issues, file + ":3:5: unknown key 'fiel' in scans[0] (did you mean 'file'?)"));
   EXPECT_TRUE(has_issue(issues, file + ":3:5: scans[0]: missing 'file'"));
   EXPECT_TRUE(has_issue(
-      issues, file + ":4:5: not a point cloud file (expected .ply, .xyz or .pcd): " + dir + "/notes.txt"));
+      issues, file + ":4:5: not a point cloud file (expected .ply, .xyz, .pcd, .bin, .las, .ptx, .pts, .obj or .stl): " + dir + "/notes.txt"));
   EXPECT_TRUE(
       has_issue(issues, file + ":5:5: scans[2]: expected a file path or {file, name, pose}, got a list"));
   EXPECT_TRUE(has_issue(issues, file + ":7:12: unknown key 'rotation' in scans[3].pose"));

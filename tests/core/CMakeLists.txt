@@ -1,6 +1,9 @@
 # tests for core
 s2m_add_test(core_ply_test SOURCES ply_test.cpp LIBS s2m_core)
 s2m_add_test(core_scan_io_test SOURCES scan_io_test.cpp LIBS s2m_core)
+s2m_add_test(core_las_test SOURCES las_test.cpp LIBS s2m_core)
+s2m_add_test(core_ptx_test SOURCES ptx_test.cpp LIBS s2m_core)
+s2m_add_test(core_mesh_scan_test SOURCES mesh_scan_test.cpp LIBS s2m_core)
 s2m_add_test(core_conf_test SOURCES conf_test.cpp LIBS s2m_core)
 s2m_add_test(core_files_test SOURCES files_test.cpp LIBS s2m_core)
 s2m_add_test(core_kdtree_test SOURCES kdtree_test.cpp LIBS s2m_core)
