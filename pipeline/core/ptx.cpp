@@ -76,7 +76,7 @@ struct PtxHeader {
 };
 
 // Reads one scan header; false when the file ends before it starts.
-bool read_ptx_header(LineReader* lines, const std::string& path, size_t bytes_left, PtxHeader* h) {
+bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
   std::vector<std::string_view> w;
   size_t dims[2] = {0, 0};
   for (int i = 0; i < 2; ++i) {
@@ -98,12 +98,10 @@ bool read_ptx_header(LineReader* lines, const std::string& path, size_t bytes_le
     throw IoError(path, "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
                             " rows is too large", lines->line_no());
   }
-  // Every cell has a line, so the file must hold at least that many bytes; the grid is int32-indexed.
-  const size_t limit = std::min<size_t>(bytes_left / kMinPointLineBytes, std::numeric_limits<int32_t>::max());
-  if (h->rows != 0 && h->cols > limit / h->rows) {
+  // The grid is int32-indexed.
+  if (h->rows != 0 && h->cols > static_cast<size_t>(std::numeric_limits<int32_t>::max()) / h->rows) {
     throw IoError(path, "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
-                            " rows cannot fit in the " + std::to_string(bytes_left) + " bytes left",
-                  lines->line_no());
+                            " rows is too large", lines->line_no());
   }
   static const char* const kWhat[4] = {"the scanner position", "the scanner X axis", "the scanner Y axis",
                                        "the scanner Z axis"};
@@ -143,11 +141,13 @@ PointCloud read_ptx(const std::string& path) {
   if (buf.empty()) throw IoError(path, "empty file");
   LineReader lines(buf);
   PtxHeader h;
-  if (!read_ptx_header(&lines, path, buf.size(), &h)) throw IoError(path, "no PTX header (only blank lines)");
+  if (!read_ptx_header(&lines, path, &h)) throw IoError(path, "no PTX header (only blank lines)");
   const size_t n = h.cols * h.rows;
   PointCloud cloud;
-  cloud.points.resize(n);
-  cloud.intensity.resize(n);
+  // Reserve no more than the bytes left can hold: a corrupt header must not allocate gigabytes.
+  const size_t fits = (buf.size() - std::min(buf.size(), lines.position())) / kMinPointLineBytes;
+  cloud.points.reserve(std::min(n, fits));
+  cloud.intensity.reserve(std::min(n, fits));
   ColourCollector colours;
   std::vector<std::string_view> w;
   size_t columns = 0;
@@ -166,22 +166,20 @@ PointCloud read_ptx(const std::string& path) {
       }
       columns = w.size();
       first_line = ln;
-      if (columns == 7) colours.reserve(n);
+      if (columns == 7) colours.reserve(std::min(n, fits));
     } else if (w.size() != columns) {
       throw IoError(path, "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
                               " has " + std::to_string(columns), ln);
     }
     double v[7];
     parse_numbers(w, v, path, ln);
-    if (v[0] == 0 && v[1] == 0 && v[2] == 0) {
-      cloud.points[i].setZero();  // no return: left where preprocess recognises it, not moved to the scanner
-    } else {
-      for (int k = 0; k < 3; ++k) {
-        const double p = v[0] * h.m[0][k] + v[1] * h.m[1][k] + v[2] * h.m[2][k] + h.m[3][k];
-        cloud.points[i][k] = static_cast<float>(p);
-      }
+    Eigen::Vector3f q = Eigen::Vector3f::Zero();  // a no-return stays where preprocess recognises it
+    if (v[0] != 0 || v[1] != 0 || v[2] != 0) {
+      for (int k = 0; k < 3; ++k)
+        q[k] = static_cast<float>(v[0] * h.m[0][k] + v[1] * h.m[1][k] + v[2] * h.m[2][k] + h.m[3][k]);
     }
-    cloud.intensity[i] = static_cast<float>(v[3]);
+    cloud.points.push_back(q);
+    cloud.intensity.push_back(static_cast<float>(v[3]));
     if (columns == 7) {
       for (int k = 4; k < 7; ++k) {
         if (const std::string bad = colours.add(v[k]); !bad.empty()) throw IoError(path, bad, ln);
@@ -192,7 +190,7 @@ PointCloud read_ptx(const std::string& path) {
   // A further scan would need its own origin (and grid): refuse rather than merge them wrongly.
   size_t scans = 1;
   PtxHeader next;
-  while (read_ptx_header(&lines, path, buf.size() - std::min(buf.size(), lines.position()), &next)) {
+  while (read_ptx_header(&lines, path, &next)) {
     ++scans;
     for (size_t i = 0, m = next.cols * next.rows; i < m; ++i) {
       if (!next_words(&lines, &w))
@@ -239,15 +237,12 @@ PointCloud read_pts(const std::string& path) {
       }
       if (!counted && !cloud.empty())
         throw IoError(path, "count line after points that had none", ln);
-      const size_t left = buf.size() - std::min(buf.size(), lines.position());
-      if (c > left / kMinPointLineBytes) {
-        throw IoError(path, "count " + std::to_string(c) + " cannot fit in the " + std::to_string(left) +
-                                " bytes left", ln);
-      }
       counted = true;
-      owed = announced = static_cast<size_t>(c);
+      owed = announced = static_cast<size_t>(std::min<unsigned long long>(c, std::numeric_limits<size_t>::max()));
       count_line = ln;
-      cloud.points.reserve(cloud.points.size() + owed);
+      // Reserve no more than the bytes left can hold: a corrupt count must not allocate gigabytes.
+      const size_t left = buf.size() - std::min(buf.size(), lines.position());
+      cloud.points.reserve(cloud.points.size() + std::min(owed, left / kMinPointLineBytes));
       continue;
     }
     if (counted && owed == 0) {

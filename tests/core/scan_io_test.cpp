@@ -1,5 +1,6 @@
-// Tests of PointCloud file I/O: PLY mapping (range grids, sensor info), ASCII XYZ and PCD, against
-// hand-written files with known values, round trips, and the real bunny scan.
+// Tests of PointCloud file I/O: PLY mapping (range grids, sensor info, intensity names), ASCII XYZ,
+// PCD and KITTI .bin, against hand-written files with known values, round trips, and the real
+// bunny and lidar-pair scans. LAS, PTX/PTS and meshes have their own tests.
 #include "pipeline/core/scan_io.h"
 
 #include <gtest/gtest.h>
@@ -218,12 +219,88 @@ TEST(ScanIo, FormatByExtension) {
   EXPECT_TRUE(is_point_cloud_file("SCAN.PLY"));
   EXPECT_TRUE(is_point_cloud_file("x.Xyz"));
   EXPECT_TRUE(is_point_cloud_file("x.pcd"));
-  EXPECT_FALSE(is_point_cloud_file("x.obj"));
   EXPECT_FALSE(is_point_cloud_file("ply"));
   EXPECT_FALSE(is_point_cloud_file("x.ply.bak"));
+  // Every new reader's extension, and the point formats a scan folder takes by default.
+  for (const char* f : {"k.bin", "l.LAS", "s.ptx", "t.pts"}) {
+    EXPECT_TRUE(is_point_cloud_file(f)) << f;
+    EXPECT_TRUE(is_point_format_file(f)) << f;
+  }
+  for (const char* f : {"m.obj", "m.STL"}) {
+    EXPECT_TRUE(is_point_cloud_file(f)) << f;
+    EXPECT_FALSE(is_point_format_file(f)) << f;  // a folder's reference meshes are not scans by default
+  }
+  EXPECT_TRUE(is_point_format_file("a.ply"));
+  EXPECT_FALSE(is_point_cloud_file("c.laz"));
+  EXPECT_FALSE(is_point_cloud_file("x.off"));
   const std::string dir = test::scratch_dir("scan_io_ext");
-  write_file(dir + "/x.obj", "v 1 2 3\n");
-  expect_read_error(dir + "/x.obj", "unsupported point cloud format '.obj'");
+  write_file(dir + "/x.off", "OFF\n");
+  expect_read_error(dir + "/x.off", "unsupported point cloud format '.off' (expected .ply, .xyz, .pcd, .bin");
+}
+
+TEST(ScanIo, PlyScalarIntensityAndPriority) {
+  const std::string dir = test::scratch_dir("scan_io_scalar_intensity");
+  const std::string header = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                             "property float z\n";
+  write_file(dir + "/cc.ply", header + "property float scalar_intensity\nend_header\n0 0 0 70\n1 2 3 187\n");
+  const PointCloud c = read_point_cloud(dir + "/cc.ply");
+  EXPECT_EQ(c.intensity, (std::vector<float>{70.0f, 187.0f}));
+  // intensity, then scalar_intensity, then confidence.
+  write_file(dir + "/both.ply", header +
+                                    "property float confidence\nproperty float scalar_intensity\n"
+                                    "property float intensity\nend_header\n0 0 0 1 2 3\n1 2 3 4 5 6\n");
+  EXPECT_EQ(read_point_cloud(dir + "/both.ply").intensity, (std::vector<float>{3.0f, 6.0f}));
+  write_file(dir + "/two.ply", header +
+                                   "property float confidence\nproperty float scalar_intensity\nend_header\n"
+                                   "0 0 0 1 2\n1 2 3 4 5\n");
+  EXPECT_EQ(read_point_cloud(dir + "/two.ply").intensity, (std::vector<float>{2.0f, 5.0f}));
+  // Written back (as a preprocess output is), the intensity is kept under its standard name.
+  write_point_cloud(dir + "/out.ply", c);
+  const PlyData out = read_ply(dir + "/out.ply");
+  ASSERT_NE(out.find("vertex"), nullptr);
+  EXPECT_NE(out.find("vertex")->find("intensity"), nullptr);
+  EXPECT_EQ(read_point_cloud(dir + "/out.ply").intensity, c.intensity);
+}
+
+// --- KITTI .bin -------------------------------------------------------------------------------
+
+TEST(ScanIoKitti, RecordsAndSensorAtOrigin) {
+  const std::string dir = test::scratch_dir("scan_io_kitti");
+  const float records[3][4] = {{1.5f, -2.25f, 0.125f, 0.5f}, {0, 0, 0, 0}, {-40.0f, 12.0f, -1.75f, 0.99f}};
+  write_file(dir + "/000000.bin", std::string(reinterpret_cast<const char*>(records), sizeof(records)));
+  const PointCloud c = read_point_cloud(dir + "/000000.bin");
+  ASSERT_EQ(c.size(), 3u);
+  EXPECT_EQ(c.points[0], Eigen::Vector3f(1.5f, -2.25f, 0.125f));
+  EXPECT_EQ(c.points[1], Eigen::Vector3f(0, 0, 0));  // a no-return is kept for preprocess to count
+  EXPECT_EQ(c.points[2], Eigen::Vector3f(-40.0f, 12.0f, -1.75f));
+  EXPECT_EQ(c.intensity, (std::vector<float>{0.5f, 0.0f, 0.99f}));
+  ASSERT_TRUE(c.sensor.origin.has_value());
+  EXPECT_EQ(*c.sensor.origin, Eigen::Vector3d::Zero());
+  EXPECT_FALSE(c.grid.has_value());
+  write_file(dir + "/empty.bin", "");
+  EXPECT_EQ(read_point_cloud(dir + "/empty.bin").size(), 0u);
+  write_file(dir + "/odd.bin", std::string(reinterpret_cast<const char*>(records), 47));
+  expect_read_error(dir + "/odd.bin", "size 47 bytes is not a multiple of 16");
+  expect_read_error(dir + "/missing.bin", "missing.bin");
+}
+
+// --- Real data ---------------------------------------------------------------------------------
+
+TEST(ScanIoLidarPair, SourceLoadsWithIntensity) {
+  const std::string data = test::datasets_dir();
+  const std::string path = data + "/lidar-pair/source.ply";
+  if (data.empty() || !file_exists(path)) GTEST_SKIP() << "lidar-pair data not found";
+  const PointCloud c = read_point_cloud(path);
+  EXPECT_EQ(c.size(), 69792u);
+  ASSERT_EQ(c.intensity.size(), 69792u);
+  // Values measured with an independent reader of the same file: 5,107 no-returns at exactly
+  // (0,0,0), intensity 0..187, the first three 70, 18, 71.
+  EXPECT_EQ(std::count(c.points.begin(), c.points.end(), Eigen::Vector3f::Zero()), 5107);
+  EXPECT_EQ(*std::min_element(c.intensity.begin(), c.intensity.end()), 0.0f);
+  EXPECT_EQ(*std::max_element(c.intensity.begin(), c.intensity.end()), 187.0f);
+  EXPECT_EQ(c.intensity[0], 70.0f);
+  EXPECT_EQ(c.intensity[1], 18.0f);
+  EXPECT_EQ(c.intensity[2], 71.0f);
 }
 
 // --- XYZ ------------------------------------------------------------------------------------
