@@ -297,7 +297,8 @@ void list_scans(Loader* ld, const YAML::Node& list, std::vector<RawScan>* out) {
       continue;
     }
     if (!is_point_cloud_file(raw.entry.path)) {
-      ld->issues.add(file_node, std::string("not a point cloud file (expected ") + kScanExtensions + "): " + raw.entry.path);
+      ld->issues.add(file_node, std::string("not a point cloud file (expected ") + kScanExtensions +
+                                    "): " + raw.entry.path);
       continue;
     }
     if (!ok) continue;
@@ -349,8 +350,9 @@ void directory_scans(Loader* ld, const YAML::Node& map, std::vector<RawScan>* ou
     return a.filename().string() < b.filename().string();
   });
   if (files.empty()) {
-    ld->issues.add(at, pattern.empty() ? std::string("no point cloud files (") + kPointFormatExtensions + ") in " + dir
-                                       : "no file in " + dir + " matches '" + pattern + "'");
+    ld->issues.add(at, pattern.empty()
+                           ? std::string("no point cloud files (") + kPointFormatExtensions + ") in " + dir
+                           : "no file in " + dir + " matches '" + pattern + "'");
     return;
   }
   for (const auto& f : files) {

@@ -80,7 +80,8 @@ std::string project_template(const std::string& project_name, const std::string&
   t += "scans:\n";
   if (scan_files.empty()) {
     t += "  directory: " + yaml_scalar(scan_dir.empty() ? "." : scan_dir) + "\n";
-    t += "  # glob: \"*.ply\"  # which files (* and ?); default: every .ply .xyz .pcd .bin .las .ptx .pts file, by name\n";
+    t += "  # glob: \"*.ply\"  # which files (* and ?); default: every .ply .xyz .pcd .bin .las .ptx .pts "
+         "file, by name\n";
   } else {
     for (const auto& f : scan_files) {
       const std::filesystem::path p(f);

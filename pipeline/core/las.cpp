@@ -40,18 +40,30 @@ struct PointLayout {
 // Formats 0-5 are the legacy layout (20 core bytes), 6-10 the 1.4 layout (30 core bytes).
 PointLayout layout_of(int format) {
   switch (format) {
-    case 0: return {20, -1};
-    case 1: return {28, -1};
-    case 2: return {26, 20};
-    case 3: return {34, 28};
-    case 4: return {57, -1};
-    case 5: return {63, 28};
-    case 6: return {30, -1};
-    case 7: return {36, 30};
-    case 8: return {38, 30};
-    case 9: return {59, -1};
-    case 10: return {67, 30};
-    default: return {0, -1};
+    case 0:
+      return {20, -1};
+    case 1:
+      return {28, -1};
+    case 2:
+      return {26, 20};
+    case 3:
+      return {34, 28};
+    case 4:
+      return {57, -1};
+    case 5:
+      return {63, 28};
+    case 6:
+      return {30, -1};
+    case 7:
+      return {36, 30};
+    case 8:
+      return {38, 30};
+    case 9:
+      return {59, -1};
+    case 10:
+      return {67, 30};
+    default:
+      return {0, -1};
   }
 }
 
@@ -73,7 +85,8 @@ PointCloud read_las(const std::string& path) {
     throw IoError(path, "truncated LAS header: " + std::to_string(size) + " bytes, expected at least 227");
   const int major = data[24], minor = data[25];
   const std::string version = std::to_string(major) + "." + std::to_string(minor);
-  if (major != 1 || minor > 4) throw IoError(path, "unsupported LAS version " + version + " (expected 1.0 to 1.4)");
+  if (major != 1 || minor > 4)
+    throw IoError(path, "unsupported LAS version " + version + " (expected 1.0 to 1.4)");
   const size_t header_size = le<uint16_t>(data + 94);
   const size_t need = minor <= 2 ? kHeaderSize12 : minor == 3 ? kHeaderSize13 : kHeaderSize14;
   if (header_size < need) {
@@ -95,7 +108,8 @@ PointCloud read_las(const std::string& path) {
   const size_t record_length = le<uint16_t>(data + 105);
   const PointLayout layout = layout_of(format);
   if (layout.min_length == 0)
-    throw IoError(path, "unsupported LAS point data record format " + std::to_string(format) + " (expected 0 to 10)");
+    throw IoError(
+        path, "unsupported LAS point data record format " + std::to_string(format) + " (expected 0 to 10)");
   if (record_length < layout.min_length) {
     throw IoError(path, "point data record length " + std::to_string(record_length) + " is below the " +
                             std::to_string(layout.min_length) + " bytes of format " + std::to_string(format));
@@ -111,18 +125,21 @@ PointCloud read_las(const std::string& path) {
   for (int k = 0; k < 3; ++k) {
     if (!std::isfinite(scale[k]) || scale[k] == 0 || !std::isfinite(offset[k])) {
       throw IoError(path, std::string("bad LAS ") + "XYZ"[k] + " scale " + std::to_string(scale[k]) +
-                              " or offset " + std::to_string(offset[k]) + " (expected finite, scale non-zero)");
+                              " or offset " + std::to_string(offset[k]) +
+                              " (expected finite, scale non-zero)");
     }
   }
   if (point_offset < header_size || point_offset > size) {
-    throw IoError(path, "offset to point data " + std::to_string(point_offset) + " is outside the file (header " +
-                            std::to_string(header_size) + " bytes, file " + std::to_string(size) + " bytes)");
+    throw IoError(path, "offset to point data " + std::to_string(point_offset) +
+                            " is outside the file (header " + std::to_string(header_size) + " bytes, file " +
+                            std::to_string(size) + " bytes)");
   }
   // Divide rather than multiply: a corrupt count must not overflow into a plausible size.
   if (count > (size - point_offset) / record_length) {
-    throw IoError(path, "truncated LAS point data: the header declares " + std::to_string(count) + " points of " +
-                            std::to_string(record_length) + " bytes from byte " + std::to_string(point_offset) +
-                            ", the file has " + std::to_string(size) + " bytes");
+    throw IoError(path, "truncated LAS point data: the header declares " + std::to_string(count) +
+                            " points of " + std::to_string(record_length) + " bytes from byte " +
+                            std::to_string(point_offset) + ", the file has " + std::to_string(size) +
+                            " bytes");
   }
   const size_t n = static_cast<size_t>(count);
   PointCloud cloud;
@@ -138,7 +155,8 @@ PointCloud read_las(const std::string& path) {
     }
     cloud.intensity[i] = static_cast<float>(le<uint16_t>(p + 12));
     if (layout.rgb_offset >= 0) {
-      for (int k = 0; k < 3; ++k) sixteen_bit = sixteen_bit || le<uint16_t>(p + layout.rgb_offset + 2 * k) > 255;
+      for (int k = 0; k < 3; ++k)
+        sixteen_bit = sixteen_bit || le<uint16_t>(p + layout.rgb_offset + 2 * k) > 255;
     }
   }
   if (layout.rgb_offset >= 0) {

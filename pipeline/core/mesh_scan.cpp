@@ -109,7 +109,8 @@ PolygonSoup read_ascii_stl(const std::string& path, const std::string& buf) {
       facet_line = ln;
     } else if (w[0] == "vertex") {
       if (!in_facet) throw IoError(path, "vertex outside a facet", ln);
-      if (corners_seen == 3) throw IoError(path, "facet with more than 3 vertices (STL facets are triangles)", ln);
+      if (corners_seen == 3)
+        throw IoError(path, "facet with more than 3 vertices (STL facets are triangles)", ln);
       if (w.size() != 4) throw IoError(path, "expected \"vertex x y z\"", ln);
       for (int k = 0; k < 3; ++k) {
         if (!parse_number(w[k + 1], &corners[corners_seen][k]))
@@ -119,8 +120,10 @@ PolygonSoup read_ascii_stl(const std::string& path, const std::string& buf) {
     } else if (w[0] == "endfacet") {
       if (!in_facet) throw IoError(path, "endfacet without facet", ln);
       if (corners_seen != 3) {
-        throw IoError(path, "facet starting on line " + std::to_string(facet_line) + " has " +
-                                std::to_string(corners_seen) + " vertices (expected 3)", ln);
+        throw IoError(path,
+                      "facet starting on line " + std::to_string(facet_line) + " has " +
+                          std::to_string(corners_seen) + " vertices (expected 3)",
+                      ln);
       }
       welder.add_triangle(corners);
       in_facet = false;
@@ -128,7 +131,9 @@ PolygonSoup read_ascii_stl(const std::string& path, const std::string& buf) {
       throw IoError(path, "unexpected '" + std::string(w[0]) + "' in ASCII STL", ln);
     }
   }
-  if (in_facet) throw IoError(path, "truncated ASCII STL: facet starting on line " + std::to_string(facet_line) + " has no endfacet");
+  if (in_facet)
+    throw IoError(path, "truncated ASCII STL: facet starting on line " + std::to_string(facet_line) +
+                            " has no endfacet");
   return mesh;
 }
 
@@ -173,18 +178,23 @@ PolygonSoup read_obj_polygons(const std::string& path) {
     const long ln = lines.line_no();
     if (w[0] == "v") {
       if (w.size() < 4 || w.size() > 8) {
-        throw IoError(path, "expected \"v x y z [w]\" (or with r g b), found " + std::to_string(w.size() - 1) +
-                                " numbers", ln);
+        throw IoError(
+            path,
+            "expected \"v x y z [w]\" (or with r g b), found " + std::to_string(w.size() - 1) + " numbers",
+            ln);
       }
       Eigen::Vector3f v;
       for (int k = 0; k < 3; ++k) {
-        if (!parse_number(w[k + 1], &v[k])) throw IoError(path, "bad number '" + std::string(w[k + 1]) + "'", ln);
+        if (!parse_number(w[k + 1], &v[k]))
+          throw IoError(path, "bad number '" + std::string(w[k + 1]) + "'", ln);
       }
       if (mesh.vertices.size() >= static_cast<size_t>(std::numeric_limits<int32_t>::max()))
         throw IoError(path, "too many vertices", ln);
       mesh.vertices.push_back(v);
     } else if (w[0] == "f") {
-      if (w.size() < 4) throw IoError(path, "face with " + std::to_string(w.size() - 1) + " vertices (expected 3 or more)", ln);
+      if (w.size() < 4)
+        throw IoError(path, "face with " + std::to_string(w.size() - 1) + " vertices (expected 3 or more)",
+                      ln);
       for (size_t i = 1; i < w.size(); ++i) {
         const std::string_view ref = w[i].substr(0, w[i].find('/'));
         long long r = 0;
@@ -193,8 +203,10 @@ PolygonSoup read_obj_polygons(const std::string& path) {
         const long long count = static_cast<long long>(mesh.vertices.size());
         if (r < 0) {
           if (-r > count) {
-            throw IoError(path, "face vertex " + std::to_string(r) + " reaches before the first vertex (" +
-                                    std::to_string(count) + " so far)", ln);
+            throw IoError(path,
+                          "face vertex " + std::to_string(r) + " reaches before the first vertex (" +
+                              std::to_string(count) + " so far)",
+                          ln);
           }
           r = count + r + 1;
         } else if (r > std::numeric_limits<int32_t>::max()) {
@@ -206,14 +218,17 @@ PolygonSoup read_obj_polygons(const std::string& path) {
         }
         mesh.indices.push_back(static_cast<int32_t>(r - 1));
       }
-      if (mesh.indices.size() > std::numeric_limits<uint32_t>::max()) throw IoError(path, "too many face vertices", ln);
+      if (mesh.indices.size() > std::numeric_limits<uint32_t>::max())
+        throw IoError(path, "too many face vertices", ln);
       mesh.offsets.push_back(static_cast<uint32_t>(mesh.indices.size()));
     }
     // vn, vt, vp, g, o, s, l, p, usemtl, mtllib, ...: nothing a scan's points need.
   }
   if (max_ref > static_cast<int64_t>(mesh.vertices.size())) {
-    throw IoError(path, "face vertex " + std::to_string(max_ref) + " out of range (the file has " +
-                            std::to_string(mesh.vertices.size()) + " vertices)", max_ref_line);
+    throw IoError(path,
+                  "face vertex " + std::to_string(max_ref) + " out of range (the file has " +
+                      std::to_string(mesh.vertices.size()) + " vertices)",
+                  max_ref_line);
   }
   return mesh;
 }
@@ -236,8 +251,8 @@ PolygonSoup read_stl_polygons(const std::string& path) {
   uint32_t n = 0;
   std::memcpy(&n, buf.data() + 80, 4);
   throw IoError(path, "binary STL header declares " + std::to_string(n) + " triangles (" +
-                          std::to_string(84 + 50ull * n) + " bytes), the file has " + std::to_string(buf.size()) +
-                          " bytes");
+                          std::to_string(84 + 50ull * n) + " bytes), the file has " +
+                          std::to_string(buf.size()) + " bytes");
 }
 
 PointCloud cloud_from_polygons(const PolygonSoup& mesh) {

@@ -86,8 +86,10 @@ bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
     }
     unsigned long long v = 0;
     if (w.size() != 1 || !parse_number(w[0], &v)) {
-      throw IoError(path, std::string("expected the number of ") + (i == 0 ? "columns" : "rows") +
-                              " (one non-negative integer)", lines->line_no());
+      throw IoError(path,
+                    std::string("expected the number of ") + (i == 0 ? "columns" : "rows") +
+                        " (one non-negative integer)",
+                    lines->line_no());
     }
     dims[i] = static_cast<size_t>(std::min<unsigned long long>(v, std::numeric_limits<size_t>::max()));
   }
@@ -95,13 +97,17 @@ bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
   h->rows = dims[1];
   if (h->cols > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
       h->rows > static_cast<size_t>(std::numeric_limits<int32_t>::max())) {
-    throw IoError(path, "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
-                            " rows is too large", lines->line_no());
+    throw IoError(path,
+                  "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
+                      " rows is too large",
+                  lines->line_no());
   }
   // The grid is int32-indexed.
   if (h->rows != 0 && h->cols > static_cast<size_t>(std::numeric_limits<int32_t>::max()) / h->rows) {
-    throw IoError(path, "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
-                            " rows is too large", lines->line_no());
+    throw IoError(path,
+                  "PTX scan of " + std::to_string(h->cols) + " columns x " + std::to_string(h->rows) +
+                      " rows is too large",
+                  lines->line_no());
   }
   static const char* const kWhat[4] = {"the scanner position", "the scanner X axis", "the scanner Y axis",
                                        "the scanner Z axis"};
@@ -109,7 +115,8 @@ bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
     if (!next_words(lines, &w))
       throw IoError(path, std::string("truncated PTX header: expected ") + kWhat[i], lines->line_no());
     if (w.size() != 3)
-      throw IoError(path, std::string("expected 3 numbers for ") + kWhat[i] + ", found " + std::to_string(w.size()),
+      throw IoError(path,
+                    std::string("expected 3 numbers for ") + kWhat[i] + ", found " + std::to_string(w.size()),
                     lines->line_no());
     double v[3];
     parse_numbers(w, v, path, lines->line_no());
@@ -119,8 +126,10 @@ bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
       throw IoError(path, "truncated PTX header: expected transform row " + std::to_string(i + 1),
                     lines->line_no());
     if (w.size() != 4) {
-      throw IoError(path, "expected 4 numbers for transform row " + std::to_string(i + 1) + ", found " +
-                              std::to_string(w.size()), lines->line_no());
+      throw IoError(path,
+                    "expected 4 numbers for transform row " + std::to_string(i + 1) + ", found " +
+                        std::to_string(w.size()),
+                    lines->line_no());
     }
     parse_numbers(w, h->m[i], path, lines->line_no());
     // Row vectors: the last column is 0 0 0 1. Anything else is a transposed (column-vector) matrix.
@@ -155,21 +164,25 @@ PointCloud read_ptx(const std::string& path) {
   for (size_t i = 0; i < n; ++i) {
     if (!next_words(&lines, &w)) {
       throw IoError(path, "truncated PTX data: " + std::to_string(i) + " of " + std::to_string(n) +
-                              " point lines (" + std::to_string(h.cols) + " columns x " + std::to_string(h.rows) +
-                              " rows)");
+                              " point lines (" + std::to_string(h.cols) + " columns x " +
+                              std::to_string(h.rows) + " rows)");
     }
     const long ln = lines.line_no();
     if (columns == 0) {
       if (w.size() != 4 && w.size() != 7) {
-        throw IoError(path, "expected 4 (x y z intensity) or 7 (x y z intensity r g b) numbers, found " +
-                                std::to_string(w.size()), ln);
+        throw IoError(path,
+                      "expected 4 (x y z intensity) or 7 (x y z intensity r g b) numbers, found " +
+                          std::to_string(w.size()),
+                      ln);
       }
       columns = w.size();
       first_line = ln;
       if (columns == 7) colours.reserve(std::min(n, fits));
     } else if (w.size() != columns) {
-      throw IoError(path, "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
-                              " has " + std::to_string(columns), ln);
+      throw IoError(path,
+                    "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
+                        " has " + std::to_string(columns),
+                    ln);
     }
     double v[7];
     parse_numbers(w, v, path, ln);
@@ -194,12 +207,14 @@ PointCloud read_ptx(const std::string& path) {
     ++scans;
     for (size_t i = 0, m = next.cols * next.rows; i < m; ++i) {
       if (!next_words(&lines, &w))
-        throw IoError(path, "holds " + std::to_string(scans) + " scans (the last one truncated); split it into one file per scan");
+        throw IoError(path, "holds " + std::to_string(scans) +
+                                " scans (the last one truncated); split it into one file per scan");
     }
   }
   if (scans > 1) {
-    throw IoError(path, "holds " + std::to_string(scans) +
-                            " scans; split it into one file per scan (each scan needs its own scanner position)");
+    throw IoError(path,
+                  "holds " + std::to_string(scans) +
+                      " scans; split it into one file per scan (each scan needs its own scanner position)");
   }
   RangeGrid grid;
   grid.rows = static_cast<int>(h.rows);
@@ -231,14 +246,16 @@ PointCloud read_pts(const std::string& path) {
       if (!parse_number(w[0], &c))
         throw IoError(path, "expected a point count (one non-negative integer) or a point line", ln);
       if (counted && owed > 0) {
-        throw IoError(path, "count line, but line " + std::to_string(count_line) + " announced " +
-                                std::to_string(announced) + " points and only " + std::to_string(announced - owed) +
-                                " came", ln);
+        throw IoError(path,
+                      "count line, but line " + std::to_string(count_line) + " announced " +
+                          std::to_string(announced) + " points and only " + std::to_string(announced - owed) +
+                          " came",
+                      ln);
       }
-      if (!counted && !cloud.empty())
-        throw IoError(path, "count line after points that had none", ln);
+      if (!counted && !cloud.empty()) throw IoError(path, "count line after points that had none", ln);
       counted = true;
-      owed = announced = static_cast<size_t>(std::min<unsigned long long>(c, std::numeric_limits<size_t>::max()));
+      owed = announced =
+          static_cast<size_t>(std::min<unsigned long long>(c, std::numeric_limits<size_t>::max()));
       count_line = ln;
       // Reserve no more than the bytes left can hold: a corrupt count must not allocate gigabytes.
       const size_t left = buf.size() - std::min(buf.size(), lines.position());
@@ -246,19 +263,26 @@ PointCloud read_pts(const std::string& path) {
       continue;
     }
     if (counted && owed == 0) {
-      throw IoError(path, "point line beyond the count on line " + std::to_string(count_line) +
-                              " (expected a new count line or the end of the file)", ln);
+      throw IoError(path,
+                    "point line beyond the count on line " + std::to_string(count_line) +
+                        " (expected a new count line or the end of the file)",
+                    ln);
     }
     if (columns == 0) {
       if (w.size() != 3 && w.size() != 4 && w.size() != 6 && w.size() != 7) {
-        throw IoError(path, "expected 3 (x y z), 4 (+ intensity), 6 (+ r g b) or 7 (+ intensity r g b) numbers, found " +
-                                std::to_string(w.size()), ln);
+        throw IoError(
+            path,
+            "expected 3 (x y z), 4 (+ intensity), 6 (+ r g b) or 7 (+ intensity r g b) numbers, found " +
+                std::to_string(w.size()),
+            ln);
       }
       columns = w.size();
       first_line = ln;
     } else if (w.size() != columns) {
-      throw IoError(path, "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
-                              " has " + std::to_string(columns), ln);
+      throw IoError(path,
+                    "found " + std::to_string(w.size()) + " numbers, but line " + std::to_string(first_line) +
+                        " has " + std::to_string(columns),
+                    ln);
     }
     double v[7];
     parse_numbers(w, v, path, ln);

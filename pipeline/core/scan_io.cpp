@@ -222,8 +222,9 @@ PointCloud read_kitti_bin(const std::string& path) {
   constexpr size_t kRecord = 16;
   const std::string buf = read_text_file(path);
   if (buf.size() % kRecord != 0) {
-    throw IoError(path, "size " + std::to_string(buf.size()) +
-                            " bytes is not a multiple of 16 (KITTI .bin records are float32 x y z intensity)");
+    throw IoError(path,
+                  "size " + std::to_string(buf.size()) +
+                      " bytes is not a multiple of 16 (KITTI .bin records are float32 x y z intensity)");
   }
   const size_t n = buf.size() / kRecord;
   PointCloud cloud;
@@ -249,7 +250,8 @@ PointCloud read_kitti_bin(const std::string& path) {
 }
 
 // Area-weighted vertex normals from a PLY face element, for scans delivered as meshes.
-std::vector<Eigen::Vector3f> ply_face_normals(const PlyElement& faces, const std::vector<Eigen::Vector3f>& points,
+std::vector<Eigen::Vector3f> ply_face_normals(const PlyElement& faces,
+                                              const std::vector<Eigen::Vector3f>& points,
                                               const std::string& path) {
   const PlyProperty* list = faces.find("vertex_indices");
   if (!list) list = faces.find("vertex_index");
@@ -262,8 +264,8 @@ std::vector<Eigen::Vector3f> ply_face_normals(const PlyElement& faces, const std
   for (size_t k = 0; k < list->values.size(); ++k) {
     const double v = list->values[k];
     if (!(v >= 0 && v < static_cast<double>(points.size()))) {
-      throw IoError(path, "face refers to vertex " + std::to_string(static_cast<long long>(v)) + ", but there are " +
-                              std::to_string(points.size()) + " vertices");
+      throw IoError(path, "face refers to vertex " + std::to_string(static_cast<long long>(v)) +
+                              ", but there are " + std::to_string(points.size()) + " vertices");
     }
     mesh.indices[k] = static_cast<int32_t>(v);
   }
@@ -782,10 +784,12 @@ PointCloud read_point_cloud(const std::string& path) {
   if (ext == ".obj") return cloud_from_polygons(read_obj_polygons(path));
   if (ext == ".stl") return cloud_from_polygons(read_stl_polygons(path));
   if (ext == ".laz") {
-    throw IoError(path, "LAZ (compressed LAS) is not supported: decompress it to .las first (laszip -i IN.laz -o "
-                        "OUT.las, or pdal translate IN.laz OUT.las)");
+    throw IoError(path,
+                  "LAZ (compressed LAS) is not supported: decompress it to .las first (laszip -i IN.laz -o "
+                  "OUT.las, or pdal translate IN.laz OUT.las)");
   }
-  throw IoError(path, "unsupported point cloud format '" + ext + "' (expected " + std::string(kScanExtensions) + ")");
+  throw IoError(
+      path, "unsupported point cloud format '" + ext + "' (expected " + std::string(kScanExtensions) + ")");
 }
 
 void write_point_cloud(const std::string& path, const PointCloud& cloud, PlyFormat ply_format) {

@@ -265,11 +265,32 @@ TEST(Project, ScanEntryProblemsAreAllReported) {
   EXPECT_TRUE(has_issue(issues, file + ":3:5: unknown key 'fiel' in scans[0] (did you mean 'file'?)"));
   EXPECT_TRUE(has_issue(issues, file + ":3:5: scans[0]: missing 'file'"));
   EXPECT_TRUE(has_issue(
-      issues, file + ":4:5: not a point cloud file (expected .ply, .xyz, .pcd, .bin, .las, .ptx, .pts, .obj or .stl): " + dir + "/notes.txt"));
+      issues,
+      file +
+          ":4:5: not a point cloud file (expected .ply, .xyz, .pcd, .bin, .las, .ptx, .pts, .obj or .stl): " +
+          dir + "/notes.txt"));
   EXPECT_TRUE(
       has_issue(issues, file + ":5:5: scans[2]: expected a file path or {file, name, pose}, got a list"));
   EXPECT_TRUE(has_issue(issues, file + ":7:12: unknown key 'rotation' in scans[3].pose"));
   EXPECT_EQ(issues.size(), 5u);
+}
+
+// The default glob takes every point format but not meshes, which a folder may hold as references;
+// a mesh named in a glob or listed is a scan like any other.
+TEST(Project, DefaultGlobTakesPointFormatsNotMeshes) {
+  const std::string dir = test::scratch_dir("config_glob_formats");
+  touch(dir, {"scans/a.bin", "scans/b.las", "scans/c.ptx", "scans/d.pts", "scans/e.PCD", "scans/ref.obj",
+              "scans/ref2.stl", "scans/f.laz"});
+  auto names = [&](const std::string& scans_yaml) {
+    const std::string file = write(dir + "/p.yaml", "name: demo\nscans:\n" + scans_yaml);
+    std::vector<std::string> out;
+    for (const auto& s : load_project(file, schemas()).scans) out.push_back(s.name);
+    return out;
+  };
+  using V = std::vector<std::string>;
+  EXPECT_EQ(names("  directory: scans\n"), (V{"a", "b", "c", "d", "e"}));
+  EXPECT_EQ(names("  directory: scans\n  glob: \"*.obj\"\n"), (V{"ref"}));
+  EXPECT_EQ(names("  - scans/ref2.stl\n  - scans/a.bin\n"), (V{"ref2", "a"}));
 }
 
 TEST(Project, DirectoryAndGlobAreSortedByName) {

@@ -52,10 +52,17 @@ size_t header_size(int minor) { return minor <= 2 ? 227 : minor == 3 ? 235 : 375
 
 int rgb_offset(int format) {
   switch (format) {
-    case 2: return 20;
-    case 3: case 5: return 28;
-    case 7: case 8: case 10: return 30;
-    default: return -1;
+    case 2:
+      return 20;
+    case 3:
+    case 5:
+      return 28;
+    case 7:
+    case 8:
+    case 10:
+      return 30;
+    default:
+      return -1;
   }
 }
 
@@ -135,7 +142,8 @@ TEST(Las, Version12Format3SixteenBitColourAndExtraBytes) {
   spec.format = 3;
   spec.record_length = 38;  // 34 standard bytes + 4 extra bytes per point
   const std::string path = dir + "/b.las";
-  write_file(path, make_las(spec, {{100, 200, 300, 1, {65535, 0, 32896}}, {-100, -200, -300, 2, {257, 514, 771}}}));
+  write_file(path,
+             make_las(spec, {{100, 200, 300, 1, {65535, 0, 32896}}, {-100, -200, -300, 2, {257, 514, 771}}}));
   const PointCloud c = read_point_cloud(path);
   ASSERT_EQ(c.size(), 2u);
   EXPECT_FLOAT_EQ(c.points[1].z(), -3.0f);
@@ -221,25 +229,38 @@ TEST(Las, LazIsRefusedWithAHint) {
 TEST(Las, CorruptHeadersAreIoErrors) {
   const std::string dir = test::scratch_dir("las_bad");
   const std::string good = make_las(LasSpec{}, {{1, 2, 3, 4, {}}, {5, 6, 7, 8, {}}});
-  auto with = [&](const std::string& name, const std::function<void(std::string*)>& edit, const std::string& what) {
+  auto with = [&](const std::string& name, const std::function<void(std::string*)>& edit,
+                  const std::string& what) {
     std::string bytes = good;
     edit(&bytes);
     const std::string path = dir + "/" + name + ".las";
     write_file(path, bytes);
     expect_io_error(path, what);
   };
-  with("signature", [](std::string* s) { (*s)[0] = 'X'; }, "no \"LASF\" signature");
-  with("short", [](std::string* s) { s->resize(100); }, "truncated LAS header");
-  with("version", [](std::string* s) { (*s)[24] = 2; }, "unsupported LAS version 2.2");
-  with("format", [](std::string* s) { (*s)[104] = 11; }, "unsupported LAS point data record format 11");
-  with("record", [](std::string* s) { put<uint16_t>(s, 105, 20); }, "record length 20 is below the 28 bytes");
-  with("count", [](std::string* s) { put<uint32_t>(s, 107, 4000000000u); }, "declares 4000000000 points");
-  with("cut", [](std::string* s) { s->pop_back(); }, "truncated LAS point data");
-  with("offset", [](std::string* s) { put<uint32_t>(s, 96, 1u << 30); }, "offset to point data");
-  with("below", [](std::string* s) { put<uint32_t>(s, 96, 100); }, "offset to point data 100");
-  with("scale", [](std::string* s) { put<double>(s, 139, 0.0); }, "bad LAS Y scale");
-  with("hsize", [](std::string* s) { put<uint16_t>(s, 94, 200); }, "header size 200");
-  with("hbig", [](std::string* s) { put<uint16_t>(s, 94, 60000); }, "truncated LAS header");
+  with(
+      "signature", [](std::string* s) { (*s)[0] = 'X'; }, "no \"LASF\" signature");
+  with(
+      "short", [](std::string* s) { s->resize(100); }, "truncated LAS header");
+  with(
+      "version", [](std::string* s) { (*s)[24] = 2; }, "unsupported LAS version 2.2");
+  with(
+      "format", [](std::string* s) { (*s)[104] = 11; }, "unsupported LAS point data record format 11");
+  with(
+      "record", [](std::string* s) { put<uint16_t>(s, 105, 20); }, "record length 20 is below the 28 bytes");
+  with(
+      "count", [](std::string* s) { put<uint32_t>(s, 107, 4000000000u); }, "declares 4000000000 points");
+  with(
+      "cut", [](std::string* s) { s->pop_back(); }, "truncated LAS point data");
+  with(
+      "offset", [](std::string* s) { put<uint32_t>(s, 96, 1u << 30); }, "offset to point data");
+  with(
+      "below", [](std::string* s) { put<uint32_t>(s, 96, 100); }, "offset to point data 100");
+  with(
+      "scale", [](std::string* s) { put<double>(s, 139, 0.0); }, "bad LAS Y scale");
+  with(
+      "hsize", [](std::string* s) { put<uint16_t>(s, 94, 200); }, "header size 200");
+  with(
+      "hbig", [](std::string* s) { put<uint16_t>(s, 94, 60000); }, "truncated LAS header");
   LasSpec v14;
   v14.minor = 4;
   v14.format = 6;

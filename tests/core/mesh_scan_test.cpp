@@ -71,7 +71,8 @@ std::string ascii_stl_tetra(const std::string& facet_normal) {
     s += "  facet normal " + facet_normal + "\n    outer loop\n";
     for (const int v : f) {
       const Eigen::Vector3f& p = kTetra[v];
-      s += "      vertex " + std::to_string(p.x()) + " " + std::to_string(p.y()) + " " + std::to_string(p.z()) + "\n";
+      s += "      vertex " + std::to_string(p.x()) + " " + std::to_string(p.y()) + " " +
+           std::to_string(p.z()) + "\n";
     }
     s += "    endloop\n  endfacet\n";
   }
@@ -141,9 +142,10 @@ TEST(MeshScan, StlAsciiAndBinaryWeldCorners) {
   expect_tetra(read_point_cloud(binary));
   // -0 and +0 are the same position: two triangles sharing an edge give 4 vertices, not 5.
   const std::string zeros = dir + "/zeros.stl";
-  write_file(zeros, binary_stl("", {{Eigen::Vector3f(0, 0, 0), Eigen::Vector3f(1, 0, 0), Eigen::Vector3f(0, 1, 0)},
-                                    {Eigen::Vector3f(-0.0f, 1, 0), Eigen::Vector3f(1, 0, -0.0f),
-                                     Eigen::Vector3f(1, 1, 0)}}));
+  write_file(zeros,
+             binary_stl("", {{Eigen::Vector3f(0, 0, 0), Eigen::Vector3f(1, 0, 0), Eigen::Vector3f(0, 1, 0)},
+                             {Eigen::Vector3f(-0.0f, 1, 0), Eigen::Vector3f(1, 0, -0.0f),
+                              Eigen::Vector3f(1, 1, 0)}}));
   const PointCloud z = read_point_cloud(zeros);
   EXPECT_EQ(z.size(), 4u);
   for (const Eigen::Vector3f& n : z.normals) EXPECT_LT((n - Eigen::Vector3f(0, 0, 1)).norm(), 1e-6f);
@@ -153,10 +155,12 @@ TEST(MeshScan, PlyWithFaces) {
   const std::string dir = test::scratch_dir("mesh_ply");
   // The cube [0,1]^3 with outward quads: every corner touches three faces of equal area, so its
   // normal points along (corner - centre).
-  std::string cube = "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
-                     "property float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n";
+  std::string cube =
+      "ply\nformat ascii 1.0\nelement vertex 8\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 6\nproperty list uchar int vertex_indices\nend_header\n";
   for (int i = 0; i < 8; ++i)
-    cube += std::to_string(i & 1) + " " + std::to_string((i >> 1) & 1) + " " + std::to_string((i >> 2) & 1) + "\n";
+    cube += std::to_string(i & 1) + " " + std::to_string((i >> 1) & 1) + " " + std::to_string((i >> 2) & 1) +
+            "\n";
   cube += "4 0 2 3 1\n4 4 5 7 6\n4 0 1 5 4\n4 2 6 7 3\n4 0 4 6 2\n4 1 3 7 5\n";
   const std::string path = dir + "/cube.ply";
   write_file(path, cube);
@@ -169,10 +173,11 @@ TEST(MeshScan, PlyWithFaces) {
   }
   // Normals in the file win over the faces; an empty face element leaves a point cloud alone.
   const std::string with_normals = dir + "/normals.ply";
-  write_file(with_normals,
-             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-             "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
-             "property list uchar int vertex_indices\nend_header\n0 0 0 1 0 0\n1 0 0 1 0 0\n0 1 0 1 0 0\n3 0 1 2\n");
+  write_file(
+      with_normals,
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "property float nx\nproperty float ny\nproperty float nz\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n0 0 0 1 0 0\n1 0 0 1 0 0\n0 1 0 1 0 0\n3 0 1 2\n");
   const PointCloud w = read_point_cloud(with_normals);
   for (const Eigen::Vector3f& n : w.normals) EXPECT_EQ(n, Eigen::Vector3f(1, 0, 0));
   const std::string no_faces = dir + "/no_faces.ply";
@@ -181,9 +186,10 @@ TEST(MeshScan, PlyWithFaces) {
              "element face 0\nproperty list uchar int vertex_indices\nend_header\n1 2 3\n");
   EXPECT_TRUE(read_point_cloud(no_faces).normals.empty());
   const std::string bad = dir + "/bad_face.ply";
-  write_file(bad,
-             "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
-             "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
+  write_file(
+      bad,
+      "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+      "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
   expect_error(bad, "face refers to vertex 3, but there are 3 vertices");
 }
 
@@ -200,14 +206,20 @@ TEST(MeshScan, Errors) {
   expect_error(file("two.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n"), "face with 2 vertices", 3);
   expect_error(file("number.obj", "v 0 zero 0\n"), "bad number 'zero'", 1);
   expect_error(file("short.obj", "v 0 0\n"), "expected \"v x y z [w]\"", 1);
-  std::string cut = binary_stl("", {{Eigen::Vector3f(0, 0, 0), Eigen::Vector3f(1, 0, 0), Eigen::Vector3f(0, 1, 0)}});
+  std::string cut =
+      binary_stl("", {{Eigen::Vector3f(0, 0, 0), Eigen::Vector3f(1, 0, 0), Eigen::Vector3f(0, 1, 0)}});
   cut.pop_back();
-  expect_error(file("cut.stl", cut), "binary STL header declares 1 triangles (134 bytes), the file has 133 bytes");
+  expect_error(file("cut.stl", cut),
+               "binary STL header declares 1 triangles (134 bytes), the file has 133 bytes");
   expect_error(file("tiny.stl", "abc"), "not an STL file");
-  expect_error(file("two.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\n"),
-               "has 2 vertices (expected 3)", 7);
-  expect_error(file("open.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"), "has no endfacet");
-  expect_error(file("word.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 q\n"), "bad number 'q'", 4);
+  expect_error(
+      file("two.stl",
+           "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\n"),
+      "has 2 vertices (expected 3)", 7);
+  expect_error(file("open.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n"),
+               "has no endfacet");
+  expect_error(file("word.stl", "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 q\n"), "bad number 'q'",
+               4);
 }
 
 // Every prefix of valid OBJ and STL files is read or refused with IoError, never a crash.

@@ -64,7 +64,7 @@ TEST(Ptx, GridTransformNoReturnAndOrigin) {
   write_file(path, std::string(kHeader) + kPoints);
   const PointCloud c = read_point_cloud(path);
   ASSERT_EQ(c.size(), 6u);
-  const Eigen::Vector3f expected[6] = {{8, 21, 33}, {0, 0, 0},   {10, 24, 30},
+  const Eigen::Vector3f expected[6] = {{8, 21, 33}, {0, 0, 0},    {10, 24, 30},
                                        {5, 20, 30}, {10, 20, 36}, {11, 19, 29}};
   for (int i = 0; i < 6; ++i) EXPECT_EQ(c.points[i], expected[i]) << i;
   const float intensity[6] = {0.5f, 0.5f, 0.25f, 0.75f, 1.0f, 0.125f};
@@ -123,8 +123,9 @@ TEST(Ptx, Errors) {
   expect_error(file("huge", "100000\n100000\n"), "rows is too large", 2);
   expect_error(file("axis", "3\n2\n10 20 30\n0 1\n"), "expected 3 numbers for the scanner X axis", 4);
   // A column-vector matrix (translation in the last column) must not be applied as a row-vector one.
-  expect_error(file("transposed", "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 0 0 10\n0 1 0 20\n0 0 1 30\n0 0 0 1\n" + p),
-               "transform row 1 must end in 0", 7);
+  expect_error(
+      file("transposed", "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 0 0 10\n0 1 0 20\n0 0 1 30\n0 0 0 1\n" + p),
+      "transform row 1 must end in 0", 7);
   expect_error(file("header", "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 0 0 0\n"), "expected transform row 2");
   expect_error(file("colour", h + "1 2 3 0.5 256 0 0\n"), "colour value outside 0..255", 11);
   expect_error(file("empty", ""), "empty file");

@@ -240,8 +240,9 @@ TEST(ScanIo, FormatByExtension) {
 
 TEST(ScanIo, PlyScalarIntensityAndPriority) {
   const std::string dir = test::scratch_dir("scan_io_scalar_intensity");
-  const std::string header = "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
-                             "property float z\n";
+  const std::string header =
+      "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+      "property float z\n";
   write_file(dir + "/cc.ply", header + "property float scalar_intensity\nend_header\n0 0 0 70\n1 2 3 187\n");
   const PointCloud c = read_point_cloud(dir + "/cc.ply");
   EXPECT_EQ(c.intensity, (std::vector<float>{70.0f, 187.0f}));
