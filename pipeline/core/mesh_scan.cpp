@@ -71,7 +71,7 @@ float le_float(const unsigned char* p) {
   return f;
 }
 
-PolygonSoup read_binary_stl(const std::string& path, const std::string& buf, size_t triangles) {
+PolygonSoup read_binary_stl(const std::string& buf, size_t triangles) {
   PolygonSoup mesh;
   mesh.indices.reserve(3 * triangles);
   mesh.offsets.reserve(triangles + 1);
@@ -85,7 +85,6 @@ PolygonSoup read_binary_stl(const std::string& path, const std::string& buf, siz
     }
     welder.add_triangle(corners);
   }
-  (void)path;
   return mesh;
 }
 
@@ -239,7 +238,7 @@ PolygonSoup read_stl_polygons(const std::string& path) {
     uint32_t n = 0;
     std::memcpy(&n, buf.data() + 80, 4);
     if constexpr (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__) n = __builtin_bswap32(n);
-    if (buf.size() == 84 + 50ull * n) return read_binary_stl(path, buf, n);
+    if (buf.size() == 84 + 50ull * n) return read_binary_stl(buf, n);
   }
   size_t start = 0;
   while (start < buf.size() && (is_space(buf[start]) || buf[start] == '\n')) ++start;

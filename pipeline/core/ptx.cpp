@@ -200,6 +200,14 @@ PointCloud read_ptx(const std::string& path) {
     }
   }
   if (columns == 7) cloud.colors = colours.colours(path);
+  // What follows must be the end of the file or another scan's header (its column count alone).
+  LineReader probe = lines;
+  if (next_words(&probe, &w) && w.size() != 1) {
+    throw IoError(path,
+                  "more point lines than the header's " + std::to_string(h.cols) + " columns x " +
+                      std::to_string(h.rows) + " rows (expected the end of the file or another scan)",
+                  probe.line_no());
+  }
   // A further scan would need its own origin (and grid): refuse rather than merge them wrongly.
   size_t scans = 1;
   PtxHeader next;

@@ -128,6 +128,8 @@ TEST(Ptx, Errors) {
       "transform row 1 must end in 0", 7);
   expect_error(file("header", "3\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 0 0 0\n"), "expected transform row 2");
   expect_error(file("colour", h + "1 2 3 0.5 256 0 0\n"), "colour value outside 0..255", 11);
+  expect_error(file("extra", h + p + "1 1 1 0.5\n"), "more point lines than the header's 3 columns x 2 rows",
+               17);
   expect_error(file("empty", ""), "empty file");
   expect_error(file("blank", "\n\n"), "no PTX header");
 }
