@@ -40,6 +40,43 @@ T get_or(const YAML::Node& n, const char* key, T fallback) {
   return v ? v.as<T>() : fallback;
 }
 
+void emit_vector(YAML::Emitter& out, const double* v, int n) {
+  out << YAML::Flow << YAML::BeginSeq;
+  for (int i = 0; i < n; ++i) out << exact(v[i]);
+  out << YAML::EndSeq;
+}
+
+void emit_matrix6(YAML::Emitter& out, const Matrix6d& m) {
+  out << YAML::BeginSeq;
+  for (int r = 0; r < 6; ++r) {
+    out << YAML::Flow << YAML::BeginSeq;
+    for (int c = 0; c < 6; ++c) out << exact(m(r, c));
+    out << YAML::EndSeq;
+  }
+  out << YAML::EndSeq;
+}
+
+Matrix6d read_matrix6(const YAML::Node& node, const std::string& path, const std::string& where) {
+  const int line = node.Mark().is_null() ? 0 : node.Mark().line + 1;
+  if (!node.IsSequence() || node.size() != 6) throw IoError(path, where + " must be 6 rows of 6", line);
+  Matrix6d m;
+  for (int r = 0; r < 6; ++r) {
+    if (!node[r].IsSequence() || node[r].size() != 6) throw IoError(path, where + " must be 6 rows of 6", line);
+    for (int c = 0; c < 6; ++c) m(r, c) = node[r][c].as<double>();
+  }
+  return m;
+}
+
+template <int N>
+Eigen::Matrix<double, N, 1> read_vector(const YAML::Node& node, const std::string& path, const std::string& where) {
+  const int line = node.Mark().is_null() ? 0 : node.Mark().line + 1;
+  if (!node.IsSequence() || node.size() != N)
+    throw IoError(path, where + " must be a list of " + std::to_string(N) + " numbers", line);
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = node[i].as<double>();
+  return v;
+}
+
 }  // namespace
 
 void emit_matrix4(YAML::Emitter& out, const Eigen::Matrix4d& m) {
@@ -92,13 +129,43 @@ std::string pairs_to_yaml(const PairsFile& file) {
       out << YAML::Key << "termination" << YAML::Value << p.termination;
     }
     if (p.has_information) {
-      out << YAML::Key << "information" << YAML::Value << YAML::BeginSeq;
-      for (int r = 0; r < 6; ++r) {
-        out << YAML::Flow << YAML::BeginSeq;
-        for (int c = 0; c < 6; ++c) out << exact(p.information(r, c));
+      out << YAML::Key << "information" << YAML::Value;
+      emit_matrix6(out, p.information);
+    }
+    if (p.has_plane_information) {
+      out << YAML::Key << "plane_information" << YAML::Value;
+      emit_matrix6(out, p.plane_information);
+    }
+    if (p.constraint.assessed) {
+      const PairConstraint& c = p.constraint;
+      out << YAML::Key << "degenerate" << YAML::Value << c.degenerate;
+      out << YAML::Key << "constraint" << YAML::Value << YAML::BeginMap;
+      out << YAML::Key << "translation_ratio";
+      emit_number(out, c.translation_ratio);
+      out << YAML::Key << "translation_weakest" << YAML::Value;
+      emit_vector(out, c.translation_weakest.data(), 3);
+      out << YAML::Key << "rotation_ratio";
+      emit_number(out, c.rotation_ratio);
+      out << YAML::Key << "rotation_weakest" << YAML::Value;
+      emit_vector(out, c.rotation_weakest.data(), 3);
+      out << YAML::Key << "centre" << YAML::Value;
+      emit_vector(out, c.centre.data(), 3);
+      out << YAML::EndMap;
+      if (!c.weak.empty()) {
+        out << YAML::Key << "weak_directions" << YAML::Value << YAML::BeginSeq;
+        for (const WeakDirection& w : c.weak) {
+          out << YAML::Flow << YAML::BeginMap;
+          out << YAML::Key << "kind" << YAML::Value << w.kind;
+          out << YAML::Key << "direction" << YAML::Value;
+          emit_vector(out, w.direction.data(), 3);
+          out << YAML::Key << "ratio";
+          emit_number(out, w.ratio);
+          out << YAML::Key << "motion" << YAML::Value;
+          emit_vector(out, w.motion.data(), 6);
+          out << YAML::EndMap;
+        }
         out << YAML::EndSeq;
       }
-      out << YAML::EndSeq;
     }
     if (!p.error_trace.empty()) {
       out << YAML::Key << "error_trace" << YAML::Value << YAML::Flow << YAML::BeginSeq;
@@ -146,10 +213,38 @@ PairsFile read_pairs(const std::string& path) {
       p.converged = get_or<bool>(n, "converged", false);
       p.termination = get_or<std::string>(n, "termination", "");
       if (const YAML::Node info = n["information"]) {
-        if (!info.IsSequence() || info.size() != 6) throw IoError(path, where + ": information must be 6 rows of 6");
-        for (int r = 0; r < 6; ++r)
-          for (int c = 0; c < 6; ++c) p.information(r, c) = info[r][c].as<double>();
+        p.information = read_matrix6(info, path, where + ": information");
         p.has_information = true;
+      }
+      if (const YAML::Node info = n["plane_information"]) {
+        p.plane_information = read_matrix6(info, path, where + ": plane_information");
+        p.has_plane_information = true;
+      }
+      // Files written before the degeneracy test have no constraint: the pair stays unassessed.
+      if (const YAML::Node c = n["constraint"]) {
+        PairConstraint& k = p.constraint;
+        if (!c.IsMap()) throw IoError(path, where + ": constraint must be a map", c.Mark().line + 1);
+        k.assessed = true;
+        k.degenerate = get_or<bool>(n, "degenerate", false);
+        k.translation_ratio = get<double>(c, "translation_ratio", path, where + " constraint");
+        k.rotation_ratio = get<double>(c, "rotation_ratio", path, where + " constraint");
+        k.translation_weakest = read_vector<3>(c["translation_weakest"], path, where + ": translation_weakest");
+        k.rotation_weakest = read_vector<3>(c["rotation_weakest"], path, where + ": rotation_weakest");
+        k.centre = read_vector<3>(c["centre"], path, where + ": centre");
+        if (const YAML::Node list = n["weak_directions"]) {
+          if (!list.IsSequence()) throw IoError(path, where + ": weak_directions must be a list", list.Mark().line + 1);
+          for (const YAML::Node& w : list) {
+            WeakDirection d;
+            d.kind = get<std::string>(w, "kind", path, where + " weak direction");
+            if (d.kind != "translation" && d.kind != "rotation")
+              throw IoError(path, where + ": weak direction kind must be translation or rotation, got '" + d.kind + "'",
+                            w.Mark().line + 1);
+            d.direction = read_vector<3>(w["direction"], path, where + ": weak direction");
+            d.ratio = get<double>(w, "ratio", path, where + " weak direction");
+            d.motion = read_vector<6>(w["motion"], path, where + ": weak direction motion");
+            k.weak.push_back(d);
+          }
+        }
       }
       if (const YAML::Node trace = n["error_trace"]) p.error_trace = trace.as<std::vector<double>>();
     } catch (const YAML::Exception& e) {

@@ -1,5 +1,6 @@
 # Pairwise ICP: the algorithms (rigid fits, robust kernels, icp::align) as library s2m_icp.
 add_library(s2m_icp
+  degeneracy.cpp
   icp.cpp
   rigid_fit.cpp
 )

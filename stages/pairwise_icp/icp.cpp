@@ -119,10 +119,14 @@ struct Evaluation {
   size_t matched = 0;
   double squared_distances = 0;
   Matrix6d information = Matrix6d::Zero();
+  Matrix6d plane_information = Matrix6d::Zero();  // only with target normals
 };
 
-Evaluation evaluate(const std::vector<Eigen::Vector3f>& target, const std::vector<int>& nn,
-                    const std::vector<float>& d2, size_t n, double max_distance, int threads) {
+// `normals`: the target's, or empty (then plane_information stays zero).
+Evaluation evaluate(const std::vector<Eigen::Vector3f>& target, const std::vector<Eigen::Vector3f>& normals,
+                    const std::vector<int>& nn, const std::vector<float>& d2, size_t n, double max_distance,
+                    int threads) {
+  const bool with_normals = !normals.empty();
   const double max_d2 = max_distance * max_distance;
   std::vector<Evaluation> chunks(chunk_count(n));
   parallel_for(chunks.size(), threads, [&](size_t c) {
@@ -141,6 +145,13 @@ Evaluation evaluate(const std::vector<Eigen::Vector3f>& target, const std::vecto
       acc.information.topRightCorner<3, 3>() += qx;
       acc.information.bottomLeftCorner<3, 3>() -= qx;
       acc.information.bottomRightCorner<3, 3>() += Eigen::Matrix3d::Identity();
+      if (with_normals) {
+        // J = (q x n, n): d(n . (T p - q)) for a motion (w, t) applied in the target frame.
+        const Eigen::Vector3d nq = normals[nn[i]].cast<double>();
+        Vector6d jac;
+        jac << q.cross(nq), nq;
+        acc.plane_information.selfadjointView<Eigen::Lower>().rankUpdate(jac);
+      }
     }
     chunks[c] = acc;
   });
@@ -149,7 +160,10 @@ Evaluation evaluate(const std::vector<Eigen::Vector3f>& target, const std::vecto
     total.matched += c.matched;
     total.squared_distances += c.squared_distances;
     total.information += c.information;
+    total.plane_information += c.plane_information;
   }
+  // rankUpdate filled the lower triangle only.
+  total.plane_information = total.plane_information.selfadjointView<Eigen::Lower>();
   return total;
 }
 
@@ -246,6 +260,9 @@ const Schema<IcpOptions>& icp_schema() {
     s.option(
         "max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(0),
         "refined pairs whose plane RMSE exceeds this multiple of the scans' own noise are rejected; 0 = off");
+    s.option("degeneracy_ratio", &O::degeneracy_ratio, "", Range::Closed(0, 1),
+             "a refined pair is degenerate along a rotation or translation when its fit sees less than this "
+             "share of the motion (a slide along a plane or a corridor: ~0); 0 = never");
     return s;
   }();
   return schema;
@@ -293,6 +310,8 @@ void check_options(const IcpOptions& o) {
   if (o.seed < 0) fail("seed: must be >= 0, got " + std::to_string(o.seed));
   if (!(o.max_noise_ratio >= 0))
     fail("max_noise_ratio: must be >= 0, got " + format_number(o.max_noise_ratio));
+  if (!(o.degeneracy_ratio >= 0 && o.degeneracy_ratio <= 1))
+    fail("degeneracy_ratio: must be in [0, 1], got " + format_number(o.degeneracy_ratio));
 }
 
 IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
@@ -494,7 +513,7 @@ Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
   std::vector<int> nn;
   std::vector<float> d2;
   target_tree.knn_within(moved.data(), moved.size(), 1, static_cast<float>(max_distance), &nn, &d2, threads);
-  return evaluate(target, nn, d2, moved.size(), max_distance, threads).information;
+  return evaluate(target, {}, nn, d2, moved.size(), max_distance, threads).information;
 }
 
 // ---- ICP -----------------------------------------------------------------------------------------
@@ -914,7 +933,9 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   transform_points(source.points, pose, &buf.moved, threads);
   target_tree.knn_within(buf.moved.data(), buf.moved.size(), 1, static_cast<float>(last_distance), &buf.nn,
                          &buf.d2, threads);
-  const Evaluation eval = evaluate(tp, buf.nn, buf.d2, buf.moved.size(), last_distance, threads);
+  static const std::vector<Eigen::Vector3f> kNone;
+  const Evaluation eval =
+      evaluate(tp, target.has_normals() ? tn : kNone, buf.nn, buf.d2, buf.moved.size(), last_distance, threads);
   result.transform = pose;
   result.max_distance = last_distance;
   result.correspondences = eval.matched;
@@ -922,6 +943,8 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   result.inlier_rmse =
       eval.matched > 0 ? std::sqrt(eval.squared_distances / static_cast<double>(eval.matched)) : 0.0;
   result.information = eval.information;
+  result.has_plane_information = target.has_normals();
+  result.plane_information = eval.plane_information;
   result.termination = reason;
   result.converged =
       reason == TerminationReason::kTransformationEpsilon || reason == TerminationReason::kFitnessEpsilon;

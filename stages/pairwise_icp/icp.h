@@ -81,6 +81,11 @@ struct IcpOptions {
   // exceeds this multiple of the scans' own noise are rejected: a slid fit cannot fake a residual
   // at the noise level (bunny: right pairs 2.0-2.7, a pair 3.5 degrees off 6.3). 0 = off.
   double max_noise_ratio = 3.5;
+  // A refined pair is marked degenerate when the fit sees less than this share of some rotation's
+  // or translation's point displacement (degeneracy.h; docs/stages/pairwise_icp.md gives the
+  // measured shares: slid planes and tunnels below 0.002, objects and rooms above 0.04).
+  // Degenerate pairs stay accepted; global_relaxation ignores them along the weak directions.
+  double degeneracy_ratio = 0.01;
 };
 
 // The declaration of section "pairwise_icp": YAML decoding, validation, docs and digest.
@@ -165,6 +170,12 @@ struct IcpResult {
   // points matched within max_distance of G^T G, G = [-[q]x | I] with q the target point; the
   // 6-vector ordering is (rotation x, y, z, translation x, y, z), rotation about the target origin.
   Matrix6d information = Matrix6d::Zero();
+  // The point-to-plane Gauss-Newton matrix J^T J at the final transform over the same matched
+  // points, J = (q x n_q, n_q) with n_q the target normal, same 6-vector and rotation origin as
+  // `information`: what the surfaces constrain (a point only pins its neighbour along the normal),
+  // whatever the metric. Zero and has_plane_information false without target normals.
+  bool has_plane_information = false;
+  Matrix6d plane_information = Matrix6d::Zero();
   std::vector<IcpIteration> trace;
   double seconds = 0;  // wall time (metrics only)
 

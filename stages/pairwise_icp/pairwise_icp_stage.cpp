@@ -12,6 +12,7 @@
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
+#include "stages/pairwise_icp/degeneracy.h"
 #include "stages/pairwise_icp/icp.h"
 #include "stages/preprocess/preprocess_stage.h"
 
@@ -118,6 +119,18 @@ class PairwiseIcpStage : public Stage {
     std::snprintf(line, sizeof line, "%zu pairs refined, %zu accepted; %zu ICP iterations in %.2f s", refined,
                   accepted, r.iterations, r.seconds);
     ctx.summary.push_back(line);
+    // Degenerate accepted pairs, with their weak directions (target frame).
+    std::string list;
+    size_t degenerate = 0;
+    for (const PairResult& p : out.pairs) {
+      if (!p.accepted || !p.constraint.degenerate) continue;
+      ++degenerate;
+      std::string dirs;
+      for (const WeakDirection& w : p.constraint.weak) dirs += (dirs.empty() ? "" : ", ") + icp::describe(w);
+      list += (list.empty() ? ": " : "; ") + p.source + "->" + p.target + " (" + dirs + ")";
+    }
+    ctx.metrics["degenerate"] = degenerate;
+    if (degenerate > 0) ctx.summary.push_back(std::to_string(degenerate) + " pairs degenerate" + list);
   }
 
  private:
@@ -183,6 +196,10 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     p.termination = icp::termination_reason_name(r.termination);
     p.information = r.information;
     p.has_information = true;
+    p.has_plane_information = r.has_plane_information;
+    p.plane_information = r.plane_information;
+    if (r.has_plane_information)
+      p.constraint = icp::analyse_constraint(r.plane_information, r.information, options.degeneracy_ratio);
     for (const auto& it : r.trace) p.error_trace.push_back(std::sqrt(std::max(0.0, it.mse)));
     p.overlap = share_within(clouds[s].points, r.transform, *trees[t], overlap_distance, threads);
     if (r.termination == icp::TerminationReason::kTooFewCorrespondences) {

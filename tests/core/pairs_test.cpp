@@ -66,6 +66,66 @@ TEST(Pairs, RoundTripIsExact) {
   EXPECT_EQ(read_text_file(dir + "/again.yaml"), read_text_file(dir + "/pairs.yaml"));
 }
 
+TEST(Pairs, ConstraintRoundTripsAndOldFilesStillRead) {
+  const std::string dir = test::scratch_dir("PairsConstraint");
+  PairsFile f;
+  f.stage = "pairwise_icp";
+  PairResult p = sample_pair();
+  p.has_plane_information = true;
+  for (int r = 0; r < 6; ++r)
+    for (int c = 0; c < 6; ++c) p.plane_information(r, c) = (r == c ? 3.0 : 0.1) / (r + c + 1);
+  PairConstraint& k = p.constraint;
+  k.assessed = true;
+  k.degenerate = true;
+  k.translation_ratio = 1.0 / 3e4;
+  k.rotation_ratio = 0.25;
+  k.translation_weakest = Eigen::Vector3d(0.6, 0.8, 0);
+  k.rotation_weakest = Eigen::Vector3d(0, 0, 1);
+  k.centre = Eigen::Vector3d(1.5, -2.25, 1.0 / 7);
+  WeakDirection w;
+  w.kind = "translation";
+  w.direction = k.translation_weakest;
+  w.ratio = k.translation_ratio;
+  w.motion << 0, 0, 1e-9, 0.6, 0.8, 0;
+  k.weak.push_back(w);
+  f.pairs.push_back(p);
+  write_pairs(dir + "/pairs.yaml", f);
+  const PairResult a = read_pairs(dir + "/pairs.yaml").pairs.at(0);
+  EXPECT_TRUE(a.has_plane_information);
+  EXPECT_EQ(a.plane_information, p.plane_information);
+  EXPECT_TRUE(a.constraint.assessed);
+  EXPECT_TRUE(a.constraint.degenerate);
+  EXPECT_EQ(a.constraint.translation_ratio, k.translation_ratio);
+  EXPECT_EQ(a.constraint.rotation_ratio, k.rotation_ratio);
+  EXPECT_EQ(a.constraint.translation_weakest, k.translation_weakest);
+  EXPECT_EQ(a.constraint.rotation_weakest, k.rotation_weakest);
+  EXPECT_EQ(a.constraint.centre, k.centre);
+  ASSERT_EQ(a.constraint.weak.size(), 1u);
+  EXPECT_EQ(a.constraint.weak[0].kind, "translation");
+  EXPECT_EQ(a.constraint.weak[0].direction, w.direction);
+  EXPECT_EQ(a.constraint.weak[0].ratio, w.ratio);
+  EXPECT_EQ(a.constraint.weak[0].motion, w.motion);
+  // A file from before the degeneracy test (no plane_information, constraint, degenerate) reads
+  // as unassessed.
+  atomic_write_text(dir + "/old.yaml",
+                  "stage: pairwise_icp\npairs:\n  - source: a\n    target: b\n    accepted: true\n"
+                  "    transform: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n");
+  const PairResult old = read_pairs(dir + "/old.yaml").pairs.at(0);
+  EXPECT_FALSE(old.has_plane_information);
+  EXPECT_FALSE(old.constraint.assessed);
+  EXPECT_FALSE(old.constraint.degenerate);
+  // A bad weak-direction kind is refused with the file named.
+  std::string text = read_text_file(dir + "/pairs.yaml");
+  text.replace(text.find("kind: translation"), 17, "kind: sideways");
+  atomic_write_text(dir + "/bad.yaml", text);
+  try {
+    read_pairs(dir + "/bad.yaml");
+    FAIL() << "accepted a bad kind";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.yaml"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Pairs, ExportedFormatHasTheDocumentedKeys) {
   PairsFile f;
   f.pairs.push_back(sample_pair());
