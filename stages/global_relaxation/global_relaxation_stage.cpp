@@ -104,6 +104,17 @@ class GlobalRelaxationStage : public Stage {
       ctx.metrics["multiview_icp"] = mv;
       ctx.summary.push_back(m.brief_report());
     }
+    // Scans the data do not determine, with the direction and the std.
+    size_t undetermined = 0;
+    for (size_t i = 0; i < r.uncertainty.size(); ++i) {
+      const relax::PoseUncertainty& u = r.uncertainty[i];
+      if (u.determined) continue;
+      ++undetermined;
+      ctx.summary.push_back("scan " + names[i] + ": undetermined along " + u.why);
+    }
+    if (!r.covariance_message.empty()) ctx.summary.push_back(r.covariance_message);
+    ctx.metrics["undetermined"] = undetermined;
+    ctx.metrics["priors"] = r.priors;
     if (!r.disconnected.empty()) {
       std::string list;
       for (int d : r.disconnected) list += (list.empty() ? "" : ", ") + names[d];
@@ -171,6 +182,28 @@ class GlobalRelaxationStage : public Stage {
       if (poses[i]) {
         out << YAML::Key << "pose" << YAML::Value;
         emit_matrix4(out, poses[i]->matrix());
+      }
+      const relax::PoseUncertainty& u = r.uncertainty[i];
+      if (poses[i] && static_cast<int>(i) != r.fixed) {
+        // The graph solve's covariance (relative to the fixed scan; pose_graph.h, PoseUncertainty).
+        out << YAML::Key << "determined" << YAML::Value << u.determined;
+        if (!u.why.empty()) out << YAML::Key << "undetermined" << YAML::Value << u.why;
+        if (u.computed) {
+          out << YAML::Key << "translation_std" << YAML::Value << u.translation_std;
+          out << YAML::Key << "translation_std_direction" << YAML::Value << YAML::Flow << YAML::BeginSeq
+              << u.translation_direction.x() << u.translation_direction.y() << u.translation_direction.z()
+              << YAML::EndSeq;
+          out << YAML::Key << "rotation_std_deg" << YAML::Value << u.rotation_std_deg;
+          out << YAML::Key << "rotation_std_axis" << YAML::Value << YAML::Flow << YAML::BeginSeq
+              << u.rotation_axis.x() << u.rotation_axis.y() << u.rotation_axis.z() << YAML::EndSeq;
+          out << YAML::Key << "covariance" << YAML::Value << YAML::BeginSeq;
+          for (int row = 0; row < 6; ++row) {
+            out << YAML::Flow << YAML::BeginSeq;
+            for (int col = 0; col < 6; ++col) out << u.covariance(row, col);
+            out << YAML::EndSeq;
+          }
+          out << YAML::EndSeq;
+        }
       }
       if (multiview && r.poses[i]) {
         // The graph solve's pose, before the point-level refinement.

@@ -32,14 +32,16 @@ double median(std::vector<double> v) {
   return 0.5 * (lower + upper);
 }
 
-// S with S^T S = information. Eigenvalues below 1e-9 x the largest are raised to that floor, so
-// a degenerate pair (a plane lets the source slide) still gives a positive definite system
-// while contributing almost nothing along its unconstrained directions.
-Matrix6d sqrt_information(const Matrix6d& information) {
+// S with S^T S = information. Eigenvalues below floor_share x the largest are raised to that
+// floor, so a weakly constrained pair still gives a positive definite system while contributing
+// almost nothing along its unconstrained directions. Edges whose free motions were removed get
+// no floor (the floor would pull the scans toward the pair's slide; the priors keep the system
+// positive definite instead).
+Matrix6d sqrt_information(const Matrix6d& information, double floor_share = 1e-9) {
   const Matrix6d sym = 0.5 * (information + information.transpose());
   const Eigen::SelfAdjointEigenSolver<Matrix6d> eig(sym);
   Vector6d values = eig.eigenvalues();
-  const double floor = std::max(values.maxCoeff(), 0.0) * 1e-9;
+  const double floor = std::max(values.maxCoeff(), 0.0) * floor_share;
   for (int i = 0; i < 6; ++i) values[i] = std::sqrt(std::max(values[i], floor));
   return values.asDiagonal() * eig.eigenvectors().transpose();
 }
@@ -105,20 +107,26 @@ SpanningTree start_tree(const PoseGraph& graph, const std::vector<int>& active, 
   return spanning_tree_poses(static_cast<int>(graph.scans.size()), pe, root);
 }
 
-SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
-                        const std::vector<Matrix6d>& sqrt_infos, int fixed, RobustLoss loss, double scale,
-                        const RelaxOptions& options, int threads, std::vector<NodeState>* nodes,
-                        std::string* linear_solver, std::string* sparse_library) {
-  ceres::Problem::Options problem_options;
-  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  std::vector<bool> added(nodes->size(), false);
+// A prior on one scan: a virtual edge to the fixed scan (whose pose is the identity) measuring
+// the scan's start pose, so its error is the scan's world-frame motion away from the start.
+struct Prior {
+  int node = 0;
+  Eigen::Isometry3d start = Eigen::Isometry3d::Identity();
+  Matrix6d sqrt_info = Matrix6d::Zero();
+};
+
+// Adds the active edges (with the loss) and the priors (plain) to `problem`; marks added nodes.
+void build_problem(const PoseGraph& graph, const std::vector<int>& active,
+                   const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
+                   RobustLoss loss, double scale, std::vector<NodeState>* nodes, std::vector<bool>* added,
+                   ceres::Problem* problem) {
+  added->assign(nodes->size(), false);
   const auto add_node = [&](int n) {
-    if (added[n]) return;
-    added[n] = true;
+    if ((*added)[n]) return;
+    (*added)[n] = true;
     NodeState& s = (*nodes)[n];
-    problem.AddParameterBlock(s.q.coeffs().data(), 4, new ceres::EigenQuaternionManifold);
-    problem.AddParameterBlock(s.t.data(), 3);
+    problem->AddParameterBlock(s.q.coeffs().data(), 4, new ceres::EigenQuaternionManifold);
+    problem->AddParameterBlock(s.t.data(), 3);
   };
   for (int e : active) {
     const RelaxEdge& edge = graph.edges[e];
@@ -136,12 +144,35 @@ SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
         new ceres::AutoDiffCostFunction<EdgeCost, 6, 4, 3, 4, 3>(new EdgeCost(edge.transform, sqrt_infos[e]));
     NodeState& s = (*nodes)[edge.source];
     NodeState& t = (*nodes)[edge.target];
-    problem.AddResidualBlock(cost, rho, s.q.coeffs().data(), s.t.data(), t.q.coeffs().data(), t.t.data());
+    problem->AddResidualBlock(cost, rho, s.q.coeffs().data(), s.t.data(), t.q.coeffs().data(), t.t.data());
   }
+  for (const Prior& prior : priors) {
+    if (!(*added)[prior.node] || !(*added)[fixed]) continue;
+    auto* cost =
+        new ceres::AutoDiffCostFunction<EdgeCost, 6, 4, 3, 4, 3>(new EdgeCost(prior.start, prior.sqrt_info));
+    NodeState& s = (*nodes)[prior.node];
+    NodeState& f = (*nodes)[fixed];
+    problem->AddResidualBlock(cost, nullptr, s.q.coeffs().data(), s.t.data(), f.q.coeffs().data(),
+                              f.t.data());
+  }
+  if ((*added)[fixed]) {
+    problem->SetParameterBlockConstant((*nodes)[fixed].q.coeffs().data());
+    problem->SetParameterBlockConstant((*nodes)[fixed].t.data());
+  }
+}
+
+SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
+                        const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
+                        RobustLoss loss, double scale, const RelaxOptions& options, int threads,
+                        std::vector<NodeState>* nodes, std::string* linear_solver,
+                        std::string* sparse_library) {
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<bool> added;
+  build_problem(graph, active, sqrt_infos, priors, fixed, loss, scale, nodes, &added, &problem);
   SolveSummary out;
   if (!added[fixed]) return out;  // a single scan: nothing to solve
-  problem.SetParameterBlockConstant((*nodes)[fixed].q.coeffs().data());
-  problem.SetParameterBlockConstant((*nodes)[fixed].t.data());
 
   ceres::Solver::Options so;
   so.linear_solver_type = ceres::SPARSE_NORMAL_CHOLESKY;
@@ -194,7 +225,152 @@ bool is_connected_without(int node_count, const std::vector<RelaxEdge>& edges, c
   return find(edges[removed].source) == find(edges[removed].target);
 }
 
+Eigen::Matrix3d cross(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d m;
+  m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+  return m;
+}
+
+// Ad_X for the (rotation, translation) 6-vector: a small motion in X's frame, seen in the frame X
+// maps into.
+Matrix6d adjoint(const Eigen::Isometry3d& x) {
+  Matrix6d a = Matrix6d::Zero();
+  const Eigen::Matrix3d r = x.linear();
+  a.topLeftCorner<3, 3>() = r;
+  a.bottomRightCorner<3, 3>() = r;
+  a.bottomLeftCorner<3, 3>() = cross(x.translation()) * r;
+  return a;
+}
+
+// Eigenvalue summary of a 3x3 covariance block: sqrt of the largest eigenvalue and its direction.
+void largest_std(const Eigen::Matrix3d& block, double* std_out, Eigen::Vector3d* direction) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(0.5 * (block + block.transpose()));
+  *std_out = std::sqrt(std::max(eig.eigenvalues()(2), 0.0));
+  Eigen::Vector3d v = eig.eigenvectors().col(2);
+  int k = 0;
+  v.cwiseAbs().maxCoeff(&k);
+  *direction = v(k) < 0 ? Eigen::Vector3d(-v) : v;
+}
+
+std::string vector_text(const Eigen::Vector3d& v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "[%.2f %.2f %.2f]", v.x(), v.y(), v.z());
+  return buf;
+}
+
+// Pose covariances of the relaxed scans at the final poses (ceres::Covariance, SPARSE_QR), and
+// which of them the data do not determine.
+void pose_uncertainty(const PoseGraph& graph, const std::vector<int>& active,
+                      const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
+                      RobustLoss loss, double scale, const RelaxOptions& options,
+                      const std::vector<bool>& relaxed, std::vector<NodeState> nodes, RelaxResult* result) {
+  const int n = static_cast<int>(nodes.size());
+  result->uncertainty.assign(n, PoseUncertainty{});
+  ceres::Problem::Options problem_options;
+  problem_options.manifold_ownership = ceres::TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
+  std::vector<bool> added;
+  build_problem(graph, active, sqrt_infos, priors, fixed, loss, scale, &nodes, &added, &problem);
+  std::vector<std::pair<const double*, const double*>> blocks;
+  std::vector<int> wanted;
+  for (int s = 0; s < n; ++s) {
+    if (s == fixed || !relaxed[s] || !added[s]) continue;
+    wanted.push_back(s);
+    const double* q = nodes[s].q.coeffs().data();
+    const double* t = nodes[s].t.data();
+    blocks.emplace_back(q, q);
+    blocks.emplace_back(q, t);
+    blocks.emplace_back(t, t);
+  }
+  if (wanted.empty()) return;
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::SPARSE_QR;
+  co.sparse_linear_algebra_library_type = ceres::SUITE_SPARSE;
+  co.num_threads = 1;
+  ceres::Covariance covariance(co);
+  const bool ok = covariance.Compute(blocks, &problem);
+  if (!ok)
+    result->covariance_message = "the pose covariance is rank-deficient: the data do not fix every pose";
+  // Largest displacement std a constrained scan may show, in scan units.
+  const double limit = options.undetermined_std * graph.sigma;
+  for (int s : wanted) {
+    PoseUncertainty& u = result->uncertainty[s];
+    if (!ok) {
+      u.determined = false;
+      u.why = "covariance rank-deficient";
+      continue;
+    }
+    const double* q = nodes[s].q.coeffs().data();
+    const double* t = nodes[s].t.data();
+    double qq[9], qt[9], tt[9];
+    covariance.GetCovarianceBlockInTangentSpace(q, q, qq);
+    covariance.GetCovarianceBlockInTangentSpace(q, t, qt);
+    covariance.GetCovarianceBlockInTangentSpace(t, t, tt);
+    // EigenQuaternionManifold: Plus(q, d) = [cos|d|, sin|d| d/|d|] * q, a rotation by 2|d|, so the
+    // rotation vector is 2 d.
+    const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> mqq(qq), mqt(qt), mtt(tt);
+    u.covariance.topLeftCorner<3, 3>() = 4.0 * mqq;
+    u.covariance.topRightCorner<3, 3>() = 2.0 * mqt;
+    u.covariance.bottomLeftCorner<3, 3>() = 2.0 * mqt.transpose();
+    u.covariance.bottomRightCorner<3, 3>() = mtt;
+    u.computed = true;
+    double rot_std = 0;
+    largest_std(u.covariance.bottomRightCorner<3, 3>(), &u.translation_std, &u.translation_direction);
+    largest_std(u.covariance.topLeftCorner<3, 3>(), &rot_std, &u.rotation_axis);
+    u.rotation_std_deg = rot_std * 180.0 / M_PI;
+    double radius = 0;
+    for (int e : active)
+      if (graph.edges[e].source == s || graph.edges[e].target == s)
+        radius = std::max(radius, graph.edges[e].radius);
+    char buf[160];
+    // Held by the prior: along the worst direction the data add less than 3x the prior's
+    // information (the posterior variance is >= 1/4 of the prior's), i.e. the pairs do not fix it.
+    bool prior_t = false, prior_r = false;
+    for (const Prior& prior : priors) {
+      if (prior.node != s) continue;
+      const Matrix6d info = prior.sqrt_info.transpose() * prior.sqrt_info;
+      // The prior weighs a fixed-frame motion about the fixed origin, (w, tau); the covariance is
+      // of (w, d) with d = tau + w x t: (w, d) = L (w, tau), L = [[I, 0], [-[t]x, I]].
+      Matrix6d l = Matrix6d::Identity();
+      l.bottomLeftCorner<3, 3>() = -cross(nodes[s].t);
+      const Matrix6d prior_cov = l * info.inverse() * l.transpose();
+      const Eigen::Vector3d ut = u.translation_direction, ur = u.rotation_axis;
+      prior_t = ut.dot(u.covariance.bottomRightCorner<3, 3>() * ut) >=
+                0.25 * ut.dot(prior_cov.bottomRightCorner<3, 3>() * ut);
+      prior_r = ur.dot(u.covariance.topLeftCorner<3, 3>() * ur) >=
+                0.25 * ur.dot(prior_cov.topLeftCorner<3, 3>() * ur);
+    }
+    if (prior_t || !(u.translation_std <= limit)) {
+      std::snprintf(buf, sizeof buf, "translation along %s (std %.3g)",
+                    vector_text(u.translation_direction).c_str(), u.translation_std);
+      u.why = buf;
+    } else if (prior_r || (radius > 0 && !(rot_std * radius <= limit))) {
+      std::snprintf(buf, sizeof buf, "rotation about %s (std %.3g deg)", vector_text(u.rotation_axis).c_str(),
+                    u.rotation_std_deg);
+      u.why = buf;
+    }
+    u.determined = u.why.empty();
+  }
+}
+
 }  // namespace
+
+Matrix6d remove_motions(const Matrix6d& information, const std::vector<Vector6d>& motions) {
+  if (motions.empty()) return information;
+  Eigen::MatrixXd d(6, static_cast<Eigen::Index>(motions.size()));
+  for (size_t k = 0; k < motions.size(); ++k) d.col(static_cast<Eigen::Index>(k)) = motions[k];
+  const Eigen::MatrixXd id = information * d;
+  const Eigen::MatrixXd did = d.transpose() * id;
+  // A pseudo-inverse: motions the information already ignores (D^T I D ~ 0) need no removal.
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(0.5 * (did + did.transpose()));
+  const double top = std::max(eig.eigenvalues().maxCoeff(), 0.0);
+  Eigen::VectorXd inv = Eigen::VectorXd::Zero(eig.eigenvalues().size());
+  for (Eigen::Index i = 0; i < inv.size(); ++i)
+    if (eig.eigenvalues()(i) > 1e-12 * top && eig.eigenvalues()(i) > 0) inv(i) = 1.0 / eig.eigenvalues()(i);
+  const Eigen::MatrixXd pinv = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose();
+  Matrix6d out = information - id * pinv * id.transpose();
+  return 0.5 * (out + out.transpose());
+}
 
 const Schema<RelaxOptions>& relax_schema() {
   static const Schema<RelaxOptions> schema = [] {
@@ -209,7 +385,8 @@ const Schema<RelaxOptions>& relax_schema() {
              "graph in several pieces: fail (name the unconnected scans) or relax the largest piece only");
     s.choice("robust_loss", &O::robust_loss,
              {{"cauchy", RobustLoss::kCauchy}, {"huber", RobustLoss::kHuber}, {"none", RobustLoss::kNone}},
-             "loss on every edge, spanning-tree edges included (an edge that alone holds the graph together keeps a zero residual)");
+             "loss on every edge, spanning-tree edges included (an edge that alone holds the graph together "
+             "keeps a zero residual)");
     s.option("robust_scale", &O::robust_scale, "whitened residual", Range::AtLeast(0),
              "scale of the robust loss; 0 = auto: max(1, 1.4826 x median whitened edge residual)");
     s.option("prune_threshold", &O::prune_threshold, "whitened residual", Range::AtLeast(0),
@@ -219,6 +396,9 @@ const Schema<RelaxOptions>& relax_schema() {
     s.option("information_sigma", &O::information_sigma, Range::Positive(),
              "point noise the pairs' information matrices are scaled by (whitened residual 1 = RMS "
              "displacement of one sigma)");
+    s.option("undetermined_std", &O::undetermined_std, "information_sigma", Range::Positive(),
+             "a scan whose pose std (translation, or rotation x its overlaps' radius) exceeds this many "
+             "information_sigma is reported undetermined");
     s.option(
         "multiview_icp", &O::multiview_icp,
         "after the graph solve, refine all poses at once by point-level ICP against every overlapping scan");
@@ -255,6 +435,8 @@ void check_options(const RelaxOptions& o) {
   if (o.max_iterations < 1) bad("max_iterations: must be >= 1");
   if (!(o.information_sigma.value > 0) || !std::isfinite(o.information_sigma.value))
     bad("information_sigma: must be > 0");
+  if (!(o.undetermined_std > 0) || !std::isfinite(o.undetermined_std))
+    bad("undetermined_std: must be a finite number > 0");
 }
 
 MultiviewSettings resolve_multiview(const RelaxOptions& o, double resolution) {
@@ -289,6 +471,7 @@ PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vect
   const double sigma = options.information_sigma.resolve(resolution);
   PoseGraph graph;
   graph.scans = scans;
+  graph.sigma = sigma;
   std::vector<const PairResult*> used;
   const auto index = [&](const std::string& n) {
     const auto it = std::find(scans.begin(), scans.end(), n);
@@ -318,7 +501,23 @@ PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vect
       info.diagonal() << extent * extent, extent * extent, extent * extent, 1, 1, 1;
       info *= inliers[i];
     }
-    graph.edges[i].information = info / (n_ref * sigma * sigma);
+    RelaxEdge& edge = graph.edges[i];
+    edge.reference_information = info / (n_ref * sigma * sigma);
+    // A degenerate pair says nothing along its weak motions: take them out of its information.
+    if (p.constraint.assessed && p.constraint.degenerate)
+      for (const WeakDirection& w : p.constraint.weak)
+        if (w.motion.allFinite() && w.motion.norm() > 0) edge.free_motions.push_back(w.motion.normalized());
+    edge.information = remove_motions(edge.reference_information, edge.free_motions);
+    // The overlap's RMS radius about its centroid, from Open3D's matrix (trace of the rotation
+    // block about the centroid = 2 sum |q - c|^2, its translation block N I).
+    if (p.has_information && p.information(3, 3) > 0) {
+      const double count = p.information(3, 3);
+      const Eigen::Matrix3d sum_cross = p.information.topRightCorner<3, 3>();
+      const Eigen::Vector3d c = Eigen::Vector3d(sum_cross(2, 1), sum_cross(0, 2), sum_cross(1, 0)) / count;
+      // trace(sum |q|^2 I - q q^T) = 2 sum |q|^2; sum |q - c|^2 = sum |q|^2 - N |c|^2.
+      const double spread = 0.5 * p.information.topLeftCorner<3, 3>().trace() - count * c.squaredNorm();
+      edge.radius = std::sqrt(std::max(spread, 0.0) / count);
+    }
   }
   return graph;
 }
@@ -337,7 +536,7 @@ Eigen::Matrix<double, 6, 1> edge_error(const RelaxEdge& edge, const Eigen::Isome
 double whitened_residual(const RelaxEdge& edge, const Eigen::Isometry3d& source_pose,
                          const Eigen::Isometry3d& target_pose) {
   const Eigen::Matrix<double, 6, 1> xi = edge_error(edge, source_pose, target_pose);
-  return (sqrt_information(edge.information) * xi).norm();
+  return (sqrt_information(edge.information, edge.free_motions.empty() ? 1e-9 : 0.0) * xi).norm();
 }
 
 std::vector<std::vector<int>> connected_components(int node_count, const std::vector<RelaxEdge>& edges) {
@@ -447,7 +646,9 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
   }
 
   std::vector<Matrix6d> sqrt_infos(graph.edges.size());
-  for (int e : active) sqrt_infos[e] = sqrt_information(graph.edges[e].information);
+  for (int e : active)
+    sqrt_infos[e] =
+        sqrt_information(graph.edges[e].information, graph.edges[e].free_motions.empty() ? 1e-9 : 0.0);
   const auto residuals_now = [&](std::vector<double>* r) {
     r->assign(graph.edges.size(), -1.0);
     for (int e : active) {
@@ -457,10 +658,38 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
     }
   };
 
+  // Priors toward the start poses when some pair leaves motions free (see relax() in the header).
+  std::vector<Prior> priors;
+  bool any_free = false;
+  for (int e : active) any_free = any_free || !graph.edges[e].free_motions.empty();
+  if (any_free) {
+    constexpr double kPriorShare = 1e-6;
+    std::vector<Matrix6d> prior_info(n, Matrix6d::Zero());
+    for (int e : active) {
+      const RelaxEdge& edge = graph.edges[e];
+      const Matrix6d& ref = edge.reference_information.diagonal().maxCoeff() > 0 ? edge.reference_information
+                                                                                 : edge.information;
+      // The edge's matrix is in its target's frame; the prior's error is a motion in the fixed frame.
+      const Matrix6d back = adjoint(nodes[edge.target].pose()).inverse();
+      const Matrix6d world = back.transpose() * ref * back;
+      prior_info[edge.source] += kPriorShare * world;
+      prior_info[edge.target] += kPriorShare * world;
+    }
+    for (int s = 0; s < n; ++s) {
+      if (!relaxed[s] || s == fixed) continue;
+      priors.push_back(Prior{s, nodes[s].pose(), sqrt_information(prior_info[s])});
+    }
+  }
+  result.priors = static_cast<int>(priors.size());
+
   bool all_converged = true;
+  RobustLoss last_loss = RobustLoss::kNone;
+  double last_scale = 0;
   const auto run = [&](RobustLoss loss, double scale) {
-    SolveSummary s = solve_once(graph, active, sqrt_infos, fixed, loss, scale, options, threads, &nodes,
-                                &result.linear_solver, &result.sparse_library);
+    last_loss = loss;
+    last_scale = scale;
+    SolveSummary s = solve_once(graph, active, sqrt_infos, priors, fixed, loss, scale, options, threads,
+                                &nodes, &result.linear_solver, &result.sparse_library);
     all_converged = all_converged && (s.converged || s.iterations == 0);
     result.solves.push_back(std::move(s));
   };
@@ -506,6 +735,8 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
 
   for (int s = 0; s < n; ++s)
     if (relaxed[s]) result.poses[s] = nodes[s].pose();
+  pose_uncertainty(graph, active, sqrt_infos, priors, fixed, last_loss, last_scale, options, relaxed, nodes,
+                   &result);
   result.used_edges = active;
   result.edge_residuals = residuals;
   if (!result.solves.empty()) {

@@ -32,7 +32,7 @@ enum class RobustLoss {
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
-  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on every edge (spanning-tree edges included)
+  RobustLoss robust_loss = RobustLoss::kCauchy;  // loss on every edge (spanning-tree edges included)
   // Scale of the robust loss in whitened residual units; 0 = auto: max(1, 1.4826 x median edge
   // residual), the median taken after a first plain solve, then after each pruning round.
   double robust_scale = 0;
@@ -43,6 +43,12 @@ struct RelaxOptions {
   // Point noise sigma the pairs' Open3D information matrices are divided by (with the median
   // inlier count), so a whitened residual of 1 ~ an RMS point displacement of one sigma.
   Length information_sigma = Length::Auto(1.0);
+  // After the solve, a scan whose pose covariance has a translation std (or a rotation std times
+  // its overlaps' radius) above this many information_sigma is reported undetermined: the data
+  // do not fix it. An edge's whitened unit is one sigma for the whole pair, so constrained scans
+  // show ~1-30 (growing along chains); a direction no pair constrains shows ~3e4 (the 1e-9 floor of
+  // sqrt_information). Scans held by the prior are reported whatever their std (relax()).
+  double undetermined_std = 1000;
 
   // Multiview ICP after the graph solve (multiview_icp.h): every pose refined at once against all
   // the scans it overlaps, at the point level. Off by default: on the bunny it lowers the max
@@ -78,17 +84,34 @@ struct RelaxEdge {
   Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
   Matrix6d information = Matrix6d::Identity();
   double weight = 1;  // spanning-tree preference (larger = more trusted)
+  // Motions (same 6-vector as `information`) the pair does not constrain: its degenerate
+  // directions. graph_from_pairs has already removed them from `information`; relax() then holds
+  // the scans along them with a prior (see relax()).
+  std::vector<Vector6d> free_motions;
+  // The information the pair's overlap would give if every point displacement were seen (Open3D's
+  // point-to-point matrix, normalised like `information`): the metric of the prior. Zero = use
+  // `information`.
+  Matrix6d reference_information = Matrix6d::Zero();
+  double radius = 0;  // RMS distance of the overlap's points from their centroid, scan units; 0 = unknown
 };
 
 struct PoseGraph {
   std::vector<std::string> scans;  // node names; index = node id
   std::vector<RelaxEdge> edges;
+  double sigma = 1;  // information_sigma in scan units: the unit of the whitened residuals
 };
 
-// The graph of the accepted pairs. Each Open3D information matrix is divided by sigma^2 x the
-// median inlier count over the accepted pairs (sigma = information_sigma at `resolution`), which
-// keeps the edges' relative weights and makes the whitened residual dimensionless. A pair without
-// an information matrix gets diag(e^2, e^2, e^2, 1, 1, 1) x inliers / (median x sigma^2), e the
+// `information` without what it says about `motions` (columns of 6-vectors): the information
+// left when the coordinates along the motions are free nuisance parameters,
+// I - I D (D^T I D)^-1 D^T I. It gives 0 along every motion and is unchanged on motions
+// I-orthogonal to them.
+Matrix6d remove_motions(const Matrix6d& information, const std::vector<Vector6d>& motions);
+
+// The graph of the accepted pairs. A degenerate pair (PairResult::constraint) keeps its weak
+// motions as free_motions, removed from its information (remove_motions). Each Open3D information matrix is
+// divided by sigma^2 x the median inlier count over the accepted pairs (sigma = information_sigma at
+// `resolution`), which keeps the edges' relative weights and makes the whitened residual dimensionless. A
+// pair without an information matrix gets diag(e^2, e^2, e^2, 1, 1, 1) x inliers / (median x sigma^2), e the
 // median edge translation length (a rotation moves points about that far per radian). Pairs
 // naming unknown scans are skipped.
 PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vector<std::string>& scans,
@@ -121,6 +144,23 @@ struct PrunedEdge {
   double translation = 0;   // |t_d| then, scan units
 };
 
+// A scan's pose uncertainty after the solve, relative to the fixed scan.
+struct PoseUncertainty {
+  bool computed = false;  // false for the fixed scan, scans left out, or when Ceres could not compute it
+  // 6x6 covariance of (rotation vector in the fixed scan's axes about the scan's origin, radians;
+  // position of the scan's origin in the fixed frame, scan units): a pose P = exp(w) R, t + d.
+  Matrix6d covariance = Matrix6d::Zero();
+  double translation_std = 0;  // sqrt of the largest eigenvalue of the translation block, scan units
+  Eigen::Vector3d translation_direction = Eigen::Vector3d::UnitX();  // its eigenvector (fixed frame)
+  double rotation_std_deg = 0;                                       // same for the rotation block, degrees
+  Eigen::Vector3d rotation_axis = Eigen::Vector3d::UnitX();
+  // false: the covariance is rank-deficient, undetermined_std is exceeded, or along the worst
+  // translation or rotation direction the posterior variance is >= 1/4 of the prior's alone
+  // (the pairs add less than 3x the prior's information: the prior, not the data, holds it).
+  bool determined = true;
+  std::string why;  // for an undetermined scan: "translation along [..] (std ..)", ...
+};
+
 struct RelaxResult {
   std::vector<std::optional<Eigen::Isometry3d>> poses;  // scan -> fixed scan frame; empty when left out
   std::vector<std::optional<Eigen::Isometry3d>> initial_poses;  // the start the solver was given
@@ -142,14 +182,21 @@ struct RelaxResult {
   std::string message;         // last solve's Ceres message
   bool converged = false;      // every solve converged
   int threads_used = 1;        // Ceres evaluation threads (capped at 1, see relax())
+  // Per scan (index = node), from ceres::Covariance (SPARSE_QR, SuiteSparse) at the final poses.
+  std::vector<PoseUncertainty> uncertainty;
+  std::string covariance_message;  // "" when computed; else why not (e.g. rank-deficient)
+  int priors = 0;                  // scans held by a prior toward their start pose (free motions present)
 
   std::string brief_report() const;  // one line for logs and the manifest
 };
 
-// Relaxes the graph. `initial` (scan -> world per node; any frame, re-expressed relative to the
-// fixed scan) is the start; empty = the maximum-weight spanning tree of the edges. Every edge,
-// spanning-tree edges included, gets the robust loss (a heavy false edge can sit in the tree). Throws
-// StageError on a bad fixed scan, a malformed graph, or a disconnected graph with
+// Relaxes the graph. When some edge has free motions, every relaxed scan but the fixed one also
+// gets a prior toward its start pose with 1e-6 x the reference information of its edges: along
+// the motions no pair constrains the scans stay at the start (the given poses, else the spanning
+// tree's); elsewhere the prior moves them by ~1e-6 of their correction. `initial` (scan -> world per node;
+// any frame, re-expressed relative to the fixed scan) is the start; empty = the maximum-weight spanning tree
+// of the edges. Every edge, spanning-tree edges included, gets the robust loss (a heavy false edge can sit in
+// the tree). Throws StageError on a bad fixed scan, a malformed graph, or a disconnected graph with
 // on_disconnected = fail. Identical results for any `threads`: Ceres' threaded evaluator sums
 // costs in scheduling order, so the solve currently uses at most one thread (threads_used).
 RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
