@@ -61,14 +61,16 @@ Matrix6d read_matrix6(const YAML::Node& node, const std::string& path, const std
   if (!node.IsSequence() || node.size() != 6) throw IoError(path, where + " must be 6 rows of 6", line);
   Matrix6d m;
   for (int r = 0; r < 6; ++r) {
-    if (!node[r].IsSequence() || node[r].size() != 6) throw IoError(path, where + " must be 6 rows of 6", line);
+    if (!node[r].IsSequence() || node[r].size() != 6)
+      throw IoError(path, where + " must be 6 rows of 6", line);
     for (int c = 0; c < 6; ++c) m(r, c) = node[r][c].as<double>();
   }
   return m;
 }
 
 template <int N>
-Eigen::Matrix<double, N, 1> read_vector(const YAML::Node& node, const std::string& path, const std::string& where) {
+Eigen::Matrix<double, N, 1> read_vector(const YAML::Node& node, const std::string& path,
+                                        const std::string& where) {
   const int line = node.Mark().is_null() ? 0 : node.Mark().line + 1;
   if (!node.IsSequence() || node.size() != N)
     throw IoError(path, where + " must be a list of " + std::to_string(N) + " numbers", line);
@@ -228,17 +230,20 @@ PairsFile read_pairs(const std::string& path) {
         k.degenerate = get_or<bool>(n, "degenerate", false);
         k.translation_ratio = get<double>(c, "translation_ratio", path, where + " constraint");
         k.rotation_ratio = get<double>(c, "rotation_ratio", path, where + " constraint");
-        k.translation_weakest = read_vector<3>(c["translation_weakest"], path, where + ": translation_weakest");
+        k.translation_weakest =
+            read_vector<3>(c["translation_weakest"], path, where + ": translation_weakest");
         k.rotation_weakest = read_vector<3>(c["rotation_weakest"], path, where + ": rotation_weakest");
         k.centre = read_vector<3>(c["centre"], path, where + ": centre");
         if (const YAML::Node list = n["weak_directions"]) {
-          if (!list.IsSequence()) throw IoError(path, where + ": weak_directions must be a list", list.Mark().line + 1);
+          if (!list.IsSequence())
+            throw IoError(path, where + ": weak_directions must be a list", list.Mark().line + 1);
           for (const YAML::Node& w : list) {
             WeakDirection d;
             d.kind = get<std::string>(w, "kind", path, where + " weak direction");
             if (d.kind != "translation" && d.kind != "rotation")
-              throw IoError(path, where + ": weak direction kind must be translation or rotation, got '" + d.kind + "'",
-                            w.Mark().line + 1);
+              throw IoError(
+                  path, where + ": weak direction kind must be translation or rotation, got '" + d.kind + "'",
+                  w.Mark().line + 1);
             d.direction = read_vector<3>(w["direction"], path, where + ": weak direction");
             d.ratio = get<double>(w, "ratio", path, where + " weak direction");
             d.motion = read_vector<6>(w["motion"], path, where + ": weak direction motion");

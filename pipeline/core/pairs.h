@@ -18,9 +18,10 @@ using Vector6d = Eigen::Matrix<double, 6, 1>;
 // A direction along which a refined pair's fit is weakly constrained (pairwise_icp's degeneracy
 // test, docs/stages/pairwise_icp.md).
 struct WeakDirection {
-  std::string kind;                                    // "translation" or "rotation"
-  Eigen::Vector3d direction = Eigen::Vector3d::UnitX();  // unit, target frame; rotation: the axis through `centre`
-  double ratio = 0;  // share of the motion's point displacement the fit sees, 0..1
+  std::string kind;  // "translation" or "rotation"
+  Eigen::Vector3d direction =
+      Eigen::Vector3d::UnitX();  // unit, target frame; rotation: the axis through `centre`
+  double ratio = 0;              // share of the motion's point displacement the fit sees, 0..1
   // The sliding motion in the information matrices' 6-vector (rotation xyz about the target
   // origin in radians, translation xyz in scan units): this direction plus the compensating
   // motion of the other block. Its scale is arbitrary.
@@ -29,14 +30,14 @@ struct WeakDirection {
 
 // How well a refined pair's fit constrains each motion block (see WeakDirection::ratio).
 struct PairConstraint {
-  bool assessed = false;           // false when the pair had no plane information (no normals)
-  double translation_ratio = 0;    // weakest translation's ratio (Schur complement, rotation free)
-  double rotation_ratio = 0;       // weakest rotation's ratio (translation free)
+  bool assessed = false;         // false when the pair had no plane information (no normals)
+  double translation_ratio = 0;  // weakest translation's ratio (Schur complement, rotation free)
+  double rotation_ratio = 0;     // weakest rotation's ratio (translation free)
   Eigen::Vector3d translation_weakest = Eigen::Vector3d::UnitX();  // its direction, target frame
   Eigen::Vector3d rotation_weakest = Eigen::Vector3d::UnitX();     // its axis, target frame
-  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // centroid of the matched target points
-  bool degenerate = false;                // some ratio is below pairwise_icp's degeneracy_ratio
-  std::vector<WeakDirection> weak;        // every direction below it, translations first, weakest first
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();                // centroid of the matched target points
+  bool degenerate = false;          // some ratio is below pairwise_icp's degeneracy_ratio
+  std::vector<WeakDirection> weak;  // every direction below it, translations first, weakest first
 };
 
 struct PairResult {
@@ -59,12 +60,12 @@ struct PairResult {
   // Point-to-plane J^T J at the final pose (icp.h, IcpResult::plane_information), same ordering.
   bool has_plane_information = false;
   Matrix6d plane_information = Matrix6d::Zero();
-  PairConstraint constraint;  // from plane_information and information
-  std::vector<double> error_trace;          // RMSE per iteration
+  PairConstraint constraint;        // from plane_information and information
+  std::vector<double> error_trace;  // RMSE per iteration
 };
 
 struct PairsFile {
-  std::string stage;  // which stage wrote it
+  std::string stage;      // which stage wrote it
   double resolution = 0;  // the project's scan resolution the results refer to
   std::vector<PairResult> pairs;
 };

@@ -110,7 +110,7 @@ class GlobalRelaxationStage : public Stage {
       const relax::PoseUncertainty& u = r.uncertainty[i];
       if (u.determined) continue;
       ++undetermined;
-      ctx.summary.push_back("scan " + names[i] + ": undetermined along " + u.why);
+      ctx.summary.push_back("scan " + names[i] + ": undetermined " + u.why);
     }
     if (!r.covariance_message.empty()) ctx.summary.push_back(r.covariance_message);
     ctx.metrics["undetermined"] = undetermined;

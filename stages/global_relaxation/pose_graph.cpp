@@ -252,9 +252,11 @@ void largest_std(const Eigen::Matrix3d& block, double* std_out, Eigen::Vector3d*
   *direction = v(k) < 0 ? Eigen::Vector3d(-v) : v;
 }
 
+// "[0.71 0.71 0.00]": rounded to 2 decimals, without "-0.00".
 std::string vector_text(const Eigen::Vector3d& v) {
+  const auto r = [](double x) { return std::round(x * 100.0) / 100.0 + 0.0; };
   char buf[64];
-  std::snprintf(buf, sizeof buf, "[%.2f %.2f %.2f]", v.x(), v.y(), v.z());
+  std::snprintf(buf, sizeof buf, "[%.2f %.2f %.2f]", r(v.x()), r(v.y()), r(v.z()));
   return buf;
 }
 
@@ -297,7 +299,7 @@ void pose_uncertainty(const PoseGraph& graph, const std::vector<int>& active,
     PoseUncertainty& u = result->uncertainty[s];
     if (!ok) {
       u.determined = false;
-      u.why = "covariance rank-deficient";
+      u.why = "(covariance rank-deficient)";
       continue;
     }
     const double* q = nodes[s].q.coeffs().data();
@@ -341,11 +343,11 @@ void pose_uncertainty(const PoseGraph& graph, const std::vector<int>& active,
                 0.25 * ur.dot(prior_cov.topLeftCorner<3, 3>() * ur);
     }
     if (prior_t || !(u.translation_std <= limit)) {
-      std::snprintf(buf, sizeof buf, "translation along %s (std %.3g)",
+      std::snprintf(buf, sizeof buf, "along %s (translation std %.3g)",
                     vector_text(u.translation_direction).c_str(), u.translation_std);
       u.why = buf;
     } else if (prior_r || (radius > 0 && !(rot_std * radius <= limit))) {
-      std::snprintf(buf, sizeof buf, "rotation about %s (std %.3g deg)", vector_text(u.rotation_axis).c_str(),
+      std::snprintf(buf, sizeof buf, "about %s (rotation std %.3g deg)", vector_text(u.rotation_axis).c_str(),
                     u.rotation_std_deg);
       u.why = buf;
     }

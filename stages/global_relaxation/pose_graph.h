@@ -32,7 +32,7 @@ enum class RobustLoss {
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
-  RobustLoss robust_loss = RobustLoss::kCauchy;  // loss on every edge (spanning-tree edges included)
+  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on every edge (spanning-tree edges included)
   // Scale of the robust loss in whitened residual units; 0 = auto: max(1, 1.4826 x median edge
   // residual), the median taken after a first plain solve, then after each pruning round.
   double robust_scale = 0;

@@ -121,9 +121,11 @@ PairConstraint analyse_constraint(const Matrix6d& plane_information, const Matri
 }
 
 std::string describe(const WeakDirection& w) {
+  const auto r = [](double x) { return std::round(x * 100.0) / 100.0 + 0.0; };  // no "-0.00"
   char buf[96];
   std::snprintf(buf, sizeof buf, "%s %s [%.2f %.2f %.2f]", w.kind.c_str(),
-                w.kind == "rotation" ? "about" : "along", w.direction.x(), w.direction.y(), w.direction.z());
+                w.kind == "rotation" ? "about" : "along", r(w.direction.x()), r(w.direction.y()),
+                r(w.direction.z()));
   return buf;
 }
 

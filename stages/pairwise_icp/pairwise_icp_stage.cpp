@@ -1,5 +1,5 @@
 // The pairwise_icp stage adapter and refine_pairs(): ICP per accepted pair, then the overlap and
-// noise-level checks that decide whether the refined pair is accepted.
+// noise-level checks that decide whether the refined pair is accepted, and its degeneracy test.
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 
 #include <algorithm>

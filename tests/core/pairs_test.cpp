@@ -16,7 +16,8 @@ PairResult sample_pair() {
   p.target = "bun000";
   p.accepted = true;
   p.method = "fpfh+icp";
-  p.transform = Eigen::Translation3d(0.1, -0.2, 1.0 / 3.0) * Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized());
+  p.transform = Eigen::Translation3d(0.1, -0.2, 1.0 / 3.0) *
+                Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized());
   p.fitness = 0.8123456789012345;
   p.inlier_rmse = 3.1e-4;
   p.inliers = 12345;
@@ -108,8 +109,8 @@ TEST(Pairs, ConstraintRoundTripsAndOldFilesStillRead) {
   // A file from before the degeneracy test (no plane_information, constraint, degenerate) reads
   // as unassessed.
   atomic_write_text(dir + "/old.yaml",
-                  "stage: pairwise_icp\npairs:\n  - source: a\n    target: b\n    accepted: true\n"
-                  "    transform: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n");
+                    "stage: pairwise_icp\npairs:\n  - source: a\n    target: b\n    accepted: true\n"
+                    "    transform: [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]\n");
   const PairResult old = read_pairs(dir + "/old.yaml").pairs.at(0);
   EXPECT_FALSE(old.has_plane_information);
   EXPECT_FALSE(old.constraint.assessed);
@@ -143,7 +144,8 @@ TEST(Pairs, MalformedFilesNameTheFile) {
   const std::string dir = test::scratch_dir("PairsMalformed");
   atomic_write_text(dir + "/a.yaml", "stage: x\n");
   EXPECT_THROW(read_pairs(dir + "/a.yaml"), IoError);
-  atomic_write_text(dir + "/b.yaml", "pairs:\n  - {source: a, target: b, accepted: true, transform: [[1, 0, 0]]}\n");
+  atomic_write_text(dir + "/b.yaml",
+                    "pairs:\n  - {source: a, target: b, accepted: true, transform: [[1, 0, 0]]}\n");
   try {
     read_pairs(dir + "/b.yaml");
     FAIL() << "no error";

@@ -157,7 +157,7 @@ TEST(Relax, ChainWeakAlongXKeepsTheGivenPosesAlongXAndIsUndetermined) {
     EXPECT_FALSE(u.determined) << "scan " << i;
     EXPECT_GT(std::fabs(u.translation_direction.x()), 0.999);
     EXPECT_GT(u.translation_std, 100 * graph.sigma);  // the prior's ~1000 sigma
-    EXPECT_NE(u.why.find("translation along"), std::string::npos) << u.why;
+    EXPECT_EQ(u.why.rfind("along [1.00 0.00 0.00] (translation std", 0), 0u) << u.why;
     // Across the corridor the data fix it: the y-y variance is that of a constrained scan.
     EXPECT_LT(std::sqrt(u.covariance(4, 4)), 30 * graph.sigma);
   }
