@@ -11,6 +11,7 @@
 #include <random>
 
 #include "stages/pairwise_icp/icp.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
 
@@ -282,6 +283,37 @@ TEST(Degeneracy, NoisyNormalsKeepSlidesBelowTheThreshold) {
     EXPECT_TRUE(c.degenerate) << scene_name(scene);
     EXPECT_LT(c.translation_ratio, IcpOptions().degeneracy_ratio) << scene_name(scene);
   }
+}
+
+TEST(Degeneracy, RefinePairsMarksTheTunnelPairAndKeepsItAccepted) {
+  // The stage's refine_pairs on a tunnel pair and a room-corner pair: the first degenerate along
+  // x with its weak direction written into the PairResult, the second not; both accepted.
+  const std::vector<PointCloud> clouds = {make_scene(Scene::kTunnel, 1, 0.0), make_scene(Scene::kTunnel, 2, 0.1),
+                                          make_scene(Scene::kCorner, 3, 0.0), make_scene(Scene::kCorner, 4, 0.1)};
+  const std::vector<std::string> names = {"t0", "t1", "c0", "c1"};
+  std::vector<PairResult> initial(2);
+  initial[0].source = "t1";
+  initial[0].target = "t0";
+  initial[1].source = "c1";
+  initial[1].target = "c0";
+  for (PairResult& p : initial) {
+    p.accepted = true;
+    p.method = "given";
+  }
+  const PairSetRefinement r = refine_pairs(clouds, names, initial, IcpOptions{}, median_spacing(clouds[0].points), 1);
+  ASSERT_EQ(r.pairs.size(), 2u);
+  const PairResult& tunnel = r.pairs[0];
+  EXPECT_TRUE(tunnel.accepted) << tunnel.reason;
+  EXPECT_TRUE(tunnel.has_plane_information);
+  ASSERT_TRUE(tunnel.constraint.degenerate);
+  ASSERT_EQ(tunnel.constraint.weak.size(), 1u);
+  EXPECT_EQ(tunnel.constraint.weak[0].kind, "translation");
+  EXPECT_LT(angle_deg(tunnel.constraint.weak[0].direction, Eigen::Vector3d::UnitX()), 3.0);
+  EXPECT_EQ(describe(tunnel.constraint.weak[0]), "translation along [1.00 0.00 0.00]");
+  const PairResult& corner = r.pairs[1];
+  EXPECT_TRUE(corner.accepted) << corner.reason;
+  EXPECT_TRUE(corner.constraint.assessed);
+  EXPECT_FALSE(corner.constraint.degenerate);
 }
 
 TEST(Degeneracy, OptionIsDeclaredAndChecked) {
