@@ -288,8 +288,9 @@ TEST(Degeneracy, NoisyNormalsKeepSlidesBelowTheThreshold) {
 TEST(Degeneracy, RefinePairsMarksTheTunnelPairAndKeepsItAccepted) {
   // The stage's refine_pairs on a tunnel pair and a room-corner pair: the first degenerate along
   // x with its weak direction written into the PairResult, the second not; both accepted.
-  const std::vector<PointCloud> clouds = {make_scene(Scene::kTunnel, 1, 0.0), make_scene(Scene::kTunnel, 2, 0.1),
-                                          make_scene(Scene::kCorner, 3, 0.0), make_scene(Scene::kCorner, 4, 0.1)};
+  const std::vector<PointCloud> clouds = {
+      make_scene(Scene::kTunnel, 1, 0.0), make_scene(Scene::kTunnel, 2, 0.1),
+      make_scene(Scene::kCorner, 3, 0.0), make_scene(Scene::kCorner, 4, 0.1)};
   const std::vector<std::string> names = {"t0", "t1", "c0", "c1"};
   std::vector<PairResult> initial(2);
   initial[0].source = "t1";
@@ -300,7 +301,8 @@ TEST(Degeneracy, RefinePairsMarksTheTunnelPairAndKeepsItAccepted) {
     p.accepted = true;
     p.method = "given";
   }
-  const PairSetRefinement r = refine_pairs(clouds, names, initial, IcpOptions{}, median_spacing(clouds[0].points), 1);
+  const PairSetRefinement r =
+      refine_pairs(clouds, names, initial, IcpOptions{}, median_spacing(clouds[0].points), 1);
   ASSERT_EQ(r.pairs.size(), 2u);
   const PairResult& tunnel = r.pairs[0];
   EXPECT_TRUE(tunnel.accepted) << tunnel.reason;
