@@ -183,10 +183,11 @@ int cmd_init(const std::string& dir, std::string output, const std::string& init
   if (!fs::is_directory(dir, ec)) throw IoError(dir, "not a folder");
   std::vector<std::string> files;
   for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.is_regular_file() && is_point_cloud_file(entry.path().string())) files.push_back(entry.path().filename().string());
+    // Point formats only: a folder of scans often holds reference meshes too (.obj, .stl).
+    if (entry.is_regular_file() && is_point_format_file(entry.path().string())) files.push_back(entry.path().filename().string());
   }
   std::sort(files.begin(), files.end());
-  if (files.empty()) throw IoError(dir, "no scan files (.ply, .xyz, .pcd) in this folder");
+  if (files.empty()) throw IoError(dir, "no scan files (.ply, .xyz, .pcd, .bin, .las, .ptx, .pts) in this folder");
   if (output.empty()) output = (fs::path(dir) / "project.yaml").string();
   if (file_exists(output) && !force) throw IoError(output, "exists already (use --force to overwrite)");
   if (name.empty()) name = fs::absolute(dir).lexically_normal().filename().string();
