@@ -1,8 +1,11 @@
 // The real outdoor LiDAR pair of the shared data registered with every default, from the scans'
 // own frames and with the source moved by random rigid motions (its sensor origin moved along),
-// against T_target_source.txt and against ICP started from that reference.
+// against T_target_source.txt and against ICP started from that reference (ten motions: the
+// pair as delivered is only 0.72 deg / 0.5 m from the reference, so the motions are the test of
+// registering from nothing).
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <fstream>
 #include <random>
 
@@ -87,6 +90,9 @@ double translation_error(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b)
 
 void expect_registered(const Outcome& o, const Eigen::Isometry3d& reference, const std::string& what) {
   ASSERT_TRUE(o.accepted) << what;
+  std::printf("[ info ] %s: %.3f deg / %.4f from the reference, %.4f deg / %.5f from ICP started there\n",
+              what.c_str(), rotation_error_deg(reference, o.estimate), translation_error(reference, o.estimate),
+              rotation_error_deg(o.from_reference, o.estimate), translation_error(o.from_reference, o.estimate));
   // The reference is itself a registration result good to 1-2 cm: the bound is that of a LiDAR
   // reference of that grade (0.5 deg / 3 cm), and the estimate must sit where ICP started at the
   // reference converges (what the data allow).
@@ -107,7 +113,7 @@ TEST(LidarPair, RegisteredAfterRandomRigidMotionsOfTheSource) {
   const Eigen::Isometry3d reference = read_matrix(lidar_dir() + "/T_target_source.txt");
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-1, 1);
-  for (int k = 0; k < 3; ++k) {
+  for (int k = 0; k < 10; ++k) {
     const Eigen::Vector3d axis = Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
     const Eigen::Vector3d shift = 20 * std::fabs(u(rng)) * Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
     const Eigen::Isometry3d motion = Eigen::Translation3d(shift) * Eigen::AngleAxisd(M_PI * u(rng), axis);
