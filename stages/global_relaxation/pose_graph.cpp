@@ -488,8 +488,13 @@ PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vect
     used.push_back(&p);
     inliers.push_back(static_cast<double>(std::max<size_t>(p.inliers, 1)));
     lengths.push_back(p.transform.translation().norm());
-    graph.edges.push_back(RelaxEdge{s, t, p.transform, Matrix6d::Zero(),
-                                    p.fitness * static_cast<double>(std::max<size_t>(p.inliers, 1))});
+    RelaxEdge edge;
+    edge.source = s;
+    edge.target = t;
+    edge.transform = p.transform;
+    edge.information = Matrix6d::Zero();
+    edge.weight = p.fitness * static_cast<double>(std::max<size_t>(p.inliers, 1));
+    graph.edges.push_back(edge);
   }
   const double n_ref = std::max(median(inliers), 1.0);
   const double extent = std::max(median(lengths), sigma);

@@ -546,7 +546,9 @@ TEST(RegistrationOptions, AutoMethodAlignsFromPriorsAndMatchesFeaturesWhereTheyF
     const test::PairError e = test::pair_error(set, p);
     const std::string pair = p.source + " -> " + p.target;
     const bool with_bad = static_cast<size_t>(e.source) == bad || static_cast<size_t>(e.target) == bad;
-    if (a.accepted) EXPECT_EQ(a.method, with_bad ? "fpfh" : "prior") << pair;
+    if (a.accepted) {
+      EXPECT_EQ(a.method, with_bad ? "fpfh" : "prior") << pair;
+    }
     if (with_bad && a.accepted) ++bad_by_features;
     const double v = overlap[e.source][e.target];
     if (v >= kFoundOverlap) {
