@@ -258,7 +258,10 @@ PointCloud cloud_from_polygons(const PolygonSoup& mesh) {
   PointCloud cloud;
   cloud.points = mesh.vertices;
   // Without a face (an OBJ of bare vertices) there is no orientation to pass on.
-  if (mesh.polygon_count() > 0) cloud.normals = area_weighted_vertex_normals(mesh);
+  if (mesh.polygon_count() > 0) {
+    cloud.normals = area_weighted_vertex_normals(mesh);
+    cloud.mesh_normals = true;
+  }
   return cloud;
 }
 

@@ -33,6 +33,9 @@ struct PointCloud {
   std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // empty, or RGB per point
   std::vector<float> intensity;          // empty, or one value per point (confidence/intensity)
   std::optional<RangeGrid> grid;         // organised layout, when the format carries one
+  // The normals follow a mesh's faces (a scan delivered as a mesh): their signs are the winding's,
+  // a reference orientation for the preprocess stage. Other file normals are recomputed unused.
+  bool mesh_normals = false;
   SensorInfo sensor;
 
   size_t size() const { return points.size(); }

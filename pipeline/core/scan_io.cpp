@@ -702,7 +702,10 @@ PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
   }
   // A mesh's winding gives its vertices a reference orientation, unless the file has normals.
   const PlyElement* faces = ply.find("face");
-  if (faces && faces->count > 0 && !nx) cloud.normals = ply_face_normals(*faces, cloud.points, path);
+  if (faces && faces->count > 0) {
+    if (!nx) cloud.normals = ply_face_normals(*faces, cloud.points, path);
+    cloud.mesh_normals = cloud.has_normals();
+  }
   if (const PlyElement* cells = ply.find("range_grid")) cloud.grid = grid_from_ply(ply, *cells, n, path);
   std::vector<double> vals;
   if (obj_info_values(ply, "sensor_origin", 3, &vals, path))

@@ -83,7 +83,7 @@ const Schema<PreprocessOptions>& preprocess_schema() {
          {"grid", NormalOrientation::kGrid},
          {"sensor", NormalOrientation::kSensor},
          {"view_direction", NormalOrientation::kViewDirection}},
-        "normal signs: auto = grid if the scan has one, else the sensor origin or view direction the file gives, else toward the scan origin (the scanner's place in LiDAR, terrestrial and depth-camera files)");
+        "normal signs: auto = grid if the scan has one, else a mesh scan's winding, else the sensor origin or view direction the file gives, else toward the scan origin (the scanner's place in LiDAR, terrestrial and depth-camera files)");
     s.option("view_direction", &O::view_direction, "unit vector",
              "direction from the surface toward the scanner (scan frame), for scans that do not give one");
     s.option("max_edge", &O::max_edge, Range::Positive(),
@@ -516,8 +516,9 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   s.points_in = cloud.size();
   s.invalid = drop_invalid(cloud).dropped;
   if (cloud.empty()) throw StageError(kStage, "the scan has no valid point");
-  // Normals in the file are not trusted for orientation: they are recomputed.
-  cloud.normals.clear();
+  // Normals in the file are recomputed; a mesh's (its winding) orient the new ones.
+  const bool mesh_reference = cloud.mesh_normals && cloud.has_normals() && !(cloud.grid && !cloud.grid->empty());
+  if (!mesh_reference) cloud.normals.clear();
 
   const bool has_grid = cloud.grid && !cloud.grid->empty();
   const Eigen::Vector3d view =
@@ -531,7 +532,8 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
       use_grid = has_grid;
       // An unorganised scan that says nothing of its scanner is taken in the scanner's frame
       // (LiDAR, terrestrial and depth-camera exports are): the sensor sits at the scan origin.
-      if (!has_grid && !cloud.sensor.origin && !cloud.sensor.view_direction)
+      // A scan delivered as a mesh is oriented by its winding instead.
+      if (!has_grid && !mesh_reference && !cloud.sensor.origin && !cloud.sensor.view_direction)
         cloud.sensor.origin = Eigen::Vector3d::Zero();
       break;
     case NormalOrientation::kGrid:
@@ -546,9 +548,13 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
       normal_options.use_sensor = false;
       break;
   }
-  normal_options.use_reference = use_grid;
-  s.orientation =
-      use_grid ? "grid" : (normal_options.use_sensor && cloud.sensor.origin ? "sensor" : "view_direction");
+  // The winding orients a mesh scan under auto only; the explicit rules keep their meaning.
+  const bool use_mesh = mesh_reference && options.orientation == NormalOrientation::kAuto;
+  if (mesh_reference && !use_mesh) cloud.normals.clear();
+  normal_options.use_reference = use_grid || use_mesh;
+  s.orientation = use_grid   ? "grid"
+                  : use_mesh ? "mesh"
+                             : (normal_options.use_sensor && cloud.sensor.origin ? "sensor" : "view_direction");
 
   s.resolution = scan_resolution(cloud, threads);
   s.resolution_used = resolution > 0 ? resolution : s.resolution;

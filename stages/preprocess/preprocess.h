@@ -17,7 +17,7 @@ namespace s2m {
 
 // How the sign of each normal is decided (docs/stages/preprocess.md, "Orientation").
 enum class NormalOrientation {
-  kAuto,  // grid if the scan has one, else the sensor origin (the scan origin when the file names none)
+  kAuto,  // grid if the scan has one, else a mesh scan's winding, else the sensor origin (the scan origin when the file names none)
   kGrid,           // range-grid winding (needs a grid); points without a grid normal fall back as in kAuto
   kSensor,         // toward the sensor origin stored in the scan (needs one)
   kViewDirection,  // toward the view direction (the scan's own, else the option)

@@ -408,6 +408,34 @@ TEST(PreprocessSphere, EveryOrientationRuleWorksOnAConvexShape) {
   EXPECT_THROW(preprocess_scan(no_grid, sensor_rule, data.resolution, 1), StageError);
 }
 
+TEST(PreprocessMeshScan, TheWindingOrientsAScanDeliveredAsAMesh) {
+  // A closed sphere delivered as a PLY mesh, its origin at the centre (as object-frame exports
+  // are): the winding orients the normals outward; without it the scan-origin rule would turn
+  // every one inward.
+  const std::string dir = test::scratch_dir("preprocess_mesh_scan");
+  const TriangleMesh mesh = make_shape(Shape::kSphere, shape_params_for_size(Shape::kSphere, 1.0));
+  write_mesh_ply(dir + "/sphere.ply", mesh);
+  const PointCloud scan = read_point_cloud(dir + "/sphere.ply");
+  ASSERT_TRUE(scan.mesh_normals);
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  for (const auto& p : scan.points) centre += p.cast<double>();
+  centre /= static_cast<double>(scan.size());
+  auto outward = [&](const PointCloud& out) {
+    size_t n = 0;
+    for (size_t i = 0; i < out.size(); ++i) n += out.normals[i].cast<double>().dot(out.points[i].cast<double>() - centre) > 0;
+    return static_cast<double>(n) / out.size();
+  };
+  const double resolution = scan_resolution(scan, 1);
+  const PreprocessResult by_winding = preprocess_scan(scan, PreprocessOptions{}, resolution, 1);
+  EXPECT_EQ(by_winding.summary.orientation, "mesh");
+  EXPECT_GE(outward(by_winding.cloud), 0.999);
+  PointCloud points_only = scan;
+  points_only.mesh_normals = false;
+  const PreprocessResult by_origin = preprocess_scan(points_only, PreprocessOptions{}, resolution, 1);
+  EXPECT_EQ(by_origin.summary.orientation, "sensor");
+  EXPECT_LE(outward(by_origin.cloud), 0.001);
+}
+
 TEST(PreprocessSphere, GridOrientationSurvivesAWrongViewDirection) {
   // Without sensor information and with a view direction 70 degrees off, orienting each normal
   // toward the view direction fails on a large part of the scan; the grid's winding needs the
