@@ -58,6 +58,11 @@ const Schema<PreprocessOptions>& preprocess_schema() {
                                 "Per scan: drop invalid points and outliers, downsample on a voxel grid, "
                                 "estimate oriented normals.");
     using O = PreprocessOptions;
+    s.option("min_range", &O::min_range, Range::AtLeast(0),
+             "drop points nearer than this to the sensor (its origin when the file gives one, else the scan "
+             "origin); an absolute length; 0 = no limit");
+    s.option("max_range", &O::max_range, Range::AtLeast(0),
+             "drop points farther than this from the sensor; an absolute length; 0 = no limit");
     s.option(
         "remove_outliers", &O::remove_outliers,
         "statistical outlier removal: drop points whose mean neighbour distance is far above the scan's");
@@ -94,6 +99,12 @@ const Schema<PreprocessOptions>& preprocess_schema() {
 }
 
 void check_options(const PreprocessOptions& o) {
+  if (o.min_range.automatic || o.max_range.automatic)
+    throw StageError(kStage, std::string(o.min_range.automatic ? "min_range" : "max_range") +
+                                 ": must be an absolute length (the resolution is measured after the range limits)");
+  if (o.max_range.value > 0 && o.min_range.value >= o.max_range.value)
+    throw StageError(kStage, "min_range: must be below max_range (" + o.min_range.text() + " >= " +
+                                 o.max_range.text() + ")");
   if (o.outlier_neighbors < 1)
     throw StageError(kStage, "outlier_neighbors: must be >= 1, got " + std::to_string(o.outlier_neighbors));
   if (!(o.outlier_std_ratio > 0))
@@ -144,6 +155,17 @@ DropInvalidResult drop_invalid(PointCloud& cloud) {
   r.dropped = remove_points(cloud, keep);
   r.kept = cloud.size();
   return r;
+}
+
+size_t drop_out_of_range(PointCloud& cloud, double min_range, double max_range) {
+  if (min_range <= 0 && max_range <= 0) return 0;
+  const Eigen::Vector3d origin = cloud.sensor.origin.value_or(Eigen::Vector3d::Zero());
+  std::vector<bool> keep(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    const double r = (cloud.points[i].cast<double>() - origin).norm();
+    keep[i] = !(min_range > 0 && r < min_range) && !(max_range > 0 && r > max_range);
+  }
+  return remove_points(cloud, keep);
 }
 
 OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, double std_ratio,
@@ -516,6 +538,8 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   s.points_in = cloud.size();
   s.invalid = drop_invalid(cloud).dropped;
   if (cloud.empty()) throw StageError(kStage, "the scan has no valid point");
+  s.out_of_range = drop_out_of_range(cloud, options.min_range.value, options.max_range.value);
+  if (cloud.empty()) throw StageError(kStage, "no point lies within min_range / max_range");
   // Normals in the file are recomputed; a mesh's (its winding) orient the new ones.
   const bool mesh_reference = cloud.mesh_normals && cloud.has_normals() && !(cloud.grid && !cloud.grid->empty());
   if (!mesh_reference) cloud.normals.clear();

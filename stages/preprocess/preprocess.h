@@ -24,6 +24,12 @@ enum class NormalOrientation {
 };
 
 struct PreprocessOptions {
+  // Range limits: points nearer to or farther from the sensor (its origin when the file gives
+  // one, else the scan origin) are dropped before anything else; 0 = no limit. Absolute lengths
+  // (the resolution is measured after them): the vehicle or operator near a LiDAR, the sparse far
+  // returns.
+  Length min_range = Length::Absolute(0.0);
+  Length max_range = Length::Absolute(0.0);
   // Statistical outlier removal (as PCL's StatisticalOutlierRemoval): a point whose mean distance
   // to its outlier_neighbors nearest neighbours exceeds mean + outlier_std_ratio * std of that
   // distance over the scan is dropped.
@@ -71,6 +77,10 @@ struct DropInvalidResult {
   size_t kept = 0;
 };
 DropInvalidResult drop_invalid(PointCloud& cloud);
+
+// Drops the points nearer than min_range or farther than max_range (each <= 0: no limit) from the
+// sensor origin (the scan origin when the cloud has none). Returns how many were dropped.
+size_t drop_out_of_range(PointCloud& cloud, double min_range, double max_range);
 
 struct OutlierResult {
   size_t removed = 0;
@@ -145,7 +155,8 @@ NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, i
 
 struct PreprocessSummary {
   size_t points_in = 0;
-  size_t invalid = 0;    // NaN/Inf points dropped
+  size_t invalid = 0;    // NaN/Inf and (0,0,0) points dropped
+  size_t out_of_range = 0;  // outside min_range / max_range
   size_t outliers = 0;   // statistical outliers dropped
   size_t voxels = 0;     // points after downsampling
   size_t no_normal = 0;  // dropped for lack of neighbours to fit a normal

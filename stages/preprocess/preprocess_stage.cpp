@@ -98,7 +98,10 @@ void PreprocessStage::run(StageContext& context) const {
   // The first failure in scan order, whatever the scheduling.
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     clouds[i] = read_point_cloud(project.scans[i].path);
-    resolutions[i] = scan_resolution(clouds[i], 1);
+    // The resolution of what the range limits keep (preprocess_scan applies them again: no-op).
+    PointCloud kept = clouds[i];
+    drop_out_of_range(kept, options.min_range.value, options.max_range.value);
+    resolutions[i] = scan_resolution(kept, 1);
     reading.add();
   });
   for (size_t i = 0; i < n; ++i) {
@@ -154,7 +157,7 @@ void PreprocessStage::run(StageContext& context) const {
   summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
 
   YAML::Node scan_metrics;
-  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0;
+  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0, total_range = 0;
   for (size_t i = 0; i < n; ++i) {
     checkpoint();
     const ScanEntry& scan = project.scans[i];
@@ -170,6 +173,7 @@ void PreprocessStage::run(StageContext& context) const {
     summary << YAML::Key << "source" << YAML::Value << std::filesystem::path(scan.path).filename().string();
     summary << YAML::Key << "points_in" << YAML::Value << s.points_in;
     summary << YAML::Key << "invalid" << YAML::Value << s.invalid;
+    summary << YAML::Key << "out_of_range" << YAML::Value << s.out_of_range;
     summary << YAML::Key << "outliers" << YAML::Value << s.outliers;
     summary << YAML::Key << "no_normal" << YAML::Value << s.no_normal;
     summary << YAML::Key << "points_out" << YAML::Value << s.points_out;
@@ -183,6 +187,7 @@ void PreprocessStage::run(StageContext& context) const {
     YAML::Node m;
     m["points_in"] = s.points_in;
     m["invalid"] = s.invalid;
+    m["out_of_range"] = s.out_of_range;
     m["outliers"] = s.outliers;
     m["no_normal"] = s.no_normal;
     m["points_out"] = s.points_out;
@@ -198,6 +203,7 @@ void PreprocessStage::run(StageContext& context) const {
     total_in += s.points_in;
     total_out += s.points_out;
     total_invalid += s.invalid;
+    total_range += s.out_of_range;
     total_outliers += s.outliers;
     total_turned += s.normals.flipped_by_reference;
   }
@@ -212,6 +218,7 @@ void PreprocessStage::run(StageContext& context) const {
   context.metrics["points_in"] = total_in;
   context.metrics["points_out"] = total_out;
   context.metrics["invalid"] = total_invalid;
+  context.metrics["out_of_range"] = total_range;
   context.metrics["outliers"] = total_outliers;
   context.metrics["seconds"] = seconds;
   context.metrics["per_scan"] = scan_metrics;
@@ -219,7 +226,9 @@ void PreprocessStage::run(StageContext& context) const {
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
                             short_number(project_noise) + ")");
-  context.summary.push_back(thousands(total_invalid) + " invalid, " + thousands(total_outliers) +
+  context.summary.push_back(thousands(total_invalid) + " invalid, " +
+                            (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
+                            thousands(total_outliers) +
                             " outliers dropped; " + thousands(total_turned) +
                             " normals oriented by the grid against the view direction");
 }

@@ -134,6 +134,32 @@ TEST(DropInvalid, CountsAndRemapsGrid) {
   }
 }
 
+TEST(RangeLimits, DropPointsByTheirDistanceFromTheSensor) {
+  PointCloud c;
+  for (float x : {0.5f, 1.0f, 2.0f, 5.0f, 9.0f}) c.points.emplace_back(x, 0.0f, 0.0f);
+  c.intensity = {1, 2, 3, 4, 5};
+  PointCloud from_origin = c;
+  EXPECT_EQ(drop_out_of_range(from_origin, 1.0, 5.0), 2u);  // 0.5 and 9 go; the limits are inclusive
+  ASSERT_EQ(from_origin.size(), 3u);
+  EXPECT_EQ(from_origin.intensity, (std::vector<float>{2, 3, 4}));
+  // Distances from the sensor the file names: at x = 8, only 5 and 9 lie within 4.
+  PointCloud from_sensor = c;
+  from_sensor.sensor.origin = Eigen::Vector3d(8, 0, 0);
+  EXPECT_EQ(drop_out_of_range(from_sensor, 0.0, 4.0), 3u);
+  EXPECT_EQ(from_sensor.intensity, (std::vector<float>{4, 5}));
+  PointCloud unlimited = c;
+  EXPECT_EQ(drop_out_of_range(unlimited, 0.0, 0.0), 0u);
+
+  PreprocessOptions o;
+  o.min_range = Length::Auto(2.0);
+  EXPECT_THROW(check_options(o), StageError);  // relative to a resolution measured after it
+  o.min_range = Length::Absolute(3.0);
+  o.max_range = Length::Absolute(2.0);
+  EXPECT_THROW(check_options(o), StageError);
+  o.max_range = Length::Absolute(0.0);  // no upper limit
+  EXPECT_NO_THROW(check_options(o));
+}
+
 TEST(StatisticalOutliers, RemovesPlantedFarPointsOnly) {
   PointCloud cloud = jittered_plane(40, 7);
   const size_t plane = cloud.size();
