@@ -56,6 +56,23 @@ int index_of(const std::vector<std::string>& names, const std::string& name) {
 
 std::pair<int, int> ordered(int a, int b) { return a > b ? std::make_pair(a, b) : std::make_pair(b, a); }
 
+// The options' `pairs` added to `chosen` and `exclude_pairs` removed, ordered by target, then
+// source (pairs of the first scans first).
+std::vector<std::pair<int, int>> with_listed_pairs(std::set<std::pair<int, int>> chosen,
+                                                   const std::vector<std::string>& names, const AlignOptions& options) {
+  for (const auto& [a, b] : options.pairs) {
+    const int ia = index_of(names, a), ib = index_of(names, b);
+    if (ia == ib) throw StageError(kName, "pair [" + a + ", " + b + "] names one scan twice");
+    chosen.insert(ordered(ia, ib));
+  }
+  for (const auto& [a, b] : options.exclude_pairs) chosen.erase(ordered(index_of(names, a), index_of(names, b)));
+  std::vector<std::pair<int, int>> out(chosen.begin(), chosen.end());
+  std::sort(out.begin(), out.end(), [](const auto& x, const auto& y) {
+    return x.second != y.second ? x.second < y.second : x.first < y.first;
+  });
+  return out;
+}
+
 // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
 uint64_t pair_seed(uint64_t seed, int s, int t) {
   return seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
@@ -211,18 +228,7 @@ std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>&
       for (int m = 0; m < k; ++m) chosen.insert(ordered(i, by_distance[m].second));
     }
   }
-  for (const auto& [a, b] : options.pairs) {
-    const int ia = index_of(names, a), ib = index_of(names, b);
-    if (ia == ib) throw StageError(kName, "pair [" + a + ", " + b + "] names one scan twice");
-    chosen.insert(ordered(ia, ib));
-  }
-  for (const auto& [a, b] : options.exclude_pairs) chosen.erase(ordered(index_of(names, a), index_of(names, b)));
-  // Order: by target, then source, so pairs of the first scans come first.
-  std::vector<std::pair<int, int>> out(chosen.begin(), chosen.end());
-  std::sort(out.begin(), out.end(), [](const auto& x, const auto& y) {
-    return x.second != y.second ? x.second < y.second : x.first < y.first;
-  });
-  return out;
+  return with_listed_pairs(std::move(chosen), names, options);
 }
 
 std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::string>& names,
@@ -278,17 +284,7 @@ std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::st
   }
   for (size_t k = 0; k < tested.size(); ++k)
     if (overlaps[k]) chosen.insert(tested[k]);
-  for (const auto& [a, b] : options.pairs) {
-    const int ia = index_of(names, a), ib = index_of(names, b);
-    if (ia == ib) throw StageError(kName, "pair [" + a + ", " + b + "] names one scan twice");
-    chosen.insert(ordered(ia, ib));
-  }
-  for (const auto& [a, b] : options.exclude_pairs) chosen.erase(ordered(index_of(names, a), index_of(names, b)));
-  std::vector<std::pair<int, int>> out(chosen.begin(), chosen.end());
-  std::sort(out.begin(), out.end(), [](const auto& x, const auto& y) {
-    return x.second != y.second ? x.second < y.second : x.first < y.first;
-  });
-  return out;
+  return with_listed_pairs(std::move(chosen), names, options);
 }
 
 PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
