@@ -7,19 +7,15 @@
 #include <vector>
 
 #include "tools/simulator/sim_random.h"
+#include "tools/simulator/sim_text.h"
 
 namespace s2m {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-std::string number(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+using sim::kDeg;
+using sim::kPi;
+using sim::number;
 
 [[noreturn]] void fail(const std::string& what, const std::string& field, const std::string& rule,
                        double value) {

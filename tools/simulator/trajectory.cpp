@@ -8,19 +8,15 @@
 #include <string>
 
 #include "tools/simulator/sim_random.h"
+#include "tools/simulator/sim_text.h"
 
 namespace s2m {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
-
-std::string number(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+using sim::kDeg;
+using sim::kPi;
+using sim::number;
 
 void check_common(const char* what, int frames, double spacing, double height) {
   if (frames < 1)
