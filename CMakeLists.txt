@@ -36,6 +36,14 @@ endif()
 
 add_compile_options(-Wall -Wextra)
 
+# AddressSanitizer + UndefinedBehaviorSanitizer over everything (library, tools, tests); for a
+# separate build tree: `cmake -B build-asan -DSCAN2MESH_SANITIZE=ON`.
+option(SCAN2MESH_SANITIZE "Build with ASan and UBSan" OFF)
+if(SCAN2MESH_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # Program version recorded in the manifest: a stage produced by another version is stale.
 set(SCAN2MESH_VERSION_STRING "${PROJECT_VERSION}")
 configure_file(pipeline/core/version.h.in ${CMAKE_CURRENT_BINARY_DIR}/generated/scan2mesh/version.h @ONLY)

@@ -2,6 +2,8 @@
 // directory and a glob), initial poses, and each stage's section checked by that stage's Schema.
 #include "config/project.h"
 
+#include <yaml-cpp/depthguard.h>
+
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -15,6 +17,7 @@
 #include "config/project_keys.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
 #include "pipeline/core/scan_io.h"
 
 namespace s2m {
@@ -106,8 +109,12 @@ struct Loader {
     }
     std::string expanded, missing;
     if (!expand_env(node.Scalar(), &expanded, &missing)) {
-      issues.add(node, what + ": environment variable '" + missing + "' is not set (write ${" + missing +
-                           ":-default} to give a default)");
+      if (missing.empty()) {
+        issues.add(node, what + ": '" + node.Scalar() + "' has a '${' without its closing '}'");
+      } else {
+        issues.add(node, what + ": environment variable '" + missing + "' is not set (write ${" + missing +
+                             ":-default} to give a default)");
+      }
       return false;
     }
     if (expanded.empty()) {
@@ -461,6 +468,37 @@ void check_stages(Loader* ld, const YAML::Node& stages, const std::vector<const 
 }
 
 // Issues in file order read best; unlocated ones (line 0) first.
+// yaml-cpp takes a quoted scalar whose closing quote is missing up to the end of the file,
+// swallowing every later key. Reports each quoted scalar that has no closing quote.
+void check_quotes(const std::string& text, const YAML::Node& node, IssueList* issues) {
+  if (node.IsMap()) {
+    for (const auto& kv : node) {
+      check_quotes(text, kv.first, issues);
+      check_quotes(text, kv.second, issues);
+    }
+  } else if (node.IsSequence()) {
+    for (const auto& item : node) check_quotes(text, item, issues);
+  } else if (node.IsScalar()) {
+    const YAML::Mark mark = node.Mark();
+    if (mark.is_null() || mark.pos < 0 || static_cast<size_t>(mark.pos) >= text.size()) return;
+    const char quote = text[static_cast<size_t>(mark.pos)];
+    if (quote != '"' && quote != '\'') return;
+    for (size_t i = static_cast<size_t>(mark.pos) + 1; i < text.size(); ++i) {
+      if (quote == '"' && text[i] == '\\') {
+        ++i;  // an escaped character
+      } else if (text[i] == quote) {
+        if (quote == '\'' && i + 1 < text.size() && text[i + 1] == '\'') {
+          ++i;  // '' is a quote inside a single-quoted scalar
+        } else {
+          return;
+        }
+      }
+    }
+    issues->add(node, std::string("invalid YAML: this ") + (quote == '"' ? "double" : "single") +
+                          "-quoted string has no closing quote (it runs to the end of the file)");
+  }
+}
+
 [[noreturn]] void throw_sorted(const IssueList& issues) {
   std::vector<ConfigIssue> sorted = issues.issues();
   std::stable_sort(sorted.begin(), sorted.end(), [](const ConfigIssue& a, const ConfigIssue& b) {
@@ -504,9 +542,9 @@ bool expand_env(const std::string& text, std::string* out, std::string* missing)
         --depth;
       }
     }
-    if (depth != 0) {  // unterminated: not a reference, keep it as written
-      result += text.substr(i);
-      break;
+    if (depth != 0) {  // unterminated: most likely a typo, which would become a folder name
+      missing->clear();
+      return false;
     }
     const std::string body = text.substr(i + 2, j - 1 - (i + 2));
     const size_t sep = body.find(":-");
@@ -541,15 +579,44 @@ Project load_project(const std::string& path, const std::vector<const SectionSch
   std::error_code ec;
   if (!fs::exists(file, ec)) throw IoError(file.string(), "no such file");
   if (fs::is_directory(file, ec)) throw IoError(file.string(), "is a folder, not a project file");
-  YAML::Node root;
+  std::string text;
   try {
-    root = YAML::LoadFile(file.string());
-  } catch (const YAML::BadFile&) {
+    text = read_text_file(file.string());
+  } catch (const IoError&) {
     throw IoError(file.string(), "cannot be read");
-  } catch (const YAML::Exception& e) {
-    if (e.mark.is_null()) throw IoError(file.string(), "invalid YAML: " + e.msg);
-    throw IoError(file.string(), "invalid YAML at column " + std::to_string(e.mark.column + 1) + ": " + e.msg,
-                  e.mark.line + 1);
+  }
+  YAML::Node root;
+  {
+    IssueList syntax(file.string());
+    if (const size_t nul = text.find('\0'); nul != std::string::npos) {
+      const auto line = static_cast<int>(std::count(text.begin(), text.begin() + static_cast<long>(nul), '\n'));
+      const size_t line_start = text.rfind('\n', nul);
+      const int column = static_cast<int>(nul - (line_start == std::string::npos ? 0 : line_start + 1));
+      syntax.add(line + 1, column + 1, "invalid YAML: a NUL byte (is this a binary file?)");
+      syntax.throw_if_any();
+    }
+    try {
+      root = YAML::Load(text);
+    } catch (const YAML::Exception& e) {
+      std::string message = "invalid YAML: " + e.msg;
+      if (dynamic_cast<const YAML::DeepRecursion*>(&e) != nullptr) message = "invalid YAML: nested too deeply";
+      if (e.mark.is_null()) {
+        syntax.add_unlocated(message);
+      } else {
+        // YAML indents with spaces only; say so when the line's indentation holds a tab.
+        size_t start = 0;
+        for (int l = 0; l < e.mark.line && start != std::string::npos; ++l) start = text.find('\n', start) + 1;
+        if (start != std::string::npos && start <= text.size()) {
+          const size_t indent_end = text.find_first_not_of(" \t", start);
+          if (text.substr(start, indent_end - start).find('\t') != std::string::npos)
+            message += " (a tab in the indentation: YAML indents with spaces)";
+        }
+        syntax.add(e.mark.line + 1, e.mark.column + 1, message);
+      }
+      syntax.throw_if_any();
+    }
+    check_quotes(text, root, &syntax);
+    syntax.throw_if_any();
   }
 
   Project project;

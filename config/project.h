@@ -47,7 +47,7 @@ struct Project {
 Project load_project(const std::string& path, const std::vector<const SectionSchema*>& stage_schemas);
 
 // Expands ${VAR} and ${VAR:-default} in a path. Unset VAR without default: throws nothing,
-// returns false and names the variable in *missing.
+// returns false and names the variable in *missing; a '${' without its '}': false, *missing "".
 bool expand_env(const std::string& text, std::string* out, std::string* missing);
 
 // The text of a commented project file for the scans in `scan_dir`, every stage's options

@@ -34,6 +34,27 @@ void IssueList::throw_if_any() const {
   if (!issues_.empty()) throw ConfigError(issues_);
 }
 
+void add_check_issue(const YAML::Node& section, const std::string& path, const std::function<void()>& check,
+                     IssueList* issues) {
+  try {
+    check();
+  } catch (const StageError& e) {
+    std::string message = e.what();
+    const std::string stage_prefix = e.stage() + ": ";
+    if (message.rfind(stage_prefix, 0) == 0) message.erase(0, stage_prefix.size());
+    const std::string option = message.substr(0, message.find(':'));
+    YAML::Node at;
+    if (section.IsMap() && option.find(' ') == std::string::npos) at = section[option];
+    if (at.IsDefined() && !at.IsNull()) {
+      issues->add(at, path + "." + message);
+    } else if (section.IsDefined() && !section.IsNull()) {
+      issues->add(section, path + ": " + message);
+    } else {
+      issues->add_unlocated(path + ": " + message);
+    }
+  }
+}
+
 bool parse_int(const std::string& text, long long* out) {
   if (text.empty()) return false;
   errno = 0;

@@ -4,6 +4,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -39,6 +40,11 @@ std::string nearest_name(const std::string& name, const std::vector<std::string>
 
 // " (did you mean 'x'?)" or "".
 std::string did_you_mean(const std::string& name, const std::vector<std::string>& candidates);
+
+// Runs a stage's cross-field option check (which throws StageError "stage: option: why") and
+// records its error as an issue located at that option in `section`, else at the section.
+void add_check_issue(const YAML::Node& section, const std::string& path, const std::function<void()>& check,
+                     IssueList* issues);
 
 // Text of a number for docs/digests: shortest form that reads back to the same double.
 std::string format_number(double value);

@@ -1,6 +1,7 @@
 # The engine (manifest, runner) knows no stage; the app (registry, CLI) knows them all.
 add_library(s2m_engine
   manifest.cpp
+  workspace_lock.cpp
   runner.cpp
 )
 target_link_libraries(s2m_engine PUBLIC s2m_config s2m_core yaml-cpp)

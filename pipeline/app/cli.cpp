@@ -15,6 +15,7 @@
 #include "pipeline/app/evaluate.h"
 #include "pipeline/app/registry.h"
 #include "pipeline/app/runner.h"
+#include "pipeline/app/workspace_lock.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
@@ -35,15 +36,20 @@ namespace {
 
 CancelToken g_cancel;
 volatile std::sig_atomic_t g_interrupts = 0;
+volatile std::sig_atomic_t g_signal = SIGINT;  // the last stopping signal: exit status 128 + it
 
-extern "C" void on_sigint(int) {
+// SIGINT, SIGTERM and SIGHUP all stop the run at its next safe point; a second one aborts.
+extern "C" void on_stop_signal(int sig) {
+  g_signal = sig;
   g_interrupts = g_interrupts + 1;
-  if (g_interrupts > 1) _exit(kExitInterrupted);
+  if (g_interrupts > 1) _exit(128 + sig);
   g_cancel.request();
   const char msg[] = "\nscan2mesh: stopping at the next safe point (Ctrl-C again to abort now)\n";
   ssize_t ignored = write(STDERR_FILENO, msg, sizeof msg - 1);
   (void)ignored;
 }
+
+constexpr int kStopSignals[] = {SIGINT, SIGTERM, SIGHUP};
 
 std::vector<const Stage*> stages_in_order() {
   std::vector<const Stage*> out;
@@ -108,6 +114,7 @@ std::string g_workspace_override;
 // Loads and validates the project; --workspace replaces its workspace folder.
 Project load(const std::string& path) {
   Project p = load_project(path, stage_schemas());
+  check_project(p, stages_in_order());
   if (!g_workspace_override.empty()) p.workspace = fs::absolute(g_workspace_override).lexically_normal().string();
   return p;
 }
@@ -121,18 +128,30 @@ int cmd_validate(const std::string& path) {
 
 int cmd_status(const std::string& path) {
   const Project p = load(path);
+  // A run renames each file into place, so its manifest reads whole while it writes.
+  bool writer = false;
+  const long holder = WorkspaceLock::holder(p.workspace, WorkspaceLock::Mode::kShared, &writer);
   const Manifest m = read_manifest(Workspace(p.workspace).manifest());
   std::printf("project %s: %zu scans, workspace %s\n", p.name.c_str(), p.scans.size(), p.workspace.c_str());
+  if (!m.damaged.empty()) {
+    std::printf("  warning: the manifest is damaged (%s): every stage will run again\n", m.damaged.c_str());
+  }
+  if (holder > 0 && writer) {
+    const std::string command = process_command_line(holder);
+    std::printf("  being written by process %ld%s\n", holder, command.empty() ? "" : (" (" + command + ")").c_str());
+  }
   for (const auto& s : stage_statuses(p, stages_in_order(), m)) {
     std::string state = state_name(s.state);
-    if (s.state == StageState::kFailed) {
+    if (s.state == StageState::kRunning && holder > 0 && writer) {
+      state = "running";
+    } else if (s.state == StageState::kFailed) {
       state += " (" + s.record->message + ")";
     } else if (s.state != StageState::kDone && s.state != StageState::kNotRun) {
       state += " (" + s.reason + ")";
     }
     std::string time = s.record && s.record->status != "running" ? format_seconds(s.record->wall_seconds) : "";
     std::printf("  %-18s %-10s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
-    if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale)) {
+    if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale || s.state == StageState::kWaiting)) {
       for (const auto& line : s.record->summary) std::printf("  %-18s %-10s   %s\n", "", "", line.c_str());
     }
   }
@@ -168,10 +187,10 @@ int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
     }
     std::fflush(stdout);
   };
-  std::signal(SIGINT, on_sigint);
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
   const RunReport report = run_pipeline(p, stages_in_order(), options, &sink, &g_cancel, events);
-  std::signal(SIGINT, SIG_DFL);
-  if (report.cancelled) return kExitInterrupted;
+  for (const int sig : kStopSignals) std::signal(sig, SIG_DFL);
+  if (report.cancelled) return 128 + g_signal;
   if (report.failed) return kExitFailure;
   if (report.ran == 0) std::printf("nothing to do: every stage is up to date\n");
   return kExitOk;
@@ -200,6 +219,9 @@ int cmd_init(const std::string& dir, std::string output, const std::string& init
   std::printf("wrote %s: %zu scans from %s\n", output.c_str(), files.size(), dir.c_str());
   return kExitOk;
 }
+
+// The most worker threads -j accepts (as the project's `threads`).
+constexpr int kMaxThreads = 1 << 16;
 
 // `evaluate --tolerance auto` means this many resolutions.
 constexpr double kAutoToleranceMultiple = 2.0;
@@ -247,6 +269,7 @@ void evaluate_workspace_mesh(const Project& p, const Workspace& ws, const MeshEv
 int cmd_evaluate(const std::string& path, MeshEvaluationOptions mesh_options, const std::string& tolerance) {
   const Project p = load(path);
   const Workspace ws(p.workspace);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
   if (!tolerance.empty()) {
     // A number in scan units, or auto*K: K x the preprocess resolution (checked by the parser).
     Length length;
@@ -302,23 +325,48 @@ struct ExportRequest {
   bool ascii = false;  // --ascii: PLY as text
   std::string cloud;   // --cloud FILE.ply
   bool color_by_scan = false;
+  bool allow_stale = false;  // --allow-stale: export files of a stage that is not done, saying so
 };
 
 int cmd_export(const std::string& path, const ExportRequest& request) {
   const Project p = load(path);
   const Workspace ws(p.workspace);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const auto statuses = stage_statuses(p, stages_in_order(), read_manifest(ws.manifest()));
+  const auto status_of = [&](const std::string& stage) -> const StageStatus& {
+    for (const auto& s : statuses)
+      if (s.stage->name() == stage) return s;
+    throw StageError("export", "no stage " + stage);
+  };
+  // Files of a stage that is not done are not this project's current result.
+  const auto require_done = [&](const std::string& stage) {
+    const StageStatus& s = status_of(stage);
+    if (s.state == StageState::kDone) return;
+    std::string what = stage + " is " + state_name(s.state);
+    if (!s.reason.empty() && s.reason != state_name(s.state)) what += " (" + s.reason + ")";
+    if (!request.allow_stale) {
+      throw StageError("export", what + ": run the project first, or give --allow-stale to export its last files");
+    }
+    std::fprintf(stderr, "scan2mesh: warning: %s; exporting its last files as --allow-stale asks\n", what.c_str());
+  };
   const std::string& pairs_out = request.pairs;
   const std::string& poses_out = request.poses;
   if (pairs_out.empty() && poses_out.empty() && request.mesh.empty() && request.cloud.empty()) {
-    throw StageError(
-        "export",
-        "nothing to export: give --mesh FILE, --cloud FILE.ply, --pairs FILE.yaml or --poses FILE.conf");
+    throw UsageError("export", "nothing to export: give --mesh FILE, --cloud FILE.ply, --pairs FILE.yaml or "
+                               "--poses FILE.conf");
   }
   // Check both names before any work, so a typo does not fail after a long write.
-  if (!request.mesh.empty()) mesh_format_for(request.mesh);
-  if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
-    throw IoError(request.cloud, "the cloud is written as PLY: use a .ply file name");
+  if (!request.mesh.empty()) {
+    try {
+      mesh_format_for(request.mesh);
+    } catch (const IoError& e) {
+      throw UsageError("--mesh", e.what());
+    }
   }
+  if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
+    throw UsageError("--cloud", request.cloud + ": the cloud is written as PLY: use a .ply file name");
+  }
+  if (!request.mesh.empty() || !request.cloud.empty()) require_done("surface");
   if (!request.mesh.empty()) {
     const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii);
     std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface_mesh_path(ws).c_str(),
@@ -330,20 +378,25 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
                 n, request.color_by_scan ? ", coloured by scan" : "");
   }
   if (!pairs_out.empty()) {
-    std::string from;
-    for (const char* stage : {"pairwise_icp", "initial_alignment"}) {
-      if (file_exists(ws.file(stage, "pairs.yaml"))) {
-        from = ws.file(stage, "pairs.yaml");
+    // The refined pairs, or the initial ones while pairwise_icp has never run.
+    std::string from, stage;
+    for (const char* candidate : {"pairwise_icp", "initial_alignment"}) {
+      if (file_exists(ws.file(candidate, "pairs.yaml")) || status_of(candidate).record != nullptr) {
+        stage = candidate;
+        from = ws.file(candidate, "pairs.yaml");
         break;
       }
     }
     if (from.empty()) throw StageError("export", "no pair results in the workspace yet: run the registration stages first");
+    require_done(stage);
+    if (!file_exists(from)) throw StageError("export", stage + " wrote no " + from + " yet");
     write_pairs(pairs_out, read_pairs(from));
     std::printf("wrote %s (from %s)\n", pairs_out.c_str(), from.c_str());
   }
   if (!poses_out.empty()) {
     const std::string from = ws.file("global_relaxation", "poses.conf");
     if (!file_exists(from)) throw StageError("export", "no global poses in the workspace yet: run global_relaxation first");
+    require_done("global_relaxation");
     write_conf(poses_out, read_conf(from));
     std::printf("wrote %s (from %s)\n", poses_out.c_str(), from.c_str());
   }
@@ -367,7 +420,7 @@ int run_cli(int argc, char** argv) {
   run->add_option("--only", run_options.only, "Run just this stage (its inputs must be up to date)");
   run->add_flag("--force", run_options.force, "Run every selected stage even if up to date");
   run->add_option("-j,--threads", run_options.threads, "Worker threads (default: the project's threads, else all cores)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0, kMaxThreads));
   run->add_flag("-q,--quiet", quiet, "No progress output");
 
   auto* status = app.add_subcommand("status", "Show each stage: done, stale (why), not run or failed");
@@ -410,6 +463,8 @@ int run_cli(int argc, char** argv) {
   exp->add_flag("--color-by-scan", export_request.color_by_scan, "With --cloud: one colour per scan");
   exp->add_option("--pairs", export_request.pairs, "Pair results as YAML (see docs/formats.md)");
   exp->add_option("--poses", export_request.poses, "Global poses as a Stanford .conf");
+  exp->add_flag("--allow-stale", export_request.allow_stale,
+                "Export the last files of a stage that is stale, failed or interrupted (with a warning)");
 
   for (CLI::App* sub : {run, status, evaluate, exp}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
@@ -417,9 +472,16 @@ int run_cli(int argc, char** argv) {
 
   try {
     app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
   } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? kExitOk : kExitInvalid;
+    // One line, as every other argument error (CLI11 would add a second "Run with --help").
+    std::fprintf(stderr, "scan2mesh: %s (see scan2mesh --help)\n", e.what());
+    return kExitInvalid;
   }
 
   try {
@@ -433,9 +495,12 @@ int run_cli(int argc, char** argv) {
     for (const auto& issue : e.issues()) std::fprintf(stderr, "%s\n", issue.format().c_str());
     std::fprintf(stderr, "scan2mesh: %zu problem(s) in the project; nothing was run\n", e.issues().size());
     return kExitInvalid;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "scan2mesh: %s\n", e.what());
+    return kExitInvalid;
   } catch (const Cancelled&) {
     std::fprintf(stderr, "scan2mesh: interrupted\n");
-    return kExitInterrupted;
+    return 128 + g_signal;
   } catch (const Error& e) {
     std::fprintf(stderr, "scan2mesh: error: %s\n", e.what());
     return kExitFailure;

@@ -4,11 +4,11 @@
 
 namespace s2m {
 
-// Exit codes: 0 success, 1 a stage or file failed, 2 invalid project or usage, 130 interrupted.
+// Exit codes: 0 success, 1 a stage or file failed, 2 invalid project or usage, 128 + the signal
+// when stopped by SIGINT (130), SIGTERM (143) or SIGHUP (129).
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitFailure = 1;
 inline constexpr int kExitInvalid = 2;
-inline constexpr int kExitInterrupted = 130;
 
 int run_cli(int argc, char** argv);
 

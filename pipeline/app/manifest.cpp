@@ -8,6 +8,8 @@ namespace s2m {
 namespace {
 
 constexpr int kManifestFormat = 1;
+// The last key of every manifest written: a file without it was cut short (or edited).
+constexpr const char* kEndKey = "end_of_manifest";
 
 void emit_digests(YAML::Emitter& out, const char* key, const std::vector<std::pair<std::string, std::string>>& list) {
   out << YAML::Key << key << YAML::Value << YAML::BeginMap;
@@ -32,8 +34,14 @@ const StageRecord* Manifest::find(const std::string& stage) const {
 Manifest read_manifest(const std::string& path) {
   Manifest m;
   if (!file_exists(path)) return m;
+  YAML::Node root;
   try {
-    const YAML::Node root = YAML::LoadFile(path);
+    root = YAML::LoadFile(path);
+  } catch (const YAML::Exception& e) {
+    m.damaged = std::string("not valid YAML (") + e.what() + ")";
+    return m;
+  }
+  try {
     if (!root.IsMap() || !root["scan2mesh_manifest"]) throw IoError(path, "not a scan2mesh manifest");
     if (root["scan2mesh_manifest"].as<int>() != kManifestFormat) {
       throw IoError(path, "manifest format " + root["scan2mesh_manifest"].as<std::string>() + " is not supported");
@@ -57,7 +65,14 @@ Manifest read_manifest(const std::string& path) {
       m.stages[kv.first.as<std::string>()] = std::move(r);
     }
   } catch (const YAML::Exception& e) {
-    throw IoError(path, std::string("unreadable manifest: ") + e.what());
+    m = Manifest();
+    m.damaged = std::string("unreadable records (") + e.what() + ")";
+    return m;
+  }
+  if (!root[kEndKey]) {
+    // Nothing of a cut manifest is trusted: a record may have lost its last outputs.
+    m = Manifest();
+    m.damaged = "cut short (its last line is missing)";
   }
   return m;
 }
@@ -86,7 +101,9 @@ void write_manifest(const std::string& path, const Manifest& m) {
     if (!r.message.empty()) out << YAML::Key << "message" << YAML::Value << r.message;
     out << YAML::EndMap;
   }
-  out << YAML::EndMap << YAML::EndMap;
+  out << YAML::EndMap;
+  out << YAML::Key << kEndKey << YAML::Value << true;
+  out << YAML::EndMap;
   atomic_write_text(path, std::string(out.c_str()) + "\n");
 }
 

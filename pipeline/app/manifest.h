@@ -30,11 +30,15 @@ struct StageRecord {
 struct Manifest {
   std::string project;
   std::map<std::string, StageRecord> stages;
+  // Why the file on disk could not be trusted (cut short, not YAML); its records are dropped, so
+  // every stage runs again. "" for a sound (or missing) manifest.
+  std::string damaged;
 
   const StageRecord* find(const std::string& stage) const;
 };
 
-// A missing manifest reads as empty. Throws IoError for a file that is not a manifest.
+// A missing manifest reads as empty; a damaged one as empty with `damaged` set. Throws IoError
+// for a YAML file that is not a scan2mesh manifest (the workspace may be the wrong folder).
 Manifest read_manifest(const std::string& path);
 void write_manifest(const std::string& path, const Manifest& manifest);
 

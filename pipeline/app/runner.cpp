@@ -3,11 +3,13 @@
 #include <omp.h>
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <filesystem>
 #include <thread>
 
+#include "pipeline/app/workspace_lock.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "scan2mesh/version.h"
@@ -18,16 +20,22 @@ namespace s2m {
 
 namespace {
 
-// Paths inside the workspace are recorded relative to it, so a moved project stays valid.
-std::string record_path(const Workspace& ws, const std::string& path) {
+// How a file is keyed in the manifest, so a moved project (or scan folder) whose files are
+// unchanged stays up to date: a path inside the workspace relative to it, a scan file by the
+// scan's name, anything else by its absolute path.
+std::string record_path(const Project& project, const Workspace& ws, const std::string& path) {
   const fs::path rel = fs::path(path).lexically_relative(ws.root());
   if (!rel.empty() && rel.native().rfind("..", 0) != 0) return rel.string();
+  for (const auto& scan : project.scans) {
+    if (scan.path == path) return "scan:" + scan.name;
+  }
   return path;
 }
 
-std::vector<std::pair<std::string, std::string>> digests(const Workspace& ws, const std::vector<std::string>& paths) {
+std::vector<std::pair<std::string, std::string>> digests(const Project& project, const Workspace& ws,
+                                                         const std::vector<std::string>& paths) {
   std::vector<std::pair<std::string, std::string>> out;
-  for (const auto& p : paths) out.emplace_back(record_path(ws, p), sha256_file(p));
+  for (const auto& p : paths) out.emplace_back(record_path(project, ws, p), sha256_file(p));
   return out;
 }
 
@@ -62,7 +70,7 @@ std::string stale_reason(const Project& project, const Workspace& ws, const Stag
   if (inputs.size() != r->inputs.size()) return "inputs changed (" + std::to_string(inputs.size()) + " files, was " +
                                                    std::to_string(r->inputs.size()) + ")";
   for (size_t i = 0; i < inputs.size(); ++i) {
-    const std::string rec = record_path(ws, inputs[i]);
+    const std::string rec = record_path(project, ws, inputs[i]);
     if (rec != r->inputs[i].first) return "inputs changed (" + rec + ")";
     if (!file_exists(inputs[i])) return "input missing: " + rec;
     if (sha256_file(inputs[i]) != r->inputs[i].second) return "input changed: " + rec;
@@ -70,7 +78,7 @@ std::string stale_reason(const Project& project, const Workspace& ws, const Stag
   const auto outputs = stage.outputs(project, ws);
   if (outputs.size() != r->outputs.size()) return "outputs changed";
   for (size_t i = 0; i < outputs.size(); ++i) {
-    const std::string rec = record_path(ws, outputs[i]);
+    const std::string rec = record_path(project, ws, outputs[i]);
     if (rec != r->outputs[i].first) return "outputs changed (" + rec + ")";
     if (!file_exists(outputs[i])) return "output missing: " + rec;
     if (sha256_file(outputs[i]) != r->outputs[i].second) return "output modified: " + rec;
@@ -91,7 +99,7 @@ int stage_index(const std::vector<const Stage*>& stages, const std::string& name
     if (stages[i]->name() == name) return static_cast<int>(i);
   std::string known;
   for (const auto* s : stages) known += (known.empty() ? "" : ", ") + s->name();
-  throw StageError(name, std::string("unknown stage for ") + flag + " (stages: " + known + ")");
+  throw UsageError(flag, "unknown stage '" + name + "' (stages: " + known + ")");
 }
 
 }  // namespace
@@ -100,6 +108,7 @@ const char* state_name(StageState state) {
   switch (state) {
     case StageState::kDone: return "done";
     case StageState::kStale: return "stale";
+    case StageState::kWaiting: return "waiting";
     case StageState::kNotRun: return "not run";
     case StageState::kFailed: return "failed";
     case StageState::kRunning: return "interrupted";
@@ -111,9 +120,28 @@ std::string stage_config_digest(const Project& project, const Stage& stage) {
   std::string text = "stage=" + stage.name() + "\n";
   text += "seed=" + std::to_string(project.seed) + "\n";
   text += "units=" + project.units + "\n";
-  for (const auto& s : project.scans) text += "scan=" + s.name + "\n";
+  for (const auto& s : project.scans) {
+    text += "scan=" + s.name + "\n";
+    // A changed prior pose changes what the registration starts from.
+    if (s.initial_pose && stage.uses_prior_poses()) {
+      text += "pose=";
+      for (int k = 0; k < 16; ++k) text += format_number(s.initial_pose->matrix()(k / 4, k % 4)) + " ";
+      text += "\n";
+    }
+  }
   text += stage.schema().canonical(project.stage_section(stage.name()));
   return sha256_text(text);
+}
+
+void check_project(const Project& project, const std::vector<const Stage*>& stages) {
+  IssueList issues(project.file);
+  for (const Stage* stage : stages) stage->check(project, &issues);
+  if (issues.empty()) return;
+  std::vector<ConfigIssue> sorted = issues.issues();
+  std::stable_sort(sorted.begin(), sorted.end(), [](const ConfigIssue& a, const ConfigIssue& b) {
+    return a.line != b.line ? a.line < b.line : a.column < b.column;
+  });
+  throw ConfigError(std::move(sorted));
 }
 
 int resolve_threads(const Project& project, int requested) {
@@ -135,8 +163,9 @@ std::vector<StageStatus> stage_statuses(const Project& project, const std::vecto
     s.reason = stale_reason(project, ws, *stage, s.record);
     s.state = state_of(s.record, s.reason);
     if (s.state == StageState::kDone && !blocked_by.empty()) {
-      s.state = StageState::kStale;
-      s.reason = "after " + blocked_by;
+      // Its own files match; `run` redoes it only if the earlier stage's new outputs differ.
+      s.state = StageState::kWaiting;
+      s.reason = "on " + blocked_by + ": reruns only if its outputs change";
     }
     if (s.state != StageState::kDone && blocked_by.empty()) blocked_by = stage->name();
     out.push_back(std::move(s));
@@ -146,18 +175,28 @@ std::vector<StageStatus> stage_statuses(const Project& project, const std::vecto
 
 RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
                        const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events) {
+  check_project(project, stages);
   const Workspace ws(project.workspace);
   int first = 0;
   int last = static_cast<int>(stages.size()) - 1;
   if (!options.only.empty()) {
-    if (!options.from.empty() || !options.until.empty()) throw StageError(options.only, "--only cannot be combined with --from/--until");
+    if (!options.from.empty() || !options.until.empty())
+      throw UsageError("--only", "cannot be combined with --from or --until");
     first = last = stage_index(stages, options.only, "--only");
   }
   if (!options.from.empty()) first = stage_index(stages, options.from, "--from");
   if (!options.until.empty()) last = stage_index(stages, options.until, "--until");
-  if (first > last) throw StageError(options.from, "--from comes after --until");
+  if (first > last)
+    throw UsageError("--from", "stage " + options.from + " comes after --until " + options.until);
 
+  // Held until the run returns: a second writer is refused at once, naming this process.
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
   Manifest manifest = read_manifest(ws.manifest());
+  if (!manifest.damaged.empty() && events) {
+    events({RunnerEvent::kNote, "", "warning: " + ws.manifest() + " is damaged (" + manifest.damaged +
+                                        "): its records are ignored and every stage runs again"});
+  }
+  manifest.damaged.clear();
   if (!options.only.empty()) {
     // A single-stage run must not consume stale or missing inputs.
     const auto statuses = stage_statuses(project, stages, manifest);
@@ -198,7 +237,11 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
     record.config_digest = stage_config_digest(project, stage);
     record.started = utc_now();
     manifest.stages[stage.name()] = record;
-    write_manifest(ws.manifest(), manifest);
+    try {
+      write_manifest(ws.manifest(), manifest);
+    } catch (const IoError& e) {
+      throw StageError(stage.name(), std::string("cannot start: ") + e.what());
+    }
     if (events) events({RunnerEvent::kStart, stage.name(), reason, nullptr});
 
     StageContext ctx;
@@ -212,13 +255,13 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
     const auto t0 = std::chrono::steady_clock::now();
     const double c0 = process_cpu_seconds();
     try {
-      record.inputs = digests(ws, stage.inputs(project, ws));
+      record.inputs = digests(project, ws, stage.inputs(project, ws));
       stage.run(ctx);
       const auto outputs = stage.outputs(project, ws);
       for (const auto& o : outputs) {
         if (!file_exists(o)) throw StageError(stage.name(), "did not write its output " + o);
       }
-      record.outputs = digests(ws, outputs);
+      record.outputs = digests(project, ws, outputs);
       record.status = "done";
     } catch (const std::exception& e) {
       record.status = "failed";
@@ -234,7 +277,14 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
     record.summary = ctx.summary;
     record.metrics = ctx.metrics;
     manifest.stages[stage.name()] = record;
-    write_manifest(ws.manifest(), manifest);
+    try {
+      write_manifest(ws.manifest(), manifest);
+    } catch (const IoError& e) {
+      // The record on disk still says running, so the stage reruns next time: say both things.
+      throw StageError(stage.name(), (record.status == "done" ? std::string("finished") : record.message) +
+                                         "; then its record could not be written (" + e.what() +
+                                         "): it will run again next time");
+    }
 
     if (record.status != "done") {
       if (events) events({RunnerEvent::kFail, stage.name(), record.message, &manifest.stages[stage.name()]});

@@ -12,7 +12,9 @@
 
 namespace s2m {
 
-enum class StageState { kDone, kStale, kNotRun, kFailed, kRunning };
+// kWaiting: the stage's own record matches, but an earlier stage must run first; `run` redoes it
+// only when that stage's new outputs differ from the ones it was run on.
+enum class StageState { kDone, kStale, kWaiting, kNotRun, kFailed, kRunning };
 const char* state_name(StageState state);
 
 struct StageStatus {
@@ -22,8 +24,8 @@ struct StageStatus {
   const StageRecord* record = nullptr;  // the manifest's record, if any
 };
 
-// The state of every stage against the workspace as it is now. A stage after one that is not
-// done is reported stale ("after <stage>") even when its own files still match.
+// The state of every stage against the workspace as it is now. A stage whose own record matches
+// but comes after one that is not done is kWaiting ("on <stage>: ...").
 std::vector<StageStatus> stage_statuses(const Project& project, const std::vector<const Stage*>& stages,
                                         const Manifest& manifest);
 
@@ -50,15 +52,20 @@ struct RunReport {
   bool cancelled = false;
 };
 
-// Runs the selected stages in order. Throws StageError for impossible selections (unknown stage,
-// --only with a stale input) before touching anything. A stage that throws (including Cancelled)
+// Runs the selected stages in order, holding the workspace's exclusive lock (WorkspaceBusy when
+// another process holds it). Throws UsageError for impossible selections (unknown stage,
+// --only with --from) and StageError for --only with a stale input, before touching anything. A stage that throws (including Cancelled)
 // is recorded in the manifest as failed with its message, reported through a kFail event, and
 // ends the run: the report says failed (and cancelled when the token was set).
 RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
                        const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events);
 
+// Every check of every stage that needs no data (Stage::check). Throws ConfigError listing every
+// issue, located in the project file. run_pipeline calls it first.
+void check_project(const Project& project, const std::vector<const Stage*>& stages);
+
 // The config digest of a stage: its canonical options plus the project settings every stage
-// depends on (seed, scan names).
+// depends on (seed, units, scan names), and the scans' prior poses for a stage that uses them.
 std::string stage_config_digest(const Project& project, const Stage& stage);
 
 // The number of worker threads for a run: options.threads, else the project's, else all cores.

@@ -58,6 +58,13 @@ class StageError : public Error {
   std::string stage_;
 };
 
+// The command line asks for something impossible: an unknown stage, a flag that cannot be
+// combined, a file name of an unknown format. what() is "FLAG: reason".
+class UsageError : public Error {
+ public:
+  UsageError(const std::string& flag, const std::string& reason) : Error(flag + ": " + reason) {}
+};
+
 // The user asked to stop (SIGINT); thrown at a safe point.
 class Cancelled : public Error {
  public:

@@ -1,10 +1,14 @@
 #include "pipeline/core/files.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <openssl/evp.h>
 #include <unistd.h>
 
 #include <array>
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -62,10 +66,10 @@ void atomic_write(const std::string& path, const std::function<void(std::ostream
   try {
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-      if (!out) throw IoError(path, "cannot open for writing");
+      if (!out) throw IoError(path, std::string("cannot open for writing: ") + std::strerror(errno));
       writer(out);
       out.flush();
-      if (!out) throw IoError(path, "write failed (disk full?)");
+      if (!out) throw IoError(path, std::string("write failed: ") + (errno != 0 ? std::strerror(errno) : "disk full?"));
     }
     fsync_path(tmp);
     fs::rename(tmp, target, ec);
@@ -105,10 +109,19 @@ int remove_temporaries(const std::string& dir) {
   int removed = 0;
   for (auto it = fs::recursive_directory_iterator(dir, ec); !ec && it != fs::recursive_directory_iterator();
        it.increment(ec)) {
-    if (it->is_regular_file(ec) && it->path().filename().string().find(kTempMarker) != std::string::npos) {
-      std::error_code rm;
-      if (fs::remove(it->path(), rm)) ++removed;
+    const std::string name = it->path().filename().string();
+    const size_t marker = name.find(kTempMarker);
+    if (!it->is_regular_file(ec) || marker == std::string::npos) continue;
+    // PATH.s2m-tmp.<pid>: a live writer other than this process keeps its temporary.
+    long pid = 0;
+    const std::string suffix = name.substr(marker + std::string(kTempMarker).size());
+    if (suffix.size() > 1 && suffix[0] == '.') pid = std::strtol(suffix.c_str() + 1, nullptr, 10);
+    if (pid > 0 && pid != static_cast<long>(::getpid()) &&
+        (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM)) {
+      continue;
     }
+    std::error_code rm;
+    if (fs::remove(it->path(), rm)) ++removed;
   }
   return removed;
 }

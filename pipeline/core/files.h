@@ -20,7 +20,8 @@ void atomic_write_text(const std::string& path, const std::string& text);
 std::string sha256_file(const std::string& path);
 std::string sha256_text(const std::string& text);
 
-// Removes every file under `dir` whose name carries kTempMarker; returns how many.
+// Removes every file under `dir` whose name carries kTempMarker, except those of a live writer
+// (the PID in the name) other than this process; returns how many.
 int remove_temporaries(const std::string& dir);
 
 // Reads a whole file; throws IoError when it cannot.

@@ -45,6 +45,12 @@ class Stage {
   virtual std::vector<std::string> inputs(const Project& project, const Workspace& ws) const = 0;
   // Files the stage writes (absolute); all must exist after run().
   virtual std::vector<std::string> outputs(const Project& project, const Workspace& ws) const = 0;
+  // True for a stage that reads the scans' prior poses (initial_poses, per-scan poses): a changed
+  // prior then reruns it, as a changed option does.
+  virtual bool uses_prior_poses() const { return false; }
+  // Every check of the stage's options that needs no data: cross-field rules and names of
+  // scans, appended as located issues. `validate` and `run` call it before any stage runs.
+  virtual void check(const Project& project, IssueList* issues) const = 0;
   // Reads inputs, runs, writes every output atomically. Throws StageError/IoError/Cancelled.
   virtual void run(StageContext& context) const = 0;
 };

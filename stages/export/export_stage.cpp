@@ -97,6 +97,9 @@ class ExportStage : public Stage {
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return export_schema(); }
 
+  // Every export option is checked by its schema alone.
+  void check(const Project&, IssueList*) const override {}
+
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     const ExportOptions options = decode(project);
     std::vector<std::string> in = {surface_mesh_path(ws)};

@@ -25,6 +25,19 @@ class GlobalRelaxationStage : public Stage {
  public:
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return relax::relax_schema(); }
+  bool uses_prior_poses() const override { return true; }
+
+  void check(const Project& project, IssueList* issues) const override {
+    const YAML::Node section = project.stage_section(name_);
+    const relax::RelaxOptions options = relax::relax_schema().decode_or_throw(section, project.file);
+    add_check_issue(section, "stages." + name_, [&] { relax::check_options(options); }, issues);
+    if (!options.fixed_scan.empty() && project.scan_index(options.fixed_scan) < 0) {
+      std::vector<std::string> names;
+      for (const auto& s : project.scans) names.push_back(s.name);
+      issues->add(section["fixed_scan"], "stages." + name_ + ".fixed_scan: no scan is named '" + options.fixed_scan +
+                                             "'" + did_you_mean(options.fixed_scan, names));
+    }
+  }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     // The clouds are read only by multiview ICP, but inputs may not depend on the options.

@@ -156,6 +156,35 @@ class InitialAlignmentStage : public Stage {
  public:
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return align_schema(); }
+  bool uses_prior_poses() const override { return true; }
+
+  void check(const Project& project, IssueList* issues) const override {
+    const YAML::Node section = project.stage_section(name_);
+    const AlignOptions options = align_schema().decode_or_throw(section, project.file);
+    add_check_issue(section, "stages." + name_, [&] { check_options(options); }, issues);
+    // Listed pairs must name scans of the project, two different ones.
+    for (const char* key : {"pairs", "exclude_pairs"}) {
+      const YAML::Node list = section.IsMap() ? section[key] : YAML::Node();
+      if (!list.IsDefined() || !list.IsSequence()) continue;
+      for (size_t i = 0; i < list.size(); ++i) {
+        const YAML::Node pair = list[i];
+        if (!pair.IsSequence() || pair.size() != 2) continue;  // the schema reported it
+        for (size_t k = 0; k < 2; ++k) {
+          const std::string scan = pair[k].Scalar();
+          if (project.scan_index(scan) < 0) {
+            std::vector<std::string> names;
+            for (const auto& s : project.scans) names.push_back(s.name);
+            issues->add(pair[k], "stages." + name_ + "." + key + ": no scan is named '" + scan + "'" +
+                                     did_you_mean(scan, names));
+          }
+        }
+        if (pair[0].Scalar() == pair[1].Scalar()) {
+          issues->add(pair, "stages." + name_ + "." + key + ": [" + pair[0].Scalar() + ", " + pair[1].Scalar() +
+                                "] names one scan twice");
+        }
+      }
+    }
+  }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     return preprocess_outputs(project, ws);

@@ -57,6 +57,12 @@ class PairwiseIcpStage : public Stage {
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return icp::icp_schema(); }
 
+  void check(const Project& project, IssueList* issues) const override {
+    const YAML::Node section = project.stage_section(name_);
+    const icp::IcpOptions options = icp::icp_schema().decode_or_throw(section, project.file);
+    add_check_issue(section, "stages." + name_, [&] { icp::check_options(options); }, issues);
+  }
+
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     std::vector<std::string> in = preprocess_outputs(project, ws);
     in.push_back(ws.file(kInitialStage, "pairs.yaml"));

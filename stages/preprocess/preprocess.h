@@ -52,6 +52,9 @@ struct PreprocessOptions {
   Eigen::Vector3d view_direction = Eigen::Vector3d(0, 0, 1);
   // Grid triangles with an edge longer than this span a depth discontinuity and are not used.
   Length max_edge = Length::Auto(8.0);
+  // A scan with fewer valid points in range cannot be registered (too few for keypoints, normals
+  // and a fit): preprocess fails naming it rather than let it skew the project's resolution.
+  int min_points = 100;
 };
 
 // The declaration of section "preprocess": YAML decoding, validation, docs and digest.

@@ -64,6 +64,12 @@ class PreprocessStage : public Stage {
   }
   const SectionSchema& schema() const override { return preprocess_schema(); }
 
+  void check(const Project& project, IssueList* issues) const override {
+    const YAML::Node section = project.stage_section(kName);
+    const PreprocessOptions options = preprocess_schema().decode_or_throw(section, project.file);
+    add_check_issue(section, std::string("stages.") + kName, [&] { check_options(options); }, issues);
+  }
+
   std::vector<std::string> inputs(const Project& project, const Workspace&) const override {
     std::vector<std::string> out;
     for (const auto& scan : project.scans) out.push_back(scan.path);
@@ -96,19 +102,37 @@ void PreprocessStage::run(StageContext& context) const {
   std::vector<double> resolutions(n, 0.0);
   ProgressCounter reading(context.progress, kName, "reading scans", n);
   // The first failure in scan order, whatever the scheduling.
+  std::vector<size_t> usable(n, 0);  // valid points in range
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     clouds[i] = read_point_cloud(project.scans[i].path);
     // The resolution of what the range limits keep (preprocess_scan applies them again: no-op).
     PointCloud kept = clouds[i];
     drop_out_of_range(kept, options.min_range.value, options.max_range.value);
+    usable[i] = static_cast<size_t>(
+        std::count_if(kept.points.begin(), kept.points.end(), [](const Eigen::Vector3f& p) { return is_valid_point(p); }));
     resolutions[i] = scan_resolution(kept, 1);
     reading.add();
   });
   for (size_t i = 0; i < n; ++i) {
-    const auto& points = clouds[i].points;
-    const bool any_valid =
-        std::any_of(points.begin(), points.end(), [](const Eigen::Vector3f& p) { return is_valid_point(p); });
-    if (!any_valid) throw StageError(kName, project.scans[i].path + ": the scan has no valid point");
+    if (usable[i] == 0) throw StageError(kName, project.scans[i].path + ": the scan has no valid point in range");
+    if (usable[i] < static_cast<size_t>(options.min_points)) {
+      throw StageError(kName, project.scans[i].path + ": scan '" + project.scans[i].name + "' has only " +
+                                  std::to_string(usable[i]) + " valid points in range, fewer than min_points " +
+                                  std::to_string(options.min_points) +
+                                  ": too few to register; remove it from the project or lower min_points");
+    }
+  }
+  // The same scan listed twice (a copied file, two names) would register to itself perfectly.
+  std::vector<std::string> duplicates;
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = 0; j < i; ++j) {
+      const auto& a = clouds[i].points;
+      const auto& b = clouds[j].points;
+      if (a.size() == b.size() && std::equal(a.begin(), a.end(), b.begin())) {
+        duplicates.push_back(project.scans[j].name + " and " + project.scans[i].name);
+        break;
+      }
+    }
   }
   std::vector<double> measured;
   for (double r : resolutions)
@@ -226,6 +250,8 @@ void PreprocessStage::run(StageContext& context) const {
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
                             short_number(project_noise) + ")");
+  for (const auto& d : duplicates)
+    context.summary.push_back("warning: scans " + d + " hold the same points (one file under two names?)");
   context.summary.push_back(thousands(total_invalid) + " invalid, " +
                             (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
                             thousands(total_outliers) +

@@ -290,6 +290,12 @@ class SurfaceStage : public Stage {
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return surface::surface_schema(); }
 
+  void check(const Project& project, IssueList* issues) const override {
+    const YAML::Node section = project.stage_section(name_);
+    const surface::SurfaceOptions options = surface::surface_schema().decode_or_throw(section, project.file);
+    add_check_issue(section, "stages." + name_, [&] { surface::check_options(options); }, issues);
+  }
+
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     std::vector<std::string> in = preprocess_outputs(project, ws);
     in.push_back(ws.file(kPosesStage, "poses.conf"));
@@ -442,14 +448,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   }
   out << YAML::Key << "mesh" << YAML::Value;
   emit_mesh_report(out, r.report);
-  out << YAML::Key << "seconds" << YAML::Value << YAML::BeginMap;
-  out << YAML::Key << "merge" << YAML::Value << format_number(merge_seconds);
-  out << YAML::Key << "thin" << YAML::Value << format_number(r.thin_seconds);
-  out << YAML::Key << "solve" << YAML::Value << format_number(r.solve_seconds);
-  out << YAML::Key << "mesh" << YAML::Value << format_number(r.mesh_seconds);
-  out << YAML::Key << "trim" << YAML::Value << format_number(r.trim_seconds);
-  out << YAML::Key << "clean" << YAML::Value << format_number(r.clean_seconds);
-  out << YAML::EndMap;
+  // No times here: a declared output holds the same bytes on every run; times go to the manifest.
   out << YAML::EndMap;
   atomic_write_text(ws.file(name_, "surface.yaml"), std::string(out.c_str()) + "\n");
   progress.add();
@@ -467,9 +466,12 @@ void SurfaceStage::run(StageContext& ctx) const {
     ctx.metrics["faces_trimmed"] = r.trim.faces_before - r.trim.faces_after;
     ctx.metrics["area_trimmed"] = r.trim.area_removed;
   }
+  ctx.metrics["merge_seconds"] = merge_seconds;
+  ctx.metrics["thin_seconds"] = r.thin_seconds;
   ctx.metrics["solve_seconds"] = r.solve_seconds;
   ctx.metrics["mesh_seconds"] = r.mesh_seconds;
   ctx.metrics["trim_seconds"] = r.trim_seconds;
+  ctx.metrics["clean_seconds"] = r.clean_seconds;
   ctx.summary.push_back(r.brief_report());
   if (!missing.empty()) {
     std::string list;

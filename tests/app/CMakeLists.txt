@@ -4,6 +4,11 @@ add_test(NAME app_cli_e2e
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_e2e_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
           ${PROJECT_BINARY_DIR}/test-scratch/cli_e2e)
 
+# Misuse and faults: locking, exit codes, validate's checks, signals, damaged manifest, stale export.
+add_test(NAME app_cli_reliability
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_reliability_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
+          ${PROJECT_BINARY_DIR}/test-scratch/cli_reliability)
+
 s2m_add_test(app_config_doc_test SOURCES config_doc_test.cpp LIBS s2m_app)
 s2m_add_test(app_mesh_evaluation_test SOURCES mesh_evaluation_test.cpp LIBS s2m_app)
 

@@ -138,7 +138,7 @@ done
 "$s2m" export "$full/project.yaml" --cloud "$full/cloud.ply" --color-by-scan >/dev/null 2>&1
 check "export --cloud --color-by-scan writes colours" grep -aq "property uchar red" "$full/cloud.ply"
 "$s2m" export "$full/project.yaml" --mesh "$full/out.foo" >/dev/null 2>"$full/bad.log"
-check "export --mesh with an unknown extension: exit 1" test $? -eq 1
+check "export --mesh with an unknown extension: exit 2 (an argument error)" test $? -eq 2
 check "export --mesh with an unknown extension: one error line naming the file" \
   test "$(grep -c out.foo "$full/bad.log")" -eq 1
 "$s2m" evaluate "$full/project.yaml" >"$full/eval.log" 2>&1

@@ -3,10 +3,14 @@
 #include "pipeline/app/runner.h"
 
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
 
+#include "pipeline/app/workspace_lock.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "scan2mesh/version.h"
@@ -49,6 +53,7 @@ class CopyStage : public Stage {
  public:
   const std::string& name() const override { return name_; }
   const SectionSchema& schema() const override { return copy_schema(); }
+  bool uses_prior_poses() const override { return true; }  // as the registration stages
   std::vector<std::string> inputs(const Project& p, const Workspace&) const override {
     std::vector<std::string> in;
     for (const auto& s : p.scans) in.push_back(s.path);
@@ -59,6 +64,7 @@ class CopyStage : public Stage {
     for (const auto& s : p.scans) out.push_back(ws.file("copy", s.name + ".txt"));
     return out;
   }
+  void check(const Project&, IssueList*) const override {}
   void run(StageContext& ctx) const override {
     ++runs;
     const CopyOptions o = copy_schema().decode_or_throw(ctx.project->stage_section("copy"), ctx.project->file);
@@ -85,6 +91,7 @@ class ConcatStage : public Stage {
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
     return {ws.file("concat", "all.txt")};
   }
+  void check(const Project&, IssueList*) const override {}
   void run(StageContext& ctx) const override {
     ++runs;
     const ConcatOptions o = concat_schema().decode_or_throw(ctx.project->stage_section("concat"), ctx.project->file);
@@ -189,9 +196,156 @@ TEST_F(RunnerTest, ChangedScanContentRerunsEverything) {
   const auto statuses = stage_statuses(project_, stages_, read_manifest(ws("manifest.yaml")));
   EXPECT_EQ(statuses[0].state, StageState::kStale);
   EXPECT_NE(statuses[0].reason.find("input changed"), std::string::npos) << statuses[0].reason;
-  EXPECT_EQ(statuses[1].state, StageState::kStale);
-  EXPECT_EQ(statuses[1].reason, "after copy");
+  // concat's own record still matches: it waits on copy, and reruns because copy's bytes change.
+  EXPECT_EQ(statuses[1].state, StageState::kWaiting);
+  EXPECT_EQ(statuses[1].reason, "on copy: reruns only if its outputs change");
   EXPECT_EQ(run().ran, 2);
+}
+
+TEST_F(RunnerTest, WaitingStageIsNotRerunWhenTheEarlierOutputsStayTheSame) {
+  run();
+  // copy's record from another program version: copy must run, concat's own record matches.
+  Manifest m = read_manifest(ws("manifest.yaml"));
+  m.stages["copy"].version = "0.0.1";
+  write_manifest(ws("manifest.yaml"), m);
+  const auto statuses = stage_statuses(project_, stages_, read_manifest(ws("manifest.yaml")));
+  EXPECT_EQ(statuses[0].state, StageState::kStale);
+  EXPECT_EQ(statuses[1].state, StageState::kWaiting);
+  EXPECT_EQ(run().ran, 1);  // what status promised: copy certainly, concat only if copy's bytes moved
+}
+
+TEST_F(RunnerTest, MovedProjectIsUpToDate) {
+  run();
+  const std::string moved = dir_ + "-moved";
+  fs::remove_all(moved);
+  fs::copy(dir_, moved, fs::copy_options::recursive);
+  Project p = project_;
+  p.file = moved + "/project.yaml";
+  p.directory = moved;
+  p.workspace = moved + "/work";
+  for (auto& s : p.scans) s.path = moved + "/" + s.name + ".xyz";
+  for (const auto& s : stage_statuses(p, stages_, read_manifest(p.workspace + "/manifest.yaml"))) {
+    EXPECT_EQ(s.state, StageState::kDone) << s.stage->name() << ": " << s.reason;
+  }
+  // A scan's content still counts, wherever it lives.
+  atomic_write_text(p.scans[1].path, "9 9 9\n");
+  EXPECT_EQ(stage_statuses(p, stages_, read_manifest(p.workspace + "/manifest.yaml"))[0].reason,
+            "input changed: scan:b");
+}
+
+TEST_F(RunnerTest, ChangedPriorPoseIsAConfigChange) {
+  run();
+  project_.scans[1].initial_pose = Eigen::Isometry3d(Eigen::Translation3d(0, 0, 0.5));
+  EXPECT_EQ(stage_statuses(project_, stages_, read_manifest(ws("manifest.yaml")))[0].reason, "config changed");
+  EXPECT_EQ(run().ran, 1);
+}
+
+TEST_F(RunnerTest, CutManifestIsDamagedAndEverythingReruns) {
+  run();
+  const std::string text = read_text_file(ws("manifest.yaml"));
+  atomic_write_text(ws("manifest.yaml"), text.substr(0, text.size() * 2 / 3));
+  const Manifest m = read_manifest(ws("manifest.yaml"));
+  EXPECT_NE(m.damaged.find("cut short"), std::string::npos) << m.damaged;
+  EXPECT_TRUE(m.stages.empty());
+  std::vector<std::string> notes;
+  const auto events = [&](const RunnerEvent& e) {
+    if (e.kind == RunnerEvent::kNote) notes.push_back(e.reason);
+  };
+  EXPECT_EQ(run_pipeline(project_, stages_, {}, nullptr, &cancel_, events).ran, 2);
+  ASSERT_EQ(notes.size(), 1u);
+  EXPECT_NE(notes[0].find("is damaged"), std::string::npos) << notes[0];
+  EXPECT_TRUE(read_manifest(ws("manifest.yaml")).damaged.empty());
+  atomic_write_text(ws("manifest.yaml"), "scan2mesh_manifest: 1\nstages: [unclosed\n");
+  EXPECT_NE(read_manifest(ws("manifest.yaml")).damaged.find("not valid YAML"), std::string::npos);
+}
+
+RunOptions forced() {
+  RunOptions o;
+  o.force = true;
+  return o;
+}
+
+// A child process holds the workspace lock until it is killed.
+class LockHolder {
+ public:
+  LockHolder(const std::string& workspace, WorkspaceLock::Mode mode) {
+    int fds[2];
+    if (::pipe(fds) != 0) throw std::runtime_error("pipe");
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::close(fds[0]);
+      try {
+        const WorkspaceLock lock(workspace, mode);
+        const char ok = 'y';
+        (void)!::write(fds[1], &ok, 1);
+        ::pause();
+      } catch (...) {
+      }
+      ::_exit(0);
+    }
+    ::close(fds[1]);
+    char c = 0;
+    (void)!::read(fds[0], &c, 1);
+    ::close(fds[0]);
+    held_ = c == 'y';
+  }
+  ~LockHolder() {
+    ::kill(pid_, SIGKILL);
+    ::waitpid(pid_, nullptr, 0);
+  }
+  pid_t pid() const { return pid_; }
+  bool held() const { return held_; }
+
+ private:
+  pid_t pid_ = -1;
+  bool held_ = false;
+};
+
+TEST_F(RunnerTest, SecondWriterIsRefusedNamingTheHolder) {
+  run();
+  const std::string before = read_text_file(ws("manifest.yaml"));
+  {
+    LockHolder writer(project_.workspace, WorkspaceLock::Mode::kExclusive);
+    ASSERT_TRUE(writer.held());
+    try {
+      run(forced());
+      FAIL() << "a second writer ran";
+    } catch (const WorkspaceBusy& e) {
+      EXPECT_EQ(e.pid(), writer.pid());
+      EXPECT_TRUE(e.writer());
+      EXPECT_NE(std::string(e.what()).find("in use by process " + std::to_string(writer.pid())), std::string::npos);
+    }
+    EXPECT_THROW(WorkspaceLock(project_.workspace, WorkspaceLock::Mode::kShared), WorkspaceBusy);
+    bool is_writer = false;
+    EXPECT_EQ(WorkspaceLock::holder(project_.workspace, WorkspaceLock::Mode::kShared, &is_writer), writer.pid());
+    EXPECT_TRUE(is_writer);
+  }
+  EXPECT_EQ(read_text_file(ws("manifest.yaml")), before);  // the refused run touched nothing
+  {
+    // Readers share the lock; a writer is refused while one reads.
+    LockHolder reader(project_.workspace, WorkspaceLock::Mode::kShared);
+    ASSERT_TRUE(reader.held());
+    EXPECT_NO_THROW(WorkspaceLock(project_.workspace, WorkspaceLock::Mode::kShared));
+    try {
+      run();
+      FAIL() << "a writer ran beside a reader";
+    } catch (const WorkspaceBusy& e) {
+      EXPECT_EQ(e.pid(), reader.pid());
+      EXPECT_FALSE(e.writer());
+    }
+  }
+  // The kernel dropped the killed holders' locks.
+  EXPECT_EQ(WorkspaceLock::holder(project_.workspace, WorkspaceLock::Mode::kExclusive), 0);
+  EXPECT_EQ(run(forced()).ran, 2);
+}
+
+TEST_F(RunnerTest, TemporaryOfALiveWriterIsKept) {
+  run();
+  LockHolder other(dir_ + "/elsewhere", WorkspaceLock::Mode::kExclusive);  // any live process
+  const std::string live = ws("copy/a.txt") + kTempMarker + "." + std::to_string(other.pid());
+  atomic_write_text(live, "being written");
+  EXPECT_EQ(remove_temporaries(project_.workspace), 0);
+  EXPECT_TRUE(file_exists(live));
 }
 
 TEST_F(RunnerTest, OtherProgramVersionIsStale) {
@@ -240,7 +394,7 @@ TEST_F(RunnerTest, FromAndUntilSelectStages) {
   EXPECT_EQ(run(force).ran, 2);
   RunOptions unknown;
   unknown.from = "surface";
-  EXPECT_THROW(run(unknown), StageError);
+  EXPECT_THROW(run(unknown), UsageError);
 }
 
 TEST_F(RunnerTest, FailureIsRecordedAndRetried) {
@@ -274,7 +428,7 @@ TEST_F(RunnerTest, InterruptedStageRecordIsRerunAndTemporariesRemoved) {
   Manifest m = read_manifest(ws("manifest.yaml"));
   m.stages["copy"].status = "running";
   write_manifest(ws("manifest.yaml"), m);
-  const std::string tmp = ws("copy/a.txt") + kTempMarker + ".12345";
+  const std::string tmp = ws("copy/a.txt") + kTempMarker + ".999999999";  // above any pid_max: dead
   atomic_write_text(tmp, "half");
   EXPECT_EQ(stage_statuses(project_, stages_, read_manifest(ws("manifest.yaml")))[0].state, StageState::kRunning);
   EXPECT_EQ(run().ran, 1);  // copy re-made identical files; concat's inputs unchanged

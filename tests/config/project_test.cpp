@@ -364,8 +364,12 @@ TEST(ExpandEnv, Forms) {
   ASSERT_TRUE(expand_env("${S2M_TEST_UNSET:-}", &out, &missing));
   EXPECT_EQ(out, "");
   // Not references: kept as written.
-  ASSERT_TRUE(expand_env("$HOME/${a b}/${S2M_TEST_A", &out, &missing));
-  EXPECT_EQ(out, "$HOME/${a b}/${S2M_TEST_A");
+  ASSERT_TRUE(expand_env("$HOME/${a b}/${}", &out, &missing));
+  EXPECT_EQ(out, "$HOME/${a b}/${}");
+  // A '${' that never closes is an error (it would otherwise become part of a folder name).
+  missing = "x";
+  EXPECT_FALSE(expand_env("work/${S2M_TEST_A", &out, &missing));
+  EXPECT_EQ(missing, "");
   EXPECT_FALSE(expand_env("a/${S2M_TEST_UNSET}/b", &out, &missing));
   EXPECT_EQ(missing, "S2M_TEST_UNSET");
   missing.clear();
@@ -582,6 +586,34 @@ TEST(Project, ConfigReferenceMarkdownHasTopLevelAndStageTables) {
   EXPECT_LT(md.find("stages.test"), md.find("stages.other"));  // pipeline order
 }
 
+// YAML syntax errors are project issues like any other: FILE:LINE:COL, one each.
+TEST(Project, SyntaxErrorsAreLocatedIssues) {
+  const std::string dir = test::scratch_dir("config_syntax");
+  const std::string file = dir + "/p.yaml";
+  write(file, "name: demo\nscans: [a.ply\nstages: {}\n");
+  const auto bracket = issues_of(file);
+  ASSERT_EQ(bracket.size(), 1u);
+  EXPECT_EQ(bracket[0].rfind(file + ":3:7: invalid YAML: end of sequence flow not found", 0), 0u) << bracket[0];
+  write(file, "name: demo\nscans:\n\t- a.ply\n");
+  EXPECT_EQ(issues_of(file), (std::vector<std::string>{
+                                 file + ":3:2: invalid YAML: illegal block entry (a tab in the indentation: "
+                                        "YAML indents with spaces)"}));
+  write(file, std::string("name: de\0mo\n", 12));
+  EXPECT_EQ(issues_of(file),
+            (std::vector<std::string>{file + ":1:9: invalid YAML: a NUL byte (is this a binary file?)"}));
+  // An unclosed quote would swallow the rest of the file and report its keys as missing.
+  write(file, "name: 'demo\nscans: [a.ply]\n");
+  EXPECT_EQ(issues_of(file), (std::vector<std::string>{
+                                 file + ":1:7: invalid YAML: this single-quoted string has no closing quote (it "
+                                        "runs to the end of the file)"}));
+  write(file, "name: 'it''s'\nlabel: \"say \\\"hi\\\"\"\n");  // escapes are not the closing quote
+  for (const auto& issue : issues_of(file)) EXPECT_EQ(issue.find("closing quote"), std::string::npos) << issue;
+  write(file, "name: demo\nscans: " + std::string(100000, '['));
+  const auto deep = issues_of(file);
+  ASSERT_EQ(deep.size(), 1u);
+  EXPECT_NE(deep[0].find(": invalid YAML: nested too deeply"), std::string::npos) << deep[0];
+}
+
 TEST(Project, UnreadableProjectFiles) {
   const std::string dir = test::scratch_dir("config_unreadable");
   try {
@@ -591,16 +623,7 @@ TEST(Project, UnreadableProjectFiles) {
     EXPECT_EQ(e.file(), dir + "/none.yaml");
     EXPECT_EQ(e.reason(), "no such file");
   }
-  const std::string file = write(dir + "/p.yaml", "name: demo\nscans: [a.ply\nstages: {}\n");
-  try {
-    load_project(file, schemas());
-    FAIL() << "no IoError";
-  } catch (const IoError& e) {
-    EXPECT_EQ(e.file(), file);
-    EXPECT_GT(e.line(), 0);
-    EXPECT_NE(e.reason().find("invalid YAML at column"), std::string::npos) << e.what();
-  }
-  write(file, "");
+  const std::string file = write(dir + "/p.yaml", "");
   EXPECT_EQ(
       issues_of(file),
       (std::vector<std::string>{file + ": the project file is empty; it needs at least 'name' and 'scans'"}));
