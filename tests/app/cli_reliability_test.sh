@@ -151,6 +151,21 @@ printf 'stages:\n  pairwise_icp:\n    max_iterations: 31\n' >>"$root/moved/proje
 check "after an ICP edit, status calls pairwise_icp stale" grep -Eq "pairwise_icp .*stale \(config changed\)" "$root/moved2.log"
 check "... and the later stages waiting, not stale" grep -Eq "global_relaxation .*(waiting|not run)" "$root/moved2.log"
 
+# --- Write failures (a file-size limit: writes past it fail with EFBIG), then a clean resume. ---
+ref_sha=$(cd "$root/moved/work" && sha256sum preprocess/*.ply preprocess/summary.yaml initial_alignment/pairs.yaml)
+for kb in 1 50 100; do
+  d=$root/fsize-$kb && fresh_copy "$d"
+  (trap '' XFSZ; ulimit -f "$kb"; exec "$s2m" run -q --until initial_alignment "$d/project.yaml") >"$d/out.log" 2>"$d/err.log"
+  code=$?
+  check "a ${kb} KB file-size limit: exit 1" test "$code" -eq 1
+  check "a ${kb} KB file-size limit: one line naming the OS reason" grep -q "File too large" "$d/err.log"
+  check "a ${kb} KB file-size limit: no temporaries left" test -z "$(find "$d/work" -name '*.s2m-tmp*' 2>/dev/null)"
+  "$s2m" run -q --until initial_alignment "$d/project.yaml" >/dev/null 2>&1
+  check "after the ${kb} KB limit, a resumed run succeeds" test $? -eq 0
+  check "after the ${kb} KB limit, outputs are byte-identical" \
+    test "$(cd "$d/work" && sha256sum preprocess/*.ply preprocess/summary.yaml initial_alignment/pairs.yaml)" = "$ref_sha"
+done
+
 # --- Export refuses results that are not current, unless --allow-stale. ---
 expect 1 "export --poses before global_relaxation ran" -- "$s2m" export "$proj" --poses "$root/p.conf"
 "$s2m" run -q --until pairwise_icp "$root/moved/project.yaml" >/dev/null 2>&1
