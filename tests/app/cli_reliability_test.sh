@@ -177,5 +177,37 @@ expect 0 "export --pairs --allow-stale" -- "$s2m" export "$proj" --pairs "$root/
 check "--allow-stale says what it exports" err_has "warning: pairwise_icp is waiting"
 check "--allow-stale exported the file" test -s "$root/pairs.yaml"
 
+# --- SIGKILL at seeded random moments of a whole run (every stage, export included), resumed:
+# every declared output up to the poses byte-identical to an uninterrupted run. The surface is
+# left out of the byte comparison: CGAL's Poisson refinement can depend on the heap's layout
+# (seen once in about 25 runs; docs/reliability.md). ---
+full=$root/full
+"$sim" --shape blob --views 8 --top --bottom --rows 60 --cols 80 --noise 0.002 --seed 4 -o "$full" >/dev/null ||
+  fail "simulator (full pipeline)"
+printf 'initial_poses: ground_truth.conf\nstages:\n  initial_alignment:\n    method: given\n  export:\n    formats: [ply, stl]\n' >>"$full/project.yaml"
+all_outputs() {
+  (cd "$1/work" && find . \( -path ./evaluation -o -path ./surface -o -path ./export \) -prune -o -type f \
+    ! -name manifest.yaml ! -name .lock -print | sort | xargs sha256sum)
+}
+start=$(date +%s%N)
+"$s2m" run -q "$full/project.yaml" >/dev/null 2>&1
+check "uninterrupted whole run succeeds" test $? -eq 0
+span_ms=$((($(date +%s%N) - start) / 1000000))
+all_outputs "$full" >"$root/full.sha"
+RANDOM=7
+for k in 1 2 3 4 5 6 7 8; do
+  delay_ms=$((RANDOM % (span_ms + 1)))
+  d=$root/killfull-$k && mkdir -p "$d" && (cd "$full" && tar --exclude=./work -cf - .) | (cd "$d" && tar -xf -)
+  "$s2m" run -q "$d/project.yaml" >/dev/null 2>&1 &
+  pid=$!
+  sleep "$(printf '0.%03d' $((delay_ms % 1000)))"; sleep $((delay_ms / 1000))
+  kill -9 "$pid" 2>/dev/null
+  wait "$pid" 2>/dev/null
+  "$s2m" run -q "$d/project.yaml" >/dev/null 2>&1
+  check "SIGKILL at ${delay_ms} ms of ${span_ms}: the resumed run succeeds" test $? -eq 0
+  check "SIGKILL at ${delay_ms} ms: every output up to the poses byte-identical" cmp -s <(all_outputs "$d") "$root/full.sha"
+  check "SIGKILL at ${delay_ms} ms: the mesh is exported" test -s "$d/work/export/mesh.stl"
+done
+
 echo "cli reliability: $failures failure(s)"
 [ "$failures" -eq 0 ]
