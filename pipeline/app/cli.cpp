@@ -448,7 +448,7 @@ int run_cli(int argc, char** argv) {
       ->add_option(
           "--tolerance", tolerance,
           "Mesh distance counted as reached, in scan units or auto*K (x resolution); default 1 mm for "
-          "metric units, else 2 x resolution")
+          "metric units (2 x the scans' noise when coarser), else 2 x resolution")
       ->check(check_tolerance);
   evaluate->add_option("--samples", mesh_evaluation.samples, "Points sampled on the mesh for accuracy")
       ->check(CLI::PositiveNumber);

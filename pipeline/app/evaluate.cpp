@@ -249,14 +249,32 @@ std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
   return points;
 }
 
+// The default tolerance is at least this many times the scans' measured noise.
+constexpr double kNoiseTolerance = 2.0;
+
 double default_mesh_tolerance(const Project& project, const Workspace& ws, std::string* rule) {
   // Metres per unit for the metric length units a project may state.
   static const std::map<std::string, double> kMetres = {
       {"m", 1.0}, {"dm", 0.1}, {"cm", 0.01}, {"mm", 0.001}, {"um", 1e-6}};
   const auto unit = kMetres.find(project.units);
   if (unit != kMetres.end()) {
+    // 1 mm, unless the scans' own noise is coarser (LiDAR: centimetres): a surface cannot be
+    // held to less than its data resolve.
+    const double mm = 0.001 / unit->second;
+    double noise = 0;
+    if (file_exists(preprocess_summary_path(ws))) {
+      try {
+        noise = YAML::LoadFile(preprocess_summary_path(ws))["noise"].as<double>(0.0);
+      } catch (const YAML::Exception&) {
+        noise = 0;  // an old summary without it: the fixed rule
+      }
+    }
+    if (kNoiseTolerance * noise > mm) {
+      if (rule != nullptr) *rule = "2 x the scans' noise (coarser than 1 mm)";
+      return kNoiseTolerance * noise;
+    }
     if (rule != nullptr) *rule = "1 mm (units: " + project.units + ")";
-    return 0.001 / unit->second;
+    return mm;
   }
   if (!file_exists(preprocess_summary_path(ws))) {
     throw StageError("evaluate",

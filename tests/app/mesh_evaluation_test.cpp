@@ -154,6 +154,14 @@ TEST(MeshEvaluation, ToleranceRule) {
   std::ofstream(dir + "/preprocess/summary.yaml") << "resolution: 0.25\n";
   EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.5);
   EXPECT_NE(rule.find("2 x resolution"), std::string::npos) << rule;
+  // Metric units with scans noisier than 1 mm (LiDAR: 8.5 mm): twice the noise.
+  project.units = "m";
+  std::ofstream(dir + "/preprocess/summary.yaml") << "resolution: 0.053\nnoise: 0.0085\n";
+  EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.017);
+  EXPECT_EQ(rule, "2 x the scans' noise (coarser than 1 mm)");
+  std::ofstream(dir + "/preprocess/summary.yaml") << "resolution: 0.0005\nnoise: 0.00007\n";  // bunny-like
+  EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.001);
+  EXPECT_EQ(rule, "1 mm (units: m)");
 }
 
 TEST(MeshEvaluation, NoGroundTruthIsAStageError) {
