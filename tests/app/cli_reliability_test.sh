@@ -179,8 +179,8 @@ check "--allow-stale exported the file" test -s "$root/pairs.yaml"
 
 # --- SIGKILL at seeded random moments of a whole run (every stage, export included), resumed:
 # every declared output up to the poses byte-identical to an uninterrupted run. The surface is
-# left out of the byte comparison: CGAL's Poisson refinement can depend on the heap's layout
-# (seen once in about 25 runs; docs/reliability.md). ---
+# left out of the byte comparison: one run in about 25 wrote a mesh differing in the last digits
+# from the same inputs, cause not yet found (docs/reliability.md). ---
 full=$root/full
 "$sim" --shape blob --views 8 --top --bottom --rows 60 --cols 80 --noise 0.002 --seed 4 -o "$full" >/dev/null ||
   fail "simulator (full pipeline)"
