@@ -72,7 +72,7 @@ Manifest read_manifest(const std::string& path) {
   if (!root[kEndKey]) {
     // Nothing of a cut manifest is trusted: a record may have lost its last outputs.
     m = Manifest();
-    m.damaged = "cut short (its last line is missing)";
+    m.damaged = "cut short: its last key is missing";
   }
   return m;
 }

@@ -51,8 +51,8 @@ class GlobalRelaxationStage : public Stage {
   }
 
   void run(StageContext& ctx) const override {
-    const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
+    const Project project = without_skipped_scans(*ctx.project, ws);
     const relax::RelaxOptions options =
         relax::relax_schema().decode_or_throw(project.stage_section(name_), project.file);
     relax::check_options(options);

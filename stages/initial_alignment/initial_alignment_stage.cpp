@@ -195,9 +195,16 @@ class InitialAlignmentStage : public Stage {
   }
 
   void run(StageContext& ctx) const override {
-    const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
-    const AlignOptions options = align_schema().decode_or_throw(project.stage_section(name_), project.file);
+    const Project project = without_skipped_scans(*ctx.project, ws);
+    AlignOptions options = align_schema().decode_or_throw(project.stage_section(name_), project.file);
+    // Listed pairs of a skipped scan have nothing to align.
+    const auto unused = [&](const std::pair<std::string, std::string>& p) {
+      return project.scan_index(p.first) < 0 || project.scan_index(p.second) < 0;
+    };
+    options.pairs.erase(std::remove_if(options.pairs.begin(), options.pairs.end(), unused), options.pairs.end());
+    options.exclude_pairs.erase(std::remove_if(options.exclude_pairs.begin(), options.exclude_pairs.end(), unused),
+                                options.exclude_pairs.end());
     const double resolution = read_preprocess_resolution(ws);
     std::vector<std::string> names;
     std::vector<std::optional<Eigen::Isometry3d>> initial;

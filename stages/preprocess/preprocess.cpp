@@ -96,6 +96,9 @@ const Schema<PreprocessOptions>& preprocess_schema() {
     s.option("min_points", &O::min_points, "points", Range::Closed(1, 1000000000),
              "a scan with fewer valid points in range cannot be used: preprocess stops and names it (before "
              "the scan could change the resolution every other scan is processed at)");
+    s.choice("small_scans", &O::skip_small_scans, {{"fail", false}, {"skip", true}},
+             "a scan below min_points: fail (name it) or skip it with a warning (written empty, left out "
+             "of the resolution, the registration and the mesh)");
     return s;
   }();
   return schema;

@@ -53,8 +53,10 @@ struct PreprocessOptions {
   // Grid triangles with an edge longer than this span a depth discontinuity and are not used.
   Length max_edge = Length::Auto(8.0);
   // A scan with fewer valid points in range cannot be registered (too few for keypoints, normals
-  // and a fit): preprocess fails naming it rather than let it skew the project's resolution.
+  // and a fit): preprocess fails naming it rather than let it skew the project's resolution, or
+  // (small_scans: skip) leaves it out of the project's statistics and of every later stage.
   int min_points = 100;
+  bool skip_small_scans = false;
 };
 
 // The declaration of section "preprocess": YAML decoding, validation, docs and digest.

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <optional>
+#include <set>
 
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
@@ -113,14 +114,23 @@ void PreprocessStage::run(StageContext& context) const {
     resolutions[i] = scan_resolution(kept, 1);
     reading.add();
   });
+  std::vector<std::string> skipped(n);  // why a scan is left out, "" when it is used
   for (size_t i = 0; i < n; ++i) {
-    if (usable[i] == 0) throw StageError(kName, project.scans[i].path + ": the scan has no valid point in range");
-    if (usable[i] < static_cast<size_t>(options.min_points)) {
-      throw StageError(kName, project.scans[i].path + ": scan '" + project.scans[i].name + "' has only " +
-                                  std::to_string(usable[i]) + " valid points in range, fewer than min_points " +
-                                  std::to_string(options.min_points) +
-                                  ": too few to register; remove it from the project or lower min_points");
+    if (usable[i] >= static_cast<size_t>(options.min_points)) continue;
+    const std::string why = usable[i] == 0 ? std::string("no valid point in range")
+                                           : "only " + std::to_string(usable[i]) +
+                                                 " valid points in range, fewer than min_points " +
+                                                 std::to_string(options.min_points);
+    if (!options.skip_small_scans) {
+      throw StageError(kName, project.scans[i].path + ": scan '" + project.scans[i].name + "' has " + why +
+                                  ": too few to register; remove it from the project, lower min_points, "
+                                  "or set small_scans: skip");
     }
+    skipped[i] = why;
+    resolutions[i] = 0;  // left out of the project's statistics
+  }
+  if (std::all_of(skipped.begin(), skipped.end(), [](const std::string& s) { return !s.empty(); })) {
+    throw StageError(kName, "every scan is below min_points " + std::to_string(options.min_points));
   }
   // The same scan listed twice (a copied file, two names) would register to itself perfectly.
   std::vector<std::string> duplicates;
@@ -149,6 +159,12 @@ void PreprocessStage::run(StageContext& context) const {
     ProgressCounter processing(context.progress, kName, what, n);
     for (size_t i = 0; i < n; ++i) {
       checkpoint();
+      if (!skipped[i].empty()) {  // written empty, so every later stage sees one file per scan
+        results[i] = PreprocessResult();
+        results[i].summary.points_in = raw[i].size();
+        processing.add();
+        continue;
+      }
       try {
         results[i] = preprocess_scan(raw[i], options, resolution, threads, context.cancel);
       } catch (const StageError& e) {
@@ -161,7 +177,7 @@ void PreprocessStage::run(StageContext& context) const {
   std::vector<double> noise(n, 0.0);
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     const PointCloud& c = results[i].cloud;
-    noise[i] = self_plane_noise(c, KdTree(c.points), c.points, 1);
+    if (skipped[i].empty()) noise[i] = self_plane_noise(c, KdTree(c.points), c.points, 1);
   });
   std::vector<double> noisy;
   for (double v : noise)
@@ -206,6 +222,7 @@ void PreprocessStage::run(StageContext& context) const {
     summary << YAML::Key << "voxel_size" << YAML::Value << format_number(s.voxel_size);
     summary << YAML::Key << "orientation" << YAML::Value << s.orientation;
     summary << YAML::Key << "turned_by_grid" << YAML::Value << s.normals.flipped_by_reference;
+    if (!skipped[i].empty()) summary << YAML::Key << "skipped" << YAML::Value << skipped[i];
     summary << YAML::EndMap;
 
     YAML::Node m;
@@ -250,6 +267,11 @@ void PreprocessStage::run(StageContext& context) const {
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
                             short_number(project_noise) + ")");
+  for (size_t i = 0; i < n; ++i) {
+    if (!skipped[i].empty())
+      context.summary.push_back("warning: skipped scan " + project.scans[i].name + " (" + skipped[i] +
+                                "): it takes no part in the registration or the mesh");
+  }
   for (const auto& d : duplicates)
     context.summary.push_back("warning: scans " + d + " hold the same points (one file under two names?)");
   context.summary.push_back(thousands(total_invalid) + " invalid, " +
@@ -268,6 +290,25 @@ std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan
 }
 
 std::string preprocess_summary_path(const Workspace& ws) { return ws.file(kName, "summary.yaml"); }
+
+Project without_skipped_scans(const Project& project, const Workspace& ws) {
+  const std::string path = preprocess_summary_path(ws);
+  std::set<std::string> skipped;
+  try {
+    const YAML::Node root = YAML::LoadFile(path);
+    for (const auto& scan : root["scans"]) {
+      if (scan["skipped"]) skipped.insert(scan["name"].as<std::string>());
+    }
+  } catch (const YAML::Exception& e) {
+    throw IoError(path, "unreadable preprocess summary: " + e.msg);
+  }
+  if (skipped.empty()) return project;
+  Project used = project;
+  used.scans.clear();
+  for (const auto& s : project.scans)
+    if (!skipped.count(s.name)) used.scans.push_back(s);
+  return used;
+}
 
 std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws) {
   std::vector<std::string> out;

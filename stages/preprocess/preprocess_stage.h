@@ -20,6 +20,9 @@ std::string preprocess_summary_path(const Workspace& ws);
 std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws);
 // Every preprocessed cloud of the project, in scan order. Throws IoError for a missing file.
 std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const Workspace& ws);
+// The project without the scans preprocess skipped (small_scans: skip), read from summary.yaml:
+// what the registration stages work on. Throws IoError for an unreadable summary.
+Project without_skipped_scans(const Project& project, const Workspace& ws);
 // The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
 double read_preprocess_resolution(const Workspace& ws);
 

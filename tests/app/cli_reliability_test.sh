@@ -79,7 +79,7 @@ printf 'ply\nformat ascii 1.0\nelement vertex 10\nproperty float x\nproperty flo
 for i in 0 1 2 3 4 5 6 7 8 9; do echo "0.$i 0.$i 1.$i" >>"$root/tiny/scans/zz_tiny.ply"; done
 printf 'name: tiny\nscans:\n  directory: scans\n' >"$root/tiny/project.yaml"
 expect 1 "a 10-point scan beside normal ones" -- "$s2m" run -q --until preprocess "$root/tiny/project.yaml"
-check "the tiny scan is named with its count and the minimum" err_has "zz_tiny.*10 valid points in range, fewer than min_points 100"
+check "the tiny scan is named with its count and the minimum" err_has "zz_tiny.*only 10 valid points in range, fewer than min_points 100"
 
 # --- One writer per workspace. ---
 "$s2m" run -q --until pairwise_icp -j 1 "$proj" >"$root/writer.log" 2>&1 &
@@ -208,6 +208,19 @@ for k in 1 2 3 4 5 6 7 8; do
   check "SIGKILL at ${delay_ms} ms: every output up to the poses byte-identical" cmp -s <(all_outputs "$d") "$root/full.sha"
   check "SIGKILL at ${delay_ms} ms: the mesh is exported" test -s "$d/work/export/mesh.stl"
 done
+
+# --- small_scans: skip leaves the tiny scan out, with a warning, and the others as without it. ---
+d=$root/skip && mkdir -p "$d" && (cd "$full" && tar --exclude=./work -cf - .) | (cd "$d" && tar -xf -)
+cp "$root/tiny/scans/zz_tiny.ply" "$d/scans/"
+printf '  preprocess:\n    small_scans: skip\n' >>"$d/project.yaml"
+"$s2m" run -q "$d/project.yaml" >"$d/run.log" 2>&1
+check "small_scans: skip: the whole run succeeds beside a 10-point scan" test $? -eq 0
+check "small_scans: skip: the skipped scan is named" grep -q "warning: skipped scan zz_tiny (only 10 valid points" "$d/run.log"
+check "small_scans: skip: the resolution is the one without the scan" \
+  test "$(head -1 "$d/work/preprocess/summary.yaml")" = "$(head -1 "$full/work/preprocess/summary.yaml")"
+check "small_scans: skip: the skipped scan gets no pose" bash -c "! grep -q zz_tiny '$d/work/global_relaxation/poses.conf'"
+check "small_scans: skip: the other poses are those without the scan" \
+  cmp -s "$d/work/global_relaxation/poses.conf" "$full/work/global_relaxation/poses.conf"
 
 echo "cli reliability: $failures failure(s)"
 [ "$failures" -eq 0 ]
