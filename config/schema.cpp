@@ -8,6 +8,80 @@ std::string Length::text() const {
   return format_number(value);
 }
 
+std::string AxisBox::text() const {
+  if (!enabled) return "none";
+  auto list = [](const Eigen::Vector3d& v) {
+    return "[" + format_number(v.x()) + ", " + format_number(v.y()) + ", " + format_number(v.z()) + "]";
+  };
+  return "{min: " + list(min) + ", max: " + list(max) + "}";
+}
+
+namespace {
+const char* const kAxes[] = {"x", "y", "z"};
+}  // namespace
+
+bool decode_axis_box(const YAML::Node& node, const std::string& path, AxisBox* out, IssueList* issues) {
+  const char* expected = "expected {min: [x, y, z], max: [x, y, z]} or none, got ";
+  if (node.IsScalar() && node.Scalar() == "none") {
+    *out = AxisBox{};
+    return true;
+  }
+  if (!node.IsMap()) {
+    issues->add(node, path + ": " + expected + describe(node));
+    return false;
+  }
+  AxisBox box;
+  box.enabled = true;
+  bool ok = true;
+  bool has_min = false, has_max = false;
+  for (const auto& kv : node) {
+    const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : "";
+    Eigen::Vector3d* corner = key == "min" ? &box.min : key == "max" ? &box.max : nullptr;
+    if (corner == nullptr) {
+      issues->add(kv.first, "unknown key '" + key + "' in " + path + did_you_mean(key, {"min", "max"}));
+      ok = false;
+      continue;
+    }
+    bool& seen = key == "min" ? has_min : has_max;
+    if (seen) {
+      issues->add(kv.first, "duplicate key '" + key + "' in " + path);
+      ok = false;
+      continue;
+    }
+    seen = true;
+    const YAML::Node& v = kv.second;
+    const std::string what = path + "." + key + ": expected a list of 3 numbers [x, y, z], got ";
+    if (!v.IsSequence() || v.size() != 3) {
+      issues->add(v,
+                  what + (v.IsSequence() ? "a list of " + std::to_string(v.size()) + " items" : describe(v)));
+      ok = false;
+      continue;
+    }
+    for (size_t i = 0; i < 3; ++i) {
+      if (!v[i].IsScalar() || !parse_double(v[i].Scalar(), &(*corner)[i])) {
+        issues->add(v[i], what + describe(v[i]) + " for " + kAxes[i]);
+        ok = false;
+      }
+    }
+  }
+  for (const char* key : {"min", "max"}) {
+    if (!(std::string(key) == "min" ? has_min : has_max)) {
+      issues->add(node, path + ": missing '" + key + "' (" + expected + describe(node) + ")");
+      ok = false;
+    }
+  }
+  if (!ok) return false;
+  for (int i = 0; i < 3; ++i) {
+    if (box.min[i] > box.max[i]) {
+      issues->add(node, path + ": min > max on " + kAxes[i] + " (" + format_number(box.min[i]) + " > " +
+                            format_number(box.max[i]) + ")");
+      ok = false;
+    }
+  }
+  if (ok) *out = box;
+  return ok;
+}
+
 bool Range::contains(double v) const {
   if (min_open ? !(v > min) : !(v >= min)) return false;
   if (max_open ? !(v < max) : !(v <= max)) return false;

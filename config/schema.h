@@ -34,6 +34,23 @@ struct Length {
   bool operator==(const Length& o) const { return automatic == o.automatic && value == o.value; }
 };
 
+// An axis-aligned box, or none (`enabled` false). In YAML: `{min: [x, y, z], max: [x, y, z]}`,
+// min <= max on every axis (bounds inclusive), or `none`.
+struct AxisBox {
+  bool enabled = false;
+  Eigen::Vector3d min = Eigen::Vector3d::Zero();
+  Eigen::Vector3d max = Eigen::Vector3d::Zero();
+
+  bool contains(const Eigen::Vector3d& p) const {
+    return (p.array() >= min.array()).all() && (p.array() <= max.array()).all();
+  }
+  std::string text() const;  // "none" or "{min: [x, y, z], max: [x, y, z]}"
+};
+
+// Decodes an AxisBox node; on a bad value appends an issue naming `path` (and the axis or key
+// at fault) at the offending node, and returns false.
+bool decode_axis_box(const YAML::Node& node, const std::string& path, AxisBox* out, IssueList* issues);
+
 // Allowed interval of a number (for a Length: of its absolute value or multiple).
 struct Range {
   double min = -std::numeric_limits<double>::infinity();
@@ -176,6 +193,17 @@ class Schema : public SectionSchema {
                  const auto& v = t.*m;
                  return "[" + format_number(v.x()) + ", " + format_number(v.y()) + ", " + format_number(v.z()) + "]";
                });
+  }
+
+  // An axis-aligned box (AxisBox), default none.
+  Schema& option(const char* name, AxisBox T::*m, const char* unit, const char* doc) {
+    return add(
+        name, "box", unit, "min <= max per axis", doc,
+        [=](T& t, const YAML::Node& n, const std::string& p, IssueList* is) {
+          AxisBox v;
+          if (decode_axis_box(n, p, &v, is)) t.*m = v;
+        },
+        [=](const T& t) { return (t.*m).text(); });
   }
 
   // A list of scan-name pairs, in YAML `[[a, b], [c, d]]`. Names are checked by the stage, which

@@ -63,6 +63,9 @@ const Schema<PreprocessOptions>& preprocess_schema() {
              "origin); an absolute length; 0 = no limit");
     s.option("max_range", &O::max_range, Range::AtLeast(0),
              "drop points farther than this from the sensor; an absolute length; 0 = no limit");
+    s.option("crop_box", &O::crop_box, "scan units",
+             "keep only points inside this axis-aligned box of the scan's own (file) frame, "
+             "{min: [x, y, z], max: [x, y, z]}, bounds inclusive; none = no crop");
     s.option(
         "remove_outliers", &O::remove_outliers,
         "statistical outlier removal: drop points whose mean neighbour distance is far above the scan's");
@@ -165,6 +168,13 @@ size_t drop_out_of_range(PointCloud& cloud, double min_range, double max_range) 
     const double r = (cloud.points[i].cast<double>() - origin).norm();
     keep[i] = !(min_range > 0 && r < min_range) && !(max_range > 0 && r > max_range);
   }
+  return remove_points(cloud, keep);
+}
+
+size_t drop_outside_box(PointCloud& cloud, const AxisBox& box) {
+  if (!box.enabled) return 0;
+  std::vector<bool> keep(cloud.size());
+  for (size_t i = 0; i < cloud.size(); ++i) keep[i] = box.contains(cloud.points[i].cast<double>());
   return remove_points(cloud, keep);
 }
 
@@ -540,6 +550,8 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   if (cloud.empty()) throw StageError(kStage, "the scan has no valid point");
   s.out_of_range = drop_out_of_range(cloud, options.min_range.value, options.max_range.value);
   if (cloud.empty()) throw StageError(kStage, "no point lies within min_range / max_range");
+  s.cropped = drop_outside_box(cloud, options.crop_box);
+  if (cloud.empty()) throw StageError(kStage, "no point lies inside crop_box " + options.crop_box.text());
   // Normals in the file are recomputed; a mesh's (its winding) orient the new ones.
   const bool mesh_reference = cloud.mesh_normals && cloud.has_normals() && !(cloud.grid && !cloud.grid->empty());
   if (!mesh_reference) cloud.normals.clear();

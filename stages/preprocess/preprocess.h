@@ -30,6 +30,9 @@ struct PreprocessOptions {
   // returns.
   Length min_range = Length::Absolute(0.0);
   Length max_range = Length::Absolute(0.0);
+  // Crop box: only points inside this axis-aligned box of the scan's own (file) frame are kept,
+  // with the range limits; absolute coordinates in scan units. Default: none (no crop).
+  AxisBox crop_box;
   // Statistical outlier removal (as PCL's StatisticalOutlierRemoval): a point whose mean distance
   // to its outlier_neighbors nearest neighbours exceeds mean + outlier_std_ratio * std of that
   // distance over the scan is dropped.
@@ -81,6 +84,10 @@ DropInvalidResult drop_invalid(PointCloud& cloud);
 // Drops the points nearer than min_range or farther than max_range (each <= 0: no limit) from the
 // sensor origin (the scan origin when the cloud has none). Returns how many were dropped.
 size_t drop_out_of_range(PointCloud& cloud, double min_range, double max_range);
+
+// Drops the points outside `box` (bounds inclusive; a disabled box keeps every point). Returns how
+// many were dropped.
+size_t drop_outside_box(PointCloud& cloud, const AxisBox& box);
 
 struct OutlierResult {
   size_t removed = 0;
@@ -157,6 +164,7 @@ struct PreprocessSummary {
   size_t points_in = 0;
   size_t invalid = 0;    // NaN/Inf and (0,0,0) points dropped
   size_t out_of_range = 0;  // outside min_range / max_range
+  size_t cropped = 0;       // outside crop_box
   size_t outliers = 0;   // statistical outliers dropped
   size_t voxels = 0;     // points after downsampling
   size_t no_normal = 0;  // dropped for lack of neighbours to fit a normal

@@ -98,9 +98,11 @@ void PreprocessStage::run(StageContext& context) const {
   // The first failure in scan order, whatever the scheduling.
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     clouds[i] = read_point_cloud(project.scans[i].path);
-    // The resolution of what the range limits keep (preprocess_scan applies them again: no-op).
+    // The resolution of what the range limits and the crop box keep (preprocess_scan applies them
+    // again: no-op).
     PointCloud kept = clouds[i];
     drop_out_of_range(kept, options.min_range.value, options.max_range.value);
+    drop_outside_box(kept, options.crop_box);
     resolutions[i] = scan_resolution(kept, 1);
     reading.add();
   });
@@ -157,7 +159,8 @@ void PreprocessStage::run(StageContext& context) const {
   summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
 
   YAML::Node scan_metrics;
-  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0, total_range = 0;
+  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0,
+         total_range = 0, total_cropped = 0;
   for (size_t i = 0; i < n; ++i) {
     checkpoint();
     const ScanEntry& scan = project.scans[i];
@@ -174,6 +177,8 @@ void PreprocessStage::run(StageContext& context) const {
     summary << YAML::Key << "points_in" << YAML::Value << s.points_in;
     summary << YAML::Key << "invalid" << YAML::Value << s.invalid;
     summary << YAML::Key << "out_of_range" << YAML::Value << s.out_of_range;
+    // Only with a crop box: summaries of projects without one stay as they were.
+    if (options.crop_box.enabled) summary << YAML::Key << "cropped" << YAML::Value << s.cropped;
     summary << YAML::Key << "outliers" << YAML::Value << s.outliers;
     summary << YAML::Key << "no_normal" << YAML::Value << s.no_normal;
     summary << YAML::Key << "points_out" << YAML::Value << s.points_out;
@@ -188,6 +193,7 @@ void PreprocessStage::run(StageContext& context) const {
     m["points_in"] = s.points_in;
     m["invalid"] = s.invalid;
     m["out_of_range"] = s.out_of_range;
+    m["cropped"] = s.cropped;
     m["outliers"] = s.outliers;
     m["no_normal"] = s.no_normal;
     m["points_out"] = s.points_out;
@@ -204,6 +210,7 @@ void PreprocessStage::run(StageContext& context) const {
     total_out += s.points_out;
     total_invalid += s.invalid;
     total_range += s.out_of_range;
+    total_cropped += s.cropped;
     total_outliers += s.outliers;
     total_turned += s.normals.flipped_by_reference;
   }
@@ -219,6 +226,7 @@ void PreprocessStage::run(StageContext& context) const {
   context.metrics["points_out"] = total_out;
   context.metrics["invalid"] = total_invalid;
   context.metrics["out_of_range"] = total_range;
+  context.metrics["cropped"] = total_cropped;
   context.metrics["outliers"] = total_outliers;
   context.metrics["seconds"] = seconds;
   context.metrics["per_scan"] = scan_metrics;
@@ -226,11 +234,12 @@ void PreprocessStage::run(StageContext& context) const {
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
                             short_number(project_noise) + ")");
-  context.summary.push_back(thousands(total_invalid) + " invalid, " +
-                            (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
-                            thousands(total_outliers) +
-                            " outliers dropped; " + thousands(total_turned) +
-                            " normals oriented by the grid against the view direction");
+  context.summary.push_back(
+      thousands(total_invalid) + " invalid, " +
+      (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
+      (total_cropped > 0 ? thousands(total_cropped) + " outside the crop box, " : std::string()) +
+      thousands(total_outliers) + " outliers dropped; " + thousands(total_turned) +
+      " normals oriented by the grid against the view direction");
 }
 
 }  // namespace

@@ -160,6 +160,90 @@ TEST(RangeLimits, DropPointsByTheirDistanceFromTheSensor) {
   EXPECT_NO_THROW(check_options(o));
 }
 
+TEST(CropBox, KeepsThePointsInsideTheBoxBoundsIncluded) {
+  // Points of a 4 x 4 x 4 lattice (0..3 on each axis); the box [1, 2] x [0, 3] x [2, 2.5] holds
+  // x in {1, 2}, any y, z = 2: 2 * 4 * 1 = 8 points, the faces of the box included.
+  PointCloud c;
+  for (int x = 0; x < 4; ++x)
+    for (int y = 0; y < 4; ++y)
+      for (int z = 0; z < 4; ++z) {
+        c.points.emplace_back(float(x), float(y), float(z));
+        c.intensity.push_back(float(100 * x + 10 * y + z));
+      }
+  AxisBox box;
+  box.enabled = true;
+  box.min = Eigen::Vector3d(1, 0, 2);
+  box.max = Eigen::Vector3d(2, 3, 2.5);
+  PointCloud cropped = c;
+  EXPECT_EQ(drop_outside_box(cropped, box), 64u - 8u);
+  EXPECT_EQ(cropped.intensity, (std::vector<float>{102, 112, 122, 132, 202, 212, 222, 232}));
+  PointCloud uncropped = c;
+  EXPECT_EQ(drop_outside_box(uncropped, AxisBox{}), 0u);  // none: every point stays
+  EXPECT_EQ(uncropped.size(), 64u);
+
+  // Through the schema and the whole chain: counted apart from the range limits.
+  IssueList issues("p.yaml");
+  PreprocessOptions o = preprocess_schema().decode(
+      YAML::Load("crop_box: {min: [1, 0, 2], max: [2, 3, 2.5]}\nremove_outliers: false\nvoxel_size: 0\n"
+                 "min_neighbors_for_normal: 3\nmax_range: 3.5\n"),
+      "stages.preprocess", &issues);
+  ASSERT_TRUE(issues.empty()) << issues.issues()[0].format();
+  EXPECT_TRUE(o.crop_box.enabled);
+  EXPECT_EQ(o.crop_box.min, box.min);
+  EXPECT_EQ(o.crop_box.max, box.max);
+  // max_range 3.5 from the origin drops the lattice points with x^2 + y^2 + z^2 > 12.25 first; of
+  // the box's 8, (1, 3, 2) (r^2 = 14) and (2, 3, 2) (r^2 = 17) go: the crop drops the rest but 6.
+  size_t far = 0;
+  for (const auto& p : c.points) far += p.squaredNorm() > 12.25f;
+  const PreprocessResult r = preprocess_scan(c, o, 1.0, 1);
+  EXPECT_EQ(r.summary.out_of_range, far);
+  EXPECT_EQ(r.summary.invalid, 1u);  // (0, 0, 0), a lattice point, is a no-return
+  EXPECT_EQ(r.summary.cropped, 64u - 1u - far - 6u);
+  EXPECT_EQ(r.summary.points_in, 64u);
+  EXPECT_EQ(r.summary.points_out, 6u);
+  for (const auto& p : r.cloud.points)
+    EXPECT_TRUE(box.contains(p.cast<double>()) && p.squaredNorm() <= 12.25f);
+}
+
+TEST(CropBox, BadValuesAreConfigIssuesNamingTheField) {
+  auto issue = [](const std::string& yaml) {
+    IssueList issues("p.yaml");
+    preprocess_schema().decode(YAML::Load(yaml), "stages.preprocess", &issues);
+    std::string all;  // every issue, " | " between them
+    for (const auto& i : issues.issues()) all += (all.empty() ? "" : " | ") + i.format();
+    return all;
+  };
+  EXPECT_EQ(issue("crop_box: {min: [0, 2, 0], max: [1, 1, 1]}"),
+            "p.yaml:1:11: stages.preprocess.crop_box: min > max on y (2 > 1)");
+  EXPECT_EQ(issue("crop_box: {min: [0, 0], max: [1, 1, 1]}"),
+            "p.yaml:1:17: stages.preprocess.crop_box.min: expected a list of 3 numbers [x, y, z], got a list "
+            "of 2 items");
+  EXPECT_EQ(issue("crop_box:\n  min: [0, 0, 0]\n  max: [1, one, 1]\n"),
+            "p.yaml:3:12: stages.preprocess.crop_box.max: expected a list of 3 numbers [x, y, z], got 'one' "
+            "for y");
+  EXPECT_EQ(
+      issue("crop_box: {min: [0, 0, 0]}"),
+      "p.yaml:1:11: stages.preprocess.crop_box: missing 'max' (expected {min: [x, y, z], max: [x, y, z]} "
+      "or none, got a mapping)");
+  EXPECT_EQ(
+      issue("crop_box: {min: [0, 0, 0], mx: [1, 1, 1]}"),
+      "p.yaml:1:28: unknown key 'mx' in stages.preprocess.crop_box (did you mean 'max'?) | p.yaml:1:11: "
+      "stages.preprocess.crop_box: missing 'max' (expected {min: [x, y, z], max: [x, y, z]} or none, got a "
+      "mapping)");
+  EXPECT_EQ(
+      issue("crop_box: [0, 0, 0, 1, 1, 1]"),
+      "p.yaml:1:11: stages.preprocess.crop_box: expected {min: [x, y, z], max: [x, y, z]} or none, got a "
+      "list");
+  // `none` (what `init` writes) and a flat box (min = max on an axis) are fine.
+  EXPECT_EQ(issue("crop_box: none"), "");
+  EXPECT_EQ(issue("crop_box: {min: [0, 0, 1], max: [1, 1, 1]}"), "");
+  // The canonical text (the config digest) tells boxes apart.
+  EXPECT_NE(preprocess_schema().canonical(YAML::Load("crop_box: {min: [0, 0, 0], max: [1, 1, 1]}")),
+            preprocess_schema().canonical(YAML::Load("crop_box: {min: [0, 0, 0], max: [1, 1, 2]}")));
+  EXPECT_EQ(preprocess_schema().canonical(YAML::Load("crop_box: none")),
+            preprocess_schema().canonical(YAML::Node()));
+}
+
 TEST(StatisticalOutliers, RemovesPlantedFarPointsOnly) {
   PointCloud cloud = jittered_plane(40, 7);
   const size_t plane = cloud.size();
@@ -573,6 +657,40 @@ TEST(PreprocessStage, WritesByteIdenticalOutputsAndSummary) {
     EXPECT_TRUE(written.has_normals());
     EXPECT_EQ(s["points_in"].as<size_t>(), scans[i].cloud.size());
   }
+}
+
+TEST(PreprocessStage, CropBoxCountsTheDroppedPointsInTheSummary) {
+  const SphereScans& data = sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_stage_crop");
+  const std::vector<SimulatedScan> scans(data.scans.begin(), data.scans.begin() + 1);
+  Project project = simulated_project(dir, scans);
+  // The half of the scan (in its file frame) with x at least the mean x of its valid points.
+  const PointCloud raw = read_point_cloud(project.scans[0].path);
+  double mean_x = 0;
+  size_t valid = 0;
+  for (const auto& p : raw.points)
+    if (is_valid_point(p)) mean_x += p.x(), ++valid;
+  mean_x /= valid;
+  size_t left = 0;  // valid points with x < mean_x: what the crop must drop
+  for (const auto& p : raw.points) left += is_valid_point(p) && p.x() < mean_x;
+  ASSERT_GT(left, 100u);
+  ASSERT_LT(left, valid - 100);
+  project.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n  crop_box: {min: [" +
+                              format_number(mean_x) + ", -1e9, -1e9], max: [1e9, 1e9, 1e9]}\n");
+  const Workspace ws(project.workspace);
+  StageContext context;
+  context.project = &project;
+  context.workspace = &ws;
+  make_preprocess_stage()->run(context);
+  const YAML::Node summary = YAML::LoadFile(ws.file("preprocess", "summary.yaml"));
+  EXPECT_EQ(summary["scans"][0]["cropped"].as<size_t>(), left);
+  EXPECT_EQ(context.metrics["cropped"].as<size_t>(), left);
+  for (const auto& p : read_point_cloud(ws.file("preprocess", scans[0].name + ".ply")).points)
+    EXPECT_GE(p.x(), mean_x - 1e-6);  // voxel centroids of points with x >= mean_x
+  // Without a crop box the summary has no `cropped` key (summaries of such projects are unchanged).
+  project.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n");
+  make_preprocess_stage()->run(context);
+  EXPECT_FALSE(YAML::LoadFile(ws.file("preprocess", "summary.yaml"))["scans"][0]["cropped"]);
 }
 
 TEST(PreprocessStage, EmptyScanIsAnErrorNamingTheFile) {
