@@ -1,5 +1,6 @@
 add_library(s2m_core
   conf.cpp
+  coordinate_offset.cpp
   errors.cpp
   files.cpp
   intrinsic_frame.cpp

@@ -75,7 +75,7 @@ uint8_t to_byte(uint16_t v, bool sixteen_bit) {
 
 }  // namespace
 
-PointCloud read_las(const std::string& path) {
+PointCloud read_las(const std::string& path, const Eigen::Vector3d& shift) {
   const std::string buf = read_text_file(path);
   const auto* data = reinterpret_cast<const unsigned char*>(buf.data());
   const size_t size = buf.size();
@@ -149,10 +149,9 @@ PointCloud read_las(const std::string& path) {
   bool sixteen_bit = false;
   for (size_t i = 0; i < n; ++i) {
     const unsigned char* p = base + i * record_length;
-    for (int k = 0; k < 3; ++k) {
-      const double v = static_cast<double>(le<int32_t>(p + 4 * k)) * scale[k] + offset[k];
-      cloud.points[i][k] = static_cast<float>(v);
-    }
+    double v[3];
+    for (int k = 0; k < 3; ++k) v[k] = static_cast<double>(le<int32_t>(p + 4 * k)) * scale[k] + offset[k];
+    cloud.points[i] = local_point(v[0], v[1], v[2], shift);
     cloud.intensity[i] = static_cast<float>(le<uint16_t>(p + 12));
     if (layout.rgb_offset >= 0) {
       for (int k = 0; k < 3; ++k)

@@ -18,6 +18,7 @@
 #include <OpenMesh/Core/System/omstream.hh>
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 #include <filesystem>
 #include <iostream>
 #include <limits>
@@ -26,6 +27,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/ply.h"
 
 namespace s2m {
 
@@ -342,6 +344,101 @@ const char* mesh_format_name(MeshFormat format) {
   return "ply";
 }
 
+namespace {
+
+// The shortest text that reads back to the same double.
+void append_double(std::string* out, double v) {
+  char buf[32];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  out->append(buf, r.ptr);
+}
+
+void append_vector(std::string* out, const Eigen::Vector3d& v) {
+  for (int k = 0; k < 3; ++k) {
+    if (k > 0) out->push_back(' ');
+    append_double(out, v[k]);
+  }
+}
+
+// Vertices + offset in double, by our own writers: OpenMesh's exporter interface passes float
+// points, which would round georeferenced coordinates to 0.25-1 m.
+void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshFormat format, bool binary,
+                        bool normals, const Eigen::Vector3d& offset) {
+  if (format == MeshFormat::kPly) {
+    PlyData ply;
+    ply.comments.push_back("scan2mesh mesh, coordinate_offset added back");
+    PlyElement vertex{"vertex", mesh.vertex_count(), {}};
+    const char* names[6] = {"x", "y", "z", "nx", "ny", "nz"};
+    for (int k = 0; k < (normals ? 6 : 3); ++k) {
+      PlyProperty p;
+      p.name = names[k];
+      p.type = k < 3 ? PlyType::kFloat64 : PlyType::kFloat32;
+      p.values.resize(mesh.vertex_count());
+      for (size_t i = 0; i < mesh.vertex_count(); ++i)
+        p.values[i] = k < 3 ? mesh.vertices[i][k] + offset[k] : static_cast<float>(mesh.normals[i][k - 3]);
+      vertex.properties.push_back(std::move(p));
+    }
+    PlyProperty indices;
+    indices.name = "vertex_indices";
+    indices.type = PlyType::kInt32;
+    indices.is_list = true;
+    indices.count_type = PlyType::kUInt8;
+    indices.list_offsets.push_back(0);
+    for (const auto& f : mesh.faces) {
+      for (int32_t v : f) indices.values.push_back(v);
+      indices.list_offsets.push_back(static_cast<uint32_t>(indices.values.size()));
+    }
+    PlyElement face{"face", mesh.face_count(), {std::move(indices)}};
+    ply.elements = {std::move(vertex), std::move(face)};
+    write_ply(path, ply, binary ? PlyFormat::kBinaryLittleEndian : PlyFormat::kAscii);
+    return;
+  }
+  if (format == MeshFormat::kStl) {
+    throw IoError(path,
+                  "STL stores float coordinates, which cannot keep the coordinate offset (at 10^6 a float "
+                  "steps by 0.06-0.125): write PLY, OBJ or OFF, or the STL in local coordinates");
+  }
+  std::string text;
+  if (format == MeshFormat::kObj) {
+    for (size_t i = 0; i < mesh.vertex_count(); ++i) {
+      text += "v ";
+      append_vector(&text, mesh.vertices[i] + offset);
+      text += '\n';
+    }
+    if (normals) {
+      for (const auto& n : mesh.normals) {
+        text += "vn ";
+        append_vector(&text, n);
+        text += '\n';
+      }
+    }
+    for (const auto& f : mesh.faces) {
+      text += 'f';
+      for (int32_t v : f) {
+        const std::string one = std::to_string(v + 1);
+        text += ' ' + one + (normals ? "//" + one : std::string());
+      }
+      text += '\n';
+    }
+  } else {  // OFF
+    text += normals ? "NOFF\n" : "OFF\n";
+    text += std::to_string(mesh.vertex_count()) + " " + std::to_string(mesh.face_count()) + " 0\n";
+    for (size_t i = 0; i < mesh.vertex_count(); ++i) {
+      append_vector(&text, mesh.vertices[i] + offset);
+      if (normals) {
+        text += ' ';
+        append_vector(&text, mesh.normals[i]);
+      }
+      text += '\n';
+    }
+    for (const auto& f : mesh.faces)
+      text += "3 " + std::to_string(f[0]) + " " + std::to_string(f[1]) + " " + std::to_string(f[2]) + "\n";
+  }
+  atomic_write(path, [&](std::ostream& out) { out << text; });
+}
+
+}  // namespace
+
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWriteOptions& options) {
   const MeshFormat format = mesh_format_for(path);
   check_mesh_indices(path, mesh);
@@ -354,6 +451,10 @@ void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWri
   if (binary && format == MeshFormat::kPly) opt += omio::Options::LSB;
   if (normals) opt += omio::Options::VertexNormal;
   if (format == MeshFormat::kStl) opt += omio::Options::FaceNormal;
+  if (options.offset != Eigen::Vector3d::Zero()) {
+    write_shifted_mesh(path, mesh, format, binary, normals, options.offset);
+    return;
+  }
 
   SoupExporter exporter(mesh, normals);
   // Writing to a stream lets atomic_write own the temporary file and the rename; the format is

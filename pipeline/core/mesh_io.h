@@ -2,6 +2,7 @@
 // chosen from the file extension. Vertex normals are written where the format carries them.
 #pragma once
 
+#include <Eigen/Core>
 #include <string>
 
 #include "pipeline/core/mesh.h"
@@ -13,6 +14,10 @@ enum class MeshFormat { kPly, kObj, kOff, kStl };
 struct MeshWriteOptions {
   bool binary = true;    // PLY and STL; OBJ and OFF are always text
   bool normals = true;   // write vertex normals when the mesh has them and the format allows
+  // Added to every vertex (a project's coordinate_offset, restoring georeferenced coordinates).
+  // Non-zero: PLY gets double x y z, OBJ and OFF the shortest text that reads back to the same
+  // double; STL, float only, is refused (IoError).
+  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
 };
 
 // The format for a path's extension (.ply .obj .off .stl, any case); throws IoError naming the

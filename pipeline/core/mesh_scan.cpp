@@ -161,7 +161,8 @@ std::vector<Eigen::Vector3f> area_weighted_vertex_normals(const PolygonSoup& mes
   return normals;
 }
 
-PolygonSoup read_obj_polygons(const std::string& path) {
+PolygonSoup read_obj_polygons(const std::string& path, const Eigen::Vector3d& offset) {
+  const bool shift = offset != Eigen::Vector3d::Zero();
   const std::string buf = read_text_file(path);
   PolygonSoup mesh;
   LineReader lines(buf);
@@ -182,11 +183,14 @@ PolygonSoup read_obj_polygons(const std::string& path) {
             "expected \"v x y z [w]\" (or with r g b), found " + std::to_string(w.size() - 1) + " numbers",
             ln);
       }
+      // Parsed as float unless shifted (text -> double -> float can round differently).
       Eigen::Vector3f v;
+      Eigen::Vector3d d;
       for (int k = 0; k < 3; ++k) {
-        if (!parse_number(w[k + 1], &v[k]))
+        if (!(shift ? parse_number(w[k + 1], &d[k]) : parse_number(w[k + 1], &v[k])))
           throw IoError(path, "bad number '" + std::string(w[k + 1]) + "'", ln);
       }
+      if (shift) v = local_point(d.x(), d.y(), d.z(), offset);
       if (mesh.vertices.size() >= static_cast<size_t>(std::numeric_limits<int32_t>::max()))
         throw IoError(path, "too many vertices", ln);
       mesh.vertices.push_back(v);
@@ -232,17 +236,28 @@ PolygonSoup read_obj_polygons(const std::string& path) {
   return mesh;
 }
 
-PolygonSoup read_stl_polygons(const std::string& path) {
+namespace {
+
+// STL stores float coordinates: the offset comes off the welded float vertices.
+PolygonSoup shifted(PolygonSoup mesh, const Eigen::Vector3d& offset) {
+  if (offset == Eigen::Vector3d::Zero()) return mesh;
+  for (auto& v : mesh.vertices) v = local_point(v.x(), v.y(), v.z(), offset);
+  return mesh;
+}
+
+}  // namespace
+
+PolygonSoup read_stl_polygons(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string buf = read_text_file(path);
   if (buf.size() >= 84) {
     uint32_t n = 0;
     std::memcpy(&n, buf.data() + 80, 4);
     if constexpr (__BYTE_ORDER__ == __ORDER_BIG_ENDIAN__) n = __builtin_bswap32(n);
-    if (buf.size() == 84 + 50ull * n) return read_binary_stl(buf, n);
+    if (buf.size() == 84 + 50ull * n) return shifted(read_binary_stl(buf, n), offset);
   }
   size_t start = 0;
   while (start < buf.size() && (is_space(buf[start]) || buf[start] == '\n')) ++start;
-  if (buf.compare(start, 5, "solid") == 0) return read_ascii_stl(path, buf);
+  if (buf.compare(start, 5, "solid") == 0) return shifted(read_ascii_stl(path, buf), offset);
   if (buf.size() < 84) {
     throw IoError(path, "not an STL file: " + std::to_string(buf.size()) +
                             " bytes, too short for binary STL and no \"solid\" line");

@@ -27,11 +27,14 @@ std::vector<Eigen::Vector3f> area_weighted_vertex_normals(const PolygonSoup& mes
 
 // Wavefront OBJ: "v x y z [w]" and "f a b c ..." (a, a/t, a//n, a/t/n; negative = relative).
 // Other statements (vn, vt, groups, materials, lines) are ignored. Throws IoError with the line.
-PolygonSoup read_obj_polygons(const std::string& path);
+// `offset` is subtracted from the vertices (in double, see local_point).
+PolygonSoup read_obj_polygons(const std::string& path,
+                              const Eigen::Vector3d& offset = Eigen::Vector3d::Zero());
 
 // STL, binary (told by its size: 84 + 50 bytes per triangle) or ASCII; the facet normals are not
 // read (the winding decides) and exactly equal corners are welded into one vertex.
-PolygonSoup read_stl_polygons(const std::string& path);
+PolygonSoup read_stl_polygons(const std::string& path,
+                              const Eigen::Vector3d& offset = Eigen::Vector3d::Zero());
 
 // The mesh's vertices as points with area-weighted normals.
 PointCloud cloud_from_polygons(const PolygonSoup& mesh);

@@ -43,4 +43,14 @@ struct PointCloud {
   bool has_normals() const { return !normals.empty() && normals.size() == points.size(); }
 };
 
+// A point read in double, moved into the local frame: `offset` (a project's coordinate_offset)
+// subtracted before the one rounding to float, so georeferenced coordinates keep their digits. An
+// exact (0, 0, 0), a scanner's no-return, stays there for preprocess to drop.
+inline Eigen::Vector3f local_point(double x, double y, double z, const Eigen::Vector3d& offset) {
+  if (x == 0 && y == 0 && z == 0)
+    return Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+  return Eigen::Vector3f(static_cast<float>(x - offset.x()), static_cast<float>(y - offset.y()),
+                         static_cast<float>(z - offset.z()));
+}
+
 }  // namespace s2m

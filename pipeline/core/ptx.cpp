@@ -145,7 +145,7 @@ bool read_ptx_header(LineReader* lines, const std::string& path, PtxHeader* h) {
 
 }  // namespace
 
-PointCloud read_ptx(const std::string& path) {
+PointCloud read_ptx(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string buf = read_text_file(path);
   if (buf.empty()) throw IoError(path, "empty file");
   LineReader lines(buf);
@@ -189,7 +189,8 @@ PointCloud read_ptx(const std::string& path) {
     Eigen::Vector3f q = Eigen::Vector3f::Zero();  // a no-return stays where preprocess recognises it
     if (v[0] != 0 || v[1] != 0 || v[2] != 0) {
       for (int k = 0; k < 3; ++k)
-        q[k] = static_cast<float>(v[0] * h.m[0][k] + v[1] * h.m[1][k] + v[2] * h.m[2][k] + h.m[3][k]);
+        q[k] = static_cast<float>(v[0] * h.m[0][k] + v[1] * h.m[1][k] + v[2] * h.m[2][k] + h.m[3][k] -
+                                  offset[k]);
     }
     cloud.points.push_back(q);
     cloud.intensity.push_back(static_cast<float>(v[3]));
@@ -231,11 +232,11 @@ PointCloud read_ptx(const std::string& path) {
   // The file runs down each column: point i is column i / rows, row i % rows.
   for (size_t i = 0; i < n; ++i) grid.index[(i % h.rows) * h.cols + i / h.rows] = static_cast<int32_t>(i);
   cloud.grid = std::move(grid);
-  cloud.sensor.origin = Eigen::Vector3d(h.m[3][0], h.m[3][1], h.m[3][2]);
+  cloud.sensor.origin = Eigen::Vector3d(h.m[3][0], h.m[3][1], h.m[3][2]) - offset;
   return cloud;
 }
 
-PointCloud read_pts(const std::string& path) {
+PointCloud read_pts(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string buf = read_text_file(path);
   LineReader lines(buf);
   PointCloud cloud;
@@ -294,7 +295,7 @@ PointCloud read_pts(const std::string& path) {
     }
     double v[7];
     parse_numbers(w, v, path, ln);
-    cloud.points.emplace_back(static_cast<float>(v[0]), static_cast<float>(v[1]), static_cast<float>(v[2]));
+    cloud.points.push_back(local_point(v[0], v[1], v[2], offset));
     if (columns == 4 || columns == 7) cloud.intensity.push_back(static_cast<float>(v[3]));
     if (columns >= 6) {
       for (size_t k = columns - 3; k < columns; ++k) {

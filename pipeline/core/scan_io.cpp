@@ -159,7 +159,8 @@ PlyProperty scalar_property(const std::string& name, PlyType type, size_t n) {
 // ---------------------------------------------------------------------------------------------
 // XYZ
 
-PointCloud read_xyz(const std::string& path) {
+PointCloud read_xyz(const std::string& path, const Eigen::Vector3d& offset) {
+  const bool shifted = offset != Eigen::Vector3d::Zero();
   const std::string buf = read_text_file(path);
   PointCloud cloud;
   LineReader lines(buf);
@@ -185,12 +186,16 @@ PointCloud read_xyz(const std::string& path) {
                         " has " + std::to_string(columns),
                     lines.line_no());
     }
+    // Parsed as float unless shifted (text -> double -> float can round differently), as double
+    // when the offset must come off first.
     float v[6];
+    double d[3];
     for (size_t i = 0; i < w.size(); ++i) {
-      if (!parse_number(w[i], &v[i]))
-        throw IoError(path, "bad number '" + std::string(w[i]) + "'", lines.line_no());
+      const bool ok = shifted && i < 3 ? parse_number(w[i], &d[i]) : parse_number(w[i], &v[i]);
+      if (!ok) throw IoError(path, "bad number '" + std::string(w[i]) + "'", lines.line_no());
     }
-    cloud.points.emplace_back(v[0], v[1], v[2]);
+    cloud.points.push_back(shifted ? local_point(d[0], d[1], d[2], offset)
+                                   : Eigen::Vector3f(v[0], v[1], v[2]));
     if (columns == 6) cloud.normals.emplace_back(v[3], v[4], v[5]);
   }
   return cloud;
@@ -218,7 +223,7 @@ std::string encode_xyz(const PointCloud& cloud) {
 // ---------------------------------------------------------------------------------------------
 // KITTI Velodyne .bin: bare little-endian float32 records x y z reflectance, sensor at the origin.
 
-PointCloud read_kitti_bin(const std::string& path) {
+PointCloud read_kitti_bin(const std::string& path, const Eigen::Vector3d& offset) {
   constexpr size_t kRecord = 16;
   const std::string buf = read_text_file(path);
   if (buf.size() % kRecord != 0) {
@@ -242,10 +247,11 @@ PointCloud read_kitti_bin(const std::string& path) {
     return f;
   };
   for (size_t i = 0; i < n; ++i) {
-    for (int k = 0; k < 3; ++k) cloud.points[i][k] = load(i * kRecord + 4 * k);
+    const size_t at = i * kRecord;
+    cloud.points[i] = local_point(load(at), load(at + 4), load(at + 8), offset);
     cloud.intensity[i] = load(i * kRecord + 12);
   }
-  cloud.sensor.origin = Eigen::Vector3d::Zero();
+  cloud.sensor.origin = Eigen::Vector3d::Zero() - offset;  // the sensor, in the local frame (0 - 0 = +0)
   return cloud;
 }
 
@@ -429,7 +435,7 @@ uint32_t packed_rgb_binary(const unsigned char* p, const PcdField& f) {
   return v;
 }
 
-PointCloud read_pcd(const std::string& path) {
+PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string buf = read_text_file(path);
   const PcdHeader h = parse_pcd_header(path, buf);
   auto field = [&](const char* name) -> const PcdField* {
@@ -465,7 +471,8 @@ PointCloud read_pcd(const std::string& path) {
     g.index.assign(h.points, -1);
     cloud.grid = std::move(g);
   }
-  if (h.have_viewpoint) cloud.sensor.origin = Eigen::Vector3d(h.viewpoint[0], h.viewpoint[1], h.viewpoint[2]);
+  if (h.have_viewpoint)
+    cloud.sensor.origin = Eigen::Vector3d(h.viewpoint[0], h.viewpoint[1], h.viewpoint[2]) - offset;
 
   // One point's values, whatever the encoding.
   double xyz[3], nrm[3], inten = 0;
@@ -473,8 +480,7 @@ PointCloud read_pcd(const std::string& path) {
   auto add_point = [&](size_t i) {
     if (organised && (std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]))) return;  // empty cell
     if (organised) cloud.grid->index[i] = static_cast<int32_t>(cloud.points.size());
-    cloud.points.emplace_back(static_cast<float>(xyz[0]), static_cast<float>(xyz[1]),
-                              static_cast<float>(xyz[2]));
+    cloud.points.push_back(local_point(xyz[0], xyz[1], xyz[2], offset));
     if (normals)
       cloud.normals.emplace_back(static_cast<float>(nrm[0]), static_cast<float>(nrm[1]),
                                  static_cast<float>(nrm[2]));
@@ -656,7 +662,7 @@ bool is_point_cloud_file(const std::string& path) {
   return is_point_format_file(path) || ext == ".obj" || ext == ".stl";
 }
 
-PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
+PointCloud cloud_from_ply(const PlyData& ply, const std::string& path, const Eigen::Vector3d& offset) {
   const PlyElement* v = ply.find("vertex");
   if (!v) throw IoError(path, "PLY has no vertex element");
   const PlyProperty* x = scalar(*v, "x", path);
@@ -668,8 +674,7 @@ PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
   PointCloud cloud;
   cloud.points.resize(n);
   for (size_t i = 0; i < n; ++i) {
-    cloud.points[i] = Eigen::Vector3f(static_cast<float>(x->values[i]), static_cast<float>(y->values[i]),
-                                      static_cast<float>(z->values[i]));
+    cloud.points[i] = local_point(x->values[i], y->values[i], z->values[i], offset);
   }
   const PlyProperty* nx = scalar(*v, "nx", path);
   const PlyProperty* ny = scalar(*v, "ny", path);
@@ -709,7 +714,7 @@ PointCloud cloud_from_ply(const PlyData& ply, const std::string& path) {
   if (const PlyElement* cells = ply.find("range_grid")) cloud.grid = grid_from_ply(ply, *cells, n, path);
   std::vector<double> vals;
   if (obj_info_values(ply, "sensor_origin", 3, &vals, path))
-    cloud.sensor.origin = Eigen::Vector3d(vals[0], vals[1], vals[2]);
+    cloud.sensor.origin = Eigen::Vector3d(vals[0], vals[1], vals[2]) - offset;
   if (obj_info_values(ply, "view_direction", 3, &vals, path)) {
     cloud.sensor.view_direction = Eigen::Vector3d(vals[0], vals[1], vals[2]);
   }
@@ -775,17 +780,17 @@ PlyData cloud_to_ply(const PointCloud& cloud) {
   return ply;
 }
 
-PointCloud read_point_cloud(const std::string& path) {
+PointCloud read_point_cloud(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string ext = lower_extension(path);
-  if (ext == ".ply") return cloud_from_ply(read_ply(path), path);
-  if (ext == ".xyz") return read_xyz(path);
-  if (ext == ".pcd") return read_pcd(path);
-  if (ext == ".bin") return read_kitti_bin(path);
-  if (ext == ".las") return read_las(path);
-  if (ext == ".ptx") return read_ptx(path);
-  if (ext == ".pts") return read_pts(path);
-  if (ext == ".obj") return cloud_from_polygons(read_obj_polygons(path));
-  if (ext == ".stl") return cloud_from_polygons(read_stl_polygons(path));
+  if (ext == ".ply") return cloud_from_ply(read_ply(path), path, offset);
+  if (ext == ".xyz") return read_xyz(path, offset);
+  if (ext == ".pcd") return read_pcd(path, offset);
+  if (ext == ".bin") return read_kitti_bin(path, offset);
+  if (ext == ".las") return read_las(path, offset);
+  if (ext == ".ptx") return read_ptx(path, offset);
+  if (ext == ".pts") return read_pts(path, offset);
+  if (ext == ".obj") return cloud_from_polygons(read_obj_polygons(path, offset));
+  if (ext == ".stl") return cloud_from_polygons(read_stl_polygons(path, offset));
   if (ext == ".laz") {
     throw IoError(path,
                   "LAZ (compressed LAS) is not supported: decompress it to .las first (laszip -i IN.laz -o "

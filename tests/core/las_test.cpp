@@ -136,6 +136,22 @@ TEST(Las, Version12Format1ScaleOffsetAndVlrGap) {
   EXPECT_FALSE(c.sensor.origin.has_value());
 }
 
+TEST(Las, CoordinateOffsetComesOffInDoubleBeforeTheRounding) {
+  const std::string dir = test::scratch_dir("las_offset");
+  LasSpec spec;
+  spec.scale[0] = spec.scale[1] = spec.scale[2] = 0.001;
+  spec.offset[0] = 558000;
+  spec.offset[1] = 5210000;
+  spec.offset[2] = 0;
+  const std::string path = dir + "/utm.las";
+  // 558312.218, 5210000.125, 300.5: in float the easting would round to 558312.1875.
+  write_file(path, make_las(spec, {{312218, 125, 300500, 1, {}}}));
+  const PointCloud local = read_point_cloud(path, Eigen::Vector3d(558300, 5210000, 0));
+  ASSERT_EQ(local.size(), 1u);
+  EXPECT_EQ(local.points[0], Eigen::Vector3f(12.218f, 0.125f, 300.5f));
+  EXPECT_EQ(read_point_cloud(path).points[0].x(), 558312.1875f);
+}
+
 TEST(Las, Version12Format3SixteenBitColourAndExtraBytes) {
   const std::string dir = test::scratch_dir("las_12_3");
   LasSpec spec;

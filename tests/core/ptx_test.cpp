@@ -84,6 +84,18 @@ TEST(Ptx, GridTransformNoReturnAndOrigin) {
   EXPECT_EQ(*c.sensor.origin, Eigen::Vector3d(10, 20, 30));
 }
 
+TEST(Ptx, OffsetComesOffTheRegisteredPointsAndTheOriginButNotTheNoReturn) {
+  const std::string dir = test::scratch_dir("ptx_offset");
+  const std::string path = dir + "/scan.ptx";
+  write_file(path, std::string(kHeader) + kPoints);
+  const PointCloud c = read_point_cloud(path, Eigen::Vector3d(10, 20, 0));
+  ASSERT_EQ(c.size(), 6u);
+  EXPECT_EQ(c.points[0], Eigen::Vector3f(-2, 1, 33));  // (8, 21, 33) - (10, 20, 0)
+  EXPECT_EQ(c.points[1], Eigen::Vector3f(0, 0, 0));    // the no-return stays where preprocess drops it
+  EXPECT_EQ(c.points[5], Eigen::Vector3f(1, -1, 29));
+  EXPECT_EQ(*c.sensor.origin, Eigen::Vector3d(0, 0, 30));
+}
+
 TEST(Ptx, ColoursIntegerAndFraction) {
   const std::string dir = test::scratch_dir("ptx_rgb");
   const std::string ints = dir + "/ints.ptx";

@@ -333,6 +333,55 @@ TEST(ScanIoXyz, MalformedLinesGiveTheLineNumber) {
   expect_read_error(dir + "/missing.xyz", "no such file");
 }
 
+// Georeferenced coordinates through every text and binary reader with an offset: the offset comes
+// off in double, before the rounding to float, so the local values keep their digits.
+TEST(ScanIoOffset, EveryReaderSubtractsTheOffsetBeforeRounding) {
+  const std::string dir = test::scratch_dir("scan_io_offset");
+  const Eigen::Vector3d offset(558300, 5210000, 0);
+  // Local values (what the offset leaves) exactly representable in float, so the answer is exact.
+  const std::vector<Eigen::Vector3d> local = {{12.21875, -3.125, 300.125}, {-7.03125, 0.375, 299.75}};
+  std::string xyz, pts, obj;
+  for (const auto& l : local) {
+    const Eigen::Vector3d g = l + offset;
+    char line[128];
+    std::snprintf(line, sizeof line, "%.17g %.17g %.17g", g.x(), g.y(), g.z());
+    xyz += std::string(line) + "\n";
+    pts += std::string(line) + " 7\n";
+    obj += "v " + std::string(line) + "\n";
+  }
+  xyz += "0 0 0\n";  // a no-return: stays at (0, 0, 0), not moved to -offset
+  write_file(dir + "/a.xyz", xyz);
+  write_file(dir + "/a.pts", pts);
+  write_file(dir + "/a.obj", obj + "f 1 2 1\n");
+  PlyData ply;
+  PlyElement vertex{"vertex", local.size(), {}};
+  for (int k = 0; k < 3; ++k) {
+    PlyProperty p;
+    p.name = std::string(1, "xyz"[k]);
+    p.type = PlyType::kFloat64;
+    for (const auto& l : local) p.values.push_back(l[k] + offset[k]);
+    vertex.properties.push_back(p);
+  }
+  ply.elements.push_back(vertex);
+  ply.obj_info.push_back("sensor_origin 558310 5210001 302");
+  write_ply(dir + "/a.ply", ply, PlyFormat::kBinaryLittleEndian);
+
+  for (const char* name : {"a.xyz", "a.pts", "a.obj", "a.ply"}) {
+    const PointCloud c = read_point_cloud(dir + "/" + name, offset);
+    ASSERT_GE(c.size(), local.size()) << name;
+    for (size_t i = 0; i < local.size(); ++i)
+      EXPECT_EQ(c.points[i], local[i].cast<float>()) << name << " point " << i;
+    // Without the offset a float steps by 0.0625 in x and 0.5 in y there: the local digits are gone.
+    const PointCloud plain = read_point_cloud(dir + "/" + name);
+    EXPECT_NE(plain.points[0].cast<double>() - offset, local[0]) << name;
+  }
+  EXPECT_EQ(read_point_cloud(dir + "/a.xyz", offset).points[2], Eigen::Vector3f::Zero());
+  EXPECT_EQ(*read_point_cloud(dir + "/a.ply", offset).sensor.origin, Eigen::Vector3d(10, 1, 302));
+  // A zero offset reads what the plain reader reads, bit for bit.
+  EXPECT_EQ(read_point_cloud(dir + "/a.xyz", Eigen::Vector3d::Zero()).points,
+            read_point_cloud(dir + "/a.xyz").points);
+}
+
 TEST(ScanIoXyz, RoundTrip) {
   const std::string dir = test::scratch_dir("scan_io_xyz_rt");
   PointCloud c = full_cloud();
