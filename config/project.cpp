@@ -30,6 +30,9 @@ const std::vector<ProjectKey>& project_keys() {
       {"units", "string", "m", false, "unit of the scan coordinates; absolute lengths in `stages` use it"},
       {"threads", "integer >= 0", "0", false, "worker threads, 0 = all cores; results do not depend on it"},
       {"seed", "integer >= 0", "1", false, "seed of every random choice in every stage"},
+      {"coordinate_offset", "[x, y, z] or auto", "none", false,
+       "subtracted (in double) from every scan coordinate when read, added back on export: for "
+       "georeferenced data; auto = from the first scan when its coordinates exceed 1e4 (docs/io.md)"},
       {"scans", "list or mapping", "", true, "the scans: a list of files or entries, or {directory, glob}"},
       {"initial_poses", "path", "none", false,
        "Stanford .conf with starting poses, matched to scans by file name"},
@@ -41,6 +44,13 @@ const std::vector<ProjectKey>& project_keys() {
 }
 
 }  // namespace detail
+
+std::string CoordinateOffset::text() const {
+  if (!given) return "none";
+  if (automatic) return "auto";
+  return "[" + format_number(value.x()) + ", " + format_number(value.y()) + ", " + format_number(value.z()) +
+         "]";
+}
 
 namespace {
 
@@ -587,6 +597,21 @@ Project load_project(const std::string& path, const std::vector<const SectionSch
   }
   if (has("seed") && ld.non_negative(values.at("seed"), "seed", std::numeric_limits<long long>::max(), &v)) {
     project.seed = static_cast<uint64_t>(v);
+  }
+  if (has("coordinate_offset")) {
+    const YAML::Node node = values.at("coordinate_offset");
+    std::vector<double> xyz;
+    if (node.IsScalar() && node.Scalar() == "auto") {
+      project.coordinate_offset.given = true;
+      project.coordinate_offset.automatic = true;
+    } else if (read_numbers(node, 3, &xyz)) {
+      project.coordinate_offset.given = true;
+      project.coordinate_offset.value = Eigen::Vector3d(xyz[0], xyz[1], xyz[2]);
+    } else {
+      ld.issues.add(node, "coordinate_offset: expected [x, y, z] (3 numbers) or auto, got " +
+                              (node.IsSequence() ? "a list of " + std::to_string(node.size()) + " items"
+                                                 : describe(node)));
+    }
   }
 
   std::vector<RawScan> scans;

@@ -21,6 +21,15 @@ struct ScanEntry {
   std::optional<Eigen::Isometry3d> initial_pose;  // scan -> world, from the scan entry or initial_poses
 };
 
+// What the readers subtract from every coordinate (docs/io.md, "Large coordinates"): none, a fixed
+// vector, or `auto` (pipeline/core/coordinate_offset.h picks one from the first scan).
+struct CoordinateOffset {
+  bool given = false;                               // the project sets coordinate_offset
+  bool automatic = false;                           // `auto`
+  Eigen::Vector3d value = Eigen::Vector3d::Zero();  // the fixed offset (not automatic)
+  std::string text() const;                         // "none", "auto" or "[x, y, z]"
+};
+
 struct Project {
   std::string file;       // absolute path of the project file
   std::string directory;  // its folder; relative paths in the file are relative to it
@@ -29,6 +38,7 @@ struct Project {
   std::string units = "m";
   int threads = 0;        // 0 = all cores
   uint64_t seed = 1;      // every random choice in every stage derives from it
+  CoordinateOffset coordinate_offset;  // subtracted by the readers; restored on export
   std::vector<ScanEntry> scans;       // in file order (directory+glob: sorted by name)
   std::string initial_poses_file;     // absolute, or "" (Stanford .conf)
   std::string ground_truth_file;      // absolute, or "" (Stanford .conf; evaluation only)

@@ -95,6 +95,7 @@ std::string project_template(const std::string& project_name, const std::string&
     t += "# " + key("initial_poses").doc + "; a pose in a scan's own entry wins.\n";
     t += "initial_poses: " + yaml_scalar(initial_poses) + "\n";
   }
+  t += "# coordinate_offset: auto  # " + key("coordinate_offset").doc + "\n";
   t += "# ground_truth: poses.conf  # " + key("ground_truth").doc + "\n";
   t += "# reference_mesh: mesh.ply  # " + key("reference_mesh").doc + "\n\n";
 

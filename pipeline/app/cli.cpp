@@ -16,6 +16,7 @@
 #include "pipeline/app/registry.h"
 #include "pipeline/app/runner.h"
 #include "pipeline/core/conf.h"
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/mesh_io.h"
@@ -320,9 +321,11 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
     throw IoError(request.cloud, "the cloud is written as PLY: use a .ply file name");
   }
   if (!request.mesh.empty()) {
-    const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii);
+    bool local_frame = false;
+    const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii, &local_frame);
     std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface_mesh_path(ws).c_str(),
                 mesh_report_brief(report).c_str());
+    if (local_frame) std::printf("note: %s\n", stl_local_frame_note(read_preprocess_offset(ws)).c_str());
   }
   if (!request.cloud.empty()) {
     const size_t n = export_cloud_file(ws, request.cloud, request.color_by_scan);
@@ -344,7 +347,12 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!poses_out.empty()) {
     const std::string from = ws.file("global_relaxation", "poses.conf");
     if (!file_exists(from)) throw StageError("export", "no global poses in the workspace yet: run global_relaxation first");
-    write_conf(poses_out, read_conf(from));
+    // The workspace's poses are between local frames; exported, they apply to the scan files as
+    // written (file -> files' common frame), the offset folded into the translations.
+    ConfFile conf = read_conf(from);
+    const Eigen::Vector3d offset = read_preprocess_offset(ws);
+    for (auto& e : conf.entries) e.pose = pose_to_file_frame(e.pose, offset);
+    write_conf(poses_out, conf);
     std::printf("wrote %s (from %s)\n", poses_out.c_str(), from.c_str());
   }
   return kExitOk;

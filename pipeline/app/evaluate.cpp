@@ -9,11 +9,12 @@
 #include <memory>
 
 #include "pipeline/core/conf.h"
-#include "pipeline/core/overlap.h"
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/mesh_io.h"
+#include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/pose_graph.h"
 #include "pipeline/core/scan_io.h"
@@ -37,9 +38,17 @@ std::vector<std::string> scan_names(const Project& project) {
   return names;
 }
 
-// Ground-truth pose of each scan, matched by file name (with or without extension) or scan name.
+// Ground-truth pose of each scan, matched by file name (with or without extension) or scan name,
+// moved into the local frame the workspace works in (the .conf is between file frames).
 std::vector<std::optional<Eigen::Isometry3d>> ground_truth(const Project& project) {
-  return match_conf_poses(read_conf(project.ground_truth_file), scan_paths(project), scan_names(project));
+  auto truth =
+      match_conf_poses(read_conf(project.ground_truth_file), scan_paths(project), scan_names(project));
+  if (project.coordinate_offset.given) {
+    const Eigen::Vector3d offset = read_preprocess_offset(Workspace(project.workspace));
+    for (auto& t : truth)
+      if (t) t = pose_to_local(*t, offset);
+  }
+  return truth;
 }
 
 ErrorStats stats(std::vector<double> v) {
@@ -240,7 +249,10 @@ std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
       throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " +
                                        project.scans[i].name);
     }
-    const PointCloud cloud = read_point_cloud(project.scans[i].path);
+    const PointCloud cloud =
+        read_point_cloud(project.scans[i].path, project.coordinate_offset.given
+                                                    ? read_preprocess_offset(Workspace(project.workspace))
+                                                    : Eigen::Vector3d::Zero());
     const Eigen::Isometry3f pose = truth[i]->cast<float>();
     for (const Eigen::Vector3f& p : cloud.points) {
       if (p.allFinite()) points.push_back(pose * p);

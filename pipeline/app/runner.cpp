@@ -111,6 +111,8 @@ std::string stage_config_digest(const Project& project, const Stage& stage) {
   std::string text = "stage=" + stage.name() + "\n";
   text += "seed=" + std::to_string(project.seed) + "\n";
   text += "units=" + project.units + "\n";
+  // Only when set: the digests of projects without it stay as they were.
+  if (project.coordinate_offset.given) text += "coordinate_offset=" + project.coordinate_offset.text() + "\n";
   for (const auto& s : project.scans) text += "scan=" + s.name + "\n";
   text += stage.schema().canonical(project.stage_section(stage.name()));
   return sha256_text(text);

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <filesystem>
 
+#include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/ply.h"
+#include "stages/preprocess/preprocess_stage.h"
 #include "stages/surface/surface_stage.h"
 
 namespace fs = std::filesystem;
@@ -86,10 +88,16 @@ std::array<uint8_t, 3> hsv_to_rgb(double h, double s, double v) {
 
 // `ply_binary` chooses for PLY only: exported STL is always binary (the compact form every
 // slicer and viewer reads), OBJ and OFF are text anyway.
-MeshWriteOptions export_write_options(MeshFormat format, bool ply_binary) {
+// The offset goes back into every format but STL (float only: it stays local).
+MeshWriteOptions export_write_options(MeshFormat format, bool ply_binary, const Eigen::Vector3d& offset) {
   MeshWriteOptions options;
   options.binary = format == MeshFormat::kStl || ply_binary;
+  if (format != MeshFormat::kStl) options.offset = offset;
   return options;
+}
+
+bool stl_in_local_frame(MeshFormat format, const Eigen::Vector3d& offset) {
+  return format == MeshFormat::kStl && offset != Eigen::Vector3d::Zero();
 }
 
 class ExportStage : public Stage {
@@ -118,13 +126,18 @@ class ExportStage : public Stage {
     if (ctx.cancel != nullptr) ctx.cancel->check();
     MeshReport report;
     const TriangleMesh mesh = load_surface_mesh(ws, &report);
+    const Eigen::Vector3d offset = read_preprocess_offset(ws);
 
     std::string written;
     size_t done = 0;
     for (MeshFormat f : options.formats) {
       if (ctx.cancel != nullptr) ctx.cancel->check();
-      write_mesh(export_mesh_path(ws, f), mesh, export_write_options(f, options.ply_binary));
+      write_mesh(export_mesh_path(ws, f), mesh, export_write_options(f, options.ply_binary, offset));
       written += (written.empty() ? "" : ", ") + std::string(mesh_format_name(f));
+      if (stl_in_local_frame(f, offset)) {
+        ctx.summary.push_back(stl_local_frame_note(offset));
+        ctx.metrics["stl_local_frame"] = true;
+      }
       if (ctx.progress != nullptr && *ctx.progress) {
         (*ctx.progress)(ProgressEvent{name_, mesh_format_name(f), ++done, options.formats.size()});
       }
@@ -196,12 +209,20 @@ TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report) {
   return mesh;
 }
 
-MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary) {
-  mesh_format_for(path);  // a bad extension fails before any work
+MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary, bool* local_frame) {
+  const MeshFormat format = mesh_format_for(path);  // a bad extension fails before any work
   MeshReport report;
   const TriangleMesh mesh = load_surface_mesh(ws, &report);
-  write_mesh(path, mesh, export_write_options(mesh_format_for(path), binary));
+  const Eigen::Vector3d offset = read_preprocess_offset(ws);
+  write_mesh(path, mesh, export_write_options(format, binary, offset));
+  if (local_frame != nullptr) *local_frame = stl_in_local_frame(format, offset);
   return report;
+}
+
+std::string stl_local_frame_note(const Eigen::Vector3d& offset) {
+  return "STL is in the local frame: its float coordinates cannot hold the coordinate offset [" +
+         format_number(offset.x()) + ", " + format_number(offset.y()) + ", " + format_number(offset.z()) +
+         "]; add it back to every vertex, or export PLY, OBJ or OFF";
 }
 
 size_t export_cloud_file(const Workspace& ws, const std::string& path, bool color_by_scan) {
@@ -210,6 +231,16 @@ size_t export_cloud_file(const Workspace& ws, const std::string& path, bool colo
   if (ext != ".ply") throw IoError(path, "the cloud is written as PLY: use a .ply file name");
   PlyData ply = read_surface_cloud(ws, color_by_scan);
   PlyElement& vertex = *ply.find("vertex");
+  const Eigen::Vector3d offset = read_preprocess_offset(ws);
+  if (offset != Eigen::Vector3d::Zero()) {
+    // Back in the files' frame: double, so the large coordinates keep their millimetres.
+    const char* names[3] = {"x", "y", "z"};
+    for (int k = 0; k < 3; ++k) {
+      PlyProperty& p = *vertex.find(names[k]);
+      p.type = PlyType::kFloat64;
+      for (double& v : p.values) v += offset[k];
+    }
+  }
   if (color_by_scan) {
     const std::vector<double> scans = vertex.find("scan")->values;
     std::array<PlyProperty, 3> rgb;
@@ -229,7 +260,8 @@ size_t export_cloud_file(const Workspace& ws, const std::string& path, bool colo
     for (auto& p : rgb) vertex.properties.push_back(std::move(p));
   }
   ply.comments.push_back(std::string("scan2mesh merged aligned cloud") +
-                         (color_by_scan ? ", coloured by scan" : ""));
+                         (color_by_scan ? ", coloured by scan" : "") +
+                         (offset != Eigen::Vector3d::Zero() ? ", coordinate_offset added back" : ""));
   write_ply(path, ply, PlyFormat::kBinaryLittleEndian);
   return vertex.count;
 }

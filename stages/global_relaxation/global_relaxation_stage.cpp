@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "pipeline/core/conf.h"
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/pairs.h"
@@ -54,7 +55,9 @@ class GlobalRelaxationStage : public Stage {
     bool all_given = true;
     for (const auto& s : project.scans) all_given = all_given && s.initial_pose.has_value();
     if (all_given) {
-      for (const auto& s : project.scans) initial.push_back(*s.initial_pose);
+      // The project's poses are between file frames; the scans were read in the local one.
+      const Eigen::Vector3d offset = read_preprocess_offset(*ctx.workspace);
+      for (const auto& s : project.scans) initial.push_back(pose_to_local(*s.initial_pose, offset));
     }
     ctx.cancel->check();
     relax::RelaxResult r = relax::relax(graph, options, initial, ctx.threads);

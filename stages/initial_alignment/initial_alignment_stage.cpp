@@ -10,6 +10,7 @@
 #include <set>
 #include <tuple>
 
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/pairs.h"
@@ -172,9 +173,12 @@ class InitialAlignmentStage : public Stage {
     const double resolution = read_preprocess_resolution(ws);
     std::vector<std::string> names;
     std::vector<std::optional<Eigen::Isometry3d>> initial;
+    // The project's poses are between file frames; the scans were read in the local one.
+    const Eigen::Vector3d offset = read_preprocess_offset(ws);
     for (const auto& s : project.scans) {
       names.push_back(s.name);
-      initial.push_back(s.initial_pose);
+      initial.push_back(s.initial_pose ? std::optional(pose_to_local(*s.initial_pose, offset))
+                                       : std::nullopt);
     }
     const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
     PairSetAlignment result = align_all_pairs(clouds, names, initial, options, resolution, project.seed, ctx.threads,

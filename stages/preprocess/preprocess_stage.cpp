@@ -11,6 +11,7 @@
 #include <optional>
 
 #include "config/yaml_util.h"
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
@@ -85,11 +86,17 @@ void PreprocessStage::run(StageContext& context) const {
   auto checkpoint = [&] {
     if (context.cancel) context.cancel->check();
   };
-  const PreprocessOptions options =
-      preprocess_schema().decode_or_throw(project.stage_section(kName), project.file);
+  PreprocessOptions options = preprocess_schema().decode_or_throw(project.stage_section(kName), project.file);
   check_options(options);
   const size_t n = project.scans.size();
   if (n == 0) throw StageError(kName, "the project has no scans");
+  // Every scan is read in the local frame (file coordinates - offset); the crop box, given in the
+  // file frame, moves with it.
+  const Eigen::Vector3d offset = resolve_coordinate_offset(project);
+  if (options.crop_box.enabled) {
+    options.crop_box.min -= offset;
+    options.crop_box.max -= offset;
+  }
 
   // Read every scan (in parallel over files) and measure its resolution on its valid points.
   std::vector<PointCloud> clouds(n);
@@ -97,7 +104,7 @@ void PreprocessStage::run(StageContext& context) const {
   ProgressCounter reading(context.progress, kName, "reading scans", n);
   // The first failure in scan order, whatever the scheduling.
   parallel_each(n, threads, context.cancel, [&](size_t i) {
-    clouds[i] = read_point_cloud(project.scans[i].path);
+    clouds[i] = read_point_cloud(project.scans[i].path, offset);
     // The resolution of what the range limits and the crop box keep (preprocess_scan applies them
     // again: no-op).
     PointCloud kept = clouds[i];
@@ -156,6 +163,11 @@ void PreprocessStage::run(StageContext& context) const {
   summary << YAML::Key << "spacing" << YAML::Value << format_number(spacing);
   summary << YAML::Key << "noise" << YAML::Value << format_number(project_noise);
   summary << YAML::Key << "units" << YAML::Value << project.units;
+  if (project.coordinate_offset.given) {
+    summary << YAML::Key << "coordinate_offset" << YAML::Value << YAML::Flow << YAML::BeginSeq
+            << format_number(offset.x()) << format_number(offset.y()) << format_number(offset.z())
+            << YAML::EndSeq;
+  }
   summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
 
   YAML::Node scan_metrics;
@@ -230,6 +242,9 @@ void PreprocessStage::run(StageContext& context) const {
   context.metrics["outliers"] = total_outliers;
   context.metrics["seconds"] = seconds;
   context.metrics["per_scan"] = scan_metrics;
+  if (project.coordinate_offset.given) {
+    for (int k = 0; k < 3; ++k) context.metrics["coordinate_offset"].push_back(offset[k]);
+  }
   context.summary.push_back(std::to_string(n) + " scans, " + thousands(total_in) + " -> " +
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
@@ -264,6 +279,28 @@ std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const W
   clouds.reserve(project.scans.size());
   for (const auto& scan : project.scans) clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, scan.name)));
   return clouds;
+}
+
+Eigen::Vector3d resolve_coordinate_offset(const Project& project) {
+  const CoordinateOffset& o = project.coordinate_offset;
+  if (!o.automatic) return o.value;
+  if (project.scans.empty()) return Eigen::Vector3d::Zero();
+  return auto_coordinate_offset(read_point_cloud(project.scans.front().path));
+}
+
+Eigen::Vector3d read_preprocess_offset(const Workspace& ws) {
+  const std::string path = preprocess_summary_path(ws);
+  // No summary, no offset: export works from the surface outputs alone, as it always has.
+  if (!file_exists(path)) return Eigen::Vector3d::Zero();
+  try {
+    const YAML::Node offset = YAML::LoadFile(path)["coordinate_offset"];
+    if (!offset) return Eigen::Vector3d::Zero();
+    if (!offset.IsSequence() || offset.size() != 3)
+      throw IoError(path, "'coordinate_offset' is not 3 numbers");
+    return Eigen::Vector3d(offset[0].as<double>(), offset[1].as<double>(), offset[2].as<double>());
+  } catch (const YAML::Exception& e) {
+    throw IoError(path, "unreadable preprocess summary: " + e.msg);
+  }
 }
 
 double read_preprocess_resolution(const Workspace& ws) {

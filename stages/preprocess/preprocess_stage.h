@@ -22,5 +22,13 @@ std::vector<std::string> preprocess_outputs(const Project& project, const Worksp
 std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const Workspace& ws);
 // The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
 double read_preprocess_resolution(const Workspace& ws);
+// The coordinate offset the readers subtracted (summary.yaml `coordinate_offset`; zero when the
+// project sets none). Every later reader of the raw scans and every export uses this one, so an
+// `auto` offset is decided once. Zero when there is no summary (nothing was read with an offset);
+// throws IoError when it is unreadable.
+Eigen::Vector3d read_preprocess_offset(const Workspace& ws);
+// The offset the project asks for: its fixed value, or for `auto` the one picked from the first
+// scan (auto_coordinate_offset). Reads that scan only for `auto`.
+Eigen::Vector3d resolve_coordinate_offset(const Project& project);
 
 }  // namespace s2m

@@ -347,13 +347,14 @@ void SurfaceStage::run(StageContext& ctx) const {
   } else {
     PreprocessOptions full;
     full.voxel_size = Length::Absolute(0);
+    const Eigen::Vector3d offset = read_preprocess_offset(ws);  // the frame preprocess read them in
     clouds.resize(project.scans.size());
     for (size_t i = 0; i < project.scans.size(); ++i) {
       checkpoint();
       if (!poses[i]) continue;
-      clouds[i] =
-          preprocess_scan(read_point_cloud(project.scans[i].path), full, resolution, threads, ctx.cancel)
-              .cloud;
+      clouds[i] = preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads,
+                                  ctx.cancel)
+                      .cloud;
     }
   }
   const surface::MergedCloud merged = surface::merge_clouds(clouds, poses);

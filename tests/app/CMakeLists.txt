@@ -12,3 +12,6 @@ add_test(NAME app_bunny_relaxation
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bunny_relaxation_test.sh $<TARGET_FILE:scan2mesh>
           $<TARGET_FILE:bunny_relaxation> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/bunny_relaxation)
 set_tests_properties(app_bunny_relaxation PROPERTIES SKIP_RETURN_CODE 77 ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+
+# coordinate_offset end to end: simulated scans at UTM coordinates against the same near the origin.
+s2m_add_test(app_coordinate_offset_test SOURCES coordinate_offset_test.cpp LIBS s2m_app s2m_sim)

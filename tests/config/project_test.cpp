@@ -149,6 +149,33 @@ TEST(Project, TopLevelKeysAreRead) {
   EXPECT_TRUE(p.stage_section("other").IsNull());
 }
 
+TEST(Project, CoordinateOffsetIsAVectorOrAuto) {
+  const std::string dir = test::scratch_dir("config_offset");
+  touch(dir, {"a.ply"});
+  const Project none = load_project(write(dir + "/none.yaml", "name: d\nscans: [a.ply]\n"), schemas());
+  EXPECT_FALSE(none.coordinate_offset.given);
+  EXPECT_EQ(none.coordinate_offset.text(), "none");
+  const Project fixed = load_project(
+      write(dir + "/fixed.yaml", "name: d\ncoordinate_offset: [558300, 5210000.5, -2]\nscans: [a.ply]\n"),
+      schemas());
+  EXPECT_TRUE(fixed.coordinate_offset.given);
+  EXPECT_FALSE(fixed.coordinate_offset.automatic);
+  EXPECT_EQ(fixed.coordinate_offset.value, Eigen::Vector3d(558300, 5210000.5, -2));
+  EXPECT_EQ(fixed.coordinate_offset.text(), "[558300, 5210000.5, -2]");
+  const Project automatic = load_project(
+      write(dir + "/auto.yaml", "name: d\ncoordinate_offset: auto\nscans: [a.ply]\n"), schemas());
+  EXPECT_TRUE(automatic.coordinate_offset.automatic);
+  EXPECT_EQ(automatic.coordinate_offset.text(), "auto");
+
+  const std::string bad = write(dir + "/bad.yaml", "name: d\ncoordinate_offset: [1, 2]\nscans: [a.ply]\n");
+  EXPECT_TRUE(has_issue(
+      issues_of(bad),
+      bad + ":2:20: coordinate_offset: expected [x, y, z] (3 numbers) or auto, got a list of 2 items"));
+  const std::string word = write(dir + "/word.yaml", "name: d\ncoordinate_offset: utm\nscans: [a.ply]\n");
+  EXPECT_TRUE(has_issue(
+      issues_of(word), word + ":2:20: coordinate_offset: expected [x, y, z] (3 numbers) or auto, got 'utm'"));
+}
+
 TEST(Project, MisspelledOptionAndNegativeLengthBothReportedAtLineAndColumn) {
   const std::string dir = test::scratch_dir("config_two_issues");
   touch(dir, {"a.ply"});

@@ -687,6 +687,36 @@ TEST(PreprocessStage, CropBoxCountsTheDroppedPointsInTheSummary) {
   EXPECT_EQ(context.metrics["cropped"].as<size_t>(), left);
   for (const auto& p : read_point_cloud(ws.file("preprocess", scans[0].name + ".ply")).points)
     EXPECT_GE(p.x(), mean_x - 1e-6);  // voxel centroids of points with x >= mean_x
+  // The same scan at georeferenced coordinates, read with a coordinate offset: the box is still
+  // given in the file's coordinates, and crops the same points.
+  const Eigen::Vector3d utm(558312.218, 5210000, 300);
+  PlyData ply = cloud_to_ply(raw);
+  for (int k = 0; k < 3; ++k) {
+    PlyProperty& p = *ply.find("vertex")->find(std::string(1, "xyz"[k]));
+    p.type = PlyType::kFloat64;
+    for (double& v : p.values) v += utm[k];
+  }
+  for (auto& line : ply.obj_info)
+    if (line.rfind("sensor_origin", 0) == 0) line = "sensor_origin 558312.218 5210000 300";  // was 0 0 0
+  ASSERT_EQ(*raw.sensor.origin, Eigen::Vector3d::Zero());
+  Project shifted = project;
+  shifted.workspace = dir + "/work_utm";
+  shifted.scans[0].path = dir + "/utm.ply";
+  write_ply(shifted.scans[0].path, ply, PlyFormat::kBinaryLittleEndian);
+  shifted.coordinate_offset.given = true;
+  shifted.coordinate_offset.value = Eigen::Vector3d(558300, 5210000, 0);
+  shifted.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n  crop_box: {min: [" +
+                              format_number(mean_x + utm.x()) + ", -1e9, -1e9], max: [1e9, 1e9, 1e9]}\n");
+  const Workspace ws_utm(shifted.workspace);
+  StageContext utm_context;
+  utm_context.project = &shifted;
+  utm_context.workspace = &ws_utm;
+  make_preprocess_stage()->run(utm_context);
+  const YAML::Node utm_summary = YAML::LoadFile(ws_utm.file("preprocess", "summary.yaml"));
+  EXPECT_EQ(utm_summary["scans"][0]["cropped"].as<size_t>(), left);
+  EXPECT_EQ(utm_summary["coordinate_offset"][0].as<double>(), 558300.0);
+  EXPECT_EQ(read_preprocess_offset(ws_utm), Eigen::Vector3d(558300, 5210000, 0));
+
   // Without a crop box the summary has no `cropped` key (summaries of such projects are unchanged).
   project.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n");
   make_preprocess_stage()->run(context);
