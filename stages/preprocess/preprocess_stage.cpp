@@ -12,6 +12,7 @@
 #include <set>
 
 #include "config/yaml_util.h"
+#include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
@@ -92,11 +93,17 @@ void PreprocessStage::run(StageContext& context) const {
   auto checkpoint = [&] {
     if (context.cancel) context.cancel->check();
   };
-  const PreprocessOptions options =
-      preprocess_schema().decode_or_throw(project.stage_section(kName), project.file);
+  PreprocessOptions options = preprocess_schema().decode_or_throw(project.stage_section(kName), project.file);
   check_options(options);
   const size_t n = project.scans.size();
   if (n == 0) throw StageError(kName, "the project has no scans");
+  // Every scan is read in the local frame (file coordinates - offset); the crop box, given in the
+  // file frame, moves with it.
+  const Eigen::Vector3d offset = resolve_coordinate_offset(project);
+  if (options.crop_box.enabled) {
+    options.crop_box.min -= offset;
+    options.crop_box.max -= offset;
+  }
 
   // Read every scan (in parallel over files) and measure its resolution on its valid points.
   std::vector<PointCloud> clouds(n);
@@ -105,10 +112,12 @@ void PreprocessStage::run(StageContext& context) const {
   // The first failure in scan order, whatever the scheduling.
   std::vector<size_t> usable(n, 0);  // valid points in range
   parallel_each(n, threads, context.cancel, [&](size_t i) {
-    clouds[i] = read_point_cloud(project.scans[i].path);
-    // The resolution of what the range limits keep (preprocess_scan applies them again: no-op).
+    clouds[i] = read_point_cloud(project.scans[i].path, offset);
+    // The resolution of what the range limits and the crop box keep (preprocess_scan applies them
+    // again: no-op).
     PointCloud kept = clouds[i];
     drop_out_of_range(kept, options.min_range.value, options.max_range.value);
+    drop_outside_box(kept, options.crop_box);
     usable[i] = static_cast<size_t>(
         std::count_if(kept.points.begin(), kept.points.end(), [](const Eigen::Vector3f& p) { return is_valid_point(p); }));
     resolutions[i] = scan_resolution(kept, 1);
@@ -194,10 +203,16 @@ void PreprocessStage::run(StageContext& context) const {
   summary << YAML::Key << "spacing" << YAML::Value << format_number(spacing);
   summary << YAML::Key << "noise" << YAML::Value << format_number(project_noise);
   summary << YAML::Key << "units" << YAML::Value << project.units;
+  if (project.coordinate_offset.given) {
+    summary << YAML::Key << "coordinate_offset" << YAML::Value << YAML::Flow << YAML::BeginSeq
+            << format_number(offset.x()) << format_number(offset.y()) << format_number(offset.z())
+            << YAML::EndSeq;
+  }
   summary << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
 
   YAML::Node scan_metrics;
-  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0, total_range = 0;
+  size_t total_in = 0, total_out = 0, total_invalid = 0, total_outliers = 0, total_turned = 0,
+         total_range = 0, total_cropped = 0;
   for (size_t i = 0; i < n; ++i) {
     checkpoint();
     const ScanEntry& scan = project.scans[i];
@@ -214,6 +229,8 @@ void PreprocessStage::run(StageContext& context) const {
     summary << YAML::Key << "points_in" << YAML::Value << s.points_in;
     summary << YAML::Key << "invalid" << YAML::Value << s.invalid;
     summary << YAML::Key << "out_of_range" << YAML::Value << s.out_of_range;
+    // Only with a crop box: summaries of projects without one stay as they were.
+    if (options.crop_box.enabled) summary << YAML::Key << "cropped" << YAML::Value << s.cropped;
     summary << YAML::Key << "outliers" << YAML::Value << s.outliers;
     summary << YAML::Key << "no_normal" << YAML::Value << s.no_normal;
     summary << YAML::Key << "points_out" << YAML::Value << s.points_out;
@@ -229,6 +246,7 @@ void PreprocessStage::run(StageContext& context) const {
     m["points_in"] = s.points_in;
     m["invalid"] = s.invalid;
     m["out_of_range"] = s.out_of_range;
+    m["cropped"] = s.cropped;
     m["outliers"] = s.outliers;
     m["no_normal"] = s.no_normal;
     m["points_out"] = s.points_out;
@@ -245,6 +263,7 @@ void PreprocessStage::run(StageContext& context) const {
     total_out += s.points_out;
     total_invalid += s.invalid;
     total_range += s.out_of_range;
+    total_cropped += s.cropped;
     total_outliers += s.outliers;
     total_turned += s.normals.flipped_by_reference;
   }
@@ -260,9 +279,13 @@ void PreprocessStage::run(StageContext& context) const {
   context.metrics["points_out"] = total_out;
   context.metrics["invalid"] = total_invalid;
   context.metrics["out_of_range"] = total_range;
+  context.metrics["cropped"] = total_cropped;
   context.metrics["outliers"] = total_outliers;
   context.metrics["seconds"] = seconds;
   context.metrics["per_scan"] = scan_metrics;
+  if (project.coordinate_offset.given) {
+    for (int k = 0; k < 3; ++k) context.metrics["coordinate_offset"].push_back(offset[k]);
+  }
   context.summary.push_back(std::to_string(n) + " scans, " + thousands(total_in) + " -> " +
                             thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
                             project.units + " (spacing " + short_number(spacing) + ", noise " +
@@ -274,11 +297,12 @@ void PreprocessStage::run(StageContext& context) const {
   }
   for (const auto& d : duplicates)
     context.summary.push_back("warning: scans " + d + " hold the same points (one file under two names?)");
-  context.summary.push_back(thousands(total_invalid) + " invalid, " +
-                            (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
-                            thousands(total_outliers) +
-                            " outliers dropped; " + thousands(total_turned) +
-                            " normals oriented by the grid against the view direction");
+  context.summary.push_back(
+      thousands(total_invalid) + " invalid, " +
+      (total_range > 0 ? thousands(total_range) + " out of range, " : std::string()) +
+      (total_cropped > 0 ? thousands(total_cropped) + " outside the crop box, " : std::string()) +
+      thousands(total_outliers) + " outliers dropped; " + thousands(total_turned) +
+      " normals oriented by the grid against the view direction");
 }
 
 }  // namespace
@@ -322,6 +346,28 @@ std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const W
   clouds.reserve(project.scans.size());
   for (const auto& scan : project.scans) clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, scan.name)));
   return clouds;
+}
+
+Eigen::Vector3d resolve_coordinate_offset(const Project& project) {
+  const CoordinateOffset& o = project.coordinate_offset;
+  if (!o.automatic) return o.value;
+  if (project.scans.empty()) return Eigen::Vector3d::Zero();
+  return auto_coordinate_offset(read_point_cloud(project.scans.front().path));
+}
+
+Eigen::Vector3d read_preprocess_offset(const Workspace& ws) {
+  const std::string path = preprocess_summary_path(ws);
+  // No summary, no offset: export works from the surface outputs alone, as it always has.
+  if (!file_exists(path)) return Eigen::Vector3d::Zero();
+  try {
+    const YAML::Node offset = YAML::LoadFile(path)["coordinate_offset"];
+    if (!offset) return Eigen::Vector3d::Zero();
+    if (!offset.IsSequence() || offset.size() != 3)
+      throw IoError(path, "'coordinate_offset' is not 3 numbers");
+    return Eigen::Vector3d(offset[0].as<double>(), offset[1].as<double>(), offset[2].as<double>());
+  } catch (const YAML::Exception& e) {
+    throw IoError(path, "unreadable preprocess summary: " + e.msg);
+  }
 }
 
 double read_preprocess_resolution(const Workspace& ws) {
