@@ -11,9 +11,22 @@ list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 
 option(SCAN2MESH_BUILD_TESTS "Build the unit tests" ON)
 option(SCAN2MESH_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks (when libbenchmark is installed)" ON)
+option(S2M_FUZZ "Build only the libFuzzer targets of the file readers (clang; tests/fuzz)" OFF)
 
 # CGAL: keep its own flags from forcing a build type on us.
 set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+
+# A fuzz build is a build of its own (clang, sanitizers): the readers and their fuzz targets only,
+# so it needs none of the stage libraries.
+if(S2M_FUZZ)
+  find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+  find_package(yaml-cpp REQUIRED)
+  find_package(OpenSSL REQUIRED)
+  add_compile_options(-Wall -Wextra)
+  enable_testing()
+  add_subdirectory(tests/fuzz)
+  return()
+endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Ceres REQUIRED)

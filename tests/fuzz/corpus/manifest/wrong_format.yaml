@@ -1,0 +1,1 @@
+scan2mesh_manifest: 99

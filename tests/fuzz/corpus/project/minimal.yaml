@@ -1,0 +1,4 @@
+name: demo
+scans:
+  - a.ply
+  - ./sub/../b.xyz

@@ -1,0 +1,12 @@
+// Fuzz target: PLY scans (ascii, binary LE/BE, range grids, faces) through read_ply and cloud_from_ply.
+#include <cstddef>
+#include <cstdint>
+
+#include "pipeline/core/scan_io.h"
+#include "tests/fuzz/fuzz_support.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  static const std::string name = "input.ply";
+  const std::string path = s2m::fuzz::write_input(data, size, name);
+  return s2m::fuzz::run_reader([&] { s2m::read_point_cloud(path); });
+}
