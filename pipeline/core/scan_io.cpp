@@ -392,6 +392,11 @@ PcdHeader parse_pcd_header(const std::string& path, std::string_view buf) {
     h.point_bytes += static_cast<size_t>(size) * count;
     h.point_tokens += count;
   }
+  // WIDTH x HEIGHT must not wrap around into a small, plausible point count.
+  if (h.height != 0 && h.width > std::numeric_limits<size_t>::max() / h.height) {
+    throw IoError(path, "PCD header: WIDTH x HEIGHT = " + std::to_string(h.width) + " x " +
+                            std::to_string(h.height) + " is too large");
+  }
   if (!have_points) h.points = h.width * h.height;
   if (h.points != h.width * h.height) {
     throw IoError(path, "PCD header: POINTS " + std::to_string(h.points) + " is not WIDTH x HEIGHT = " +
@@ -456,13 +461,19 @@ PointCloud read_pcd(const std::string& path) {
     throw IoError(path, "PCD field '" + frgb->name + "' must have SIZE 4 (packed colour)");
 
   const bool organised = h.height > 1;
+  if (organised && (h.width > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
+                    h.height > static_cast<size_t>(std::numeric_limits<int32_t>::max()))) {
+    throw IoError(path, "organised PCD of WIDTH x HEIGHT = " + std::to_string(h.width) + " x " +
+                            std::to_string(h.height) + " is too large for a range grid");
+  }
   PointCloud cloud;
   cloud.points.reserve(std::min(h.points, buf.size() / 3));
   if (organised) {
+    // Cells are added as points are read, so a corrupt POINTS allocates nothing the data lacks.
     RangeGrid g;
     g.rows = static_cast<int>(h.height);
     g.cols = static_cast<int>(h.width);
-    g.index.assign(h.points, -1);
+    g.index.reserve(std::min(h.points, buf.size() / 3));
     cloud.grid = std::move(g);
   }
   if (h.have_viewpoint) cloud.sensor.origin = Eigen::Vector3d(h.viewpoint[0], h.viewpoint[1], h.viewpoint[2]);
@@ -470,9 +481,12 @@ PointCloud read_pcd(const std::string& path) {
   // One point's values, whatever the encoding.
   double xyz[3], nrm[3], inten = 0;
   uint32_t rgb = 0;
-  auto add_point = [&](size_t i) {
-    if (organised && (std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]))) return;  // empty cell
-    if (organised) cloud.grid->index[i] = static_cast<int32_t>(cloud.points.size());
+  auto add_point = [&]() {
+    if (organised) {
+      const bool empty_cell = std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]);
+      cloud.grid->index.push_back(empty_cell ? -1 : static_cast<int32_t>(cloud.points.size()));
+      if (empty_cell) return;
+    }
     cloud.points.emplace_back(static_cast<float>(xyz[0]), static_cast<float>(xyz[1]),
                               static_cast<float>(xyz[2]));
     if (normals)
@@ -484,6 +498,11 @@ PointCloud read_pcd(const std::string& path) {
 
   if (h.data == "binary") {
     const size_t available = buf.size() - h.data_offset;
+    // Divide rather than multiply: a corrupt POINTS must not wrap around into a plausible size.
+    if (h.point_bytes != 0 && h.points > available / h.point_bytes) {
+      throw IoError(path, "truncated PCD data: " + std::to_string(available / h.point_bytes) + " of " +
+                              std::to_string(h.points) + " points");
+    }
     const size_t need = h.points * h.point_bytes;
     if (available < need) {
       throw IoError(path,
@@ -505,7 +524,7 @@ PointCloud read_pcd(const std::string& path) {
       }
       if (frgb) rgb = packed_rgb_binary(p + frgb->offset, *frgb);
       if (fint) inten = pcd_binary_value(p + fint->offset, *fint);
-      add_point(i);
+      add_point();
     }
     return cloud;
   }
@@ -556,7 +575,7 @@ PointCloud read_pcd(const std::string& path) {
       if (!ok) throw IoError(path, "bad colour value '" + std::string(t) + "'", ln);
     }
     if (fint) inten = number(*fint);
-    add_point(i);
+    add_point();
     ++i;
   }
   if (i < h.points)

@@ -448,6 +448,25 @@ TEST(ScanIoPcd, Errors) {
   expect_read_error(dir + "/h.pcd", "no DATA line");
 }
 
+// Found by fuzzing: counts whose products wrap around size_t, or that the data cannot hold, must
+// be refused before anything is read or allocated.
+TEST(ScanIoPcd, CorruptCountsAreRefusedBeforeReadingOrAllocating) {
+  const std::string dir = test::scratch_dir("scan_io_pcd_counts");
+  const std::string fields = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n";
+  // 2^62 points of 12 bytes: the byte count wraps to 0, which matched the empty data.
+  write_file(dir + "/wrap.pcd", fields + "WIDTH 4611686018427387904\nHEIGHT 1\nDATA binary\n");
+  expect_read_error(dir + "/wrap.pcd", "truncated PCD data: 0 of 4611686018427387904 points");
+  // 2^32 x 2^32 wraps to 0 points.
+  write_file(dir + "/dims.pcd", fields + "WIDTH 4294967296\nHEIGHT 4294967296\nDATA ascii\n");
+  expect_read_error(dir + "/dims.pcd", "WIDTH x HEIGHT = 4294967296 x 4294967296 is too large");
+  // An organised header of 10^10 cells with one point line: the grid is not allocated up front.
+  write_file(dir + "/grid.pcd", fields + "WIDTH 100000\nHEIGHT 100000\nDATA ascii\n1 2 3\n");
+  expect_read_error(dir + "/grid.pcd", "truncated PCD data: 1 of 10000000000 points");
+  // A grid dimension beyond int32 cannot be a RangeGrid.
+  write_file(dir + "/tall.pcd", fields + "WIDTH 0\nHEIGHT 5000000000\nDATA ascii\n");
+  expect_read_error(dir + "/tall.pcd", "too large for a range grid");
+}
+
 TEST(ScanIoPcd, BinaryRoundTripUnorganisedAndOrganised) {
   const std::string dir = test::scratch_dir("scan_io_pcd_rt");
   PointCloud c = full_cloud();
