@@ -193,8 +193,13 @@ PairsFile read_pairs(const std::string& path) {
   }
   if (!root.IsMap() || !root["pairs"] || !root["pairs"].IsSequence()) throw IoError(path, "no 'pairs:' list");
   PairsFile file;
-  file.stage = get_or<std::string>(root, "stage", "");
-  file.resolution = get_or<double>(root, "resolution", 0.0);
+  try {
+    file.stage = get_or<std::string>(root, "stage", "");
+    file.resolution = get_or<double>(root, "resolution", 0.0);
+  } catch (const YAML::Exception& e) {
+    // A wrong type here (a list for a number) is malformed content like any pair's.
+    throw IoError(path, "bad 'stage' or 'resolution': " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+  }
   size_t i = 0;
   for (const YAML::Node& n : root["pairs"]) {
     const std::string where = "pair " + std::to_string(++i);

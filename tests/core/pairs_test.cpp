@@ -156,5 +156,22 @@ TEST(Pairs, MalformedFilesNameTheFile) {
   EXPECT_THROW(read_pairs(dir + "/missing.yaml"), IoError);
 }
 
+// Found by fuzzing: a top-level value of the wrong type escaped as a yaml-cpp exception instead of
+// an IoError naming the file and line.
+TEST(Pairs, WrongTypeOfTopLevelValueIsAnIoError) {
+  const std::string dir = test::scratch_dir("PairsTopLevelTypes");
+  atomic_write_text(dir + "/r.yaml", "stage: x\nresolution: 0.+01\npairs: []\n");
+  try {
+    read_pairs(dir + "/r.yaml");
+    FAIL() << "no error";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("r.yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("resolution"), std::string::npos) << e.what();
+    EXPECT_EQ(e.line(), 2);
+  }
+  atomic_write_text(dir + "/s.yaml", "stage: [a, b]\npairs: []\n");
+  EXPECT_THROW(read_pairs(dir + "/s.yaml"), IoError);
+}
+
 }  // namespace
 }  // namespace s2m

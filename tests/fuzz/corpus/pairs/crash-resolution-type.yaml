@@ -1,0 +1,3 @@
+stage: x
+resolution: 0.+01
+pairs: []
