@@ -100,8 +100,10 @@ RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vert
       !obj_info_values(ply, "num_rows", 1, &rows, path)) {
     throw IoError(path, "element range_grid without obj_info num_cols and num_rows");
   }
-  if (cols[0] < 0 || rows[0] < 0 || std::floor(cols[0]) != cols[0] || std::floor(rows[0]) != rows[0] ||
-      cols[0] * rows[0] > 4e9) {
+  // Each side must fit the grid's int (a 0 x 3e9 grid has no cells but still a row count).
+  constexpr double kMaxSide = std::numeric_limits<int32_t>::max();
+  if (!(cols[0] >= 0 && cols[0] <= kMaxSide) || !(rows[0] >= 0 && rows[0] <= kMaxSide) ||
+      std::floor(cols[0]) != cols[0] || std::floor(rows[0]) != rows[0] || cols[0] * rows[0] > 4e9) {
     throw IoError(path, "bad range grid size " + std::to_string(rows[0]) + " x " + std::to_string(cols[0]));
   }
   RangeGrid g;

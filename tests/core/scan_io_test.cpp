@@ -146,6 +146,13 @@ TEST(ScanIo, RangeGridErrors) {
   expect_read_error(variant("two.ply", "1 3\n", "2 3 1\n"), "lists 2 vertices");
   expect_read_error(variant("origin.ply", "sensor_origin 0 0.5 -1", "sensor_origin 0 0.5"),
                     "sensor_origin needs 3");
+  // A side beyond int with no cells (0 x 3e9) was converted to int anyway (UBSan in the fuzz build).
+  write_file(dir + "/side.ply",
+             "ply\nformat ascii 1.0\nobj_info num_cols 0\nobj_info num_rows 3000000000\nelement vertex 0\n"
+             "property float x\nproperty float y\nproperty float z\nelement range_grid 0\n"
+             "property list uchar int vertex_indices\nend_header\n");
+  expect_read_error(dir + "/side.ply", "bad range grid size 3000000000.000000 x 0.000000");
+  expect_read_error(variant("nan.ply", "num_rows 2", "num_rows nan"), "bad range grid size");
 }
 
 TEST(ScanIo, PlyVertexProperties) {
@@ -448,8 +455,8 @@ TEST(ScanIoPcd, Errors) {
   expect_read_error(dir + "/h.pcd", "no DATA line");
 }
 
-// Found by fuzzing: counts whose products wrap around size_t, or that the data cannot hold, must
-// be refused before anything is read or allocated.
+// Counts whose products wrap around size_t, or that the data cannot hold, must
+// be refused before anything is read or allocated (the inputs are also in the fuzz corpus).
 TEST(ScanIoPcd, CorruptCountsAreRefusedBeforeReadingOrAllocating) {
   const std::string dir = test::scratch_dir("scan_io_pcd_counts");
   const std::string fields = "VERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n";
