@@ -201,7 +201,7 @@ PolygonSoup read_obj_polygons(const std::string& path) {
           throw IoError(path, "bad face vertex '" + std::string(w[i]) + "' (expected a non-zero index)", ln);
         const long long count = static_cast<long long>(mesh.vertices.size());
         if (r < 0) {
-          if (-r > count) {
+          if (r < -count) {  // not -r > count: -r overflows for the most negative index
             throw IoError(path,
                           "face vertex " + std::to_string(r) + " reaches before the first vertex (" +
                               std::to_string(count) + " so far)",

@@ -202,6 +202,9 @@ TEST(MeshScan, Errors) {
   };
   expect_error(file("range.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n"), "face vertex 4 out of range", 4);
   expect_error(file("before.obj", "v 0 0 0\nf -1 -2 -3\n"), "reaches before the first vertex", 2);
+  // The most negative index: negating it overflowed, and the index went through unchecked.
+  expect_error(file("min.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 -9223372036854775808\n"),
+               "face vertex -9223372036854775808 reaches before the first vertex", 4);
   expect_error(file("zero.obj", "v 0 0 0\nf 0 1 1\n"), "bad face vertex '0'", 2);
   expect_error(file("two.obj", "v 0 0 0\nv 1 0 0\nf 1 2\n"), "face with 2 vertices", 3);
   expect_error(file("number.obj", "v 0 zero 0\n"), "bad number 'zero'", 1);
