@@ -100,8 +100,10 @@ RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vert
       !obj_info_values(ply, "num_rows", 1, &rows, path)) {
     throw IoError(path, "element range_grid without obj_info num_cols and num_rows");
   }
-  if (cols[0] < 0 || rows[0] < 0 || std::floor(cols[0]) != cols[0] || std::floor(rows[0]) != rows[0] ||
-      cols[0] * rows[0] > 4e9) {
+  // Each side must fit the grid's int (a 0 x 3e9 grid has no cells but still a row count).
+  constexpr double kMaxSide = std::numeric_limits<int32_t>::max();
+  if (!(cols[0] >= 0 && cols[0] <= kMaxSide) || !(rows[0] >= 0 && rows[0] <= kMaxSide) ||
+      std::floor(cols[0]) != cols[0] || std::floor(rows[0]) != rows[0] || cols[0] * rows[0] > 4e9) {
     throw IoError(path, "bad range grid size " + std::to_string(rows[0]) + " x " + std::to_string(cols[0]));
   }
   RangeGrid g;
@@ -398,6 +400,11 @@ PcdHeader parse_pcd_header(const std::string& path, std::string_view buf) {
     h.point_bytes += static_cast<size_t>(size) * count;
     h.point_tokens += count;
   }
+  // WIDTH x HEIGHT must not wrap around into a small, plausible point count.
+  if (h.height != 0 && h.width > std::numeric_limits<size_t>::max() / h.height) {
+    throw IoError(path, "PCD header: WIDTH x HEIGHT = " + std::to_string(h.width) + " x " +
+                            std::to_string(h.height) + " is too large");
+  }
   if (!have_points) h.points = h.width * h.height;
   if (h.points != h.width * h.height) {
     throw IoError(path, "PCD header: POINTS " + std::to_string(h.points) + " is not WIDTH x HEIGHT = " +
@@ -462,13 +469,19 @@ PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
     throw IoError(path, "PCD field '" + frgb->name + "' must have SIZE 4 (packed colour)");
 
   const bool organised = h.height > 1;
+  if (organised && (h.width > static_cast<size_t>(std::numeric_limits<int32_t>::max()) ||
+                    h.height > static_cast<size_t>(std::numeric_limits<int32_t>::max()))) {
+    throw IoError(path, "organised PCD of WIDTH x HEIGHT = " + std::to_string(h.width) + " x " +
+                            std::to_string(h.height) + " is too large for a range grid");
+  }
   PointCloud cloud;
   cloud.points.reserve(std::min(h.points, buf.size() / 3));
   if (organised) {
+    // Cells are added as points are read, so a corrupt POINTS allocates nothing the data lacks.
     RangeGrid g;
     g.rows = static_cast<int>(h.height);
     g.cols = static_cast<int>(h.width);
-    g.index.assign(h.points, -1);
+    g.index.reserve(std::min(h.points, buf.size() / 3));
     cloud.grid = std::move(g);
   }
   if (h.have_viewpoint)
@@ -477,9 +490,12 @@ PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
   // One point's values, whatever the encoding.
   double xyz[3], nrm[3], inten = 0;
   uint32_t rgb = 0;
-  auto add_point = [&](size_t i) {
-    if (organised && (std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]))) return;  // empty cell
-    if (organised) cloud.grid->index[i] = static_cast<int32_t>(cloud.points.size());
+  auto add_point = [&]() {
+    if (organised) {
+      const bool empty_cell = std::isnan(xyz[0]) || std::isnan(xyz[1]) || std::isnan(xyz[2]);
+      cloud.grid->index.push_back(empty_cell ? -1 : static_cast<int32_t>(cloud.points.size()));
+      if (empty_cell) return;
+    }
     cloud.points.push_back(local_point(xyz[0], xyz[1], xyz[2], offset));
     if (normals)
       cloud.normals.emplace_back(static_cast<float>(nrm[0]), static_cast<float>(nrm[1]),
@@ -490,6 +506,11 @@ PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
 
   if (h.data == "binary") {
     const size_t available = buf.size() - h.data_offset;
+    // Divide rather than multiply: a corrupt POINTS must not wrap around into a plausible size.
+    if (h.point_bytes != 0 && h.points > available / h.point_bytes) {
+      throw IoError(path, "truncated PCD data: " + std::to_string(available / h.point_bytes) + " of " +
+                              std::to_string(h.points) + " points");
+    }
     const size_t need = h.points * h.point_bytes;
     if (available < need) {
       throw IoError(path,
@@ -511,7 +532,7 @@ PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
       }
       if (frgb) rgb = packed_rgb_binary(p + frgb->offset, *frgb);
       if (fint) inten = pcd_binary_value(p + fint->offset, *fint);
-      add_point(i);
+      add_point();
     }
     return cloud;
   }
@@ -562,7 +583,7 @@ PointCloud read_pcd(const std::string& path, const Eigen::Vector3d& offset) {
       if (!ok) throw IoError(path, "bad colour value '" + std::string(t) + "'", ln);
     }
     if (fint) inten = number(*fint);
-    add_point(i);
+    add_point();
     ++i;
   }
   if (i < h.points)
