@@ -164,6 +164,8 @@ class InitialAlignmentStage : public Stage {
     const AlignOptions options = align_schema().decode_or_throw(section, project.file);
     add_check_issue(section, "stages." + name_, [&] { check_options(options); }, issues);
     // Listed pairs must name scans of the project, two different ones.
+    std::vector<std::string> names;
+    for (const auto& s : project.scans) names.push_back(s.name);
     for (const char* key : {"pairs", "exclude_pairs"}) {
       const YAML::Node list = section.IsMap() ? section[key] : YAML::Node();
       if (!list.IsDefined() || !list.IsSequence()) continue;
@@ -173,8 +175,6 @@ class InitialAlignmentStage : public Stage {
         for (size_t k = 0; k < 2; ++k) {
           const std::string scan = pair[k].Scalar();
           if (project.scan_index(scan) < 0) {
-            std::vector<std::string> names;
-            for (const auto& s : project.scans) names.push_back(s.name);
             issues->add(pair[k], "stages." + name_ + "." + key + ": no scan is named '" + scan + "'" +
                                      did_you_mean(scan, names));
           }
