@@ -125,6 +125,10 @@ std::string pairs_to_yaml(const PairsFile& file) {
     out << YAML::Key << "inliers" << YAML::Value << p.inliers;
     out << YAML::Key << "overlap";
     emit_number(out, p.overlap);
+    if (p.ambiguity > 0) {
+      out << YAML::Key << "ambiguity";
+      emit_number(out, p.ambiguity);
+    }
     if (p.iterations > 0 || !p.termination.empty()) {
       out << YAML::Key << "iterations" << YAML::Value << p.iterations;
       out << YAML::Key << "converged" << YAML::Value << p.converged;
@@ -216,6 +220,7 @@ PairsFile read_pairs(const std::string& path) {
       p.inlier_rmse = get_or<double>(n, "inlier_rmse", 0.0);
       p.inliers = get_or<size_t>(n, "inliers", 0);
       p.overlap = get_or<double>(n, "overlap", 0.0);
+      p.ambiguity = get_or<double>(n, "ambiguity", 0.0);
       p.iterations = get_or<int>(n, "iterations", 0);
       p.converged = get_or<bool>(n, "converged", false);
       p.termination = get_or<std::string>(n, "termination", "");

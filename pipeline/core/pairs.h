@@ -51,6 +51,8 @@ struct PairResult {
   double inlier_rmse = 0;  // scan units
   size_t inliers = 0;      // correspondences counted in fitness / rmse
   double overlap = 0;      // estimated overlap of the pair (share of source points), 0..1
+  // initial_alignment: how well a pose elsewhere fits, as a share of the chosen one (0 = none).
+  double ambiguity = 0;
   // pairwise_icp only:
   int iterations = 0;
   bool converged = false;

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <numeric>
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/overlap.h"
@@ -20,6 +21,13 @@ namespace s2m {
 namespace {
 
 const char* const kStage = "initial_alignment";
+
+// Hypothesis screening: sample sizes and polish length (see align_scans).
+constexpr size_t kScreenKeypoints = 500;
+constexpr size_t kScreenVerifyPoints = 2000;
+constexpr int kScreenIterations = 10;
+// Two polished hypotheses differ in rotation beyond this: distinct (as RANSAC's distinct_angle_deg).
+constexpr double kDistinctAngleDeg = 10.0;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -48,15 +56,16 @@ struct Verification {
   double plane_sigma = 0;  // robust spread of the plane distances: 1.4826 x median |d|
 };
 
-Verification verify_transform(const ScanFeatures& source, const PointCloud& target, const KdTree& tree,
-                              const Eigen::Isometry3d& transform, double max_distance, double normal_angle_deg,
-                              double tight_bound, int threads) {
+Verification verify_transform(const std::vector<Eigen::Vector3f>& points,
+                              const std::vector<Eigen::Vector3f>& normals, const PointCloud& target,
+                              const KdTree& tree, const Eigen::Isometry3d& transform, double max_distance,
+                              double normal_angle_deg, double tight_bound, int threads) {
   Verification v;
-  const size_t n = source.verify_points.size();
+  const size_t n = points.size();
   if (n == 0) return v;
   std::vector<Eigen::Vector3f> moved(n);
   const Eigen::Isometry3f t = transform.cast<float>();
-  for (size_t i = 0; i < n; ++i) moved[i] = t * source.verify_points[i];
+  for (size_t i = 0; i < n; ++i) moved[i] = t * points[i];
   std::vector<int> idx;
   std::vector<float> d2;
   tree.knn_within(moved.data(), n, 1, static_cast<float>(max_distance), &idx, &d2, threads);
@@ -68,7 +77,7 @@ Verification verify_transform(const ScanFeatures& source, const PointCloud& targ
   for (size_t i = 0; i < n; ++i) {
     if (idx[i] < 0) continue;
     const Eigen::Vector3d nt = target.normals[idx[i]].cast<double>();
-    if ((r * source.verify_normals[i].cast<double>()).dot(nt) < cos_max) continue;
+    if ((r * normals[i].cast<double>()).dot(nt) < cos_max) continue;
     const double plane = nt.dot((moved[i] - target.points[idx[i]]).cast<double>());
     ++v.pairs;
     sse += d2[i];
@@ -87,6 +96,16 @@ Verification verify_transform(const ScanFeatures& source, const PointCloud& targ
     v.plane_rmse = std::sqrt(plane_sse / v.pairs);
   }
   return v;
+}
+
+// Every k-th element, k the smallest step leaving at most `max` (all of them when they fit).
+std::vector<Eigen::Vector3f> evenly_spaced(const std::vector<Eigen::Vector3f>& v, size_t max) {
+  if (v.size() <= max) return v;
+  const size_t step = (v.size() + max - 1) / max;
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(v.size() / step + 1);
+  for (size_t i = 0; i < v.size(); i += step) out.push_back(v[i]);
+  return out;
 }
 
 }  // namespace
@@ -153,6 +172,9 @@ const Schema<AlignOptions>& align_schema() {
              "overlap: a source keypoint overlaps when the target is within this (normals agreeing)");
     s.option("verify_hypotheses", &O::verify_hypotheses, "", Range::Closed(1, 1000),
              "fpfh: distinct RANSAC hypotheses polished and verified on the dense points (most tight residuals wins)");
+    s.option("screen_hypotheses", &O::screen_hypotheses, "", Range::Closed(1, 10000),
+             "fpfh: distinct RANSAC hypotheses ranked by a short polish and a sparse verification; the best "
+             "verify_hypotheses of them are verified in full");
     s.option("min_inliers", &O::min_inliers, "", Range::Closed(3, 100000000),
              "accept: descriptor matches agreeing with the final transform (multistart, given: overlapping "
              "keypoints) >= this");
@@ -163,7 +185,8 @@ const Schema<AlignOptions>& align_schema() {
     s.option("max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(1),
              "accept (fpfh, given): dense plane RMSE <= this x what the two scans' own noise leaves");
     s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
-             "accept: a distinct runner-up transform has < this share of the best's inliers; 1 = off");
+             "accept (fpfh): the best polished hypothesis turned by > 10 degrees from the winner leaves < this "
+             "share of the winner's tight residuals (a symmetric scene fits both); 1 = off");
     s.option("complete_pairs", &O::complete_pairs,
              "after matching, pairs joined by the accepted ones (rejected, or never candidates) with a predicted "
              "overlap >= min_overlap are aligned again from the pose composed through the accepted pairs' "
@@ -204,6 +227,7 @@ void check_options(const AlignOptions& o) {
   require(o.multistart_rotations >= 24, "multistart_rotations: must be >= 24");
   require(o.min_inliers >= 3, "min_inliers: must be >= 3");
   require(o.verify_hypotheses >= 1, "verify_hypotheses: must be >= 1");
+  require(o.screen_hypotheses >= 1, "screen_hypotheses: must be >= 1");
   require(o.max_noise_ratio >= 1 && std::isfinite(o.max_noise_ratio), "max_noise_ratio: must be >= 1");
   require(o.min_overlap >= 0 && o.min_overlap <= 1, "min_overlap: must be in [0, 1]");
   require(o.max_ambiguity > 0 && o.max_ambiguity <= 1, "max_ambiguity: must be in (0, 1]");
@@ -331,7 +355,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     ro.normal_angle_deg = options.normal_angle_deg;
     ro.max_iterations = options.max_iterations;
     ro.confidence = options.confidence;
-    ro.max_hypotheses = options.verify_hypotheses;
+    ro.max_hypotheses = std::max(options.screen_hypotheses, options.verify_hypotheses);
     ransac = ransac_registration(source.feature_points, source.feature_normals, target.feature_points,
                                  target.feature_normals, matches, ro, seed, threads);
     out.iterations = ransac.iterations;
@@ -386,15 +410,58 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     int chosen = -1;
     Verification chosen_v;
     Eigen::Isometry3d chosen_t = Eigen::Isometry3d::Identity();
-    for (size_t h = 0; h < hypotheses.size(); ++h) {
+    std::vector<size_t> candidates(hypotheses.size());
+    std::iota(candidates.begin(), candidates.end(), size_t{0});
+    if (hypotheses.size() > static_cast<size_t>(options.verify_hypotheses)) {
+      // Screening: a short polish on a few keypoints and a verification on a sparse sample rank
+      // the hypotheses cheaply; the best verify_hypotheses go on (in their RANSAC order). In
+      // repetitive scenes the right answer ranks far down the RANSAC inlier order.
+      const std::vector<Eigen::Vector3f> kp = evenly_spaced(source.keypoints, kScreenKeypoints);
+      const std::vector<Eigen::Vector3f> kn = evenly_spaced(source.keypoint_normals, kScreenKeypoints);
+      const std::vector<Eigen::Vector3f> vp = evenly_spaced(source.verify_points, kScreenVerifyPoints);
+      const std::vector<Eigen::Vector3f> vn = evenly_spaced(source.verify_normals, kScreenVerifyPoints);
+      RefineOptions quick = polish;
+      quick.iterations = std::min(polish.iterations, kScreenIterations);
+      std::vector<int> score(hypotheses.size());
+      for (size_t h = 0; h < hypotheses.size(); ++h) {
+        const Eigen::Isometry3d t =
+            quick.iterations > 0
+                ? refine_icp(kp, kn, target_cloud.points, target_cloud.normals, target_tree, hypotheses[h], quick,
+                             threads)
+                      .transform
+                : hypotheses[h];
+        score[h] = verify_transform(vp, vn, target_cloud, target_tree, t, len.overlap_distance,
+                                    options.normal_angle_deg, tight, threads)
+                       .tight;
+      }
+      std::stable_sort(candidates.begin(), candidates.end(),
+                       [&](size_t a, size_t b) { return score[a] > score[b]; });
+      candidates.resize(static_cast<size_t>(options.verify_hypotheses));
+      std::sort(candidates.begin(), candidates.end());
+    }
+    std::vector<std::pair<Eigen::Isometry3d, int>> verified;  // polished transform, tight residuals
+    for (const size_t h : candidates) {
       const RefineResult r = polished(hypotheses[h]);
-      const Verification v = verify_transform(source, target_cloud, target_tree, r.transform, len.overlap_distance,
+      const Verification v = verify_transform(source.verify_points, source.verify_normals, target_cloud,
+                                              target_tree, r.transform, len.overlap_distance,
                                               options.normal_angle_deg, tight, threads);
+      verified.emplace_back(r.transform, v.tight);
       if (chosen < 0 || v.tight > chosen_v.tight) {
         chosen = static_cast<int>(h);
         chosen_v = v;
         chosen_t = r.transform;
       }
+    }
+    // Ambiguity: the best polished hypothesis turned by more than kDistinctAngleDeg from the
+    // winner, by tight residuals against the winner's. A symmetric scene (a corridor, a vase)
+    // fits a turned pose as well as the right one. Shifted runners-up are not counted: in a
+    // repetitive scene (a street) they fit as well while the winner is right; the pose graph
+    // prunes the shifted pairs that win.
+    if (matches_features(options.method) && chosen_v.tight > 0) {
+      int runner_up = 0;
+      for (const auto& [t, count] : verified)
+        if (rotation_difference_deg(t, chosen_t) > kDistinctAngleDeg) runner_up = std::max(runner_up, count);
+      out.ambiguity = static_cast<double>(runner_up) / chosen_v.tight;
     }
     // A last few ICP iterations on the dense points (none when refine_iterations is 0), then the
     // decision's numbers from them.
@@ -406,8 +473,9 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
                             target_tree, chosen_t, dense, threads)
                      .transform;
     }
-    const Verification v = verify_transform(source, target_cloud, target_tree, chosen_t, len.overlap_distance,
-                                            options.normal_angle_deg, tight, threads);
+    const Verification v = verify_transform(source.verify_points, source.verify_normals, target_cloud,
+                                            target_tree, chosen_t, len.overlap_distance, options.normal_angle_deg,
+                                            tight, threads);
     out.transform = chosen_t;
     out.overlap = v.overlap;
     out.overlap_points = v.pairs;
@@ -424,8 +492,6 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     out.plane_rmse = best.plane_rmse;
   }
   if (matches_features(options.method)) {
-    if (ransac.hypotheses.size() > 1 && ransac.hypotheses[0].inliers > 0)
-      out.ambiguity = static_cast<double>(ransac.hypotheses[1].inliers) / ransac.hypotheses[0].inliers;
     // Inliers of the matches under the final transform.
     const double max_d2 = len.max_correspondence_distance * len.max_correspondence_distance;
     double sse = 0;
@@ -456,9 +522,9 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
       out.plane_rmse > options.max_noise_ratio * pair_noise)
     return finish(fmt("plane RMSE %.4g > ", out.plane_rmse) +
                   fmt("%.3g x the scans' noise %.4g", options.max_noise_ratio, pair_noise));
-  if (options.max_ambiguity < 1 && out.ambiguity >= options.max_ambiguity)
+  if (matches_features(options.method) && options.max_ambiguity < 1 && out.ambiguity >= options.max_ambiguity)
     return finish(
-        fmt("ambiguous: a distinct transform has %.0f %% of the best's inliers (>= ", 100 * out.ambiguity) +
+        fmt("ambiguous: a pose turned by > 10 deg fits %.0f %% as tightly (>= ", 100 * out.ambiguity) +
         fmt("%.0f %%)", 100 * options.max_ambiguity));
   return finish("");
 }

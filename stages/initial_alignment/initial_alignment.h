@@ -53,6 +53,9 @@ struct AlignOptions {
   // fpfh: the distinct RANSAC hypotheses (best first) polished and verified on the dense points;
   // the one leaving the most residuals at the noise level wins.
   int verify_hypotheses = 16;
+  // fpfh: how many distinct RANSAC hypotheses are kept and ranked by a cheap screening (short
+  // polish on a keypoint sample, sparse verification) before the best verify_hypotheses go on.
+  int screen_hypotheses = 64;
   // accept: matches within max_correspondence_distance under the final transform (multistart,
   // given: overlapping keypoints) >= this. Only a floor: the verification on the dense points
   // separates right from wrong (simulated blob ring: right pairs kept 2-93 inliers, wrong ones up
@@ -70,11 +73,10 @@ struct AlignOptions {
   // simulated blob rings: right pairs 0.85-1.4, wrong ones >= 3.1; Stanford bunny: right pairs
   // 1.8-2.4 (real scans also differ by calibration, not noise alone), wrong ones >= 3.2.
   double max_noise_ratio = 2.7;
-  // Accept only when the best distinct runner-up transform has less than this share of the best's
-  // RANSAC inliers (fpfh; multistart: of its fitness). A symmetric or repetitive pair has two
-  // near-equal answers. 1 = off, the default: with a few dozen inliers the ratio is noise (right
-  // pairs of simulated blob scans ranged 0.53-1.00) and 0.8 rejected right pairs, no wrong one.
-  double max_ambiguity = 1.0;
+  // Accept (fpfh) only when no polished hypothesis turned by more than 10 degrees from the winner
+  // leaves this share of the winner's tight residuals or more: a symmetric scene fits the turned
+  // pose as well, and no verification can pick between them.
+  double max_ambiguity = 0.75;
   // After feature matching (fpfh, multistart), every pair of scans that the accepted pairs join,
   // rejected or not a candidate, whose predicted overlap under the pose composed through the
   // maximum-weight spanning tree of the accepted pairs is at least complete_min_overlap, is aligned
@@ -165,7 +167,9 @@ struct PairAlignment {
   double inlier_rmse = 0;          // RMSE of those distances, scan units
   double plane_rmse = 0;           // RMSE of their distances to the target's tangent planes, scan units
   double plane_sigma = 0;          // robust spread of those distances (1.4826 x median), scan units
-  double ambiguity = 0;  // runner-up / best inliers (multistart: fitness); 0 = no distinct runner-up
+  // fpfh: tight residuals of the best verified hypothesis ending elsewhere / the winner's;
+  // multistart: runner-up / best fitness; 0 = no distinct runner-up.
+  double ambiguity = 0;
   int iterations = 0;    // RANSAC samples or multistart starts
   double expected_plane_rmse = 0;  // what the two scans' own noise leaves (ScanFeatures::plane_noise)
   int hypothesis = 0;              // which RANSAC hypothesis (best first) won the verification

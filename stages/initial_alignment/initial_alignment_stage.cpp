@@ -236,6 +236,14 @@ class InitialAlignmentStage : public Stage {
     std::snprintf(line, sizeof line, "%zu of %zu candidate pairs accepted (%s; %zu possible pairs)", accepted,
                   out.pairs.size(), align_method_name(options.method), n * (n - 1) / 2);
     ctx.summary.push_back(line);
+    const size_t ambiguous = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) {
+      return !p.accepted && p.reason.find("ambiguous") != std::string::npos;
+    });
+    ctx.metrics["ambiguous"] = ambiguous;
+    if (ambiguous > 0)
+      ctx.summary.push_back(std::to_string(ambiguous) +
+                            " pair(s) rejected as ambiguous: a pose turned by more than 10 deg fits as tightly "
+                            "(a symmetric scene); initial_poses or a scan's pose can decide them");
   }
 
  private:
@@ -501,6 +509,7 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     p.inlier_rmse = a.inlier_rmse;
     p.inliers = static_cast<size_t>(a.inliers);
     p.overlap = a.overlap;
+    p.ambiguity = a.ambiguity;
     result.pairs.push_back(std::move(p));
   }
   return result;

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# A simulated LiDAR corridor sequence through the whole registration with every default, from the
+# scans' own frames (no poses given), judged against the simulator's ground truth. Identical doors
+# facing each other make the corridor symmetric under a half turn: no frame may come out wrong
+# unannounced; either it lands within 1 deg / 10 cm or the run names it (undetermined, or a
+# refusal that names the ambiguous pairs).
+# Usage: lidar_corridor_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
+set -uo pipefail
+s2m=$1 sim=$2 root=$3
+rm -rf "$root" && mkdir -p "$root"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what"; fi; }
+
+# Scans (after the first) whose pose is off by more than DEG / METRES in evaluate's registration.yaml.
+frames_off() {  # REGISTRATION_YAML DEG METRES
+  awk -v deg="$2" -v m="$3" '
+    /^scans:/ { in_scans = 1; next }
+    /^[a-z]/ { in_scans = 0 }
+    in_scans && /registered: true/ {
+      line = $0; gsub(/[{},]/, " ", line); n = split(line, f, " ")
+      for (i = 1; i < n; ++i) v[f[i]] = f[i + 1]
+      if (v["rotation_deg:"] + 0 > deg + 0 || v["translation:"] + 0 > m + 0) print v["scan:"]
+    }
+  ' "$1"
+}
+
+# --- corridor, no priors ---
+"$sim" lidar --scene corridor --frames 6 --beams 32 --azimuth 720 --noise 0.02 --seed 2 --no-reference \
+  -o "$root/corridor" >/dev/null || { echo "FAIL: simulator (corridor)"; exit 1; }
+"$s2m" run -q --until global_relaxation "$root/corridor/project.yaml" >"$root/corridor.log" 2>&1
+status=$?
+if [ $status -eq 0 ]; then
+  "$s2m" evaluate "$root/corridor/project.yaml" >"$root/corridor-eval.log" 2>&1
+  reg=$root/corridor/work/evaluation/registration.yaml
+  off=$(frames_off "$reg" 1 0.1)
+  unnamed=""
+  for f in $off; do grep -q "$f: undetermined" "$root/corridor.log" || unnamed="$unnamed $f"; done
+  check "corridor: every frame off by > 1 deg / 10 cm is named undetermined (unnamed:${unnamed:- none})" \
+    test -z "$unnamed"
+else
+  # The run refused: it must say which scans and why, in one place.
+  check "corridor: a refused run says the pair graph falls apart" grep -q "falls apart" "$root/corridor.log"
+  check "corridor: a refused run names the ambiguous pairs" grep -q "ambiguous" "$root/corridor.log"
+fi
+
+echo "$failures failure(s)"
+[ $failures -eq 0 ]
