@@ -257,7 +257,8 @@ class GlobalRelaxationStage : public Stage {
           << graph.scans[graph.edges[p.edge].source] << YAML::Key << "target" << YAML::Value
           << graph.scans[graph.edges[p.edge].target] << YAML::Key << "residual" << YAML::Value << p.residual
           << YAML::Key << "rotation_deg" << YAML::Value << p.rotation_deg << YAML::Key << "translation"
-          << YAML::Value << p.translation << YAML::EndMap;
+          << YAML::Value << p.translation << YAML::Key << "by" << YAML::Value
+          << (p.by_cycles ? "cycles" : "residual") << YAML::EndMap;
     }
     out << YAML::EndSeq << YAML::EndMap;
     atomic_write_text(path, std::string(out.c_str()) + "\n");

@@ -9,6 +9,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
+#include <map>
 #include <memory>
 #include <numeric>
 
@@ -393,6 +395,11 @@ const Schema<RelaxOptions>& relax_schema() {
              "scale of the robust loss; 0 = auto: max(1, 1.4826 x median whitened edge residual)");
     s.option("prune_threshold", &O::prune_threshold, "whitened residual", Range::AtLeast(0),
              "after convergence, remove the worst edge above this and re-solve, until none; 0 = no pruning");
+    s.option("cycle_tolerance", &O::cycle_tolerance, "information_sigma", Range::AtLeast(0),
+             "before solving, remove an edge that closes triangles of edges but none within this gap (at its "
+             "overlap's centre) and cycle_rotation_deg; degenerate pairs and bridges are kept; 0 = off");
+    s.option("cycle_rotation_deg", &O::cycle_rotation_deg, "degrees", Range::Closed(0, 180),
+             "rotation gap a triangle of edges may leave and still close (cycle_tolerance)");
     s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),
              "Ceres iterations per solve");
     s.option("information_sigma", &O::information_sigma, Range::Positive(),
@@ -434,6 +441,9 @@ void check_options(const RelaxOptions& o) {
     bad("robust_scale: must be a finite number >= 0");
   if (!(o.prune_threshold >= 0) || !std::isfinite(o.prune_threshold))
     bad("prune_threshold: must be a finite number >= 0");
+  if (!(o.cycle_tolerance >= 0) || !std::isfinite(o.cycle_tolerance))
+    bad("cycle_tolerance: must be a finite number >= 0");
+  if (!(o.cycle_rotation_deg >= 0 && o.cycle_rotation_deg <= 180)) bad("cycle_rotation_deg: must be in [0, 180]");
   if (o.max_iterations < 1) bad("max_iterations: must be >= 1");
   if (!(o.information_sigma.value > 0) || !std::isfinite(o.information_sigma.value))
     bad("information_sigma: must be > 0");
@@ -524,6 +534,7 @@ PoseGraph graph_from_pairs(const std::vector<PairResult>& pairs, const std::vect
       // trace(sum |q|^2 I - q q^T) = 2 sum |q|^2; sum |q - c|^2 = sum |q|^2 - N |c|^2.
       const double spread = 0.5 * p.information.topLeftCorner<3, 3>().trace() - count * c.squaredNorm();
       edge.radius = std::sqrt(std::max(spread, 0.0) / count);
+      edge.centre = c;
     }
   }
   return graph;
@@ -568,6 +579,84 @@ std::vector<std::vector<int>> connected_components(int node_count, const std::ve
   std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
   return out;
 }
+
+namespace {
+
+// Edges (indices into graph.edges, from `active`) that the cycle check removes, lightest first;
+// see RelaxOptions::cycle_tolerance. An edge goes when no triangle through it closes and at
+// least one of its triangles runs through two edges that close a triangle elsewhere: it then
+// contradicts confirmed pairs, not merely other unconfirmed ones. Every verdict is taken on the
+// whole active set, so the outcome does not depend on the edge order.
+std::vector<PrunedEdge> cycle_check(const PoseGraph& graph, const std::vector<int>& active,
+                                    const RelaxOptions& options) {
+  std::vector<PrunedEdge> out;
+  if (options.cycle_tolerance <= 0) return out;
+  const double max_gap = options.cycle_tolerance * graph.sigma;
+  // The measured motion between two scans (a -> b), from a non-degenerate active edge.
+  std::map<std::pair<int, int>, int> between;
+  for (int e : active) {
+    const RelaxEdge& edge = graph.edges[e];
+    if (!edge.free_motions.empty()) continue;
+    between.emplace(std::make_pair(edge.source, edge.target), e);
+    between.emplace(std::make_pair(edge.target, edge.source), e);
+  }
+  const auto motion = [&](int a, int b, Eigen::Isometry3d* t) {
+    const auto it = between.find({a, b});
+    if (it == between.end()) return -1;
+    const RelaxEdge& edge = graph.edges[it->second];
+    *t = edge.source == a ? edge.transform : edge.transform.inverse();
+    return it->second;
+  };
+  struct Verdict {
+    bool closes = false;
+    std::vector<std::pair<int, int>> open;  // the other two edges of each triangle that does not close
+    PrunedEdge best;                        // the best-closing triangle's gaps
+  };
+  const int n = static_cast<int>(graph.scans.size());
+  std::map<int, Verdict> verdicts;
+  for (int e : active) {
+    const RelaxEdge& edge = graph.edges[e];
+    if (!edge.free_motions.empty()) continue;
+    const Eigen::Vector3d at_source = edge.transform.inverse() * edge.centre;
+    Verdict v;
+    v.best = PrunedEdge{e, std::numeric_limits<double>::infinity(), 0, 0, true};
+    for (int k = 0; k < n; ++k) {
+      Eigen::Isometry3d to_k, from_k;
+      if (k == edge.source || k == edge.target) continue;
+      const int first = motion(edge.source, k, &to_k);
+      const int second = first < 0 ? -1 : motion(k, edge.target, &from_k);
+      if (second < 0) continue;
+      const Eigen::Isometry3d path = from_k * to_k;
+      const double rotation_deg =
+          Eigen::AngleAxisd(path.rotation() * edge.transform.rotation().transpose()).angle() * 180.0 / M_PI;
+      const double gap = (path * at_source - edge.centre).norm();
+      if (rotation_deg <= options.cycle_rotation_deg && gap <= max_gap) {
+        v.closes = true;
+      } else {
+        v.open.emplace_back(first, second);
+      }
+      if (gap / graph.sigma < v.best.residual) v.best = PrunedEdge{e, gap / graph.sigma, rotation_deg, gap, true};
+    }
+    verdicts.emplace(e, std::move(v));
+  }
+  const auto confirmed = [&](int e) {
+    const auto it = verdicts.find(e);
+    return it != verdicts.end() && it->second.closes;
+  };
+  for (const auto& [e, v] : verdicts) {
+    if (v.closes) continue;
+    const bool contradicts = std::any_of(v.open.begin(), v.open.end(), [&](const std::pair<int, int>& sides) {
+      return confirmed(sides.first) && confirmed(sides.second);
+    });
+    if (contradicts) out.push_back(v.best);
+  }
+  std::stable_sort(out.begin(), out.end(), [&](const PrunedEdge& a, const PrunedEdge& b) {
+    return graph.edges[a.edge].weight < graph.edges[b.edge].weight;
+  });
+  return out;
+}
+
+}  // namespace
 
 RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
                   const std::vector<Eigen::Isometry3d>& initial, int threads) {
@@ -635,6 +724,14 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
   std::vector<int> active;
   for (size_t e = 0; e < graph.edges.size(); ++e)
     if (relaxed[graph.edges[e].source]) active.push_back(static_cast<int>(e));
+
+  // Pairs that no triangle of pairs confirms go before the start tree is built (bridges stay).
+  for (const PrunedEdge& p : cycle_check(graph, active, options)) {
+    if (!is_connected_without(n, graph.edges, active, p.edge)) continue;
+    result.pruned.push_back(p);
+    active.erase(std::find(active.begin(), active.end(), p.edge));
+  }
+  const size_t pruned_by_cycles = result.pruned.size();
 
   // Start poses, in the fixed scan's frame.
   const SpanningTree tree = start_tree(graph, active, fixed);
@@ -711,7 +808,7 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
       // Auto scale: from a plain solve the first time; after a pruning round, from the residuals
       // the previous robust solve left on the remaining edges (a plain solve each round would
       // cost twice the time for the same scale, the outlier having gone).
-      if (result.pruned.empty()) run(RobustLoss::kNone, 0);
+      if (result.pruned.size() == pruned_by_cycles) run(RobustLoss::kNone, 0);
       residuals_now(&residuals);
       std::vector<double> values;
       for (int e : active) values.push_back(residuals[e]);
@@ -764,10 +861,12 @@ std::string RelaxResult::brief_report() const {
   char buf[512];
   std::snprintf(
       buf, sizeof(buf),
-      "%zu solve(s), cost %.6g -> %.6g, %d iterations, %.3f s, %s/%s, %zu edge(s) pruned, %zu scan(s) "
-      "disconnected, %s",
+      "%zu solve(s), cost %.6g -> %.6g, %d iterations, %.3f s, %s/%s, %zu edge(s) pruned (%zu by cycles), %zu "
+      "scan(s) disconnected, %s",
       solves.size(), initial_cost, final_cost, iterations, seconds, linear_solver.c_str(),
-      sparse_library.c_str(), pruned.size(), disconnected.size(), converged ? "converged" : "not converged");
+      sparse_library.c_str(), pruned.size(),
+      static_cast<size_t>(std::count_if(pruned.begin(), pruned.end(), [](const PrunedEdge& p) { return p.by_cycles; })),
+      disconnected.size(), converged ? "converged" : "not converged");
   return std::string(buf) + (message.empty() ? "" : ": " + message);
 }
 

@@ -39,6 +39,13 @@ struct RelaxOptions {
   // After convergence, an edge whose whitened residual exceeds this is removed and the graph
   // re-solved (worst edge first, one per round, until none is left above); 0 = no pruning.
   double prune_threshold = 10.0;
+  // Before any solve, an edge is removed when no triangle of edges through it closes within
+  // cycle_tolerance x information_sigma (at its overlap's centre) and cycle_rotation_deg, and one
+  // of its triangles runs through two edges that close elsewhere: a slid pair of a repetitive
+  // scene contradicts confirmed pairs, while right pairs close with each other. Degenerate pairs
+  // take no part (their slide is free); bridges stay. 0 = off.
+  double cycle_tolerance = 3.0;
+  double cycle_rotation_deg = 2.0;
   int max_iterations = 200;  // Ceres iterations per solve
   // Point noise sigma the pairs' Open3D information matrices are divided by (with the median
   // inlier count), so a whitened residual of 1 ~ an RMS point displacement of one sigma.
@@ -93,6 +100,7 @@ struct RelaxEdge {
   // `information`.
   Matrix6d reference_information = Matrix6d::Zero();
   double radius = 0;  // RMS distance of the overlap's points from their centroid, scan units; 0 = unknown
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();  // that centroid in the target frame (0 = unknown)
 };
 
 struct PoseGraph {
@@ -142,6 +150,10 @@ struct PrunedEdge {
   double residual = 0;      // whitened residual when it was removed
   double rotation_deg = 0;  // |log(R_d)| then
   double translation = 0;   // |t_d| then, scan units
+  // Removed by the cycle check before the solve: then residual is the best-closing triangle's
+  // translation gap at the overlap centre in information_sigma units, rotation_deg and
+  // translation that triangle's gaps.
+  bool by_cycles = false;
 };
 
 // A scan's pose uncertainty after the solve, relative to the fixed scan.

@@ -407,6 +407,10 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     // RANSAC winner by a few inliers is often a slid fit; the right answer among the runners-up
     // fits tightly.
     const double tight = 2.0 * (pair_noise > 0 ? pair_noise : 0.25 * len.overlap_distance);
+    // The selection pairs points up to max_correspondence_distance apart and judges them by their
+    // plane distance: a LiDAR frame's rings fall between the other frame's under the true motion,
+    // beyond overlap_distance of any point, and a tighter pairing prefers the identity.
+    const double select_distance = len.max_correspondence_distance;
     int chosen = -1;
     Verification chosen_v;
     Eigen::Isometry3d chosen_t = Eigen::Isometry3d::Identity();
@@ -430,7 +434,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
                              threads)
                       .transform
                 : hypotheses[h];
-        score[h] = verify_transform(vp, vn, target_cloud, target_tree, t, len.overlap_distance,
+        score[h] = verify_transform(vp, vn, target_cloud, target_tree, t, select_distance,
                                     options.normal_angle_deg, tight, threads)
                        .tight;
       }
@@ -443,7 +447,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     for (const size_t h : candidates) {
       const RefineResult r = polished(hypotheses[h]);
       const Verification v = verify_transform(source.verify_points, source.verify_normals, target_cloud,
-                                              target_tree, r.transform, len.overlap_distance,
+                                              target_tree, r.transform, select_distance,
                                               options.normal_angle_deg, tight, threads);
       verified.emplace_back(r.transform, v.tight);
       if (chosen < 0 || v.tight > chosen_v.tight) {

@@ -21,7 +21,7 @@ set_tests_properties(app_bunny_relaxation PROPERTIES SKIP_RETURN_CODE 77 ENVIRON
 # coordinate_offset end to end: simulated scans at UTM coordinates against the same near the origin.
 s2m_add_test(app_coordinate_offset_test SOURCES coordinate_offset_test.cpp LIBS s2m_app s2m_sim)
 
-# A symmetric simulated LiDAR corridor without poses: never silently wrong (about 15 s).
-add_test(NAME app_lidar_corridor
-  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lidar_corridor_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
-          ${PROJECT_BINARY_DIR}/test-scratch/lidar_corridor)
+# Simulated LiDAR street and symmetric corridor without poses: right, or never silently wrong (~45 s).
+add_test(NAME app_lidar_sequences
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lidar_sequences_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
+          ${PROJECT_BINARY_DIR}/test-scratch/lidar_sequences)

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <ostream>
 #include <random>
@@ -326,6 +327,66 @@ TEST(Relax, GivenPosesAreReexpressedInTheFixedScanFrame) {
   }
   o.fixed_scan = "nope";
   EXPECT_THROW(relax(graph_of(s), o), StageError);
+}
+
+// A repetitive scene's sequence: six scans with every consecutive pair right, every pair two
+// apart right, and five pairs across the cut between scans 0-2 and 3-5 slid along x by about
+// 100 resolutions (a whole pole spacing), each by its own amount, so they outnumber the three
+// right pairs across the cut (3 -> 2, 3 -> 1, 4 -> 2) but close no triangle with each other.
+Scene make_slid_sequence() {
+  Scene s = make_ring(6, 5);
+  for (int i = 0; i + 1 < 6; ++i) add_pair(&s, i + 1, i, Eigen::Isometry3d::Identity(), 0.9);
+  for (int i = 0; i + 2 < 6; ++i) add_pair(&s, i + 2, i, Eigen::Isometry3d::Identity(), 0.7);
+  const std::vector<std::pair<int, int>> slid = {{3, 0}, {4, 0}, {4, 1}, {5, 1}, {5, 2}};
+  for (size_t k = 0; k < slid.size(); ++k)
+    add_pair(&s, slid[k].first, slid[k].second,
+             small_motion(Eigen::Vector3d::Zero(), Eigen::Vector3d((100.0 + 20.0 * k) * kResolution, 0, 0)), 0.6);
+  return s;
+}
+
+TEST(CycleCheck, RemovesSlidPairsThatOutnumberTheRightOnesAcrossACut) {
+  const Scene s = make_slid_sequence();
+  const RelaxResult r = relax(graph_of(s), RelaxOptions{});
+  std::vector<int> by_cycles;
+  for (const PrunedEdge& p : r.pruned)
+    if (p.by_cycles) by_cycles.push_back(p.edge);
+  std::sort(by_cycles.begin(), by_cycles.end());
+  EXPECT_EQ(by_cycles, (std::vector<int>{9, 10, 11, 12, 13})) << r.brief_report();
+  const PoseErrors e = errors_of(r.poses, s);
+  EXPECT_LT(e.max_rotation_deg, 1e-6);
+  EXPECT_LT(e.max_translation, 1e-9);
+
+  // Without the check the slid pairs win: the residual pruning removes right pairs instead.
+  RelaxOptions off;
+  off.cycle_tolerance = 0;
+  const PoseErrors wrong = errors_of(relax(graph_of(s), off).poses, s);
+  EXPECT_GT(wrong.max_translation, 50 * kResolution);
+}
+
+TEST(CycleCheck, LeavesDegeneratePairsAndWhatOnlyUnconfirmedPairsContradict) {
+  // A slid pair marked degenerate along its slide is not judged (the slide is free), nor used
+  // to judge others; the other slid pairs still go.
+  Scene s = make_slid_sequence();
+  PairResult& degenerate = s.pairs[9];  // 3 -> 0, slid along x
+  degenerate.constraint.assessed = true;
+  degenerate.constraint.degenerate = true;
+  WeakDirection w;
+  w.kind = "translation";
+  w.motion << 0, 0, 0, 1, 0, 0;
+  degenerate.constraint.weak.push_back(w);
+  const RelaxResult r = relax(graph_of(s), RelaxOptions{});
+  std::vector<int> by_cycles;
+  for (const PrunedEdge& p : r.pruned)
+    if (p.by_cycles) by_cycles.push_back(p.edge);
+  std::sort(by_cycles.begin(), by_cycles.end());
+  EXPECT_EQ(by_cycles, (std::vector<int>{10, 11, 12, 13})) << r.brief_report();
+
+  // Without the pairs two apart, the right 1 -> 0 closes no triangle either (its triangles run
+  // through slid pairs only): nothing confirmed contradicts it, so it stays.
+  Scene sparse = make_slid_sequence();
+  sparse.pairs.erase(sparse.pairs.begin() + 5, sparse.pairs.begin() + 9);
+  const RelaxResult q = relax(graph_of(sparse), RelaxOptions{});
+  for (const PrunedEdge& p : q.pruned) EXPECT_FALSE(p.by_cycles && p.edge == 0) << q.brief_report();
 }
 
 // Scans 0-5 on a ring, scans 6-7 linked to each other only, scan 8 alone.

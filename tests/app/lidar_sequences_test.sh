@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
-# A simulated LiDAR corridor sequence through the whole registration with every default, from the
-# scans' own frames (no poses given), judged against the simulator's ground truth. Identical doors
-# facing each other make the corridor symmetric under a half turn: no frame may come out wrong
-# unannounced; either it lands within 1 deg / 10 cm or the run names it (undetermined, or a
-# refusal that names the ambiguous pairs).
-# Usage: lidar_corridor_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
+# Simulated LiDAR sequences through the whole registration with every default, from the scans'
+# own frames (no poses given), judged against the simulator's ground truth:
+# - a street (repetitive facades and poles, where far pairs slide by whole spacings): every frame
+#   within 0.3 deg / 5 cm;
+# - a corridor with identical doors facing each other (symmetric under a half turn): no frame may
+#   come out wrong unannounced; either it lands within 1 deg / 10 cm or the run names it
+#   (undetermined, or a refusal that names the ambiguous pairs).
+# Usage: lidar_sequences_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
 set -uo pipefail
 s2m=$1 sim=$2 root=$3
 rm -rf "$root" && mkdir -p "$root"
@@ -24,6 +26,18 @@ frames_off() {  # REGISTRATION_YAML DEG METRES
     }
   ' "$1"
 }
+
+# --- street ---
+"$sim" lidar --scene street --frames 6 --beams 64 --azimuth 720 --noise 0.02 --seed 2 --no-reference \
+  -o "$root/street" >/dev/null || { echo "FAIL: simulator (street)"; exit 1; }
+"$s2m" run -q --until global_relaxation "$root/street/project.yaml" >"$root/street.log" 2>&1
+check "street: the run succeeds" test $? -eq 0
+"$s2m" evaluate "$root/street/project.yaml" >"$root/street-eval.log" 2>&1
+check "street: evaluate succeeds" test $? -eq 0
+reg=$root/street/work/evaluation/registration.yaml
+check "street: every frame is evaluated" test "$(grep -c 'scan: frame_' "$reg")" -eq 6
+off=$(frames_off "$reg" 0.3 0.05 | tr '\n' ' ')
+check "street: every frame within 0.3 deg / 5 cm (off: ${off:-none})" test -z "$off"
 
 # --- corridor, no priors ---
 "$sim" lidar --scene corridor --frames 6 --beams 32 --azimuth 720 --noise 0.02 --seed 2 --no-reference \
