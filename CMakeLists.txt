@@ -10,7 +10,7 @@ endif()
 list(APPEND CMAKE_MODULE_PATH "${CMAKE_CURRENT_SOURCE_DIR}/cmake")
 
 option(SCAN2MESH_BUILD_TESTS "Build the unit tests" ON)
-option(SCAN2MESH_BUILD_BENCHMARKS "Build the Google Benchmark microbenchmarks (when libbenchmark is installed)" ON)
+option(SCAN2MESH_BUILD_BENCHMARKS "Build the benchmark programs (bench_icp, bench_pose_graph; microbenchmarks when libbenchmark is installed)" ON)
 option(S2M_FUZZ "Build only the libFuzzer targets of the file readers (clang; tests/fuzz)" OFF)
 
 # CGAL: keep its own flags from forcing a build type on us.
@@ -29,7 +29,8 @@ if(S2M_FUZZ)
 endif()
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
-find_package(Ceres REQUIRED)
+# The global relaxation stage relies on CHOLMOD: a Ceres built without SuiteSparse is refused here.
+find_package(Ceres REQUIRED COMPONENTS SuiteSparse)
 find_package(CGAL REQUIRED)
 find_package(OpenMesh REQUIRED CONFIG)  # CONFIG: CGAL ships a FindOpenMesh module that fails on Debian
 find_package(FLANN REQUIRED)
@@ -42,12 +43,8 @@ if(SCAN2MESH_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()
 
-# Ceres must have been built with SuiteSparse: the global relaxation stage relies on CHOLMOD.
-if(NOT Ceres_FOUND OR NOT CERES_LIBRARIES)
-  message(FATAL_ERROR "Ceres not found")
-endif()
-
 add_compile_options(-Wall -Wextra)
+include(GNUInstallDirs)  # before the libraries: their install include paths use it
 
 # AddressSanitizer + UndefinedBehaviorSanitizer over everything (library, tools, tests); for a
 # separate build tree: `cmake -B build-asan -DSCAN2MESH_SANITIZE=ON`.
@@ -77,3 +74,27 @@ add_subdirectory(tools/acceptance)
 if(SCAN2MESH_BUILD_BENCHMARKS)
   add_subdirectory(tools/microbench)
 endif()
+
+# Installation: the programs, the stage libraries with their headers (under include/scan2mesh,
+# the source layout kept), and a CMake package so that another project can
+# find_package(scan2mesh) and link scan2mesh::s2m_<library>.
+include(CMakePackageConfigHelpers)
+set(S2M_INSTALLED_LIBRARIES s2m_core s2m_mesh s2m_config s2m_engine s2m_app s2m_preprocess s2m_align
+  s2m_initial_alignment s2m_icp s2m_pairwise_icp s2m_relax s2m_global_relaxation s2m_surface_algo s2m_surface
+  s2m_export)
+install(TARGETS scan2mesh scan2mesh-sim ${S2M_INSTALLED_LIBRARIES} EXPORT scan2meshTargets
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY pipeline config stages DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/scan2mesh
+  FILES_MATCHING PATTERN "*.h")
+install(FILES ${PROJECT_BINARY_DIR}/generated/scan2mesh/version.h
+  DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/scan2mesh/scan2mesh)
+set(S2M_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/scan2mesh)
+install(EXPORT scan2meshTargets NAMESPACE scan2mesh:: DESTINATION ${S2M_CMAKE_DIR})
+configure_package_config_file(cmake/scan2meshConfig.cmake.in ${PROJECT_BINARY_DIR}/scan2meshConfig.cmake
+  INSTALL_DESTINATION ${S2M_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/scan2meshConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/scan2meshConfig.cmake ${PROJECT_BINARY_DIR}/scan2meshConfigVersion.cmake
+  cmake/FindFLANN.cmake DESTINATION ${S2M_CMAKE_DIR})

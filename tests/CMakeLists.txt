@@ -2,16 +2,6 @@
 # s2m_add_test(NAME SOURCES... LIBS ...).
 function(s2m_add_test name)
   cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
-  # While several people edit the tree at once, a test whose sources are not there yet can be
-  # skipped with -DSCAN2MESH_SKIP_INCOMPLETE_TESTS=ON. Off by default: CI builds every test.
-  if(SCAN2MESH_SKIP_INCOMPLETE_TESTS)
-    foreach(src ${T_SOURCES})
-      if(NOT EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${src})
-        message(WARNING "skipping ${name}: ${src} is missing")
-        return()
-      endif()
-    endforeach()
-  endif()
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} GTest::gtest GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
@@ -33,3 +23,8 @@ add_subdirectory(stages/export)
 add_subdirectory(stages/registration)
 add_subdirectory(app)
 add_subdirectory(fuzz)
+
+# cmake --install, then an outside project that does find_package(scan2mesh) (about 30 s).
+add_test(NAME install_find_package
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR}
+          ${PROJECT_BINARY_DIR}/test-scratch/install)

@@ -17,7 +17,9 @@ add_library(s2m_core
   scan_io.cpp
   text.cpp
 )
-target_include_directories(s2m_core PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/generated)
+target_include_directories(s2m_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/scan2mesh>)
 target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX yaml-cpp PRIVATE FLANN::FLANN OpenSSL::Crypto)
 
 # Triangle meshes: files through OpenMesh, hygiene checks, distances to points (CGAL AABB tree).

@@ -11,5 +11,7 @@ add_library(s2m_pairwise_icp pairwise_icp_stage.cpp)
 target_link_libraries(s2m_pairwise_icp PUBLIC s2m_icp s2m_preprocess)
 
 # Timing of one point-to-plane iteration against raw 1-NN queries (not a test: prints numbers).
-add_executable(bench_icp ${PROJECT_SOURCE_DIR}/tools/bench_icp.cpp)
-target_link_libraries(bench_icp PRIVATE s2m_icp)
+if(SCAN2MESH_BUILD_BENCHMARKS)
+  add_executable(bench_icp ${PROJECT_SOURCE_DIR}/tools/bench_icp.cpp)
+  target_link_libraries(bench_icp PRIVATE s2m_icp)
+endif()
