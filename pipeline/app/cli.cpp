@@ -26,6 +26,10 @@
 #include "pipeline/core/text.h"
 #include "scan2mesh/version.h"
 #include "stages/export/export_stage.h"
+#include "stages/global_relaxation/global_relaxation_stage.h"
+#include "stages/global_relaxation/pose_graph.h"
+#include "stages/initial_alignment/initial_alignment_stage.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 #include "stages/surface/surface_stage.h"
 
@@ -150,7 +154,7 @@ int cmd_status(const std::string& path) {
     } else if (s.state != StageState::kDone && s.state != StageState::kNotRun) {
       state += " (" + s.reason + ")";
     }
-    std::string time = s.record && s.record->status != "running" ? format_seconds(s.record->wall_seconds) : "";
+    std::string time = s.record && s.record->status != RecordStatus::kRunning ? format_seconds(s.record->wall_seconds) : "";
     std::printf("  %-18s %-10s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
     if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale || s.state == StageState::kWaiting)) {
       for (const auto& line : s.record->summary) std::printf("  %-18s %-10s   %s\n", "", "", line.c_str());
@@ -367,7 +371,7 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
     throw UsageError("--cloud", request.cloud + ": the cloud is written as PLY: use a .ply file name");
   }
-  if (!request.mesh.empty() || !request.cloud.empty()) require_done("surface");
+  if (!request.mesh.empty() || !request.cloud.empty()) require_done(kSurfaceStageName);
   if (!request.mesh.empty()) {
     bool local_frame = false;
     const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii, &local_frame);
@@ -383,10 +387,12 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!pairs_out.empty()) {
     // The refined pairs, or the initial ones while pairwise_icp has never run.
     std::string from, stage;
-    for (const char* candidate : {"pairwise_icp", "initial_alignment"}) {
-      if (file_exists(ws.file(candidate, "pairs.yaml")) || status_of(candidate).record != nullptr) {
+    const std::pair<const char*, std::string> candidates[] = {{icp::kStageName, refined_pairs_path(ws)},
+                                                              {kInitialAlignmentStageName, initial_pairs_path(ws)}};
+    for (const auto& [candidate, path] : candidates) {
+      if (file_exists(path) || status_of(candidate).record != nullptr) {
         stage = candidate;
-        from = ws.file(candidate, "pairs.yaml");
+        from = path;
         break;
       }
     }
@@ -397,9 +403,9 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
     std::printf("wrote %s (from %s)\n", pairs_out.c_str(), from.c_str());
   }
   if (!poses_out.empty()) {
-    const std::string from = ws.file("global_relaxation", "poses.conf");
+    const std::string from = global_poses_path(ws);
     if (!file_exists(from)) throw StageError("export", "no global poses in the workspace yet: run global_relaxation first");
-    require_done("global_relaxation");
+    require_done(relax::kStageName);
     // The workspace's poses are between local frames; exported, they apply to the scan files as
     // written (file -> files' common frame), the offset folded into the translations.
     ConfFile conf = read_conf(from);

@@ -18,6 +18,9 @@
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/pose_graph.h"
 #include "pipeline/core/scan_io.h"
+#include "stages/global_relaxation/global_relaxation_stage.h"
+#include "stages/initial_alignment/initial_alignment_stage.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace fs = std::filesystem;
@@ -96,8 +99,7 @@ void emit_stats(YAML::Emitter& out, const char* key, const ErrorStats& s) {
 RegistrationEvaluation evaluate_registration(const Project& project, const Workspace& ws) {
   if (project.ground_truth_file.empty()) throw StageError("evaluate", "the project names no ground_truth .conf");
   RegistrationEvaluation ev;
-  for (const char* stage : {"pairwise_icp", "initial_alignment"}) {
-    const std::string f = ws.file(stage, "pairs.yaml");
+  for (const std::string& f : {refined_pairs_path(ws), initial_pairs_path(ws)}) {
     if (file_exists(f)) {
       ev.pairs_from = f;
       break;
@@ -115,7 +117,7 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
 
   // Poses: the global ones once that stage exists, else the spanning tree of the pair results.
   std::vector<std::optional<Eigen::Isometry3d>> estimate;
-  const std::string global = ws.file("global_relaxation", "poses.conf");
+  const std::string global = global_poses_path(ws);
   if (file_exists(global)) {
     ev.poses_from = global;
     estimate = match_conf_poses(read_conf(global), scan_paths(project), names);
@@ -149,9 +151,9 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
   // True overlap of each pair from the preprocessed clouds, when they are there.
   std::vector<PointCloud> clouds;
   bool have_clouds = ev.resolution > 0;
-  for (const auto& n : names) have_clouds = have_clouds && file_exists(ws.file("preprocess", n + ".ply"));
+  for (const auto& n : names) have_clouds = have_clouds && file_exists(preprocessed_cloud_path(ws, n));
   if (have_clouds) {
-    for (const auto& n : names) clouds.push_back(read_point_cloud(ws.file("preprocess", n + ".ply")));
+    for (const auto& n : names) clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, n)));
   }
   std::vector<std::unique_ptr<KdTree>> trees(names.size());
 
@@ -301,7 +303,7 @@ double default_mesh_tolerance(const Project& project, const Workspace& ws, std::
 
 // The mesh moved from the frame of the global poses into the ground truth's frame.
 TriangleMesh in_ground_truth_frame(const Project& project, const Workspace& ws, const TriangleMesh& mesh) {
-  const std::string global = ws.file("global_relaxation", "poses.conf");
+  const std::string global = global_poses_path(ws);
   if (!file_exists(global)) throw StageError("evaluate", "the mesh has no global poses beside it: run global_relaxation first");
   const auto estimate = match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
   const auto truth = ground_truth(project);

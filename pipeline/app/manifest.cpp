@@ -50,7 +50,9 @@ Manifest read_manifest(const std::string& path) {
     for (const auto& kv : root["stages"]) {
       const YAML::Node& n = kv.second;
       StageRecord r;
-      r.status = n["status"].as<std::string>("");
+      const std::string status = n["status"].as<std::string>("");
+      for (RecordStatus s : {RecordStatus::kRunning, RecordStatus::kDone, RecordStatus::kFailed})
+        if (status == record_status_name(s)) r.status = s;
       r.version = n["version"].as<std::string>("");
       r.config_digest = n["config_digest"].as<std::string>("");
       r.inputs = read_digests(n["inputs"]);
@@ -77,6 +79,20 @@ Manifest read_manifest(const std::string& path) {
   return m;
 }
 
+const char* record_status_name(RecordStatus status) {
+  switch (status) {
+    case RecordStatus::kRunning:
+      return "running";
+    case RecordStatus::kDone:
+      return "done";
+    case RecordStatus::kFailed:
+      return "failed";
+    case RecordStatus::kUnknown:
+      break;
+  }
+  return "";
+}
+
 void write_manifest(const std::string& path, const Manifest& m) {
   YAML::Emitter out;
   out << YAML::BeginMap;
@@ -85,7 +101,7 @@ void write_manifest(const std::string& path, const Manifest& m) {
   out << YAML::Key << "stages" << YAML::Value << YAML::BeginMap;
   for (const auto& [name, r] : m.stages) {
     out << YAML::Key << name << YAML::Value << YAML::BeginMap;
-    out << YAML::Key << "status" << YAML::Value << r.status;
+    out << YAML::Key << "status" << YAML::Value << record_status_name(r.status);
     out << YAML::Key << "version" << YAML::Value << r.version;
     out << YAML::Key << "config_digest" << YAML::Value << r.config_digest;
     emit_digests(out, "inputs", r.inputs);

@@ -12,8 +12,17 @@
 
 namespace s2m {
 
+// What a stage record says of its run; text only in the file ("running", "done", "failed").
+enum class RecordStatus {
+  kUnknown,  // missing or unrecognised in the file: not trusted, like an interrupted run
+  kRunning,  // started and not finished (killed, or being written now)
+  kDone,
+  kFailed,
+};
+const char* record_status_name(RecordStatus status);  // "" for kUnknown
+
 struct StageRecord {
-  std::string status;          // "running", "done" or "failed"
+  RecordStatus status = RecordStatus::kUnknown;
   std::string version;         // program version that produced it
   std::string config_digest;   // SHA-256 of the stage's canonical config
   std::vector<std::pair<std::string, std::string>> inputs;   // path -> SHA-256 of content

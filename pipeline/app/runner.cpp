@@ -61,8 +61,8 @@ double process_cpu_seconds() {
 // Why the stage's recorded outputs cannot be trusted, or "" when they can.
 std::string stale_reason(const Project& project, const Workspace& ws, const Stage& stage, const StageRecord* r) {
   if (r == nullptr) return "not run";
-  if (r->status == "failed") return "failed: " + r->message;
-  if (r->status != "done") return "interrupted";
+  if (r->status == RecordStatus::kFailed) return "failed: " + r->message;
+  if (r->status != RecordStatus::kDone) return "interrupted";
   if (r->version != kVersion) return "program version changed (" + r->version + " -> " + kVersion + ")";
   if (r->config_digest != stage_config_digest(project, stage)) return "config changed";
 
@@ -89,8 +89,8 @@ std::string stale_reason(const Project& project, const Workspace& ws, const Stag
 StageState state_of(const StageRecord* r, const std::string& reason) {
   if (reason.empty()) return StageState::kDone;
   if (r == nullptr) return StageState::kNotRun;
-  if (r->status == "failed") return StageState::kFailed;
-  if (r->status == "running") return StageState::kRunning;
+  if (r->status == RecordStatus::kFailed) return StageState::kFailed;
+  if (r->status == RecordStatus::kRunning) return StageState::kRunning;
   return StageState::kStale;
 }
 
@@ -234,7 +234,7 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
 
     // Mark the stage as running first: if we are killed, nothing of it is trusted next time.
     StageRecord record;
-    record.status = "running";
+    record.status = RecordStatus::kRunning;
     record.version = kVersion;
     record.config_digest = stage_config_digest(project, stage);
     record.started = utc_now();
@@ -264,9 +264,9 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
         if (!file_exists(o)) throw StageError(stage.name(), "did not write its output " + o);
       }
       record.outputs = digests(project, ws, outputs);
-      record.status = "done";
+      record.status = RecordStatus::kDone;
     } catch (const std::exception& e) {
-      record.status = "failed";
+      record.status = RecordStatus::kFailed;
       record.message = e.what();
       // A StageError already names its stage; the record belongs to the stage anyway.
       const std::string prefix = stage.name() + ": ";
@@ -283,12 +283,12 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
       write_manifest(ws.manifest(), manifest);
     } catch (const IoError& e) {
       // The record on disk still says running, so the stage reruns next time: say both things.
-      throw StageError(stage.name(), (record.status == "done" ? std::string("finished") : record.message) +
+      throw StageError(stage.name(), (record.status == RecordStatus::kDone ? std::string("finished") : record.message) +
                                          "; then its record could not be written (" + e.what() +
                                          "): it will run again next time");
     }
 
-    if (record.status != "done") {
+    if (record.status != RecordStatus::kDone) {
       if (events) events({RunnerEvent::kFail, stage.name(), record.message, &manifest.stages[stage.name()]});
       report.failed = true;
       if (cancel != nullptr && cancel->requested()) {

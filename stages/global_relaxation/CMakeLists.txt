@@ -10,4 +10,4 @@ endif()
 
 # The stage adapter (reads pairwise_icp's pairs, relaxes, writes poses.yaml and poses.conf).
 add_library(s2m_global_relaxation global_relaxation_stage.cpp)
-target_link_libraries(s2m_global_relaxation PUBLIC s2m_relax s2m_preprocess)
+target_link_libraries(s2m_global_relaxation PUBLIC s2m_relax s2m_preprocess s2m_pairwise_icp)

@@ -12,6 +12,7 @@
 #include "pipeline/core/files.h"
 #include "pipeline/core/pairs.h"
 #include "stages/global_relaxation/pose_graph.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace fs = std::filesystem;
@@ -20,7 +21,6 @@ namespace s2m {
 
 namespace {
 
-constexpr const char* kPairsStage = "pairwise_icp";
 
 class GlobalRelaxationStage : public Stage {
  public:
@@ -43,12 +43,12 @@ class GlobalRelaxationStage : public Stage {
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     // The clouds are read only by multiview ICP, but inputs may not depend on the options.
     std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(ws.file(kPairsStage, "pairs.yaml"));
+    in.push_back(refined_pairs_path(ws));
     return in;
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {ws.file(name_, "poses.yaml"), ws.file(name_, "poses.conf")};
+    return {global_poses_report_path(ws), global_poses_path(ws)};
   }
 
   void run(StageContext& ctx) const override {
@@ -58,7 +58,7 @@ class GlobalRelaxationStage : public Stage {
         relax::relax_schema().decode_or_throw(project.stage_section(name_), project.file);
     relax::check_options(options);
     const double resolution = read_preprocess_resolution(ws);
-    const PairsFile pairs = read_pairs(ws.file(kPairsStage, "pairs.yaml"));
+    const PairsFile pairs = read_refined_pairs(ws);
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
     const relax::PoseGraph graph = relax::graph_from_pairs(pairs.pairs, names, options, resolution);
@@ -85,14 +85,14 @@ class GlobalRelaxationStage : public Stage {
     }
     const std::vector<std::optional<Eigen::Isometry3d>>& poses = multiview ? multiview->poses : r.poses;
 
-    write_poses_yaml(ws.file(name_, "poses.yaml"), project, graph, r, multiview ? &*multiview : nullptr,
+    write_poses_yaml(global_poses_report_path(ws), project, graph, r, multiview ? &*multiview : nullptr,
                      all_given);
     ConfFile conf;
     for (size_t i = 0; i < names.size(); ++i) {
       if (poses[i])
         conf.entries.push_back(ConfEntry{fs::path(project.scans[i].path).filename().string(), *poses[i]});
     }
-    write_conf(ws.file(name_, "poses.conf"), conf);
+    write_conf(global_poses_path(ws), conf);
 
     ctx.metrics["linear_solver"] = r.linear_solver;
     ctx.metrics["sparse_library"] = r.sparse_library;
@@ -270,5 +270,9 @@ class GlobalRelaxationStage : public Stage {
 }  // namespace
 
 std::unique_ptr<Stage> make_global_relaxation_stage() { return std::make_unique<GlobalRelaxationStage>(); }
+
+std::string global_poses_path(const Workspace& ws) { return ws.file(relax::kStageName, "poses.conf"); }
+std::string global_poses_report_path(const Workspace& ws) { return ws.file(relax::kStageName, "poses.yaml"); }
+ConfFile read_global_poses(const Workspace& ws) { return read_conf(global_poses_path(ws)); }
 
 }  // namespace s2m

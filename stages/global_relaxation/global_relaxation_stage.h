@@ -5,11 +5,20 @@
 #pragma once
 
 #include <memory>
+#include <string>
 
+#include "pipeline/core/conf.h"
 #include "pipeline/stage/stage.h"
 
 namespace s2m {
 
 std::unique_ptr<Stage> make_global_relaxation_stage();
+
+// What the stage writes: every scan's global pose as a Stanford .conf (poses.conf), and the
+// report with residuals, pruned edges and pose covariances (poses.yaml). read_global_poses throws
+// IoError for a missing or malformed file.
+std::string global_poses_path(const Workspace& ws);
+std::string global_poses_report_path(const Workspace& ws);
+ConfFile read_global_poses(const Workspace& ws);
 
 }  // namespace s2m

@@ -24,7 +24,7 @@ namespace s2m {
 
 namespace {
 
-constexpr const char* kName = "initial_alignment";
+constexpr const char* kName = kInitialAlignmentStageName;
 
 // At most this many descriptors per scan take part in the retrieval score: every k-th one, so
 // scoring all pairs stays cheap with hundreds of scans.
@@ -192,7 +192,7 @@ class InitialAlignmentStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {ws.file(name_, "pairs.yaml")};
+    return {initial_pairs_path(ws)};
   }
 
   void run(StageContext& ctx) const override {
@@ -223,7 +223,7 @@ class InitialAlignmentStage : public Stage {
     out.stage = name_;
     out.resolution = resolution;
     out.pairs = std::move(result.pairs);
-    write_pairs(ws.file(name_, "pairs.yaml"), out);
+    write_pairs(initial_pairs_path(ws), out);
 
     const size_t n = names.size();
     const size_t accepted = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.accepted; });
@@ -516,5 +516,8 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
 }
 
 std::unique_ptr<Stage> make_initial_alignment_stage() { return std::make_unique<InitialAlignmentStage>(); }
+
+std::string initial_pairs_path(const Workspace& ws) { return ws.file(kName, "pairs.yaml"); }
+PairsFile read_initial_pairs(const Workspace& ws) { return read_pairs(initial_pairs_path(ws)); }
 
 }  // namespace s2m

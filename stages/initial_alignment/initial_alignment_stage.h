@@ -16,7 +16,14 @@
 
 namespace s2m {
 
+inline constexpr const char* kInitialAlignmentStageName = "initial_alignment";
+
 std::unique_ptr<Stage> make_initial_alignment_stage();
+
+// What the stage writes: every candidate pair with its coarse transform or the reason it was
+// rejected. read_initial_pairs throws IoError for a missing or malformed file.
+std::string initial_pairs_path(const Workspace& ws);
+PairsFile read_initial_pairs(const Workspace& ws);
 
 struct PairSetAlignment {
   std::vector<PairResult> pairs;  // one per candidate pair, accepted or rejected with a reason

@@ -8,7 +8,7 @@ target_link_libraries(s2m_icp PUBLIC s2m_core s2m_config)
 
 # The stage adapter (reads the workspace, runs icp::align per pair, writes pairs.yaml).
 add_library(s2m_pairwise_icp pairwise_icp_stage.cpp)
-target_link_libraries(s2m_pairwise_icp PUBLIC s2m_icp s2m_preprocess)
+target_link_libraries(s2m_pairwise_icp PUBLIC s2m_icp s2m_preprocess s2m_initial_alignment)
 
 # Timing of one point-to-plane iteration against raw 1-NN queries (not a test: prints numbers).
 if(SCAN2MESH_BUILD_BENCHMARKS)

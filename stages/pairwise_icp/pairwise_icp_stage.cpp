@@ -14,13 +14,12 @@
 #include "pipeline/core/scan_io.h"
 #include "stages/pairwise_icp/degeneracy.h"
 #include "stages/pairwise_icp/icp.h"
+#include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace s2m {
 
 namespace {
-
-constexpr const char* kInitialStage = "initial_alignment";
 
 // Overlapping points whose normals differ by more than this are left out of the plane RMSE (they
 // pair across a fold or a thin part, not with the same surface).
@@ -65,12 +64,12 @@ class PairwiseIcpStage : public Stage {
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(ws.file(kInitialStage, "pairs.yaml"));
+    in.push_back(initial_pairs_path(ws));
     return in;
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {ws.file(name_, "pairs.yaml")};
+    return {refined_pairs_path(ws)};
   }
 
   void run(StageContext& ctx) const override {
@@ -79,7 +78,7 @@ class PairwiseIcpStage : public Stage {
     const icp::IcpOptions options =
         icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
     const double resolution = read_preprocess_resolution(ws);
-    const PairsFile initial = read_pairs(ws.file(kInitialStage, "pairs.yaml"));
+    const PairsFile initial = read_initial_pairs(ws);
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
     const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
@@ -89,7 +88,7 @@ class PairwiseIcpStage : public Stage {
     out.stage = name_;
     out.resolution = resolution;
     out.pairs = std::move(r.pairs);
-    write_pairs(ws.file(name_, "pairs.yaml"), out);
+    write_pairs(refined_pairs_path(ws), out);
 
     const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(),
                                          [](const PairResult& p) { return p.has_information; });
@@ -207,5 +206,8 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
 }
 
 std::unique_ptr<Stage> make_pairwise_icp_stage() { return std::make_unique<PairwiseIcpStage>(); }
+
+std::string refined_pairs_path(const Workspace& ws) { return ws.file(icp::kStageName, "pairs.yaml"); }
+PairsFile read_refined_pairs(const Workspace& ws) { return read_pairs(refined_pairs_path(ws)); }
 
 }  // namespace s2m

@@ -15,6 +15,11 @@ namespace s2m {
 
 std::unique_ptr<Stage> make_pairwise_icp_stage();
 
+// What the stage writes: the refined pairs (information matrices, degeneracy, error traces).
+// read_refined_pairs throws IoError for a missing or malformed file.
+std::string refined_pairs_path(const Workspace& ws);
+PairsFile read_refined_pairs(const Workspace& ws);
+
 struct PairSetRefinement {
   std::vector<PairResult> pairs;  // one per input pair; rejected inputs stay rejected
   size_t iterations = 0;          // ICP iterations over all pairs

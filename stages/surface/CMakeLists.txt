@@ -12,4 +12,4 @@ include(CGAL_Eigen3_support)
 target_link_libraries(s2m_surface_algo PUBLIC s2m_core s2m_config s2m_mesh PRIVATE CGAL::CGAL CGAL::Eigen3_support)
 
 add_library(s2m_surface surface_stage.cpp)
-target_link_libraries(s2m_surface PUBLIC s2m_surface_algo s2m_preprocess)
+target_link_libraries(s2m_surface PUBLIC s2m_surface_algo s2m_preprocess s2m_global_relaxation)

@@ -17,6 +17,7 @@
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/ply.h"
 #include "pipeline/core/scan_io.h"
+#include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/preprocess/preprocess.h"
 #include "stages/preprocess/preprocess_stage.h"
 #include "stages/surface/mesh_finish.h"
@@ -240,8 +241,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
 
 namespace {
 
-constexpr const char* kName = "surface";
-constexpr const char* kPosesStage = "global_relaxation";
+constexpr const char* kName = kSurfaceStageName;
 
 void write_merged_cloud(const std::string& path, const surface::MergedCloud& cloud) {
   PlyData ply;
@@ -298,7 +298,7 @@ class SurfaceStage : public Stage {
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(ws.file(kPosesStage, "poses.conf"));
+    in.push_back(global_poses_path(ws));
     // Full resolution reads the scan files themselves. An invalid section is reported by run().
     IssueList ignored(project.file);
     const surface::SurfaceOptions o =
@@ -310,7 +310,7 @@ class SurfaceStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {surface_mesh_path(ws), surface_cloud_path(ws), ws.file(name_, "surface.yaml")};
+    return {surface_mesh_path(ws), surface_cloud_path(ws), surface_report_path(ws)};
   }
 
   void run(StageContext& ctx) const override;
@@ -337,14 +337,14 @@ void SurfaceStage::run(StageContext& ctx) const {
     paths.push_back(s.path);
     names.push_back(s.name);
   }
-  const ConfFile conf = read_conf(ws.file(kPosesStage, "poses.conf"));
+  const ConfFile conf = read_global_poses(ws);
   const std::vector<std::optional<Eigen::Isometry3d>> poses = match_conf_poses(conf, paths, names);
   std::vector<std::string> missing;
   for (size_t i = 0; i < poses.size(); ++i) {
     if (!poses[i]) missing.push_back(names[i]);
   }
   if (missing.size() == names.size())
-    throw StageError(kName, "no scan has a pose in " + ws.file(kPosesStage, "poses.conf"));
+    throw StageError(kName, "no scan has a pose in " + global_poses_path(ws));
 
   ProgressCounter progress(ctx.progress, kName, "surface", 3);
   std::vector<PointCloud> clouds;
@@ -451,7 +451,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   emit_mesh_report(out, r.report);
   // No times here: a declared output holds the same bytes on every run; times go to the manifest.
   out << YAML::EndMap;
-  atomic_write_text(ws.file(name_, "surface.yaml"), std::string(out.c_str()) + "\n");
+  atomic_write_text(surface_report_path(ws), std::string(out.c_str()) + "\n");
   progress.add();
 
   ctx.metrics["method"] = options.method == surface::SurfaceMethod::kPoisson ? "poisson" : "advancing_front";
@@ -486,6 +486,7 @@ void SurfaceStage::run(StageContext& ctx) const {
 std::unique_ptr<Stage> make_surface_stage() { return std::make_unique<SurfaceStage>(); }
 
 std::string surface_mesh_path(const Workspace& ws) { return ws.file(kName, "mesh.ply"); }
+std::string surface_report_path(const Workspace& ws) { return ws.file(kName, "surface.yaml"); }
 std::string surface_cloud_path(const Workspace& ws) { return ws.file(kName, "merged.ply"); }
 
 }  // namespace s2m

@@ -16,6 +16,8 @@
 
 namespace s2m {
 
+inline constexpr const char* kSurfaceStageName = "surface";
+
 std::unique_ptr<Stage> make_surface_stage();
 
 // workspace/surface/mesh.ply: binary PLY, vertex normals.
@@ -23,6 +25,8 @@ std::string surface_mesh_path(const Workspace& ws);
 // workspace/surface/merged.ply: the merged aligned cloud (x y z nx ny nz float, scan ushort =
 // index of the scan in project order).
 std::string surface_cloud_path(const Workspace& ws);
+// The stage report: mesh figures and trimming (no timings, so it is reproducible).
+std::string surface_report_path(const Workspace& ws);
 
 namespace surface {
 

@@ -404,7 +404,7 @@ TEST_F(RunnerTest, FailureIsRecordedAndRetried) {
   EXPECT_EQ(concat_.runs, 0);
   const Manifest m = read_manifest(ws("manifest.yaml"));
   ASSERT_NE(m.find("copy"), nullptr);
-  EXPECT_EQ(m.find("copy")->status, "failed");
+  EXPECT_EQ(m.find("copy")->status, RecordStatus::kFailed);
   EXPECT_EQ(m.find("copy")->message, "asked to fail on a");
   EXPECT_FALSE(file_exists(ws("copy/a.txt")));
   const auto statuses = stage_statuses(project_, stages_, m);
@@ -426,7 +426,7 @@ TEST_F(RunnerTest, InterruptedStageRecordIsRerunAndTemporariesRemoved) {
   run();
   // What a SIGKILL in the middle of copy leaves: the "running" mark and a temporary file.
   Manifest m = read_manifest(ws("manifest.yaml"));
-  m.stages["copy"].status = "running";
+  m.stages["copy"].status = RecordStatus::kRunning;
   write_manifest(ws("manifest.yaml"), m);
   const std::string tmp = ws("copy/a.txt") + kTempMarker + ".999999999";  // above any pid_max: dead
   atomic_write_text(tmp, "half");
@@ -440,7 +440,7 @@ TEST(ManifestTest, RoundTrip) {
   Manifest m;
   m.project = "p";
   StageRecord r;
-  r.status = "done";
+  r.status = RecordStatus::kDone;
   r.version = "1.2.3";
   r.config_digest = "abc";
   r.inputs = {{"/data/a.ply", "d1"}, {"/data/b.ply", "d2"}};

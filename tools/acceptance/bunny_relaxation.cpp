@@ -25,6 +25,7 @@
 #include "pipeline/stage/stage.h"
 #include "stages/global_relaxation/multiview_icp.h"
 #include "stages/global_relaxation/pose_graph.h"
+#include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace fs = std::filesystem;
@@ -149,7 +150,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
     d.truth.push_back(conf.entries.front().pose.inverse() * e.pose);
     d.clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, d.names.back())));
   }
-  d.pairs = read_pairs(ws.file("pairwise_icp", "pairs.yaml")).pairs;
+  d.pairs = read_refined_pairs(ws).pairs;
   d.resolution = read_preprocess_resolution(ws);
   std::printf("bunny: %zu scans, resolution %.4g mm, %zu pairs (%zu accepted)\n", d.names.size(),
               1000 * d.resolution, d.pairs.size(),
