@@ -1,11 +1,11 @@
 #include "pipeline/core/kdtree.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <flann/flann.hpp>
 #include <limits>
+
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
@@ -17,8 +17,6 @@ struct KdTree::Impl {
 };
 
 namespace {
-
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 // Queries per dynamically scheduled chunk: large enough to amortise the scheduling, small
 // enough that a thread slowed by a busy core takes fewer chunks instead of stalling the batch.
@@ -69,7 +67,7 @@ void batch_search(const flann::KDTreeSingleIndex<flann::L2_Simple<float>>& index
                   std::vector<float>* squared_distances) {
   const flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
   const long n = static_cast<long>(count);
-#pragma omp parallel num_threads(resolve_threads(threads)) if (n > kChunk)
+#pragma omp parallel num_threads(omp_threads(threads)) if (n > kChunk)
   {
     auto set = make_set();
     std::vector<size_t> idx(static_cast<size_t>(k));

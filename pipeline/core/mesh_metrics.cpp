@@ -7,8 +7,6 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <omp.h>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -17,6 +15,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
@@ -27,8 +26,6 @@ using Triangle = Kernel::Triangle_3;
 using TriangleIterator = std::vector<Triangle>::const_iterator;
 using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleIterator>;
 using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
-
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 void check_face_indices(const TriangleMesh& mesh) {
   const auto n = static_cast<int64_t>(mesh.vertices.size());
@@ -146,7 +143,7 @@ std::vector<double> distances_to_mesh(const TriangleMesh& mesh, const std::vecto
   const Eigen::Vector3f& q0 = queries.front();
   distances[0] = std::sqrt(CGAL::to_double(tree.squared_distance(Kernel::Point_3(q0.x(), q0.y(), q0.z()))));
 
-#pragma omp parallel for schedule(dynamic, 512) num_threads(resolve_threads(threads))
+#pragma omp parallel for schedule(dynamic, 512) num_threads(omp_threads(threads))
   for (int64_t i = 1; i < static_cast<int64_t>(queries.size()); ++i) {
     const Eigen::Vector3f& q = queries[i];
     const double d2 = CGAL::to_double(tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z())));

@@ -10,6 +10,10 @@
 
 namespace s2m {
 
+// The OpenMP thread count for a `threads` option: `requested` when positive, else all threads
+// OpenMP would use (0 = all).
+int omp_threads(int requested);
+
 // Runs fn(i) for every i in [0, n) on `threads` OpenMP threads (0 = all), items handed out one
 // at a time (dynamic schedule: uneven items and a busy core balance out). Items not started when
 // `cancel` is requested are skipped, and Cancelled is thrown after the loop. An exception from

@@ -1,20 +1,18 @@
 // FPFH: pair features -> SPFH per support point -> distance-weighted FPFH per query point.
 #include "stages/initial_alignment/fpfh.h"
 
-#include <omp.h>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <flann/flann.hpp>
+
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 // Exact radius search without sorting the results (sorting triples the cost at ~300 neighbours;
 // the histograms do not care about order, and FLANN's traversal order is deterministic).
@@ -101,7 +99,7 @@ std::vector<FpfhDescriptor> compute_fpfh(const std::vector<Eigen::Vector3f>& poi
                                          const std::vector<Eigen::Vector3f>& normals,
                                          const std::vector<int>& queries, double radius, int threads,
                                          int min_neighbors) {
-  const int nt = resolve_threads(threads);
+  const int nt = omp_threads(threads);
   const size_t n = points.size();
   std::vector<FpfhDescriptor> out(queries.size());
   for (auto& d : out) d.fill(0.0f);

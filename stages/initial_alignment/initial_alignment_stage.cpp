@@ -1,7 +1,5 @@
 #include "stages/initial_alignment/initial_alignment_stage.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -354,7 +352,7 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
   // on a bunny-sized project that scales far better than splitting each pair's many small
   // searches, and every pair's result is the same for any thread count (its own seed, no shared
   // state), so the whole is.
-  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  const int nt = omp_threads(threads);
   auto has_prior = [&](int i) { return i < static_cast<int>(initial_poses.size()) && initial_poses[i].has_value(); };
   bool any_prior = false, all_prior = true;
   for (size_t i = 0; i < n; ++i) {

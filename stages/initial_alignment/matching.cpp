@@ -1,11 +1,11 @@
 // Descriptor matching over FLANN's single KD-tree (exact: unlimited checks, no epsilon), batched.
 #include "stages/initial_alignment/matching.h"
 
-#include <omp.h>
-
 #include <cmath>
 #include <flann/flann.hpp>
 #include <memory>
+
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
@@ -28,7 +28,7 @@ void knn_descriptors(const std::vector<FpfhDescriptor>& data, const std::vector<
   flann::Matrix<int> mi(indices->data(), queries.size(), k);
   flann::Matrix<float> md(d2->data(), queries.size(), k);
   flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
-  params.cores = threads > 0 ? threads : omp_get_max_threads();
+  params.cores = omp_threads(threads);
   index.knnSearch(q, mi, md, k, params);
 }
 

@@ -2,11 +2,10 @@
 // bound, then a polish of the best few on all given source points.
 #include "stages/initial_alignment/multistart.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 
+#include "pipeline/core/parallel.h"
 #include "stages/initial_alignment/refine.h"
 #include "stages/initial_alignment/sample_consensus.h"
 
@@ -85,7 +84,7 @@ MultistartResult multistart_registration(const std::vector<Eigen::Vector3f>& sou
   MultistartResult result;
   if (source_points.size() < 6 || target_points.size() < 6 || !(options.max_correspondence_distance > 0))
     return result;
-  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  const int nt = omp_threads(threads);
   const bool with_normals = source_normals.size() == source_points.size();
 
   // Coarse subset, evenly spaced in index order.

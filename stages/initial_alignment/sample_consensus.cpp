@@ -2,12 +2,12 @@
 // evaluated in parallel into per-sample slots, and merged in draw order.
 #include "stages/initial_alignment/sample_consensus.h"
 
-#include <omp.h>
-
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <random>
+
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
@@ -175,7 +175,7 @@ RansacResult ransac_registration(const std::vector<Eigen::Vector3f>& source_poin
   RansacResult result;
   const size_t n = correspondences.size();
   if (n < 3 || !(options.max_correspondence_distance > 0)) return result;
-  const int nt = threads > 0 ? threads : omp_get_max_threads();
+  const int nt = omp_threads(threads);
   const bool with_normals = source_normals.size() == source_points.size() &&
                             target_normals.size() == target_points.size() && options.normal_angle_deg < 180;
 

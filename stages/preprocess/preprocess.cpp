@@ -3,8 +3,6 @@
 // depend on scheduling are done serially, so the output is the same for any thread count.
 #include "stages/preprocess/preprocess.h"
 
-#include <omp.h>
-
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
@@ -19,14 +17,13 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/intrinsic_frame.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
 namespace {
 
 constexpr const char* kStage = "preprocess";
-
-int resolve_threads(int threads) { return threads > 0 ? threads : std::max(1, omp_get_max_threads()); }
 
 bool finite(const Eigen::Vector3f& p) {
   return std::isfinite(p.x()) && std::isfinite(p.y()) && std::isfinite(p.z());
@@ -186,7 +183,7 @@ size_t drop_outside_box(PointCloud& cloud, const AxisBox& box) {
 
 OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, double std_ratio,
                                           double min_ratio, int threads) {
-  threads = resolve_threads(threads);
+  threads = omp_threads(threads);
   OutlierResult r;
   const size_t n = cloud.size();
   r.kept = n;
@@ -269,7 +266,7 @@ QuadTriangles quad_triangles(const PointCloud& cloud, int row, int col) {
 
 GridNormalResult compute_grid_normals(PointCloud& cloud, double max_edge,
                                       const Eigen::Vector3d& view_direction, int threads) {
-  threads = resolve_threads(threads);
+  threads = omp_threads(threads);
   GridNormalResult r;
   const size_t n = cloud.size();
   cloud.normals.assign(n, Eigen::Vector3f::Zero());
@@ -353,7 +350,7 @@ GridNormalResult compute_grid_normals(PointCloud& cloud, double max_edge,
 }
 
 VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) {
-  threads = resolve_threads(threads);
+  threads = omp_threads(threads);
   VoxelResult r;
   const size_t n = cloud.size();
   r.points_in = n;
@@ -427,7 +424,7 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
 }
 
 NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, int threads) {
-  threads = resolve_threads(threads);
+  threads = omp_threads(threads);
   NormalResult r;
   const size_t n = cloud.size();
   if (n == 0) return r;
@@ -527,7 +524,7 @@ double scan_resolution(const PointCloud& cloud, int threads) {
   valid.reserve(cloud.size());
   for (const auto& p : cloud.points)
     if (is_valid_point(p)) valid.push_back(p);
-  return resolution_of(surface_spacing(valid, 20000, resolve_threads(threads)));
+  return resolution_of(surface_spacing(valid, 20000, omp_threads(threads)));
 }
 
 std::string PreprocessSummary::brief() const {
@@ -543,7 +540,7 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
                                  int threads, const CancelToken* cancel) {
   const auto start = std::chrono::steady_clock::now();
   check_options(options);
-  threads = resolve_threads(threads);
+  threads = omp_threads(threads);
   auto checkpoint = [&] {
     if (cancel) cancel->check();
   };

@@ -2,8 +2,6 @@
 // KD-tree of the points), faces in thin data, small detached pieces; then unused vertices.
 #include "stages/surface/trim.h"
 
-#include <omp.h>
-
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
@@ -15,6 +13,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/mesh_check.h"
+#include "pipeline/core/parallel.h"
 
 namespace s2m::surface {
 
@@ -22,8 +21,6 @@ namespace {
 
 constexpr int kProbes = 7;
 enum Reason : uint8_t { kKept = 0, kDistance, kDensity, kComponent };
-
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 void check_faces(const TriangleMesh& mesh) {
   const auto n = static_cast<int64_t>(mesh.vertices.size());
@@ -254,7 +251,7 @@ size_t remove_far_faces(TriangleMesh& mesh, const KdTree& data_tree, double max_
   }
   check_faces(mesh);
   if (mesh.faces.empty()) return 0;
-  const std::vector<uint8_t> far = far_faces(mesh, data_tree, max_distance, resolve_threads(threads));
+  const std::vector<uint8_t> far = far_faces(mesh, data_tree, max_distance, omp_threads(threads));
   std::vector<std::array<int32_t, 3>> kept;
   kept.reserve(mesh.faces.size());
   for (size_t f = 0; f < mesh.faces.size(); ++f) {
@@ -271,7 +268,7 @@ TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& poi
   options.check();
   check_faces(mesh);
   const size_t nf = mesh.faces.size();
-  const int nthreads = resolve_threads(threads);
+  const int nthreads = omp_threads(threads);
   TrimReport report;
   report.faces_before = nf;
   std::vector<double> area(nf);
