@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "pipeline/core/math.h"
 #include "pipeline/core/pose_graph.h"
 #include "stages/global_relaxation/pose_graph.h"
 

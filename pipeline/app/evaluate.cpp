@@ -13,6 +13,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"

@@ -6,6 +6,7 @@ add_library(s2m_core
   intrinsic_frame.cpp
   kdtree.cpp
   las.cpp
+  math.cpp
   mesh_scan.cpp
   overlap.cpp
   pairs.cpp

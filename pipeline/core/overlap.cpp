@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 
 namespace s2m {
 
@@ -37,7 +38,7 @@ OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target,
                              const Eigen::Isometry3d& transform, double max_distance, double max_normal_angle_deg,
                              int threads) {
   std::vector<double> d = overlap_plane_distances(source, target, tree, transform, max_distance,
-                                                  std::cos(max_normal_angle_deg * M_PI / 180.0), {}, threads);
+                                                  std::cos(max_normal_angle_deg * kPi / 180.0), {}, threads);
   OverlapSpread out;
   out.pairs = d.size();
   if (d.empty()) return out;

@@ -51,12 +51,4 @@ SpanningTree spanning_tree_poses(int scan_count, const std::vector<PoseEdge>& ed
   return tree;
 }
 
-double rotation_angle_deg(const Eigen::Matrix3d& r) {
-  // atan2 of (|axis part|, cos part) is accurate at both ends, unlike acos((trace - 1) / 2).
-  const Eigen::Vector3d v(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1));
-  const double s = 0.5 * v.norm();
-  const double c = 0.5 * (r.trace() - 1.0);
-  return std::atan2(s, c) * 180.0 / M_PI;
-}
-
 }  // namespace s2m

@@ -33,7 +33,4 @@ struct SpanningTree {
 // Maximum-weight spanning tree (Prim, ties broken by edge order) from `root`; deterministic.
 SpanningTree spanning_tree_poses(int scan_count, const std::vector<PoseEdge>& edges, int root = 0);
 
-// Rotation angle of a rotation matrix, degrees, robust near 0 and 180.
-double rotation_angle_deg(const Eigen::Matrix3d& r);
-
 }  // namespace s2m

@@ -17,6 +17,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/math.h"
 
 namespace s2m::relax {
 namespace {
@@ -176,7 +177,7 @@ std::vector<PairMatches> associate(const std::vector<ScanData>& scans,
       if (!apart) candidates.emplace_back(i, j);
     }
   }
-  const double cos_limit = std::cos(s.max_normal_angle_deg * M_PI / 180.0);
+  const double cos_limit = std::cos(s.max_normal_angle_deg * kPi / 180.0);
   const float limit2 = static_cast<float>(distance * distance);
   std::vector<PairMatches> slots(candidates.size());
 #pragma omp parallel for schedule(dynamic) num_threads(threads) if (threads > 1)
@@ -406,7 +407,7 @@ MultiviewResult multiview_icp(const std::vector<const PointCloud*>& clouds,
     for (int i = 0; i < n; ++i) {
       if (!added[i] || i == fixed) continue;
       const Eigen::Isometry3d d = correction_transform(corrections[i], centroids[i]);
-      info.max_rotation_deg = std::max(info.max_rotation_deg, corrections[i].head<3>().norm() * 180.0 / M_PI);
+      info.max_rotation_deg = std::max(info.max_rotation_deg, corrections[i].head<3>().norm() * 180.0 / kPi);
       info.max_translation = std::max(info.max_translation, corrections[i].tail<3>().norm());
       Eigen::Isometry3d p = d * *result.poses[i];
       // Keep the rotation orthonormal to the last bit over many rounds.

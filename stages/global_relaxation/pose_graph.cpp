@@ -15,6 +15,7 @@
 #include <numeric>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pose_graph.h"
 
 namespace s2m::relax {
@@ -321,7 +322,7 @@ void pose_uncertainty(const PoseGraph& graph, const std::vector<int>& active,
     double rot_std = 0;
     largest_std(u.covariance.bottomRightCorner<3, 3>(), &u.translation_std, &u.translation_direction);
     largest_std(u.covariance.topLeftCorner<3, 3>(), &rot_std, &u.rotation_axis);
-    u.rotation_std_deg = rot_std * 180.0 / M_PI;
+    u.rotation_std_deg = rot_std * 180.0 / kPi;
     double radius = 0;
     for (int e : active)
       if (graph.edges[e].source == s || graph.edges[e].target == s)
@@ -628,7 +629,7 @@ std::vector<PrunedEdge> cycle_check(const PoseGraph& graph, const std::vector<in
       if (second < 0) continue;
       const Eigen::Isometry3d path = from_k * to_k;
       const double rotation_deg =
-          Eigen::AngleAxisd(path.rotation() * edge.transform.rotation().transpose()).angle() * 180.0 / M_PI;
+          Eigen::AngleAxisd(path.rotation() * edge.transform.rotation().transpose()).angle() * 180.0 / kPi;
       const double gap = (path * at_source - edge.centre).norm();
       if (rotation_deg <= options.cycle_rotation_deg && gap <= max_gap) {
         v.closes = true;
@@ -833,7 +834,7 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
     const RelaxEdge& edge = graph.edges[worst];
     const Vector6d xi = edge_error(edge, nodes[edge.source].pose(), nodes[edge.target].pose());
     result.pruned.push_back(
-        PrunedEdge{worst, residuals[worst], xi.head<3>().norm() * 180.0 / M_PI, xi.tail<3>().norm()});
+        PrunedEdge{worst, residuals[worst], xi.head<3>().norm() * 180.0 / kPi, xi.tail<3>().norm()});
     active.erase(std::find(active.begin(), active.end(), worst));
   }
 

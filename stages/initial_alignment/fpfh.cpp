@@ -6,13 +6,12 @@
 #include <cmath>
 #include <flann/flann.hpp>
 
+#include "pipeline/core/math.h"
 #include "pipeline/core/parallel.h"
 
 namespace s2m {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Exact radius search without sorting the results (sorting triples the cost at ~300 neighbours;
 // the histograms do not care about order, and FLANN's traversal order is deterministic).

@@ -9,6 +9,7 @@
 #include <numeric>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/overlap.h"
 #include "stages/initial_alignment/keypoints.h"
 #include "stages/initial_alignment/matching.h"
@@ -69,7 +70,7 @@ Verification verify_transform(const std::vector<Eigen::Vector3f>& points,
   std::vector<int> idx;
   std::vector<float> d2;
   tree.knn_within(moved.data(), n, 1, static_cast<float>(max_distance), &idx, &d2, threads);
-  const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * M_PI / 180.0);
+  const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * kPi / 180.0);
   const Eigen::Matrix3d r = transform.linear();
   double sse = 0, plane_sse = 0;
   std::vector<double> abs_plane;
@@ -263,7 +264,8 @@ double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, cons
     std::nth_element(range.begin(), range.begin() + range.size() / 2, range.end());
     median_range = range[range.size() / 2];
   }
-  return options.prior_translation.resolve(resolution) + options.prior_rotation_deg * M_PI / 180.0 * median_range;
+  return options.prior_translation.resolve(resolution) +
+         options.prior_rotation_deg * kPi / 180.0 * median_range;
 }
 
 void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOptions& options, double resolution,

@@ -11,6 +11,7 @@
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/pose_graph.h"

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "pipeline/core/math.h"
 #include "pipeline/core/parallel.h"
 #include "stages/initial_alignment/refine.h"
 #include "stages/initial_alignment/sample_consensus.h"
@@ -12,8 +13,6 @@
 namespace s2m {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 Eigen::Vector3d centroid_of(const std::vector<Eigen::Vector3f>& points) {
   Eigen::Vector3d c = Eigen::Vector3d::Zero();

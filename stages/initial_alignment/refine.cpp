@@ -6,11 +6,12 @@
 #include <algorithm>
 #include <cmath>
 
+#include "pipeline/core/math.h"
+
 namespace s2m {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kMaxStepAngle = 0.15;  // radians per point-to-plane iteration (~8.6 degrees)
 
 struct Pairing {

@@ -7,13 +7,12 @@
 #include <cmath>
 #include <random>
 
+#include "pipeline/core/math.h"
 #include "pipeline/core/parallel.h"
 
 namespace s2m {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // Uniform integer in [0, n) from one 64-bit draw (multiply-shift; the same on every platform,
 // unlike std::uniform_int_distribution).

@@ -13,12 +13,12 @@
 
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 
 namespace s2m::icp {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Partial sums cover fixed runs of this many points and are combined in run order, so the
 // floating-point result does not depend on how OpenMP hands runs to threads.
@@ -32,7 +32,6 @@ constexpr double kMaxJump = 25.0;
 // 1.4826 x median |r| estimates the standard deviation of Gaussian residuals.
 constexpr double kMadToSigma = 1.4826;
 
-double deg(double rad) { return rad * 180.0 / kPi; }
 double rad(double deg) { return deg * kPi / 180.0; }
 
 // OpenMP loop over [0, n) with a static schedule; a plain loop for one thread.
@@ -883,7 +882,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       Eigen::Isometry3d update = Eigen::Translation3d(c) * local * Eigen::Translation3d(-c);
       const State before = pose_state(pose, centroid, radius);
       pose = update * pose;
-      record.update_rotation_deg = deg(rotation_angle(local.linear()));
+      record.update_rotation_deg = rotation_angle_deg(local.linear());
       record.update_translation = (update * c - c).norm();
       ++result.iterations;
 

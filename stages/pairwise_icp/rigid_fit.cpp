@@ -119,10 +119,4 @@ Eigen::Matrix3d rotation_from_vector(const Eigen::Vector3d& omega) {
   return q.toRotationMatrix();
 }
 
-double rotation_angle(const Eigen::Matrix3d& r) {
-  // atan2 of sin and cos of the angle: accurate near 0 and near pi, unlike acos((trace - 1) / 2).
-  const Eigen::Vector3d axis(r(2, 1) - r(1, 2), r(0, 2) - r(2, 0), r(1, 0) - r(0, 1));
-  return std::atan2(0.5 * axis.norm(), 0.5 * (r.trace() - 1.0));
-}
-
 }  // namespace s2m::icp

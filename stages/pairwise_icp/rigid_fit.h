@@ -95,7 +95,4 @@ Vector6d solve_normal_equations(const NormalEquations6& equations, double relati
 // Rotation of a rotation vector (axis * angle in radians), exact for any angle.
 Eigen::Matrix3d rotation_from_vector(const Eigen::Vector3d& omega);
 
-// Rotation angle of R in radians, in [0, pi], accurate also for tiny angles.
-double rotation_angle(const Eigen::Matrix3d& rotation);
-
 }  // namespace s2m::icp

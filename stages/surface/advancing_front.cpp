@@ -15,6 +15,7 @@
 #include <utility>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 
 namespace s2m::surface {
 
@@ -109,7 +110,7 @@ AdvancingFrontResult advancing_front_reconstruct(const std::vector<Eigen::Vector
   if (!(options.radius_ratio_bound > 0) || !std::isfinite(options.radius_ratio_bound)) {
     throw StageError(kStage, "radius_ratio_bound: must be > 0");
   }
-  if (!(options.beta > 0 && options.beta < M_PI / 2))
+  if (!(options.beta > 0 && options.beta < kPi / 2))
     throw StageError(kStage, "beta: must be in (0, pi/2) radians");
   const auto start = std::chrono::steady_clock::now();
   AdvancingFrontResult result;

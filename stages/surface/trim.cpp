@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/mesh_check.h"
 #include "pipeline/core/parallel.h"
 
@@ -291,7 +292,7 @@ TrimReport trim_mesh(TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& poi
 
   if (options.min_density > 0 && nf > 0) {
     const PointGrid grid(points, options.density_radius);
-    const double disc = M_PI * options.density_radius * options.density_radius;
+    const double disc = kPi * options.density_radius * options.density_radius;
     std::vector<uint8_t> sparse(nf, 0);
 #pragma omp parallel for schedule(dynamic, 256) num_threads(nthreads)
     for (int64_t f = 0; f < static_cast<int64_t>(nf); ++f) {

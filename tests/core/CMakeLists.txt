@@ -13,6 +13,7 @@ s2m_add_test(core_intrinsic_frame_test SOURCES intrinsic_frame_test.cpp LIBS s2m
 s2m_add_test(core_parallel_test SOURCES parallel_test.cpp LIBS s2m_core)
 s2m_add_test(core_pairs_test SOURCES pairs_test.cpp LIBS s2m_core)
 s2m_add_test(core_pose_graph_test SOURCES pose_graph_test.cpp LIBS s2m_core)
+s2m_add_test(core_math_test SOURCES math_test.cpp LIBS s2m_core)
 s2m_add_test(core_mesh_io_test SOURCES mesh_io_test.cpp LIBS s2m_mesh CGAL::CGAL)
 s2m_add_test(core_mesh_check_test SOURCES mesh_check_test.cpp LIBS s2m_mesh)
 s2m_add_test(core_mesh_metrics_test SOURCES mesh_metrics_test.cpp LIBS s2m_mesh)

@@ -68,12 +68,5 @@ TEST(PoseGraph, EdgesFromPairsUseAcceptedPairsOnly) {
   EXPECT_DOUBLE_EQ(edges[0].weight, 50.0);
 }
 
-TEST(PoseGraph, RotationAngleIsAccurateAtBothEnds) {
-  for (double deg : {0.0, 1e-6, 0.05, 30.0, 90.0, 179.9, 180.0}) {
-    const Eigen::Matrix3d r = Eigen::AngleAxisd(deg * M_PI / 180.0, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
-    EXPECT_NEAR(rotation_angle_deg(r), deg, 1e-9 + 1e-9 * deg) << deg;
-  }
-}
-
 }  // namespace
 }  // namespace s2m

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "pipeline/core/conf.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/pose_graph.h"
 #include "pipeline/core/scan_io.h"

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "pipeline/core/math.h"
 #include "tools/simulator/lidar.h"
 #include "tools/simulator/ray_caster.h"
 #include "tools/simulator/sim_random.h"
@@ -15,8 +16,6 @@ namespace s2m {
 
 namespace {
 
-using sim::kDeg;
-using sim::kPi;
 using sim::number;
 
 SimulatedScan simulate_frame(const RayCaster& caster, const DepthCameraModel& m,
@@ -33,7 +32,7 @@ SimulatedScan simulate_frame(const RayCaster& caster, const DepthCameraModel& m,
   grid.index.assign(static_cast<size_t>(m.rows) * m.cols, -1);
 
   const double fx = m.focal_x(), fy = m.focal_y();
-  const double min_cos = std::cos(m.max_incidence_deg * kDeg);
+  const double min_cos = std::cos(m.max_incidence_deg * kDegToRad);
   const Eigen::Matrix3d rotation = pose.linear();
   const Eigen::Vector3d origin = pose.translation();
   std::mt19937_64 gen = sim::make_generator(m.seed, static_cast<uint64_t>(frame), sim::kDepthStream);
@@ -82,8 +81,10 @@ void DepthCameraModel::check() const {
     fail("max_incidence_deg", "must lie in (0, 90]", max_incidence_deg);
 }
 
-double DepthCameraModel::focal_x() const { return 0.5 * cols / std::tan(0.5 * horizontal_fov_deg * kDeg); }
-double DepthCameraModel::focal_y() const { return 0.5 * rows / std::tan(0.5 * vertical_fov_deg * kDeg); }
+double DepthCameraModel::focal_x() const {
+  return 0.5 * cols / std::tan(0.5 * horizontal_fov_deg * kDegToRad);
+}
+double DepthCameraModel::focal_y() const { return 0.5 * rows / std::tan(0.5 * vertical_fov_deg * kDegToRad); }
 
 std::vector<SimulatedScan> simulate_depth_camera(const TriangleMesh& mesh, const DepthCameraModel& model,
                                                  const std::vector<Eigen::Isometry3d>& poses) {

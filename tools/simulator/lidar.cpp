@@ -5,6 +5,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "pipeline/core/math.h"
 #include "tools/simulator/ray_caster.h"
 #include "tools/simulator/sim_random.h"
 #include "tools/simulator/sim_text.h"
@@ -13,8 +14,6 @@ namespace s2m {
 
 namespace {
 
-using sim::kDeg;
-using sim::kPi;
 using sim::number;
 
 SimulatedScan simulate_frame(const RayCaster& caster, const LidarModel& m, const Eigen::Isometry3d& pose,
@@ -40,13 +39,13 @@ SimulatedScan simulate_frame(const RayCaster& caster, const LidarModel& m, const
     cos_az[a] = std::cos(az);
     sin_az[a] = std::sin(az);
   }
-  const double min_cos = std::cos(m.max_incidence_deg * kDeg);
+  const double min_cos = std::cos(m.max_incidence_deg * kDegToRad);
   const Eigen::Matrix3d rotation = pose.linear();
   const Eigen::Vector3d origin = pose.translation();
   std::mt19937_64 gen = sim::make_generator(m.seed, static_cast<uint64_t>(frame), sim::kLidarStream);
 
   for (int r = 0; r < rows; ++r) {
-    const double elevation = m.elevation_deg(rows - 1 - r) * kDeg;
+    const double elevation = m.elevation_deg(rows - 1 - r) * kDegToRad;
     const double ce = std::cos(elevation), se = std::sin(elevation);
     for (int a = 0; a < cols; ++a) {
       // Fixed draws per cell: a cell's noise depends only on (seed, frame, cell).

@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <vector>
 
+#include "pipeline/core/math.h"
 #include "tools/simulator/sim_random.h"
 #include "tools/simulator/sim_text.h"
 
@@ -13,8 +14,6 @@ namespace s2m {
 
 namespace {
 
-using sim::kDeg;
-using sim::kPi;
 using sim::number;
 
 [[noreturn]] void fail(const std::string& what, const std::string& field, const std::string& rule,
@@ -159,7 +158,7 @@ TablePlacement place_table(const RoomParams& p, std::mt19937_64& g) {
   TablePlacement t;
   t.centre = Eigen::Vector2d(0.5 * p.length + sim::uniform(g, -0.2, 0.2),
                              0.5 * p.width + sim::uniform(g, -0.2, 0.2));
-  t.yaw = sim::uniform(g, -10, 10) * kDeg;
+  t.yaw = sim::uniform(g, -10, 10) * kDegToRad;
   t.top_height = sim::uniform(g, 0.72, 0.78);
   return t;
 }
@@ -207,10 +206,10 @@ TriangleMesh make_room(const RoomParams& p) {
   const Eigen::Vector3d book_at(-0.4 * top_half.x() + jitter(0.1), jitter(0.1), 0.02);
   add_box(&mesh,
           Eigen::Vector3d(table.centre.x(), table.centre.y(), table.top_height) + turn(book_at, table.yaw),
-          Eigen::Vector3d(0.12, 0.09, 0.02), table.yaw + jitter(30 * kDeg));
+          Eigen::Vector3d(0.12, 0.09, 0.02), table.yaw + jitter(30 * kDegToRad));
 
   // Sofa against the y = 0 wall: a seat with a back resting on its rear part.
-  const double sofa_x = 0.5 * L + jitter(0.4), sofa_yaw = jitter(5 * kDeg);
+  const double sofa_x = 0.5 * L + jitter(0.4), sofa_yaw = jitter(5 * kDegToRad);
   const Eigen::Vector3d seat_half(1.0 * scale(), 0.45, 0.22);
   const Eigen::Vector3d seat_centre(sofa_x, 0.15 + seat_half.y(), seat_half.z());
   add_box(&mesh, seat_centre, seat_half, sofa_yaw);
@@ -220,16 +219,16 @@ TriangleMesh make_room(const RoomParams& p) {
   // Cabinet near the x = L wall with a box on it.
   const Eigen::Vector3d cab_half(0.25, 0.6 * scale(), 0.5 * scale());
   const Eigen::Vector3d cab_centre(L - 0.1 - cab_half.x(), 1.2 + jitter(0.3), cab_half.z());
-  const double cab_yaw = jitter(4 * kDeg);
+  const double cab_yaw = jitter(4 * kDegToRad);
   add_box(&mesh, cab_centre, cab_half, cab_yaw);
   const Eigen::Vector3d crate_half(0.15 * scale(), 0.15 * scale(), 0.12 * scale());
   add_box(&mesh, cab_centre + Eigen::Vector3d(0, jitter(0.3), cab_half.z() + crate_half.z()), crate_half,
-          cab_yaw + jitter(20 * kDeg));
+          cab_yaw + jitter(20 * kDegToRad));
 
   // Bookshelf against the y = W wall.
   const Eigen::Vector3d shelf_half(0.5 * scale(), 0.18, 0.95 * scale());
   add_box(&mesh, Eigen::Vector3d(1.2 + jitter(0.3), W - 0.05 - shelf_half.y(), shelf_half.z()), shelf_half,
-          jitter(3 * kDeg));
+          jitter(3 * kDegToRad));
 
   // A bin on the floor and a floor lamp (pole with a shade on it).
   add_cylinder(&mesh, Eigen::Vector3d(1.0 + jitter(0.2), 1.0 + jitter(0.2), 0), 0.15 * scale(), 0.4 * scale(),
@@ -340,7 +339,7 @@ TriangleMesh make_street(const StreetParams& p) {
     // Parked cars along the kerb: a body and a cabin on it, in 6 m slots.
     for (double x = 3; x + 3 <= L; x += 6) {
       const double occupied = sim::uniform01(g), dx = sim::uniform(g, -0.5, 0.5),
-                   yaw = sim::uniform(g, -3, 3) * kDeg;
+                   yaw = sim::uniform(g, -3, 3) * kDegToRad;
       const double body_length = sim::uniform(g, 4.0, 4.8);
       if (occupied >= p.parking_share) continue;
       const Eigen::Vector3d centre(x + dx, side * (half_road - 1.1), 0.6);

@@ -12,11 +12,11 @@
 #include <stdexcept>
 #include <unordered_map>
 
+#include "pipeline/core/math.h"
+
 namespace s2m {
 
 namespace {
-
-constexpr double kPi = 3.14159265358979323846;
 
 // ---------------------------------------------------------------------------------------------
 // Blob: harmonic polynomials of degree 1..3 (unnormalised). Only their values on the unit sphere

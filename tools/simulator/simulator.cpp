@@ -10,6 +10,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "pipeline/core/math.h"
 #include "tools/simulator/ray_caster.h"
 #include "tools/simulator/sim_random.h"
 
@@ -22,9 +23,6 @@ using sim::kJitterStream;
 using sim::make_generator;
 using sim::standard_normal;
 using sim::uniform01;
-
-constexpr double kPi = 3.14159265358979323846;
-constexpr double kDeg = kPi / 180.0;
 
 void bounding_sphere(const TriangleMesh& mesh, Eigen::Vector3d* centre, double* radius) {
   Eigen::Vector3d lo, hi;
@@ -63,8 +61,8 @@ SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, cons
   cloud.sensor.origin = Eigen::Vector3d::Zero();
   cloud.sensor.view_direction = Eigen::Vector3d::UnitZ();
 
-  const double focal = 0.5 * rig.rows / std::tan(0.5 * rig.fov_deg * kDeg);  // pixels
-  const double min_cos = std::cos(rig.max_incidence_deg * kDeg);
+  const double focal = 0.5 * rig.rows / std::tan(0.5 * rig.fov_deg * kDegToRad);  // pixels
+  const double min_cos = std::cos(rig.max_incidence_deg * kDegToRad);
   const Eigen::Matrix3d rotation = pose.linear();
   const Eigen::Vector3d origin = pose.translation();
   std::mt19937_64 gen = make_generator(rig.seed, static_cast<uint64_t>(view_index), kCellStream);
@@ -134,7 +132,7 @@ std::vector<Eigen::Isometry3d> rig_view_poses(const TriangleMesh& mesh, const Sc
                                 ") must exceed the object's bounding radius (" + number(radius) + ")");
   }
   std::vector<Eigen::Isometry3d> poses;
-  const double elevation = rig.elevation_deg * kDeg;
+  const double elevation = rig.elevation_deg * kDegToRad;
   for (int k = 0; k < rig.ring_views; ++k) {
     const double azimuth = 2.0 * kPi * k / rig.ring_views;
     const Eigen::Vector3d position =
@@ -152,7 +150,7 @@ std::vector<Eigen::Isometry3d> rig_view_poses(const TriangleMesh& mesh, const Sc
     // through the centre. Own stream per view, so jitter leaves the range noise unchanged.
     for (size_t i = 0; i < poses.size(); ++i) {
       std::mt19937_64 gen = make_generator(rig.seed, i, kJitterStream);
-      const double yaw = (2.0 * uniform01(gen) - 1.0) * rig.yaw_jitter_deg * kDeg;
+      const double yaw = (2.0 * uniform01(gen) - 1.0) * rig.yaw_jitter_deg * kDegToRad;
       Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
       turn.linear() = Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
       turn.translation() = centre - turn.linear() * centre;

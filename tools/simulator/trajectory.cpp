@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "pipeline/core/math.h"
 #include "tools/simulator/sim_random.h"
 #include "tools/simulator/sim_text.h"
 
@@ -14,8 +15,6 @@ namespace s2m {
 
 namespace {
 
-using sim::kDeg;
-using sim::kPi;
 using sim::number;
 
 void check_common(const char* what, int frames, double spacing, double height) {
@@ -109,7 +108,7 @@ std::vector<Eigen::Isometry3d> room_trajectory(const RoomParams& room, int frame
     std::mt19937_64 g = sim::make_generator(seed, static_cast<uint64_t>(i), sim::kPathStream);
     const Eigen::Vector3d aim_jitter(sim::uniform(g, -0.015, 0.015), sim::uniform(g, -0.015, 0.015),
                                      sim::uniform(g, -0.015, 0.015));
-    const double roll = sim::uniform(g, -1, 1) * kDeg;
+    const double roll = sim::uniform(g, -1, 1) * kDegToRad;
     Eigen::Isometry3d pose = facing(position, focus + aim_jitter);
     pose.linear() = pose.linear() * Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()).toRotationMatrix();
     poses.push_back(pose);
@@ -168,7 +167,7 @@ std::vector<Eigen::Isometry3d> odometry_poses(const std::vector<Eigen::Isometry3
     std::mt19937_64 g = sim::make_generator(noise.seed, i, sim::kOdometryStream);
     Eigen::Vector3d t, w;
     for (int k = 0; k < 3; ++k) t[k] = noise.translation_sigma * sim::standard_normal(g);
-    for (int k = 0; k < 3; ++k) w[k] = noise.rotation_sigma_deg * kDeg * sim::standard_normal(g);
+    for (int k = 0; k < 3; ++k) w[k] = noise.rotation_sigma_deg * kDegToRad * sim::standard_normal(g);
     Eigen::Isometry3d error = Eigen::Isometry3d::Identity();
     if (w.norm() > 0) error.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
     error.translation() = t;

@@ -11,6 +11,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pose_graph.h"
 #include "stages/global_relaxation/pose_graph.h"
 #include "tools/simulator/simulator.h"

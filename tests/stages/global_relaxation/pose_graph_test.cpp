@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pose_graph.h"
 
 namespace s2m::relax {

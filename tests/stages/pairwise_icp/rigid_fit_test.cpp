@@ -5,6 +5,7 @@
 
 #include <random>
 
+#include "pipeline/core/math.h"
 #include "stages/pairwise_icp/robust.h"
 
 namespace s2m::icp {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/pose_graph.h"
