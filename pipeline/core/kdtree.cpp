@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "pipeline/core/parallel.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m {
 
@@ -189,9 +190,7 @@ double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_sam
     const float s = d2[i * 2 + 1];
     if (std::isfinite(s)) d.push_back(std::sqrt(static_cast<double>(s)));
   }
-  if (d.empty()) return 0.0;
-  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-  return d[d.size() / 2];
+  return upper_median(d);
 }
 
 
@@ -232,13 +231,8 @@ SurfaceSpacing surface_spacing(const std::vector<Eigen::Vector3f>& points, size_
       }
     }
   }
-  auto median = [](std::vector<double>& v) {
-    if (v.empty()) return 0.0;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
-  out.along = median(along);
-  out.across = median(across);
+  out.along = upper_median(along);
+  out.across = upper_median(across);
   return out;
 }
 

@@ -6,6 +6,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m {
 
@@ -43,9 +44,7 @@ OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target,
   out.pairs = d.size();
   if (d.empty()) return out;
   for (double& v : d) v = std::fabs(v);
-  const auto mid = d.begin() + d.size() / 2;
-  std::nth_element(d.begin(), mid, d.end());
-  out.spread = 1.4826 * *mid;
+  out.spread = kMadToSigma * upper_median(d);
   return out;
 }
 
@@ -80,9 +79,7 @@ double self_plane_noise(const PointCloud& cloud, const KdTree& tree, const std::
     }
   }
   if (residual.empty()) return 0;
-  const auto mid = residual.begin() + static_cast<std::ptrdiff_t>(residual.size() / 2);
-  std::nth_element(residual.begin(), mid, residual.end());
-  return 1.4826 * *mid;
+  return kMadToSigma * upper_median(residual);
 }
 
 }  // namespace s2m

@@ -17,6 +17,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/pose_graph.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m::relax {
 namespace {
@@ -24,16 +25,6 @@ namespace {
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 
 constexpr int kMaxCeresThreads = 1;  // see solve_once()
-
-double median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  if (v.size() % 2 == 1) return v[mid];
-  const double upper = v[mid];
-  const double lower = *std::max_element(v.begin(), v.begin() + mid);
-  return 0.5 * (lower + upper);
-}
 
 // S with S^T S = information. Eigenvalues below floor_share x the largest are raised to that
 // floor, so a weakly constrained pair still gives a positive definite system while contributing
@@ -813,7 +804,7 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
       residuals_now(&residuals);
       std::vector<double> values;
       for (int e : active) values.push_back(residuals[e]);
-      run(options.robust_loss, std::max(1.0, 1.4826 * median(values)));
+      run(options.robust_loss, std::max(1.0, kMadToSigma * median(values)));
     }
     residuals_now(&residuals);
     if (options.prune_threshold <= 0) break;

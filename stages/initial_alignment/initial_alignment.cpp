@@ -11,6 +11,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/overlap.h"
+#include "pipeline/core/robust_stats.h"
 #include "stages/initial_alignment/keypoints.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/initial_alignment/multistart.h"
@@ -86,11 +87,7 @@ Verification verify_transform(const std::vector<Eigen::Vector3f>& points,
     abs_plane.push_back(std::fabs(plane));
     if (std::fabs(plane) <= tight_bound) ++v.tight;
   }
-  if (!abs_plane.empty()) {
-    const auto mid = abs_plane.begin() + abs_plane.size() / 2;
-    std::nth_element(abs_plane.begin(), mid, abs_plane.end());
-    v.plane_sigma = 1.4826 * *mid;
-  }
+  if (!abs_plane.empty()) v.plane_sigma = kMadToSigma * upper_median(abs_plane);
   v.overlap = static_cast<double>(v.pairs) / static_cast<double>(n);
   if (v.pairs > 0) {
     v.rmse = std::sqrt(sse / v.pairs);
@@ -259,11 +256,7 @@ double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, cons
   std::vector<double> range;
   range.reserve(source_keypoints.size());
   for (const auto& p : source_keypoints) range.push_back(p.cast<double>().norm());
-  double median_range = 0;
-  if (!range.empty()) {
-    std::nth_element(range.begin(), range.begin() + range.size() / 2, range.end());
-    median_range = range[range.size() / 2];
-  }
+  const double median_range = upper_median(range);
   return options.prior_translation.resolve(resolution) +
          options.prior_rotation_deg * kPi / 180.0 * median_range;
 }

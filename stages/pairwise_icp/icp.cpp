@@ -14,6 +14,7 @@
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m::icp {
 
@@ -29,8 +30,6 @@ constexpr size_t kRansacScoreSamples = 2048;
 // kMaxJump x the last update (both values from Besl & McKay 1992).
 constexpr double kAccelerationAngleDeg = 10.0;
 constexpr double kMaxJump = 25.0;
-// 1.4826 x median |r| estimates the standard deviation of Gaussian residuals.
-constexpr double kMadToSigma = 1.4826;
 
 double rad(double deg) { return deg * kPi / 180.0; }
 
@@ -49,10 +48,7 @@ double median_abs(const std::vector<double>& residual, size_t n, std::vector<dou
   scratch->clear();
   for (size_t i = 0; i < n; ++i)
     if (!std::isnan(residual[i])) scratch->push_back(std::fabs(residual[i]));
-  if (scratch->empty()) return 0.0;
-  auto mid = scratch->begin() + static_cast<std::ptrdiff_t>(scratch->size() / 2);
-  std::nth_element(scratch->begin(), mid, scratch->end());
-  return *mid;
+  return upper_median(*scratch);
 }
 
 // Everything one chunk of correspondences contributes.

@@ -18,6 +18,7 @@
 #include "pipeline/core/intrinsic_frame.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/parallel.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m {
 
@@ -212,8 +213,7 @@ OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, doub
   r.mean_distance = mean;
   r.std_distance = stdev;
   std::vector<double> sorted = mean_distance;
-  std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
-  r.median_distance = sorted[n / 2];
+  r.median_distance = upper_median(sorted);
   r.threshold = std::max(mean + std_ratio * stdev, min_ratio * r.median_distance);
 
   std::vector<bool> keep(n);
