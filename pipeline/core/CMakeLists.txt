@@ -6,6 +6,7 @@ add_library(s2m_core
   intrinsic_frame.cpp
   kdtree.cpp
   las.cpp
+  math.cpp
   mesh_scan.cpp
   overlap.cpp
   pairs.cpp
@@ -14,6 +15,7 @@ add_library(s2m_core
   ply.cpp
   progress.cpp
   ptx.cpp
+  robust_stats.cpp
   scan_io.cpp
   text.cpp
 )

@@ -1,11 +1,12 @@
 #include "pipeline/core/kdtree.h"
 
-#include <omp.h>
-
 #include <algorithm>
 #include <cmath>
 #include <flann/flann.hpp>
 #include <limits>
+
+#include "pipeline/core/parallel.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m {
 
@@ -17,8 +18,6 @@ struct KdTree::Impl {
 };
 
 namespace {
-
-int resolve_threads(int threads) { return threads > 0 ? threads : omp_get_max_threads(); }
 
 // Queries per dynamically scheduled chunk: large enough to amortise the scheduling, small
 // enough that a thread slowed by a busy core takes fewer chunks instead of stalling the batch.
@@ -69,7 +68,7 @@ void batch_search(const flann::KDTreeSingleIndex<flann::L2_Simple<float>>& index
                   std::vector<float>* squared_distances) {
   const flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
   const long n = static_cast<long>(count);
-#pragma omp parallel num_threads(resolve_threads(threads)) if (n > kChunk)
+#pragma omp parallel num_threads(omp_threads(threads)) if (n > kChunk)
   {
     auto set = make_set();
     std::vector<size_t> idx(static_cast<size_t>(k));
@@ -191,9 +190,7 @@ double median_spacing(const std::vector<Eigen::Vector3f>& points, size_t max_sam
     const float s = d2[i * 2 + 1];
     if (std::isfinite(s)) d.push_back(std::sqrt(static_cast<double>(s)));
   }
-  if (d.empty()) return 0.0;
-  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
-  return d[d.size() / 2];
+  return upper_median(d);
 }
 
 
@@ -234,13 +231,8 @@ SurfaceSpacing surface_spacing(const std::vector<Eigen::Vector3f>& points, size_
       }
     }
   }
-  auto median = [](std::vector<double>& v) {
-    if (v.empty()) return 0.0;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
-  out.along = median(along);
-  out.across = median(across);
+  out.along = upper_median(along);
+  out.across = upper_median(across);
   return out;
 }
 

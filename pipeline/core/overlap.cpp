@@ -5,6 +5,8 @@
 #include <vector>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m {
 
@@ -37,14 +39,12 @@ OverlapSpread overlap_spread(const PointCloud& source, const PointCloud& target,
                              const Eigen::Isometry3d& transform, double max_distance, double max_normal_angle_deg,
                              int threads) {
   std::vector<double> d = overlap_plane_distances(source, target, tree, transform, max_distance,
-                                                  std::cos(max_normal_angle_deg * M_PI / 180.0), {}, threads);
+                                                  std::cos(max_normal_angle_deg * kPi / 180.0), {}, threads);
   OverlapSpread out;
   out.pairs = d.size();
   if (d.empty()) return out;
   for (double& v : d) v = std::fabs(v);
-  const auto mid = d.begin() + d.size() / 2;
-  std::nth_element(d.begin(), mid, d.end());
-  out.spread = 1.4826 * *mid;
+  out.spread = kMadToSigma * upper_median(d);
   return out;
 }
 
@@ -79,9 +79,7 @@ double self_plane_noise(const PointCloud& cloud, const KdTree& tree, const std::
     }
   }
   if (residual.empty()) return 0;
-  const auto mid = residual.begin() + static_cast<std::ptrdiff_t>(residual.size() / 2);
-  std::nth_element(residual.begin(), mid, residual.end());
-  return 1.4826 * *mid;
+  return kMadToSigma * upper_median(residual);
 }
 
 }  // namespace s2m

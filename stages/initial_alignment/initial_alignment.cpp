@@ -9,7 +9,9 @@
 #include <numeric>
 
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
 #include "pipeline/core/overlap.h"
+#include "pipeline/core/robust_stats.h"
 #include "stages/initial_alignment/keypoints.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/initial_alignment/multistart.h"
@@ -69,7 +71,7 @@ Verification verify_transform(const std::vector<Eigen::Vector3f>& points,
   std::vector<int> idx;
   std::vector<float> d2;
   tree.knn_within(moved.data(), n, 1, static_cast<float>(max_distance), &idx, &d2, threads);
-  const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * M_PI / 180.0);
+  const double cos_max = normal_angle_deg >= 180 ? -2.0 : std::cos(normal_angle_deg * kPi / 180.0);
   const Eigen::Matrix3d r = transform.linear();
   double sse = 0, plane_sse = 0;
   std::vector<double> abs_plane;
@@ -85,11 +87,7 @@ Verification verify_transform(const std::vector<Eigen::Vector3f>& points,
     abs_plane.push_back(std::fabs(plane));
     if (std::fabs(plane) <= tight_bound) ++v.tight;
   }
-  if (!abs_plane.empty()) {
-    const auto mid = abs_plane.begin() + abs_plane.size() / 2;
-    std::nth_element(abs_plane.begin(), mid, abs_plane.end());
-    v.plane_sigma = 1.4826 * *mid;
-  }
+  if (!abs_plane.empty()) v.plane_sigma = kMadToSigma * upper_median(abs_plane);
   v.overlap = static_cast<double>(v.pairs) / static_cast<double>(n);
   if (v.pairs > 0) {
     v.rmse = std::sqrt(sse / v.pairs);
@@ -258,12 +256,9 @@ double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, cons
   std::vector<double> range;
   range.reserve(source_keypoints.size());
   for (const auto& p : source_keypoints) range.push_back(p.cast<double>().norm());
-  double median_range = 0;
-  if (!range.empty()) {
-    std::nth_element(range.begin(), range.begin() + range.size() / 2, range.end());
-    median_range = range[range.size() / 2];
-  }
-  return options.prior_translation.resolve(resolution) + options.prior_rotation_deg * M_PI / 180.0 * median_range;
+  const double median_range = upper_median(range);
+  return options.prior_translation.resolve(resolution) +
+         options.prior_rotation_deg * kPi / 180.0 * median_range;
 }
 
 void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOptions& options, double resolution,

@@ -13,12 +13,13 @@
 
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/math.h"
+#include "pipeline/core/robust_stats.h"
 
 namespace s2m::icp {
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 // Partial sums cover fixed runs of this many points and are combined in run order, so the
 // floating-point result does not depend on how OpenMP hands runs to threads.
@@ -29,10 +30,7 @@ constexpr size_t kRansacScoreSamples = 2048;
 // kMaxJump x the last update (both values from Besl & McKay 1992).
 constexpr double kAccelerationAngleDeg = 10.0;
 constexpr double kMaxJump = 25.0;
-// 1.4826 x median |r| estimates the standard deviation of Gaussian residuals.
-constexpr double kMadToSigma = 1.4826;
 
-double deg(double rad) { return rad * 180.0 / kPi; }
 double rad(double deg) { return deg * kPi / 180.0; }
 
 // OpenMP loop over [0, n) with a static schedule; a plain loop for one thread.
@@ -50,10 +48,7 @@ double median_abs(const std::vector<double>& residual, size_t n, std::vector<dou
   scratch->clear();
   for (size_t i = 0; i < n; ++i)
     if (!std::isnan(residual[i])) scratch->push_back(std::fabs(residual[i]));
-  if (scratch->empty()) return 0.0;
-  auto mid = scratch->begin() + static_cast<std::ptrdiff_t>(scratch->size() / 2);
-  std::nth_element(scratch->begin(), mid, scratch->end());
-  return *mid;
+  return upper_median(*scratch);
 }
 
 // Everything one chunk of correspondences contributes.
@@ -883,7 +878,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       Eigen::Isometry3d update = Eigen::Translation3d(c) * local * Eigen::Translation3d(-c);
       const State before = pose_state(pose, centroid, radius);
       pose = update * pose;
-      record.update_rotation_deg = deg(rotation_angle(local.linear()));
+      record.update_rotation_deg = rotation_angle_deg(local.linear());
       record.update_translation = (update * c - c).norm();
       ++result.iterations;
 
