@@ -4,14 +4,8 @@
 # Usage: cli_e2e_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
 set -uo pipefail
 s2m=$1 sim=$2 root=$3
-rm -rf "$root" && mkdir -p "$root"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what"; fi; }
+source "$(dirname "${BASH_SOURCE[0]}")/test_lib.sh"
 
-fresh_copy() {  # DEST: the simulated project without its workspace
-  mkdir -p "$1" && (cd "$root/ref" && tar --exclude=./work -cf - .) | (cd "$1" && tar -xf -)
-}
 # Registration stages included: their outputs must be byte-identical too. (global_relaxation is
 # left out: whether these few small views connect is the registration tests' business.)
 digest_outputs() { (cd "$1/work" && sha256sum preprocess/*.ply preprocess/summary.yaml initial_alignment/pairs.yaml pairwise_icp/pairs.yaml); }
@@ -148,5 +142,4 @@ check "evaluate compares the overlap spread under both pose sets" grep -q "overl
 check "registration.yaml holds the overlap spread" grep -q "^overlap_spread: {pairs: [1-9]" "$full/work/evaluation/registration.yaml"
 check "evaluate writes mesh.yaml" test -s "$full/work/evaluation/mesh.yaml"
 
-echo "cli e2e: $failures failure(s)"
-[ "$failures" -eq 0 ]
+finish "cli e2e"

@@ -5,10 +5,7 @@
 # Usage: cli_reliability_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
 set -uo pipefail
 s2m=$1 sim=$2 root=$3
-rm -rf "$root" && mkdir -p "$root"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what"; fi; }
+source "$(dirname "${BASH_SOURCE[0]}")/test_lib.sh"
 # expect CODE WHAT -- COMMAND...: the command exits with CODE; its stderr is in $root/last.err.
 expect() {
   local code=$1 what=$2; shift 3
@@ -22,9 +19,6 @@ err_has() { grep -q -- "$1" "$root/last.err"; }
 "$sim" --shape blob --views 6 --rows 120 --cols 160 --noise 0.002 --seed 3 -o "$root/ref" >/dev/null ||
   { echo "FAIL: simulator"; exit 1; }
 proj=$root/ref/project.yaml
-fresh_copy() {  # DEST: the simulated project without its workspace
-  mkdir -p "$1" && (cd "$root/ref" && tar --exclude=./work -cf - .) | (cd "$1" && tar -xf -)
-}
 first_scan=$(ls "$root/ref/scans" | head -1)
 
 # --- Project errors: exit 2, every problem as FILE:LINE:COL, nothing run. ---
@@ -222,5 +216,4 @@ check "small_scans: skip: the skipped scan gets no pose" bash -c "! grep -q zz_t
 check "small_scans: skip: the other poses are those without the scan" \
   cmp -s "$d/work/global_relaxation/poses.conf" "$full/work/global_relaxation/poses.conf"
 
-echo "cli reliability: $failures failure(s)"
-[ "$failures" -eq 0 ]
+finish "cli reliability"

@@ -9,10 +9,7 @@
 # Usage: lidar_sequences_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
 set -uo pipefail
 s2m=$1 sim=$2 root=$3
-rm -rf "$root" && mkdir -p "$root"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-check() { local what=$1; shift; if "$@"; then echo "ok: $what"; else fail "$what"; fi; }
+source "$(dirname "${BASH_SOURCE[0]}")/test_lib.sh"
 
 # Scans (after the first) whose pose is off by more than DEG / METRES in evaluate's registration.yaml.
 frames_off() {  # REGISTRATION_YAML DEG METRES
@@ -58,5 +55,4 @@ else
   check "corridor: a refused run names the ambiguous pairs" grep -q "ambiguous" "$root/corridor.log"
 fi
 
-echo "$failures failure(s)"
-[ $failures -eq 0 ]
+finish "lidar sequences"
