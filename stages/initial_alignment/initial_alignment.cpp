@@ -28,8 +28,9 @@ const char* const kStage = "initial_alignment";
 constexpr size_t kScreenKeypoints = 500;
 constexpr size_t kScreenVerifyPoints = 2000;
 constexpr int kScreenIterations = 10;
-// Two polished hypotheses differ in rotation beyond this: distinct (as RANSAC's distinct_angle_deg).
-constexpr double kDistinctAngleDeg = 10.0;
+// A runner-up turned beyond this from the winner counts for the ambiguity: a symmetry of the scene
+// (a corridor's half turn), not a plane-dominated view's small turn about its planes' normals.
+constexpr double kDistinctAngleDeg = 45.0;
 
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -183,7 +184,7 @@ const Schema<AlignOptions>& align_schema() {
     s.option("max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(1),
              "accept (fpfh, given): dense plane RMSE <= this x what the two scans' own noise leaves");
     s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
-             "accept (fpfh): the best polished hypothesis turned by > 10 degrees from the winner leaves < this "
+             "accept (fpfh): the best polished hypothesis turned by > 45 degrees from the winner leaves < this "
              "share of the winner's tight residuals (a symmetric scene fits both); 1 = off");
     s.option("complete_pairs", &O::complete_pairs,
              "after matching, pairs joined by the accepted ones (rejected, or never candidates) with a predicted "
@@ -523,7 +524,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
                   fmt("%.3g x the scans' noise %.4g", options.max_noise_ratio, pair_noise));
   if (matches_features(options.method) && options.max_ambiguity < 1 && out.ambiguity >= options.max_ambiguity)
     return finish(
-        fmt("ambiguous: a pose turned by > 10 deg fits %.0f %% as tightly (>= ", 100 * out.ambiguity) +
+        fmt("ambiguous: a pose turned by > 45 deg fits %.0f %% as tightly (>= ", 100 * out.ambiguity) +
         fmt("%.0f %%)", 100 * options.max_ambiguity));
   return finish("");
 }

@@ -73,10 +73,10 @@ struct AlignOptions {
   // simulated blob rings: right pairs 0.85-1.4, wrong ones >= 3.1; Stanford bunny: right pairs
   // 1.8-2.4 (real scans also differ by calibration, not noise alone), wrong ones >= 3.2.
   double max_noise_ratio = 2.7;
-  // Accept (fpfh) only when no polished hypothesis turned by more than 10 degrees from the winner
+  // Accept (fpfh) only when no polished hypothesis turned by more than 45 degrees from the winner
   // leaves this share of the winner's tight residuals or more: a symmetric scene fits the turned
   // pose as well, and no verification can pick between them.
-  double max_ambiguity = 0.75;
+  double max_ambiguity = 0.7;
   // After feature matching (fpfh, multistart), every pair of scans that the accepted pairs join,
   // rejected or not a candidate, whose predicted overlap under the pose composed through the
   // maximum-weight spanning tree of the accepted pairs is at least complete_min_overlap, is aligned

@@ -241,7 +241,7 @@ class InitialAlignmentStage : public Stage {
     ctx.metrics["ambiguous"] = ambiguous;
     if (ambiguous > 0)
       ctx.summary.push_back(std::to_string(ambiguous) +
-                            " pair(s) rejected as ambiguous: a pose turned by more than 10 deg fits as tightly "
+                            " pair(s) rejected as ambiguous: a pose turned by more than 45 deg fits as tightly "
                             "(a symmetric scene); initial_poses or a scan's pose can decide them");
   }
 
