@@ -22,6 +22,7 @@ PairResult sample_pair() {
   p.inlier_rmse = 3.1e-4;
   p.inliers = 12345;
   p.overlap = 0.61;
+  p.ambiguity = 0.4123456789;
   p.iterations = 17;
   p.converged = true;
   p.termination = "transformation_epsilon";
@@ -58,6 +59,8 @@ TEST(Pairs, RoundTripIsExact) {
   EXPECT_EQ(a.inliers, e.inliers);
   EXPECT_EQ(a.information, e.information);
   EXPECT_EQ(a.error_trace, e.error_trace);
+  EXPECT_EQ(a.ambiguity, e.ambiguity);
+  EXPECT_EQ(back.pairs[1].ambiguity, 0.0);  // not written when there is no runner-up
   EXPECT_EQ(a.termination, e.termination);
   EXPECT_FALSE(back.pairs[1].accepted);
   EXPECT_EQ(back.pairs[1].reason, rejected.reason);
