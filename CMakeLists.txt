@@ -79,9 +79,8 @@ endif()
 # the source layout kept), and a CMake package so that another project can
 # find_package(scan2mesh) and link scan2mesh::s2m_<library>.
 include(CMakePackageConfigHelpers)
-set(S2M_INSTALLED_LIBRARIES s2m_core s2m_mesh s2m_config s2m_engine s2m_app s2m_preprocess s2m_align
-  s2m_initial_alignment s2m_icp s2m_pairwise_icp s2m_relax s2m_global_relaxation s2m_surface_algo s2m_surface
-  s2m_export)
+set(S2M_INSTALLED_LIBRARIES s2m_core s2m_mesh s2m_config s2m_engine s2m_app s2m_preprocess
+  s2m_initial_alignment s2m_pairwise_icp s2m_global_relaxation s2m_surface s2m_export)
 install(TARGETS scan2mesh scan2mesh-sim ${S2M_INSTALLED_LIBRARIES} EXPORT scan2meshTargets
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "pipeline/core/math.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/global_relaxation/pose_graph.h"
 
 namespace {

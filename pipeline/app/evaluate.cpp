@@ -17,7 +17,7 @@
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"

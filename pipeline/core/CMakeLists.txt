@@ -11,7 +11,7 @@ add_library(s2m_core
   overlap.cpp
   pairs.cpp
   parallel.cpp
-  pose_graph.cpp
+  spanning_tree.cpp
   ply.cpp
   progress.cpp
   ptx.cpp

@@ -10,10 +10,9 @@
 #include <string>
 #include <vector>
 
-namespace s2m {
+#include "pipeline/core/math.h"
 
-using Matrix6d = Eigen::Matrix<double, 6, 6>;
-using Vector6d = Eigen::Matrix<double, 6, 1>;
+namespace s2m {
 
 // A direction along which a refined pair's fit is weakly constrained (pairwise_icp's degeneracy
 // test, docs/stages/pairwise_icp.md).

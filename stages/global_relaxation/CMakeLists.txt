@@ -1,13 +1,10 @@
-# Global relaxation: the pose-graph algorithms (Ceres, SuiteSparse) as library s2m_relax.
-add_library(s2m_relax pose_graph.cpp multiview_icp.cpp)
-target_link_libraries(s2m_relax PUBLIC s2m_core s2m_config Ceres::ceres)
+# Global relaxation: the pose graph (Ceres, SuiteSparse), multiview ICP, and the stage adapter
+# (reads pairwise_icp's pairs, relaxes, writes poses.yaml and poses.conf).
+add_library(s2m_global_relaxation global_relaxation_stage.cpp multiview_icp.cpp pose_graph.cpp)
+target_link_libraries(s2m_global_relaxation PUBLIC s2m_core s2m_config s2m_preprocess s2m_pairwise_icp Ceres::ceres)
 
 # Timing of the solve on simulated rings with loop closures (not a test: prints numbers).
 if(SCAN2MESH_BUILD_BENCHMARKS)
   add_executable(bench_pose_graph ${PROJECT_SOURCE_DIR}/tools/bench_pose_graph.cpp)
-  target_link_libraries(bench_pose_graph PRIVATE s2m_relax)
+  target_link_libraries(bench_pose_graph PRIVATE s2m_global_relaxation)
 endif()
-
-# The stage adapter (reads pairwise_icp's pairs, relaxes, writes poses.yaml and poses.conf).
-add_library(s2m_global_relaxation global_relaxation_stage.cpp)
-target_link_libraries(s2m_global_relaxation PUBLIC s2m_relax s2m_preprocess s2m_pairwise_icp)

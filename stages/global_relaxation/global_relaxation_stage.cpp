@@ -104,7 +104,7 @@ class GlobalRelaxationStage : public Stage {
     ctx.metrics["edges"] = graph.edges.size();
     ctx.metrics["pruned"] = r.pruned.size();
     ctx.metrics["converged"] = r.converged;
-    ctx.summary.push_back(r.brief_report());
+    ctx.summary.push_back(r.brief());
     if (multiview) {
       const relax::MultiviewResult& m = *multiview;
       YAML::Node mv;
@@ -118,7 +118,7 @@ class GlobalRelaxationStage : public Stage {
       mv["seconds"] = m.seconds;
       mv["unrefined"] = m.unrefined.size();
       ctx.metrics["multiview_icp"] = mv;
-      ctx.summary.push_back(m.brief_report());
+      ctx.summary.push_back(m.brief());
     }
     // Scans the data do not determine, with the direction and the std.
     size_t undetermined = 0;

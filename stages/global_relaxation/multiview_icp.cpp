@@ -434,7 +434,7 @@ MultiviewResult multiview_icp(const std::vector<const PointCloud*>& clouds,
   return result;
 }
 
-std::string MultiviewResult::brief_report() const {
+std::string MultiviewResult::brief() const {
   char buf[400];
   std::snprintf(
       buf, sizeof(buf),

@@ -73,7 +73,7 @@ struct MultiviewResult {
   std::string linear_solver;   // as Ceres reports it
   std::string sparse_library;
 
-  std::string brief_report() const;  // one line for logs and the manifest
+  std::string brief() const;  // one line for logs and the manifest
 };
 
 // Refines `poses` (scan -> world, nullopt = scan left out) of `clouds` (with normals; indexed like

@@ -16,7 +16,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/robust_stats.h"
 
 namespace s2m::relax {
@@ -849,7 +849,7 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
   return result;
 }
 
-std::string RelaxResult::brief_report() const {
+std::string RelaxResult::brief() const {
   char buf[512];
   std::snprintf(
       buf, sizeof(buf),

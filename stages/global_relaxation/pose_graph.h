@@ -199,7 +199,7 @@ struct RelaxResult {
   std::string covariance_message;  // "" when computed; else why not (e.g. rank-deficient)
   int priors = 0;                  // scans held by a prior toward their start pose (free motions present)
 
-  std::string brief_report() const;  // one line for logs and the manifest
+  std::string brief() const;  // one line for logs and the manifest
 };
 
 // Relaxes the graph. When some edge has free motions, every relaxed scan but the fixed one also

@@ -8,10 +8,9 @@
 #include <cstddef>
 #include <vector>
 
-namespace s2m::icp {
+#include "pipeline/core/math.h"
 
-using Matrix6d = Eigen::Matrix<double, 6, 6>;
-using Vector6d = Eigen::Matrix<double, 6, 1>;
+namespace s2m::icp {
 
 // Weighted first and second moments of correspondences p_i -> q_i: everything a closed-form
 // point-to-point fit needs, so that partial sums of chunks can be merged in a fixed order.

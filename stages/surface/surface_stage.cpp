@@ -122,7 +122,7 @@ void check_options(const SurfaceOptions& o) {
     bad("min_component_share: must be in [0, 1]");
 }
 
-std::string SurfaceResult::brief_report() const {
+std::string SurfaceResult::brief() const {
   char buf[256];
   std::snprintf(buf, sizeof buf,
                 "%zu points (%zu after thinning) -> %zu faces built -> %zu vertices, %zu faces%s%s",
@@ -473,7 +473,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   ctx.metrics["mesh_seconds"] = r.mesh_seconds;
   ctx.metrics["trim_seconds"] = r.trim_seconds;
   ctx.metrics["clean_seconds"] = r.clean_seconds;
-  ctx.summary.push_back(r.brief_report());
+  ctx.summary.push_back(r.brief());
   if (!missing.empty()) {
     std::string list;
     for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;

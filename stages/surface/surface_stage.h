@@ -103,7 +103,7 @@ struct SurfaceResult {
   double trim_seconds = 0;
   double clean_seconds = 0;
 
-  std::string brief_report() const;  // one line for `status`
+  std::string brief() const;  // one line for `status`
 };
 
 // The whole surface computation in memory: thin -> reconstruct -> trim (unless watertight) ->

@@ -21,7 +21,7 @@
 #include "pipeline/core/conf.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"

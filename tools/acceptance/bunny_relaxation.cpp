@@ -21,7 +21,7 @@
 #include "pipeline/core/conf.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
 #include "pipeline/stage/stage.h"
 #include "stages/global_relaxation/multiview_icp.h"
@@ -165,7 +165,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   const Errors eg = errors_of(clean.graph.poses, d);
   const Errors em = errors_of(clean.multiview.poses, d);
   std::printf("\nclean run: graph solve %.3f s (%s); %s\n", clean.graph_seconds,
-              clean.graph.brief_report().c_str(), clean.multiview.brief_report().c_str());
+              clean.graph.brief().c_str(), clean.multiview.brief().c_str());
   for (size_t k = 0; k < clean.multiview.rounds.size(); ++k) {
     const relax::MultiviewRound& r = clean.multiview.rounds[k];
     std::printf(

@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
     std::printf("options: %s", surface::surface_schema().canonical_text(options).c_str());
     std::printf("resolution %.4g mm; merged %zu points, reconstruction input %zu\n", resolution * 1e3,
                 r.merged_points, r.reconstruction_points);
-    std::printf("%s\n", r.brief_report().c_str());
+    std::printf("%s\n", r.brief().c_str());
     std::printf("raw mesh %zu vertices / %zu faces; triangulation %zu vertices; %zu function evaluations\n",
                 r.raw_vertices, r.raw_faces, r.triangulation_vertices, r.function_evaluations);
     std::printf("accuracy   mean %.4f mm  median %.4f mm  p95 %.4f mm  max %.3f mm\n", m.accuracy.mean * 1e3,

@@ -11,7 +11,7 @@
 
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/global_relaxation/pose_graph.h"
 
 namespace s2m::relax {

@@ -12,7 +12,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/global_relaxation/pose_graph.h"
 #include "tools/simulator/simulator.h"
 
@@ -128,7 +128,7 @@ TEST(MultiviewIcp, BringsEveryPoseOfANoisyGraphSolveCloserToTheTruth) {
   }
   EXPECT_GT(graph_max_deg, 0.2);  // the graph solve really was off
   EXPECT_LT(m.rms_after, m.rms_before);
-  EXPECT_TRUE(m.converged) << m.brief_report();
+  EXPECT_TRUE(m.converged) << m.brief();
   EXPECT_TRUE(m.unrefined.empty());
   EXPECT_EQ(m.linear_solver, "SPARSE_NORMAL_CHOLESKY");
   EXPECT_EQ(m.sparse_library, "SUITE_SPARSE");

@@ -13,7 +13,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 
 namespace s2m::relax {
 namespace {
@@ -202,7 +202,7 @@ TEST(Relax, NoiseFreeGraphGivesTheExactPoses) {
   EXPECT_LT(e.max_rotation_deg, 1e-7);
   EXPECT_LT(e.max_translation, 1e-9);
   EXPECT_TRUE(r.pruned.empty());
-  EXPECT_TRUE(r.converged) << r.brief_report();
+  EXPECT_TRUE(r.converged) << r.brief();
   EXPECT_LT(r.final_cost, 1e-12);
   EXPECT_GT(r.initial_cost, 1.0);
 }
@@ -232,7 +232,7 @@ TEST(Relax, ReportsTheSolverActuallyUsed) {
   ASSERT_FALSE(r.solves.empty());
   EXPECT_FALSE(r.message.empty());
   EXPECT_GT(r.iterations, 0);
-  EXPECT_NE(r.brief_report().find("SPARSE_NORMAL_CHOLESKY/SUITE_SPARSE"), std::string::npos);
+  EXPECT_NE(r.brief().find("SPARSE_NORMAL_CHOLESKY/SUITE_SPARSE"), std::string::npos);
 }
 
 struct LossCase {
@@ -263,7 +263,7 @@ TEST_P(FalseLoopClosures, ArePrunedAndThePosesStayAsAccurateAsTheCleanRun) {
   const PoseGraph g = graph_of(bad);
 
   const RelaxResult r = relax(g, options);
-  ASSERT_EQ(r.pruned.size(), 2u) << r.brief_report();
+  ASSERT_EQ(r.pruned.size(), 2u) << r.brief();
   std::vector<int> pruned{r.pruned[0].edge, r.pruned[1].edge};
   std::sort(pruned.begin(), pruned.end());
   EXPECT_EQ(pruned[0], static_cast<int>(first_false));
@@ -352,7 +352,7 @@ TEST(CycleCheck, RemovesSlidPairsThatOutnumberTheRightOnesAcrossACut) {
   for (const PrunedEdge& p : r.pruned)
     if (p.by_cycles) by_cycles.push_back(p.edge);
   std::sort(by_cycles.begin(), by_cycles.end());
-  EXPECT_EQ(by_cycles, (std::vector<int>{9, 10, 11, 12, 13})) << r.brief_report();
+  EXPECT_EQ(by_cycles, (std::vector<int>{9, 10, 11, 12, 13})) << r.brief();
   const PoseErrors e = errors_of(r.poses, s);
   EXPECT_LT(e.max_rotation_deg, 1e-6);
   EXPECT_LT(e.max_translation, 1e-9);
@@ -380,14 +380,14 @@ TEST(CycleCheck, LeavesDegeneratePairsAndWhatOnlyUnconfirmedPairsContradict) {
   for (const PrunedEdge& p : r.pruned)
     if (p.by_cycles) by_cycles.push_back(p.edge);
   std::sort(by_cycles.begin(), by_cycles.end());
-  EXPECT_EQ(by_cycles, (std::vector<int>{10, 11, 12, 13})) << r.brief_report();
+  EXPECT_EQ(by_cycles, (std::vector<int>{10, 11, 12, 13})) << r.brief();
 
   // Without the pairs two apart, the right 1 -> 0 closes no triangle either (its triangles run
   // through slid pairs only): nothing confirmed contradicts it, so it stays.
   Scene sparse = make_slid_sequence();
   sparse.pairs.erase(sparse.pairs.begin() + 5, sparse.pairs.begin() + 9);
   const RelaxResult q = relax(graph_of(sparse), RelaxOptions{});
-  for (const PrunedEdge& p : q.pruned) EXPECT_FALSE(p.by_cycles && p.edge == 0) << q.brief_report();
+  for (const PrunedEdge& p : q.pruned) EXPECT_FALSE(p.by_cycles && p.edge == 0) << q.brief();
 }
 
 // Scans 0-5 on a ring, scans 6-7 linked to each other only, scan 8 alone.

@@ -15,7 +15,7 @@
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/point_cloud.h"
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/preprocess/preprocess.h"
 #include "tools/simulator/simulator.h"
 

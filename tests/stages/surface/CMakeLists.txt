@@ -1,9 +1,9 @@
 # Surface stage tests (simulated scans of known shapes, hand-built meshes).
-s2m_add_test(surface_trim_test SOURCES trim_test.cpp LIBS s2m_surface_algo)
-s2m_add_test(surface_merge_test SOURCES merge_test.cpp LIBS s2m_surface_algo)
-s2m_add_test(surface_poisson_test SOURCES poisson_test.cpp sim_scans.cpp LIBS s2m_surface_algo s2m_preprocess s2m_sim)
-s2m_add_test(surface_mesh_finish_test SOURCES mesh_finish_test.cpp LIBS s2m_surface_algo)
-s2m_add_test(surface_advancing_front_test SOURCES advancing_front_test.cpp LIBS s2m_surface_algo)
+s2m_add_test(surface_trim_test SOURCES trim_test.cpp LIBS s2m_surface)
+s2m_add_test(surface_merge_test SOURCES merge_test.cpp LIBS s2m_surface)
+s2m_add_test(surface_poisson_test SOURCES poisson_test.cpp sim_scans.cpp LIBS s2m_surface s2m_preprocess s2m_sim)
+s2m_add_test(surface_mesh_finish_test SOURCES mesh_finish_test.cpp LIBS s2m_surface)
+s2m_add_test(surface_advancing_front_test SOURCES advancing_front_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_stage_test SOURCES surface_stage_test.cpp sim_scans.cpp LIBS s2m_surface s2m_sim)
 s2m_add_test(surface_open_scene_test SOURCES open_scene_test.cpp open_scenes.cpp LIBS s2m_surface s2m_mesh)
 # Open room-scale scenes measured against their true surface: a program, not a ctest test.

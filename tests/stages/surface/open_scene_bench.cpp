@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
     std::printf("scene %s, %.4g m^2, spacing %.3g m, noise %.3g m: %zu points, resolution %.4g m\n",
                 scene_name.c_str(), scene.area(), spacing, noise, merged.size(), resolution);
     std::printf("options: %s", surface::surface_schema().canonical_text(options).c_str());
-    std::printf("%s\n", r.brief_report().c_str());
+    std::printf("%s\n", r.brief().c_str());
     std::printf("raw mesh %zu vertices / %zu faces; triangulation %zu vertices; %zu function evaluations\n",
                 r.raw_vertices, r.raw_faces, r.triangulation_vertices, r.function_evaluations);
     if (r.trimmed) {

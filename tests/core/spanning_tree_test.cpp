@@ -1,5 +1,5 @@
 // The spanning-tree start: poses composed through the heaviest edges, bad light edges ignored.
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 
 #include <gtest/gtest.h>
 

@@ -1,4 +1,4 @@
-#include "pipeline/core/pose_graph.h"
+#include "pipeline/core/spanning_tree.h"
 
 #include <algorithm>
 #include <cmath>
