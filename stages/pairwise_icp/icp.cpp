@@ -467,6 +467,7 @@ std::vector<uint8_t> boundary_points(const PointCloud& cloud, const KdTree& tree
   std::vector<uint8_t> flags(cloud.size(), 0);
   if (!cloud.has_normals() || cloud.empty()) return flags;
   constexpr int kNeighbors = 17;  // the point itself and 16 others
+  const double kLineGap = rad(120);  // two gaps this wide: the neighbours lie along one line
   std::vector<int> nn;
   std::vector<float> d2;
   tree.knn(cloud.points.data(), cloud.size(), kNeighbors, &nn, &d2, threads);
@@ -492,9 +493,20 @@ std::vector<uint8_t> boundary_points(const PointCloud& cloud, const KdTree& tree
       return;
     }
     std::sort(angle.begin(), angle.begin() + count);
-    double gap = angle[0] + 2 * kPi - angle[count - 1];
-    for (int k = 1; k < count; ++k) gap = std::max(gap, angle[k] - angle[k - 1]);
-    flags[i] = gap > gap_limit ? 1 : 0;
+    // The two widest gaps: neighbours on both sides of the point along one line (a LiDAR ring, a
+    // profile scanner's line, sparser across than the radius) leave two, and say nothing about
+    // where the surface ends across the line, so such a point is not flagged.
+    double widest = angle[0] + 2 * kPi - angle[count - 1], second = 0;
+    for (int k = 1; k < count; ++k) {
+      const double gap = angle[k] - angle[k - 1];
+      if (gap > widest) {
+        second = widest;
+        widest = gap;
+      } else if (gap > second) {
+        second = gap;
+      }
+    }
+    flags[i] = widest > gap_limit && second <= kLineGap ? 1 : 0;
   });
   return flags;
 }
@@ -709,6 +721,10 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     std::array<double, 3> history_mse{};
     int history_size = 0;
     double previous_mse = std::numeric_limits<double>::quiet_NaN();
+    // The pose before the previous update: ICP can settle into a cycle between two correspondence
+    // sets whose steps never shrink, and the pose that returns to within epsilon has converged.
+    Eigen::Isometry3d two_back = Eigen::Isometry3d::Identity();
+    bool has_two_back = false;
     TerminationReason level_reason = TerminationReason::kMaxIterations;
 
     for (int it = 0; it < s.max_iterations; ++it) {
@@ -877,13 +893,20 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       }
       Eigen::Isometry3d update = Eigen::Translation3d(c) * local * Eigen::Translation3d(-c);
       const State before = pose_state(pose, centroid, radius);
+      const Eigen::Isometry3d one_back = pose;
       pose = update * pose;
       record.update_rotation_deg = rotation_angle_deg(local.linear());
       record.update_translation = (update * c - c).norm();
       ++result.iterations;
 
-      const bool small_update = record.update_rotation_deg <= s.rotation_epsilon_deg &&
-                                record.update_translation <= s.transformation_epsilon;
+      const auto within_epsilon = [&](const Eigen::Isometry3d& motion) {
+        return rotation_angle_deg(motion.linear()) <= s.rotation_epsilon_deg &&
+               (motion * c - c).norm() <= s.transformation_epsilon;
+      };
+      const bool small_update = within_epsilon(update) ||
+                                (has_two_back && within_epsilon(pose * two_back.inverse()));
+      two_back = one_back;
+      has_two_back = true;
       const bool flat_error =
           s.euclidean_fitness_epsilon > 0 && !std::isnan(previous_mse) &&
           std::fabs(previous_mse - record.mse) <= s.euclidean_fitness_epsilon * previous_mse;
@@ -915,6 +938,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
             pose = state_pose(next + last * (step / last.norm()), centroid, radius);
             record.accelerated = true;
             history_size = 0;  // a jump breaks the path: collect fresh consistent updates
+            has_two_back = false;
           }
         }
       }

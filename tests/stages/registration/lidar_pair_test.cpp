@@ -94,10 +94,9 @@ void expect_registered(const Outcome& o, const Eigen::Isometry3d& reference, con
   std::printf("[ info ] %s: %.3f deg / %.4f from the reference, %.4f deg / %.5f from ICP started there\n",
               what.c_str(), rotation_error_deg(reference, o.estimate), translation_error(reference, o.estimate),
               rotation_error_deg(o.from_reference, o.estimate), translation_error(o.from_reference, o.estimate));
-  // The reference is itself a registration result good to 1-2 cm: the bound is that of a LiDAR
-  // reference of that grade (0.5 deg / 3 cm), and the estimate must sit where ICP started at the
-  // reference converges (what the data allow).
-  EXPECT_LT(rotation_error_deg(reference, o.estimate), 0.5) << what;
+  // The reference is itself a registration result good to 1-2 cm; the estimate must be within
+  // 0.3 deg / 3 cm of it and sit where ICP started at the reference converges (what the data allow).
+  EXPECT_LT(rotation_error_deg(reference, o.estimate), 0.3) << what;
   EXPECT_LT(translation_error(reference, o.estimate), 0.03) << what;
   EXPECT_LT(rotation_error_deg(o.from_reference, o.estimate), 0.05) << what;
   EXPECT_LT(translation_error(o.from_reference, o.estimate), 0.005) << what;
