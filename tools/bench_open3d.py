@@ -5,6 +5,13 @@ same accuracy measures for both sides. Used by `tools/bench --compare open3d`; a
   /usr/bin/python3 tools/bench_open3d.py PROJECT.yaml --resolution R --voxel-size V
       [--threads N] [--out DIR] [--json FILE] [--ours WORKSPACE] [--samples 200000]
   /usr/bin/python3 tools/bench_open3d.py report --ours-tsv RESULTS.tsv RUN1.json [RUN2.json ...]
+  /usr/bin/python3 tools/bench_open3d.py surface PROJECT.yaml --scan2mesh BIN [--runs 3] [--depth 9]
+      [--threads N] [--json FILE]
+
+`surface`: our surface stage against Open3D's Poisson on the same merged points (the stage's
+surface/merged.ply), runs interleaved; both meshes against the project's reference_mesh (the true
+surface: distance of mesh samples to it) and against the raw scan points under the ground truth
+(completeness per range band of the points' range from their own sensor).
 
 Needs Debian's python3-open3d (0.16) for the system python. R and V are the project resolution and
 the voxel size scan2mesh's preprocess used (its workspace's preprocess/summary.yaml), so both
@@ -638,8 +645,144 @@ def report_main(argv):
             json.dump(out, f)
 
 
+# ---------------------------------------------------------------------------------------------
+# `surface`: the surface stage against Open3D's Poisson on the same merged points.
+
+RANGE_BANDS = ((0.0, 5.0), (5.0, 15.0), (15.0, 40.0))  # metres from the point's own sensor
+
+
+def manifest_number(path, stage, key):
+    """One number of one stage from the manifest (our own writer: "  stage:" then "    key: v")."""
+    on = False
+    for line in open(path):
+        if line.rstrip("\n") == "  %s:" % stage:
+            on = True
+        elif re.match(r"^  [a-z_]+:$", line):
+            on = False
+        elif on and line.startswith("    %s:" % key):
+            return float(line.split()[1])
+    fail("%s has no %s.%s" % (path, stage, key))
+
+
+def surface_main(argv):
+    import subprocess
+    ap = argparse.ArgumentParser(prog="bench_open3d.py surface")
+    ap.add_argument("project")
+    ap.add_argument("--scan2mesh", required=True, help="the scan2mesh program")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--depth", type=int, default=9)
+    ap.add_argument("--threads", type=int, default=0, help="0 = all cores, both sides")
+    ap.add_argument("--samples", type=int, default=200000)
+    ap.add_argument("--json", default="")
+    a = ap.parse_args(argv)
+    project = read_project(a.project)
+    doc = minimal_yaml(open(a.project).read())
+    base = os.path.dirname(os.path.abspath(a.project))
+    if not doc.get("reference_mesh") or not project["ground_truth"]:
+        fail("project %s needs reference_mesh and ground_truth" % a.project)
+    workspace = expand(doc.get("workspace", "work"), base)
+    threads = a.threads if a.threads > 0 else os.cpu_count()
+    s2m = [a.scan2mesh]
+    o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)
+
+    def run(args):
+        r = subprocess.run(s2m + args, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        if r.returncode != 0:
+            fail("%s %s failed: %s" % (a.scan2mesh, " ".join(args), r.stderr.strip().splitlines()[-1:]))
+    run(["run", "-q", "-j", str(threads), "--until", "global_relaxation", a.project])
+    merged_file = os.path.join(workspace, "surface", "merged.ply")
+    ours_wall, o3d_wall, o3d_mesh = [], [], None
+    for k in range(a.runs):
+        run(["run", "-q", "-j", str(threads), "--only", "surface", "--force", a.project])
+        ours_wall.append(manifest_number(os.path.join(workspace, "manifest.yaml"), "surface", "wall_seconds"))
+        merged = o3d.io.read_point_cloud(merged_file)
+        if not merged.has_normals():
+            fail("%s has no normals" % merged_file)
+        t0 = time.perf_counter()
+        mesh, dens = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(merged, depth=a.depth,
+                                                                                 n_threads=threads)
+        dens = np.asarray(dens)
+        mesh.remove_vertices_by_mask(dens < np.quantile(dens, 0.01))  # the tutorial's trim
+        o3d_wall.append(time.perf_counter() - t0)
+        o3d_mesh = mesh
+        log("run %d: surface stage %.2f s, Open3D Poisson depth %d %.2f s" % (k + 1, ours_wall[-1], a.depth, o3d_wall[-1]))
+
+    # Both meshes into the ground truth's frame (the frame of the first scan's true pose).
+    names = [os.path.splitext(os.path.basename(f))[0] for f in project["files"]]
+    truth_by_file = read_conf(project["ground_truth"])
+    ours_by_file = read_conf(os.path.join(workspace, "global_relaxation", "poses.conf"))
+    first = os.path.basename(project["files"][0])
+    if first not in truth_by_file or first not in ours_by_file:
+        fail("no pose for %s in the ground truth or the relaxed poses" % first)
+    to_truth = truth_by_file[first] @ np.linalg.inv(ours_by_file[first])
+    reference = o3d.io.read_triangle_mesh(expand(doc["reference_mesh"], base))
+    # Raw scan points under the ground truth, each with its range from its own sensor (the origin).
+    points, ranges = [], []
+    for f in project["files"]:
+        b = os.path.basename(f)
+        if b not in truth_by_file:
+            fail("ground truth %s has no pose for %s" % (project["ground_truth"], b))
+        q = np.asarray(o3d.io.read_point_cloud(f).points)
+        r = np.linalg.norm(q, axis=1)
+        keep = np.isfinite(r) & (r > 0)
+        q, r = q[keep], r[keep]
+        t = truth_by_file[b]
+        points.append(q @ t[:3, :3].T + t[:3, 3])
+        ranges.append(r)
+    points, ranges = np.concatenate(points), np.concatenate(ranges)
+    summary = os.path.join(workspace, "preprocess", "summary.yaml")
+    resolution = next(float(l.split()[1]) for l in open(summary) if l.startswith("resolution:"))
+    tolerance = 2 * resolution
+
+    def measure(mesh):
+        m = o3d.geometry.TriangleMesh(mesh)
+        m.transform(to_truth)
+        m.remove_duplicated_vertices()
+        m.remove_degenerate_triangles()
+        m.remove_unreferenced_vertices()
+        samples = np.asarray(m.sample_points_uniformly(number_of_points=a.samples).points)
+        to_surface = exact_distances(reference, samples)
+        to_mesh = exact_distances(m, points)
+        if to_surface is None or to_mesh is None:
+            fail("the exact distance query failed")
+        bands = []
+        for lo, hi in RANGE_BANDS:
+            sel = (ranges >= lo) & (ranges < hi)
+            bands.append({"range": [lo, hi], "points": int(sel.sum()),
+                          "completeness": float((to_mesh[sel] <= tolerance).mean()) if sel.any() else None})
+        return {"vertices": len(m.vertices), "faces": len(m.triangles),
+                "to_true_surface": {"mean": float(to_surface.mean()), "median": float(np.median(to_surface)),
+                                    "p95": float(np.percentile(to_surface, 95))},
+                "completeness": {"all": float((to_mesh <= tolerance).mean()), "bands": bands}}
+
+    ours = measure(o3d.io.read_triangle_mesh(os.path.join(workspace, "surface", "mesh.ply")))
+    theirs = measure(o3d_mesh)
+    result = {"open3d_version": o3d.__version__, "threads": threads, "runs": a.runs, "depth": a.depth,
+              "merged_points": len(o3d.io.read_point_cloud(merged_file).points), "tolerance": tolerance,
+              "scan2mesh": dict(ours, wall_seconds=ours_wall), "open3d": dict(theirs, wall_seconds=o3d_wall)}
+    mu, mt = float(np.median(ours_wall)), float(np.median(o3d_wall))
+    print("surface on %d merged points, %d interleaved runs, %d threads: scan2mesh %.2f s, Open3D Poisson "
+          "depth %d %.2f s (median), ratio %.2f" % (result["merged_points"], a.runs, threads, mu, a.depth, mt, mu / mt))
+    print("  %-34s %14s %14s" % ("", "scan2mesh", "Open3D d%d" % a.depth))
+    print("  %-34s %14d %14d" % ("faces", ours["faces"], theirs["faces"]))
+    for key in ("mean", "median", "p95"):
+        print("  %-34s %12.1f mm %12.1f mm" % ("distance to the true surface, " + key,
+                                               1000 * ours["to_true_surface"][key], 1000 * theirs["to_true_surface"][key]))
+    print("  %-34s %13.2f%% %13.2f%%" % ("completeness within %.1f mm" % (1000 * tolerance),
+                                          100 * ours["completeness"]["all"], 100 * theirs["completeness"]["all"]))
+    for bo, bt in zip(ours["completeness"]["bands"], theirs["completeness"]["bands"]):
+        label = "  range %g-%g m (%d points)" % (bo["range"][0], bo["range"][1], bo["points"])
+        fmt = lambda v: "%13.2f%%" % (100 * v) if v is not None else "%14s" % "-"
+        print("  %-34s %s %s" % (label, fmt(bo["completeness"]), fmt(bt["completeness"])))
+    if a.json:
+        with open(a.json, "w") as f:
+            f.write(json.dumps(result, indent=1) + "\n")
+
+
 if __name__ == "__main__":
     if len(sys.argv) > 1 and sys.argv[1] == "report":
         report_main(sys.argv[2:])
+    elif len(sys.argv) > 1 and sys.argv[1] == "surface":
+        surface_main(sys.argv[2:])
     else:
         main()

@@ -2,7 +2,9 @@
 # trimming of unsupported surface, and the stage adapter.
 add_library(s2m_surface
   advancing_front.cpp
+  level_set.cpp
   merge.cpp
+  mls.cpp
   mesh_finish.cpp
   poisson.cpp
   surface_stage.cpp

@@ -43,6 +43,8 @@ MergedCloud merge_clouds(const std::vector<PointCloud>& clouds,
     }
     const Eigen::Matrix3d rotation = poses[i]->linear();
     const Eigen::Vector3d translation = poses[i]->translation();
+    out.sensors.push_back(c.sensor.origin ? std::optional<Eigen::Vector3d>(*poses[i] * *c.sensor.origin)
+                                          : std::nullopt);
     for (size_t k = 0; k < c.size(); ++k) {
       const Eigen::Vector3d n = c.normals[k].cast<double>();
       const double length = n.norm();
@@ -67,6 +69,7 @@ MergedCloud thin_cloud(const MergedCloud& cloud, double spacing) {
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return keys[a] < keys[b]; });
 
   MergedCloud out;
+  out.sensors = cloud.sensors;
   for (size_t begin = 0; begin < n;) {
     size_t end = begin + 1;
     while (end < n && keys[order[end]] == keys[order[begin]]) ++end;

@@ -17,6 +17,9 @@ struct MergedCloud {
   std::vector<Eigen::Vector3f> points;
   std::vector<Eigen::Vector3f> normals;  // unit, outward
   std::vector<uint16_t> scan;
+  // Per posed scan: its scanner's position in the world frame, when the scan knows it (a file
+  // origin, a LiDAR's or depth camera's centre; not a far-away view direction).
+  std::vector<std::optional<Eigen::Vector3d>> sensors;
 
   size_t size() const { return points.size(); }
 };

@@ -12,6 +12,7 @@
 
 #include "pipeline/core/mesh.h"
 #include "pipeline/core/progress.h"
+#include "stages/surface/level_set.h"
 
 namespace s2m::surface {
 
@@ -61,35 +62,5 @@ struct PoissonResult {
 PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
                                   const std::vector<Eigen::Vector3f>& normals, const PoissonOptions& options,
                                   int threads = 1, const CancelToken* cancel = nullptr);
-
-// Marching tetrahedra over any implicit function (negative inside): the zero set is tracked
-// from the grid cubes that contain a seed point, across every cube face whose corners change
-// sign, so each connected piece of the level set that passes through a seed cube is meshed in
-// full (closed when it stays within the bounds). Grid nodes lie at origin + spacing * (i, j, k)
-// for 0 <= i, j, k < 2^20 and `evaluate` gets them in batches (it may evaluate a batch in
-// parallel; it must be a pure function of the position). Exposed for tests with analytic
-// functions. Throws StageError when more than max_cells cubes would be visited.
-// With `in_band`, tracking enters only the cubes it accepts (seed cubes included): it gets cube
-// centres in batches and sets (*keep)[i] to 1 for a cube that may be visited, 0 otherwise (a pure
-// function of the position). The level set is then meshed within the accepted cubes only, open
-// where it leaves them; neighbouring cubes still share their vertices.
-struct LevelSetGrid {
-  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  double spacing = 1;
-  size_t max_cells = 40'000'000;
-};
-using BatchEvaluator =
-    std::function<void(const std::vector<Eigen::Vector3d>& positions, std::vector<double>* values)>;
-using BatchCellFilter =
-    std::function<void(const std::vector<Eigen::Vector3d>& centres, std::vector<uint8_t>* keep)>;
-struct LevelSetResult {
-  TriangleMesh mesh;
-  size_t evaluations = 0;
-  size_t surface_cells = 0;
-  size_t cells_outside_band = 0;  // cubes tracking reached (seeds included) that in_band refused
-};
-LevelSetResult mesh_level_set(const BatchEvaluator& evaluate, const std::vector<Eigen::Vector3f>& seeds,
-                              const LevelSetGrid& grid, const CancelToken* cancel = nullptr,
-                              const BatchCellFilter& in_band = nullptr);
 
 }  // namespace s2m::surface

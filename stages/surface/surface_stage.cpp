@@ -49,9 +49,14 @@ const Schema<SurfaceOptions>& surface_schema() {
     using O = SurfaceOptions;
     s.choice(
         "method", &O::method,
-        {{"poisson", SurfaceMethod::kPoisson}, {"advancing_front", SurfaceMethod::kAdvancingFront}},
-        "poisson: implicit surface, closes holes (then trimmed); advancing_front: interpolates the points, "
-        "for clean dense data");
+        {{"auto", SurfaceMethod::kAuto},
+         {"poisson", SurfaceMethod::kPoisson},
+         {"mls", SurfaceMethod::kMls},
+         {"advancing_front", SurfaceMethod::kAdvancingFront}},
+        "auto: mls when most scanners stand inside the data's bounding box (a scene), else poisson (an "
+        "object); poisson: implicit surface, closes holes (then trimmed); mls: moving-least-squares distance to the "
+        "points' tangent planes, meshed near the data only (no global solve, open where the data end); "
+        "advancing_front: interpolates the points, for clean dense data");
     s.choice(
         "source", &O::source,
         {{"preprocessed", SurfaceSource::kPreprocessed}, {"full_resolution", SurfaceSource::kFullResolution}},
@@ -66,10 +71,14 @@ const Schema<SurfaceOptions>& surface_schema() {
         "poisson: zero set meshed on a narrow-band grid (fast, fine, deterministic) or by CGAL's surface "
         "mesher (angle, radius, distance; CGAL 5.5 refines in memory-address order: not reproducible)");
     s.option("grid_spacing", &O::grid_spacing, Range::Positive(),
-             "poisson, marching_tetrahedra: cube edge of the level-set grid (mesh detail)");
+             "poisson (marching_tetrahedra) and mls: cube edge of the level-set grid (mesh detail)");
     s.option("depth", &O::depth, "", Range::Closed(0, 19),
-             "poisson, marching_tetrahedra: octree-depth equivalent, grid_spacing = largest extent of the "
-             "points / 2^depth; 0 = use grid_spacing");
+             "poisson (marching_tetrahedra) and mls: octree-depth equivalent, grid_spacing = largest extent "
+             "of the points / 2^depth; 0 = use grid_spacing");
+    s.option("kernel_radius", &O::kernel_radius, Range::Positive(),
+             "mls: radius h of the Gaussian weights exp(-d^2/h^2) of the neighbours' tangent planes");
+    s.option("neighbors", &O::neighbors, "", Range::Closed(1, 256),
+             "mls: nearest thinned points each value of the function averages");
     s.option("angle", &O::angle, "degrees", Range::OpenClosed(0, 30),
              "poisson, delaunay mesher: lower bound of the facet angles");
     s.option("radius", &O::radius, Range::Positive(),
@@ -110,6 +119,12 @@ void check_options(const SurfaceOptions& o) {
   if (!(o.angle > 0 && o.angle <= 30)) bad("angle: must be in (0, 30] degrees");
   if (!length_ok(o.radius, true)) bad("radius: must be a finite length > 0");
   if (!length_ok(o.distance, true)) bad("distance: must be a finite length > 0");
+  if (!length_ok(o.kernel_radius, true)) bad("kernel_radius: must be a finite length > 0");
+  if (o.neighbors < 1 || o.neighbors > 256) bad("neighbors: must be in [1, 256]");
+  if (o.method == SurfaceMethod::kMls && o.watertight)
+    bad("watertight: method mls meshes only near the data and closes no hole; use method poisson");
+  if (o.method == SurfaceMethod::kMls && !(o.trim_distance.value > 0))
+    bad("trim_distance: method mls needs a band around the data (> 0)");
   if (o.seed < 0) bad("seed: must be >= 0");
   if (!(o.radius_ratio_bound > 0) || !std::isfinite(o.radius_ratio_bound))
     bad("radius_ratio_bound: must be > 0");
@@ -122,11 +137,40 @@ void check_options(const SurfaceOptions& o) {
     bad("min_component_share: must be in [0, 1]");
 }
 
+const char* method_name(SurfaceMethod method) {
+  switch (method) {
+    case SurfaceMethod::kAuto:
+      return "auto";
+    case SurfaceMethod::kPoisson:
+      return "poisson";
+    case SurfaceMethod::kMls:
+      return "mls";
+    case SurfaceMethod::kAdvancingFront:
+      return "advancing_front";
+  }
+  return "?";
+}
+
+SurfaceMethod auto_method(const SurfaceOptions& options, const MergedCloud& merged) {
+  if (options.method != SurfaceMethod::kAuto) return options.method;
+  if (options.watertight || !(options.trim_distance.value > 0) || merged.size() == 0) return SurfaceMethod::kPoisson;
+  Eigen::Vector3d lo = merged.points[0].cast<double>(), hi = lo;
+  for (const auto& p : merged.points) {
+    lo = lo.cwiseMin(p.cast<double>());
+    hi = hi.cwiseMax(p.cast<double>());
+  }
+  size_t inside = 0;
+  for (const auto& s : merged.sensors) {
+    if (s && (s->array() >= lo.array()).all() && (s->array() <= hi.array()).all()) ++inside;
+  }
+  return 2 * inside > merged.sensors.size() ? SurfaceMethod::kMls : SurfaceMethod::kPoisson;
+}
+
 std::string SurfaceResult::brief() const {
   char buf[256];
   std::snprintf(buf, sizeof buf,
-                "%zu points (%zu after thinning) -> %zu faces built -> %zu vertices, %zu faces%s%s",
-                merged_points, reconstruction_points, faces_built, report.vertices, report.faces,
+                "%s: %zu points (%zu after thinning) -> %zu faces built -> %zu vertices, %zu faces%s%s",
+                method_name(method), merged_points, reconstruction_points, faces_built, report.vertices, report.faces,
                 report.closed ? ", closed" : "", report.manifold() ? ", manifold" : ", NOT manifold");
   std::string out = buf;
   if (trimmed) {
@@ -154,6 +198,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   L.grid_spacing = options.grid_spacing.resolve(resolution);
   L.radius = options.radius.resolve(resolution);
   L.distance = options.distance.resolve(resolution);
+  L.kernel_radius = options.kernel_radius.resolve(resolution);
   L.trim_distance = options.trim_distance.resolve(resolution);
   L.density_radius = options.density_radius.resolve(resolution);
   L.min_density = options.min_density / (resolution * resolution);
@@ -167,6 +212,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     if (!(L.grid_spacing > 0)) bad("depth: the points have no extent to divide");
   }
   r.merged_points = merged.size();
+  r.method = auto_method(options, merged);
 
   auto start = std::chrono::steady_clock::now();
   const MergedCloud thinned = thin_cloud(merged, L.thin);
@@ -175,7 +221,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   checkpoint();
 
   TriangleMesh mesh;
-  if (options.method == SurfaceMethod::kPoisson) {
+  if (r.method == SurfaceMethod::kPoisson) {
     PoissonOptions po;
     po.mesher = options.mesher;
     po.grid_spacing = L.grid_spacing;
@@ -200,6 +246,20 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     r.band_faces_dropped = p.band_faces_dropped;
     r.solve_seconds = p.solve_seconds;
     r.mesh_seconds = p.mesh_seconds;
+  } else if (r.method == SurfaceMethod::kMls) {
+    MlsOptions mo;
+    mo.grid_spacing = L.grid_spacing;
+    mo.kernel_radius = L.kernel_radius;
+    mo.neighbors = options.neighbors;
+    mo.band_distance = L.trim_distance;
+    mo.band_points = &merged.points;
+    r.banded = true;
+    MlsResult m = mls_reconstruct(thinned.points, thinned.normals, mo, threads, cancel);
+    mesh = std::move(m.mesh);
+    r.function_evaluations = m.function_evaluations;
+    r.faces_built = m.faces_built;
+    r.band_faces_dropped = m.band_faces_dropped;
+    r.mesh_seconds = m.mesh_seconds;
   } else {
     AdvancingFrontOptions ao;
     ao.radius_ratio_bound = options.radius_ratio_bound;
@@ -382,8 +442,7 @@ void SurfaceStage::run(StageContext& ctx) const {
 
   YAML::Emitter out;
   out << YAML::BeginMap;
-  out << YAML::Key << "method" << YAML::Value
-      << (options.method == surface::SurfaceMethod::kPoisson ? "poisson" : "advancing_front");
+  out << YAML::Key << "method" << YAML::Value << surface::method_name(r.method);
   out << YAML::Key << "options" << YAML::Value << YAML::BeginMap;
   {
     // The decoded options as "name=value" lines, the same text that decides staleness.
@@ -402,13 +461,16 @@ void SurfaceStage::run(StageContext& ctx) const {
   out << YAML::Key << "resolved" << YAML::Value << YAML::BeginMap;
   out << YAML::Key << "resolution" << YAML::Value << format_number(L.resolution);
   out << YAML::Key << "thin" << YAML::Value << format_number(L.thin);
-  if (options.method == surface::SurfaceMethod::kPoisson) {
+  if (r.method == surface::SurfaceMethod::kPoisson) {
     if (options.mesher == surface::PoissonMesher::kMarchingTetrahedra) {
       out << YAML::Key << "grid_spacing" << YAML::Value << format_number(L.grid_spacing);
     } else {
       out << YAML::Key << "radius" << YAML::Value << format_number(L.radius);
       out << YAML::Key << "distance" << YAML::Value << format_number(L.distance);
     }
+  } else if (r.method == surface::SurfaceMethod::kMls) {
+    out << YAML::Key << "grid_spacing" << YAML::Value << format_number(L.grid_spacing);
+    out << YAML::Key << "kernel_radius" << YAML::Value << format_number(L.kernel_radius);
   }
   if (r.trimmed) {
     out << YAML::Key << "trim_distance" << YAML::Value << format_number(L.trim_distance);
@@ -426,8 +488,10 @@ void SurfaceStage::run(StageContext& ctx) const {
   if (r.banded) out << YAML::Key << "band_faces_dropped" << YAML::Value << r.band_faces_dropped;
   out << YAML::Key << "vertices" << YAML::Value << r.raw_vertices;
   out << YAML::Key << "faces" << YAML::Value << r.raw_faces;
-  if (options.method == surface::SurfaceMethod::kPoisson) {
+  if (r.method == surface::SurfaceMethod::kPoisson) {
     out << YAML::Key << "triangulation_vertices" << YAML::Value << r.triangulation_vertices;
+    out << YAML::Key << "function_evaluations" << YAML::Value << r.function_evaluations;
+  } else if (r.method == surface::SurfaceMethod::kMls) {
     out << YAML::Key << "function_evaluations" << YAML::Value << r.function_evaluations;
   }
   out << YAML::Key << "vertices_split" << YAML::Value << r.vertices_split;
@@ -454,7 +518,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   atomic_write_text(surface_report_path(ws), std::string(out.c_str()) + "\n");
   progress.add();
 
-  ctx.metrics["method"] = options.method == surface::SurfaceMethod::kPoisson ? "poisson" : "advancing_front";
+  ctx.metrics["method"] = surface::method_name(r.method);
   ctx.metrics["merged_points"] = r.merged_points;
   ctx.metrics["reconstruction_points"] = r.reconstruction_points;
   ctx.metrics["vertices"] = r.report.vertices;

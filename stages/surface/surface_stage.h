@@ -11,6 +11,7 @@
 #include "pipeline/stage/stage.h"
 #include "stages/surface/advancing_front.h"
 #include "stages/surface/merge.h"
+#include "stages/surface/mls.h"
 #include "stages/surface/poisson.h"
 #include "stages/surface/trim.h"
 
@@ -30,13 +31,14 @@ std::string surface_report_path(const Workspace& ws);
 
 namespace surface {
 
-enum class SurfaceMethod { kPoisson, kAdvancingFront };
+enum class SurfaceMethod { kAuto, kPoisson, kMls, kAdvancingFront };
 enum class SurfaceSource { kPreprocessed, kFullResolution };
+const char* method_name(SurfaceMethod method);  // as the project file spells it
 
 // What the user writes under `stages.surface:`. `auto` lengths are multiples of the project's
 // scan resolution (preprocess summary).
 struct SurfaceOptions {
-  SurfaceMethod method = SurfaceMethod::kPoisson;       // reconstruction algorithm
+  SurfaceMethod method = SurfaceMethod::kAuto;          // reconstruction algorithm (auto: see auto_method)
   SurfaceSource source = SurfaceSource::kPreprocessed;  // which points are merged
   Length thin = Length::Auto(2.0);                      // thinning grid for the reconstruction input; 0 = off
   // Poisson
@@ -49,6 +51,9 @@ struct SurfaceOptions {
   Length distance = Length::Auto(0.3);  // Delaunay mesher: largest ball centre to surface distance
   bool smoother_hole_filling = false;   // CGAL's two-pass refinement (smoother over holes, slower)
   int seed = 1;                         // Delaunay mesher's random initial points
+  // MLS (meshed like Poisson's marching tetrahedra: grid_spacing, depth)
+  Length kernel_radius = Length::Auto(3.0);  // h of the Gaussian weights
+  int neighbors = 16;                        // nearest points each value averages
   // Advancing front
   double radius_ratio_bound = 5.0;  // CGAL's radius_ratio_bound
   double beta = 0.52;               // CGAL's beta, radians
@@ -63,6 +68,12 @@ struct SurfaceOptions {
 // The declaration of section "surface": YAML decoding, validation, docs and digest.
 const Schema<SurfaceOptions>& surface_schema();
 
+// What `auto` becomes: mls when more than half of the posed scans have a scanner position inside
+// the merged points' bounding box (scanners inside a scene: LiDAR, a depth camera in a room), so
+// the mesh follows the data and closes nothing; poisson otherwise (an object seen from outside).
+// A watertight surface or trim_distance 0 always needs poisson; other methods stay as given.
+SurfaceMethod auto_method(const SurfaceOptions& options, const MergedCloud& merged);
+
 // Cross-field checks; throws StageError("surface", "FIELD: why").
 void check_options(const SurfaceOptions& options);
 
@@ -73,6 +84,7 @@ struct ResolvedLengths {
   double grid_spacing = 0;
   double radius = 0;
   double distance = 0;
+  double kernel_radius = 0;
   double trim_distance = 0;
   double density_radius = 0;
   double min_density = 0;  // points per unit area
@@ -80,6 +92,7 @@ struct ResolvedLengths {
 
 struct SurfaceResult {
   TriangleMesh mesh;  // cleaned, with vertex normals
+  SurfaceMethod method = SurfaceMethod::kPoisson;  // the method used (auto resolved)
   ResolvedLengths lengths;
   size_t merged_points = 0;
   size_t reconstruction_points = 0;   // after thinning
@@ -99,7 +112,7 @@ struct SurfaceResult {
   MeshReport report;  // of the mesh as written
   double thin_seconds = 0;
   double solve_seconds = 0;  // Poisson implicit function
-  double mesh_seconds = 0;   // meshing (Poisson) or the whole advancing front
+  double mesh_seconds = 0;   // meshing (Poisson), the whole MLS or the whole advancing front
   double trim_seconds = 0;
   double clean_seconds = 0;
 

@@ -2,6 +2,7 @@
 s2m_add_test(surface_trim_test SOURCES trim_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_merge_test SOURCES merge_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_poisson_test SOURCES poisson_test.cpp sim_scans.cpp LIBS s2m_surface s2m_preprocess s2m_sim)
+s2m_add_test(surface_mls_test SOURCES mls_test.cpp sim_scans.cpp LIBS s2m_surface s2m_preprocess s2m_sim)
 s2m_add_test(surface_mesh_finish_test SOURCES mesh_finish_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_advancing_front_test SOURCES advancing_front_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_stage_test SOURCES surface_stage_test.cpp sim_scans.cpp LIBS s2m_surface s2m_sim)

@@ -207,7 +207,7 @@ TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
   EXPECT_EQ(summary["mesh"]["vertices"].as<size_t>(), mesh.find("vertex")->count);
   ASSERT_EQ(summary["points"]["scans_without_pose"].size(), 1u);
   EXPECT_EQ(summary["points"]["scans_without_pose"][0].as<std::string>(), left_out);
-  EXPECT_EQ(summary["options"]["method"].as<std::string>(), "poisson");
+  EXPECT_EQ(summary["options"]["method"].as<std::string>(), "auto");  // the option; "method" is what it chose
   EXPECT_GT(summary["resolved"]["grid_spacing"].as<double>(), 0.0);
 
   const PlyData merged = read_ply(outputs[1]);
