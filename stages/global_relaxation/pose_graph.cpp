@@ -112,7 +112,7 @@ struct Prior {
 // Adds the active edges (with the loss) and the priors (plain) to `problem`; marks added nodes.
 void build_problem(const PoseGraph& graph, const std::vector<int>& active,
                    const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
-                   RobustLoss loss, double scale, std::vector<NodeState>* nodes, std::vector<bool>* added,
+                   RobustKernel loss, double scale, std::vector<NodeState>* nodes, std::vector<bool>* added,
                    ceres::Problem* problem) {
   added->assign(nodes->size(), false);
   const auto add_node = [&](int n) {
@@ -131,8 +131,19 @@ void build_problem(const PoseGraph& graph, const std::vector<int>& active,
     // bunny with a false closure copied from its best pair did), and a plain tree edge then
     // outvotes the robust good edges around it. A bridge keeps zero residual whatever the loss.
     if (scale > 0) {
-      rho = loss == RobustLoss::kHuber ? static_cast<ceres::LossFunction*>(new ceres::HuberLoss(scale))
-                                       : static_cast<ceres::LossFunction*>(new ceres::CauchyLoss(scale));
+      switch (loss) {
+        case RobustKernel::kHuber:
+          rho = new ceres::HuberLoss(scale);
+          break;
+        case RobustKernel::kTukey:
+          rho = new ceres::TukeyLoss(scale);
+          break;
+        case RobustKernel::kCauchy:
+          rho = new ceres::CauchyLoss(scale);
+          break;
+        case RobustKernel::kNone:
+          break;
+      }
     }
     auto* cost =
         new ceres::AutoDiffCostFunction<EdgeCost, 6, 4, 3, 4, 3>(new EdgeCost(edge.transform, sqrt_infos[e]));
@@ -157,7 +168,7 @@ void build_problem(const PoseGraph& graph, const std::vector<int>& active,
 
 SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
                         const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
-                        RobustLoss loss, double scale, const RelaxOptions& options, int threads,
+                        RobustKernel loss, double scale, const RelaxOptions& options, int threads,
                         std::vector<NodeState>* nodes, std::string* linear_solver,
                         std::string* sparse_library) {
   ceres::Problem::Options problem_options;
@@ -258,7 +269,7 @@ std::string vector_text(const Eigen::Vector3d& v) {
 // which of them the data do not determine.
 void pose_uncertainty(const PoseGraph& graph, const std::vector<int>& active,
                       const std::vector<Matrix6d>& sqrt_infos, const std::vector<Prior>& priors, int fixed,
-                      RobustLoss loss, double scale, const RelaxOptions& options,
+                      RobustKernel loss, double scale, const RelaxOptions& options,
                       const std::vector<bool>& relaxed, std::vector<NodeState> nodes, RelaxResult* result) {
   const int n = static_cast<int>(nodes.size());
   result->uncertainty.assign(n, PoseUncertainty{});
@@ -380,7 +391,10 @@ const Schema<RelaxOptions>& relax_schema() {
              {{"fail", OnDisconnected::kFail}, {"largest_component", OnDisconnected::kLargestComponent}},
              "graph in several pieces: fail (name the unconnected scans) or relax the largest piece only");
     s.choice("robust_loss", &O::robust_loss,
-             {{"cauchy", RobustLoss::kCauchy}, {"huber", RobustLoss::kHuber}, {"none", RobustLoss::kNone}},
+             {{"cauchy", RobustKernel::kCauchy},
+              {"huber", RobustKernel::kHuber},
+              {"tukey", RobustKernel::kTukey},
+              {"none", RobustKernel::kNone}},
              "loss on every edge, spanning-tree edges included (an edge that alone holds the graph together "
              "keeps a zero residual)");
     s.option("robust_scale", &O::robust_scale, "whitened residual", Range::AtLeast(0),
@@ -779,9 +793,9 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
   result.priors = static_cast<int>(priors.size());
 
   bool all_converged = true;
-  RobustLoss last_loss = RobustLoss::kNone;
+  RobustKernel last_loss = RobustKernel::kNone;
   double last_scale = 0;
-  const auto run = [&](RobustLoss loss, double scale) {
+  const auto run = [&](RobustKernel loss, double scale) {
     last_loss = loss;
     last_scale = scale;
     SolveSummary s = solve_once(graph, active, sqrt_infos, priors, fixed, loss, scale, options, threads,
@@ -792,15 +806,15 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
 
   std::vector<double> residuals;
   while (true) {
-    if (options.robust_loss == RobustLoss::kNone) {
-      run(RobustLoss::kNone, 0);
+    if (options.robust_loss == RobustKernel::kNone) {
+      run(RobustKernel::kNone, 0);
     } else if (options.robust_scale > 0) {
       run(options.robust_loss, options.robust_scale);
     } else {
       // Auto scale: from a plain solve the first time; after a pruning round, from the residuals
       // the previous robust solve left on the remaining edges (a plain solve each round would
       // cost twice the time for the same scale, the outlier having gone).
-      if (result.pruned.size() == pruned_by_cycles) run(RobustLoss::kNone, 0);
+      if (result.pruned.size() == pruned_by_cycles) run(RobustKernel::kNone, 0);
       residuals_now(&residuals);
       std::vector<double> values;
       for (int e : active) values.push_back(residuals[e]);

@@ -11,6 +11,7 @@
 
 #include "config/schema.h"
 #include "pipeline/core/pairs.h"
+#include "pipeline/core/robust_kernel.h"
 #include "stages/global_relaxation/multiview_icp.h"
 
 namespace s2m::relax {
@@ -22,17 +23,11 @@ enum class OnDisconnected {
   kLargestComponent,  // relax the largest connected component, leave the other scans without a pose
 };
 
-enum class RobustLoss {
-  kNone,    // plain least squares on every edge
-  kHuber,   // quadratic up to the scale, linear beyond
-  kCauchy,  // log(1 + (r/s)^2): large residuals barely pull
-};
-
 // What the user writes under `global_relaxation:`.
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
-  RobustLoss robust_loss = RobustLoss::kCauchy;            // loss on every edge (spanning-tree edges included)
+  RobustKernel robust_loss = RobustKernel::kCauchy;            // loss on every edge (spanning-tree edges included)
   // Scale of the robust loss in whitened residual units; 0 = auto: max(1, 1.4826 x median edge
   // residual), the median taken after a first plain solve, then after each pruning round.
   double robust_scale = 0;

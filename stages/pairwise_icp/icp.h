@@ -15,7 +15,7 @@
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
 #include "stages/pairwise_icp/rigid_fit.h"
-#include "stages/pairwise_icp/robust.h"
+#include "pipeline/core/robust_kernel.h"
 
 namespace s2m::icp {
 

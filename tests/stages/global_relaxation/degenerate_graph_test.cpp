@@ -46,7 +46,7 @@ std::vector<Eigen::Vector3d> cube_points(uint32_t seed) {
 
 RelaxOptions plain_options() {
   RelaxOptions o;
-  o.robust_loss = RobustLoss::kNone;
+  o.robust_loss = RobustKernel::kNone;
   o.prune_threshold = 0;
   return o;
 }

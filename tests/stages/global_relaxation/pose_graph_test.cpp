@@ -237,7 +237,7 @@ TEST(Relax, ReportsTheSolverActuallyUsed) {
 
 struct LossCase {
   const char* name;
-  RobustLoss loss;
+  RobustKernel loss;
   double scale;  // 0 = auto
 };
 
@@ -279,17 +279,18 @@ TEST_P(FalseLoopClosures, ArePrunedAndThePosesStayAsAccurateAsTheCleanRun) {
   // above can fail. (A robust loss alone already keeps them harmless: Cauchy at scale 2 left
   // 0.85 degrees against 0.95 clean.)
   RelaxOptions plain = options;
-  plain.robust_loss = RobustLoss::kNone;
+  plain.robust_loss = RobustKernel::kNone;
   plain.prune_threshold = 0;
   const PoseErrors harmed = errors_of(relax(g, plain).poses, bad);
   EXPECT_GT(harmed.max_rotation_deg, 3 * clean_errors.max_rotation_deg);
 }
 
 INSTANTIATE_TEST_SUITE_P(Losses, FalseLoopClosures,
-                         ::testing::Values(LossCase{"cauchy_auto", RobustLoss::kCauchy, 0},
-                                           LossCase{"huber_auto", RobustLoss::kHuber, 0},
-                                           LossCase{"cauchy_2", RobustLoss::kCauchy, 2.0},
-                                           LossCase{"none", RobustLoss::kNone, 0}),
+                         ::testing::Values(LossCase{"cauchy_auto", RobustKernel::kCauchy, 0},
+                                           LossCase{"huber_auto", RobustKernel::kHuber, 0},
+                                           LossCase{"tukey_auto", RobustKernel::kTukey, 0},
+                                           LossCase{"cauchy_2", RobustKernel::kCauchy, 2.0},
+                                           LossCase{"none", RobustKernel::kNone, 0}),
                          [](const auto& info) { return std::string(info.param.name); });
 
 TEST(Relax, IdenticalForOneAndTwoThreads) {
@@ -450,7 +451,7 @@ TEST(RelaxSchema, DecodesAndRejects) {
   const RelaxOptions o = relax_schema().decode(node, "stages.global_relaxation", &issues);
   EXPECT_TRUE(issues.empty());
   EXPECT_EQ(o.on_disconnected, OnDisconnected::kLargestComponent);
-  EXPECT_EQ(o.robust_loss, RobustLoss::kHuber);
+  EXPECT_EQ(o.robust_loss, RobustKernel::kHuber);
   EXPECT_EQ(o.robust_scale, 2.5);
   EXPECT_EQ(o.prune_threshold, 7);
   EXPECT_EQ(o.fixed_scan, "bun045");

@@ -6,7 +6,7 @@
 #include <random>
 
 #include "pipeline/core/math.h"
-#include "stages/pairwise_icp/robust.h"
+#include "pipeline/core/robust_kernel.h"
 
 namespace s2m::icp {
 namespace {

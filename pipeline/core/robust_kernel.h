@@ -1,10 +1,11 @@
-// Robust kernels for iteratively reweighted least squares (IRLS): the weight w(r) = rho'(r) / r of
-// Huber, Cauchy and Tukey's biweight for a residual r and scale k, and their usual tuning constants.
+// Robust kernels, one vocabulary for ICP's iteratively reweighted least squares (the weight
+// w(r) = rho'(r) / r for a residual r and scale k, and the usual tuning constants) and the pose
+// graph's loss functions (Ceres' HuberLoss, CauchyLoss, TukeyLoss of the same names).
 #pragma once
 
 #include <cmath>
 
-namespace s2m::icp {
+namespace s2m {
 
 enum class RobustKernel {
   kNone,    // plain least squares: w = 1
@@ -52,4 +53,4 @@ inline double kernel_tuning_constant(RobustKernel kernel) {
   return 1.0;
 }
 
-}  // namespace s2m::icp
+}  // namespace s2m
