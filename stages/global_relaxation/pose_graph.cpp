@@ -94,10 +94,7 @@ struct NodeState {
 SpanningTree start_tree(const PoseGraph& graph, const std::vector<int>& active, int root) {
   std::vector<PoseEdge> pe;
   pe.reserve(active.size());
-  for (int e : active) {
-    const RelaxEdge& r = graph.edges[e];
-    pe.push_back(PoseEdge{r.source, r.target, r.transform, r.weight});
-  }
+  for (int e : active) pe.push_back(graph.edges[e]);  // the spanning-tree part of each edge
   return spanning_tree_poses(static_cast<int>(graph.scans.size()), pe, root);
 }
 

@@ -12,6 +12,7 @@
 #include "config/schema.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/robust_kernel.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/global_relaxation/multiview_icp.h"
 
 namespace s2m::relax {
@@ -80,12 +81,11 @@ MultiviewSettings resolve_multiview(const RelaxOptions& options, double resoluti
 // One relative-pose measurement: `transform` maps points of scan `source` into scan `target`'s
 // frame. `information` (6x6, order rotation xyz then translation xyz) weighs the error xi of
 // docs/stages/global_relaxation.md, a small motion of the source applied in the target frame.
-struct RelaxEdge {
-  int source = 0;
-  int target = 0;
-  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+// It is a spanning-tree edge (source, target, transform, weight: larger = more trusted, default
+// 1 here) with what the relaxation needs besides.
+struct RelaxEdge : PoseEdge {
+  RelaxEdge() { weight = 1; }
   Matrix6d information = Matrix6d::Identity();
-  double weight = 1;  // spanning-tree preference (larger = more trusted)
   // Motions (same 6-vector as `information`) the pair does not constrain: its degenerate
   // directions. graph_from_pairs has already removed them from `information`; relax() then holds
   // the scans along them with a prior (see relax()).
