@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <cmath>
 #include <functional>
 #include <limits>
 #include <map>
@@ -116,7 +117,12 @@ class Schema : public SectionSchema {
                    t.*m = static_cast<int>(v);
                  }
                },
-               [=](const T& t) { return std::to_string(t.*m); });
+               [=](const T& t) { return std::to_string(t.*m); },
+               [=](const T& t) {
+                 return range.contains(static_cast<double>(t.*m))
+                            ? std::string()
+                            : std::string(name) + ": must be " + range.text() + ", got " + std::to_string(t.*m);
+               });
   }
 
   Schema& option(const char* name, double T::*m, const char* unit, Range range, const char* doc) {
@@ -131,7 +137,13 @@ class Schema : public SectionSchema {
                    t.*m = v;
                  }
                },
-               [=](const T& t) { return format_number(t.*m); });
+               [=](const T& t) { return format_number(t.*m); },
+               [=](const T& t) {
+                 return std::isfinite(t.*m) && range.contains(t.*m)
+                            ? std::string()
+                            : std::string(name) + ": must be " + (range.text().empty() ? "finite" : range.text()) +
+                                  ", got " + format_number(t.*m);
+               });
   }
 
   Schema& option(const char* name, bool T::*m, const char* doc) {
@@ -174,7 +186,13 @@ class Schema : public SectionSchema {
                    t.*m = v;
                  }
                },
-               [=](const T& t) { return (t.*m).text(); });
+               [=](const T& t) { return (t.*m).text(); },
+               [=](const T& t) {
+                 return std::isfinite((t.*m).value) && range.contains((t.*m).value)
+                            ? std::string()
+                            : std::string(name) + ": must be " + (range.text().empty() ? "finite" : range.text()) +
+                                  ", got " + (t.*m).text();
+               });
   }
 
   Schema& option(const char* name, Eigen::Vector3d T::*m, const char* unit, const char* doc) {
@@ -352,6 +370,18 @@ class Schema : public SectionSchema {
     return t;
   }
 
+  // The declared range of every numeric option, checked on options built in code (decode
+  // checks them in YAML): "name: must be RANGE, got V" for the first option out of range (in
+  // declaration order), "" when all are in range. Cross-field rules are the stage's own.
+  std::string range_problem(const T& t) const {
+    for (const auto& f : fields_) {
+      if (!f.check) continue;
+      std::string problem = f.check(t);
+      if (!problem.empty()) return problem;
+    }
+    return "";
+  }
+
   std::string canonical_text(const T& t) const {
     std::vector<std::string> lines;
     for (const auto& f : fields_) lines.push_back(f.decl.name + "=" + f.text(t));
@@ -381,12 +411,14 @@ class Schema : public SectionSchema {
     OptionDecl decl;
     std::function<void(T&, const YAML::Node&, const std::string&, IssueList*)> decode;
     std::function<std::string(const T&)> text;
+    std::function<std::string(const T&)> check;  // numeric options: "" or what is out of range
   };
 
   Schema& add(const char* name, const char* type, const char* unit, std::string range, const char* doc,
               std::function<void(T&, const YAML::Node&, const std::string&, IssueList*)> decode,
-              std::function<std::string(const T&)> text) {
-    Field f{OptionDecl{name, type, text(T{}), unit, std::move(range), doc}, std::move(decode), std::move(text)};
+              std::function<std::string(const T&)> text, std::function<std::string(const T&)> check = nullptr) {
+    Field f{OptionDecl{name, type, text(T{}), unit, std::move(range), doc}, std::move(decode), std::move(text),
+            std::move(check)};
     fields_.push_back(std::move(f));
     return *this;
   }

@@ -439,19 +439,9 @@ const Schema<RelaxOptions>& relax_schema() {
 }
 
 void check_options(const RelaxOptions& o) {
-  const auto bad = [](const std::string& what) { throw StageError(kStageName, what); };
-  if (!(o.robust_scale >= 0) || !std::isfinite(o.robust_scale))
-    bad("robust_scale: must be a finite number >= 0");
-  if (!(o.prune_threshold >= 0) || !std::isfinite(o.prune_threshold))
-    bad("prune_threshold: must be a finite number >= 0");
-  if (!(o.cycle_tolerance >= 0) || !std::isfinite(o.cycle_tolerance))
-    bad("cycle_tolerance: must be a finite number >= 0");
-  if (!(o.cycle_rotation_deg >= 0 && o.cycle_rotation_deg <= 180)) bad("cycle_rotation_deg: must be in [0, 180]");
-  if (o.max_iterations < 1) bad("max_iterations: must be >= 1");
-  if (!(o.information_sigma.value > 0) || !std::isfinite(o.information_sigma.value))
-    bad("information_sigma: must be > 0");
-  if (!(o.undetermined_std > 0) || !std::isfinite(o.undetermined_std))
-    bad("undetermined_std: must be a finite number > 0");
+  // Every option's range is the schema's; no rule here relates options to each other.
+  if (const std::string problem = relax_schema().range_problem(o); !problem.empty())
+    throw StageError(kStageName, problem);
 }
 
 MultiviewSettings resolve_multiview(const RelaxOptions& o, double resolution) {

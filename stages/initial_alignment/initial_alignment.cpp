@@ -205,31 +205,9 @@ const Schema<AlignOptions>& align_schema() {
 }
 
 void check_options(const AlignOptions& o) {
-  auto positive = [](const Length& l, const char* name) {
-    require(l.value > 0 && std::isfinite(l.value), std::string(name) + ": must be > 0, got " + l.text());
-  };
-  positive(o.keypoint_voxel, "keypoint_voxel");
-  positive(o.feature_radius, "feature_radius");
-  positive(o.max_correspondence_distance, "max_correspondence_distance");
-  positive(o.overlap_distance, "overlap_distance");
-  positive(o.max_plane_rmse, "max_plane_rmse");
-  positive(o.prior_translation, "prior_translation");
-  require(o.prior_rotation_deg >= 0 && o.prior_rotation_deg <= 90, "prior_rotation_deg: must be in [0, 90]");
-  require(o.min_feature_neighbors >= 1, "min_feature_neighbors: must be >= 1");
-  require(o.ratio_test > 0 && o.ratio_test <= 1, "ratio_test: must be in (0, 1]");
-  require(o.edge_length_similarity >= 0 && o.edge_length_similarity <= 1,
-          "edge_length_similarity: must be in [0, 1]");
-  require(o.normal_angle_deg > 0 && o.normal_angle_deg <= 180, "normal_angle_deg: must be in (0, 180]");
-  require(o.max_iterations >= 1, "max_iterations: must be >= 1");
-  require(o.confidence >= 0.5 && o.confidence < 1, "confidence: must be in [0.5, 1)");
-  require(o.refine_iterations >= 0, "refine_iterations: must be >= 0");
-  require(o.multistart_rotations >= 24, "multistart_rotations: must be >= 24");
-  require(o.min_inliers >= 3, "min_inliers: must be >= 3");
-  require(o.verify_hypotheses >= 1, "verify_hypotheses: must be >= 1");
-  require(o.screen_hypotheses >= 1, "screen_hypotheses: must be >= 1");
-  require(o.max_noise_ratio >= 1 && std::isfinite(o.max_noise_ratio), "max_noise_ratio: must be >= 1");
-  require(o.min_overlap >= 0 && o.min_overlap <= 1, "min_overlap: must be in [0, 1]");
-  require(o.max_ambiguity > 0 && o.max_ambiguity <= 1, "max_ambiguity: must be in (0, 1]");
+  // Every single-option range is the schema's; what stays here relates options to each other.
+  const std::string problem = align_schema().range_problem(o);
+  require(problem.empty(), problem);
   // Both in the same kind of unit: the feature support must see beyond the keypoint spacing.
   if (o.feature_radius.automatic == o.keypoint_voxel.automatic)
     require(o.feature_radius.value > o.keypoint_voxel.value,

@@ -264,49 +264,10 @@ const Schema<IcpOptions>& icp_schema() {
 }
 
 void check_options(const IcpOptions& o) {
-  if (o.max_iterations < 1) fail("max_iterations: must be >= 1, got " + std::to_string(o.max_iterations));
-  if (!(o.max_correspondence_distance.value >= 0))
-    fail("max_correspondence_distance: must be >= 0, got " + o.max_correspondence_distance.text());
-  if (!(o.correspondence_distance_decay > 0 && o.correspondence_distance_decay <= 1))
-    fail("correspondence_distance_decay: must be in (0, 1], got " +
-         format_number(o.correspondence_distance_decay));
-  if (!(o.min_correspondence_distance.value >= 0))
-    fail("min_correspondence_distance: must be >= 0, got " + o.min_correspondence_distance.text());
-  if (!(o.outlier_k_sigma >= 0))
-    fail("outlier_k_sigma: must be >= 0, got " + format_number(o.outlier_k_sigma));
-  if (!(o.trim_fraction > 0 && o.trim_fraction <= 1))
-    fail("trim_fraction: must be in (0, 1], got " + format_number(o.trim_fraction));
-  if (!(o.max_normal_angle_deg >= 0 && o.max_normal_angle_deg <= 180))
-    fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(o.max_normal_angle_deg));
-  if (!(o.boundary_radius.value > 0)) fail("boundary_radius: must be > 0, got " + o.boundary_radius.text());
-  if (!(o.boundary_angle_deg >= 1 && o.boundary_angle_deg <= 359))
-    fail("boundary_angle_deg: must be in [1, 359], got " + format_number(o.boundary_angle_deg));
-  if (!(o.ransac_threshold.value > 0))
-    fail("ransac_threshold: must be > 0, got " + o.ransac_threshold.text());
-  if (o.ransac_iterations < 1)
-    fail("ransac_iterations: must be >= 1, got " + std::to_string(o.ransac_iterations));
-  if (!(o.kernel_scale.value >= 0)) fail("kernel_scale: must be >= 0, got " + o.kernel_scale.text());
+  // Every single-option range is the schema's; what stays here relates options to each other.
+  if (const std::string problem = icp_schema().range_problem(o); !problem.empty()) fail(problem);
   if (o.kernel != RobustKernel::kNone && !o.adaptive_kernel_scale && !(o.kernel_scale.value > 0))
     fail("kernel_scale: must be > 0 when adaptive_kernel_scale is false, got " + o.kernel_scale.text());
-  if (!(o.transformation_epsilon.value >= 0))
-    fail("transformation_epsilon: must be >= 0, got " + o.transformation_epsilon.text());
-  if (!(o.rotation_epsilon_deg >= 0))
-    fail("rotation_epsilon_deg: must be >= 0, got " + format_number(o.rotation_epsilon_deg));
-  if (!(o.euclidean_fitness_epsilon >= 0))
-    fail("euclidean_fitness_epsilon: must be >= 0, got " + format_number(o.euclidean_fitness_epsilon));
-  if (o.min_correspondences < 3)
-    fail("min_correspondences: must be >= 3 (a rigid motion needs 3 points), got " +
-         std::to_string(o.min_correspondences));
-  if (o.levels < 1 || o.levels > 10) fail("levels: must be in [1, 10], got " + std::to_string(o.levels));
-  if (o.levels > 1 && !(o.level_voxel_size.value > 0))
-    fail("level_voxel_size: must be > 0 when levels > 1, got " + o.level_voxel_size.text());
-  if (o.levels > 1 && !(o.level_ratio > 1))
-    fail("level_ratio: must be > 1 when levels > 1, got " + format_number(o.level_ratio));
-  if (o.seed < 0) fail("seed: must be >= 0, got " + std::to_string(o.seed));
-  if (!(o.max_noise_ratio >= 0))
-    fail("max_noise_ratio: must be >= 0, got " + format_number(o.max_noise_ratio));
-  if (!(o.degeneracy_ratio >= 0 && o.degeneracy_ratio <= 1))
-    fail("degeneracy_ratio: must be in [0, 1], got " + format_number(o.degeneracy_ratio));
 }
 
 IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {

@@ -106,32 +106,21 @@ const Schema<PreprocessOptions>& preprocess_schema() {
 }
 
 void check_options(const PreprocessOptions& o) {
+  // Every single-option range is the schema's; what stays here relates options to each other.
+  if (const std::string problem = preprocess_schema().range_problem(o); !problem.empty())
+    throw StageError(kStage, problem);
   if (o.min_range.automatic || o.max_range.automatic)
     throw StageError(kStage, std::string(o.min_range.automatic ? "min_range" : "max_range") +
                                  ": must be an absolute length (the resolution is measured after the range limits)");
   if (o.max_range.value > 0 && o.min_range.value >= o.max_range.value)
     throw StageError(kStage, "min_range: must be below max_range (" + o.min_range.text() + " >= " +
                                  o.max_range.text() + ")");
-  if (o.outlier_neighbors < 1)
-    throw StageError(kStage, "outlier_neighbors: must be >= 1, got " + std::to_string(o.outlier_neighbors));
-  if (!(o.outlier_std_ratio > 0))
-    throw StageError(kStage, "outlier_std_ratio: must be > 0, got " + format_number(o.outlier_std_ratio));
-  if (!(o.outlier_min_ratio >= 0))
-    throw StageError(kStage, "outlier_min_ratio: must be >= 0, got " + format_number(o.outlier_min_ratio));
-  if (!(o.voxel_size.value >= 0))
-    throw StageError(kStage, "voxel_size: must be >= 0, got " + o.voxel_size.text());
-  if (o.normal_neighbors < 3)
-    throw StageError(kStage, "normal_neighbors: must be >= 3 (a plane needs 3 points), got " +
-                                 std::to_string(o.normal_neighbors));
-  if (!(o.normal_radius.value >= 0))
-    throw StageError(kStage, "normal_radius: must be >= 0, got " + o.normal_radius.text());
-  if (o.min_neighbors_for_normal < 3 || o.min_neighbors_for_normal > o.normal_neighbors)
+  if (o.min_neighbors_for_normal > o.normal_neighbors)
     throw StageError(kStage, "min_neighbors_for_normal: must be in [3, normal_neighbors = " +
                                  std::to_string(o.normal_neighbors) + "], got " +
                                  std::to_string(o.min_neighbors_for_normal));
   if (!o.view_direction.allFinite() || o.view_direction.norm() < 1e-12)
     throw StageError(kStage, "view_direction: must be a non-zero vector");
-  if (!(o.max_edge.value > 0)) throw StageError(kStage, "max_edge: must be > 0, got " + o.max_edge.text());
 }
 
 size_t remove_points(PointCloud& cloud, const std::vector<bool>& keep) {

@@ -110,31 +110,12 @@ const Schema<SurfaceOptions>& surface_schema() {
 }
 
 void check_options(const SurfaceOptions& o) {
-  const auto length_ok = [](const Length& l, bool positive) {
-    return std::isfinite(l.value) && (positive ? l.value > 0 : l.value >= 0);
-  };
-  if (!length_ok(o.thin, false)) bad("thin: must be a finite length >= 0");
-  if (!length_ok(o.grid_spacing, true)) bad("grid_spacing: must be a finite length > 0");
-  if (o.depth < 0 || o.depth > 19) bad("depth: must be in [0, 19]");
-  if (!(o.angle > 0 && o.angle <= 30)) bad("angle: must be in (0, 30] degrees");
-  if (!length_ok(o.radius, true)) bad("radius: must be a finite length > 0");
-  if (!length_ok(o.distance, true)) bad("distance: must be a finite length > 0");
-  if (!length_ok(o.kernel_radius, true)) bad("kernel_radius: must be a finite length > 0");
-  if (o.neighbors < 1 || o.neighbors > 256) bad("neighbors: must be in [1, 256]");
+  // Every single-option range is the schema's; what stays here relates options to each other.
+  if (const std::string problem = surface_schema().range_problem(o); !problem.empty()) bad(problem);
   if (o.method == SurfaceMethod::kMls && o.watertight)
     bad("watertight: method mls meshes only near the data and closes no hole; use method poisson");
   if (o.method == SurfaceMethod::kMls && !(o.trim_distance.value > 0))
     bad("trim_distance: method mls needs a band around the data (> 0)");
-  if (o.seed < 0) bad("seed: must be >= 0");
-  if (!(o.radius_ratio_bound > 0) || !std::isfinite(o.radius_ratio_bound))
-    bad("radius_ratio_bound: must be > 0");
-  if (!(o.beta >= 0.01 && o.beta <= 1.5)) bad("beta: must be in [0.01, 1.5] radians");
-  if (!length_ok(o.trim_distance, false)) bad("trim_distance: must be a finite length >= 0");
-  if (!(o.min_density >= 0) || !std::isfinite(o.min_density))
-    bad("min_density: must be a finite number >= 0");
-  if (!length_ok(o.density_radius, true)) bad("density_radius: must be a finite length > 0");
-  if (!(o.min_component_share >= 0 && o.min_component_share <= 1))
-    bad("min_component_share: must be in [0, 1]");
 }
 
 const char* method_name(SurfaceMethod method) {

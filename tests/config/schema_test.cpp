@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -161,6 +163,29 @@ TEST(Schema, OutOfRangeValuesNameTheRange) {
   EXPECT_EQ(only_issue("radius: -0.1"), "p.yaml:1:9: stages.test.radius: must be > 0, got -0.1");
   EXPECT_EQ(only_issue("radius: 0"), "p.yaml:1:9: stages.test.radius: must be > 0, got 0");
   EXPECT_EQ(only_issue("step: auto*0"), "p.yaml:1:7: stages.test.step: must be > 0, got auto*0");
+}
+
+TEST(Schema, RangeProblemChecksOptionsBuiltInCode) {
+  Opts o;
+  EXPECT_EQ(opts_schema().range_problem(o), "");  // the defaults are in range
+  o.iterations = 0;
+  EXPECT_EQ(opts_schema().range_problem(o), "iterations: must be [1, 100], got 0");
+  o.iterations = 5;
+  o.ratio = std::nan("");
+  EXPECT_EQ(opts_schema().range_problem(o), "ratio: must be [0, 1], got nan");
+  o.ratio = 0.5;
+  o.radius = Length::Auto(0);
+  EXPECT_EQ(opts_schema().range_problem(o), "radius: must be > 0, got auto*0");
+  o.radius = Length::Absolute(2);
+  o.step = Length::Absolute(std::numeric_limits<double>::infinity());
+  EXPECT_EQ(opts_schema().range_problem(o), "step: must be > 0, got inf");
+  o.step = Length::Absolute(1);
+  o.offset = -7;  // Range::Any
+  EXPECT_EQ(opts_schema().range_problem(o), "");
+  // The first option out of range, in declaration order.
+  o.iterations = 200;
+  o.ratio = 2;
+  EXPECT_EQ(opts_schema().range_problem(o), "iterations: must be [1, 100], got 200");
 }
 
 TEST(Schema, UnknownOptionSuggestsNearestName) {
