@@ -12,7 +12,7 @@ add_test(NAME app_cli_reliability
 s2m_add_test(app_config_doc_test SOURCES config_doc_test.cpp LIBS s2m_app)
 s2m_add_test(app_mesh_evaluation_test SOURCES mesh_evaluation_test.cpp LIBS s2m_app)
 
-# The real bunny through registration and the pose graph (issue 4 acceptance; about a minute).
+# The real bunny through registration and the pose graph (relaxation acceptance; about a minute).
 add_test(NAME app_bunny_relaxation
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bunny_relaxation_test.sh $<TARGET_FILE:scan2mesh>
           $<TARGET_FILE:bunny_relaxation> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/test-scratch/bunny_relaxation)

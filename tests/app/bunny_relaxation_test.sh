@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
-# Issue 4's acceptance on the real bunny, end to end from the scans' own frames: scan2mesh runs
+# The acceptance check on the real bunny, end to end from the scans' own frames: scan2mesh runs
 # the registration stages, then bunny_relaxation relaxes the pairs with the stage's defaults and
-# checks every scan against bun.conf (max 0.5 deg / 1 mm, median 0.2 deg / 0.3 mm; issue 4 asked
-# for 0.15 deg, see tools/acceptance/bunny_relaxation.cpp), -j 1 / -j 2 identity, and that false
+# checks every scan against bun.conf (max 0.5 deg / 1 mm, median 0.2 deg / 0.3 mm; the original goal
+# was 0.15 deg, see tools/acceptance/bunny_relaxation.cpp), -j 1 / -j 2 identity, and that false
 # loop closures (30 deg, 100 x resolution) are pruned without moving the poses. Skipped (77) when the shared bunny data are not there.
 # Usage: bunny_relaxation_test.sh SCAN2MESH BUNNY_RELAXATION SOURCE_DIR SCRATCH_DIR
 set -uo pipefail

@@ -1,5 +1,5 @@
 // Tests for the mesh part of pipeline/app/evaluate: the metric calibrated on the real bunny
-// (Stanford's own bun_zipper.ply against its ground-truth-aligned scans, the figures of issue 5),
+// (Stanford's own bun_zipper.ply against its ground-truth-aligned scans, the calibration figures),
 // a mesh against itself as reference, and the tolerance rule.
 #include <gtest/gtest.h>
 
@@ -89,7 +89,7 @@ TEST(MeshEvaluation, ReproducesStanfordZipperFiguresOnTheRealBunny) {
   RecordProperty("completeness_p95_mm", std::to_string(m.completeness.p95 * 1e3));
   RecordProperty("completeness_within_1mm_percent", std::to_string(m.completeness_within * 100));
   RecordProperty("reference_points", std::to_string(ev.scans.reference_points));
-  // Issue 5, acceptance 2: mean 0.215 mm, median 0.208 mm, 99.92 % of scan points within 1 mm.
+  // Acceptance figures: mean 0.215 mm, median 0.208 mm, 99.92 % of scan points within 1 mm.
   EXPECT_NEAR(m.accuracy.mean * 1e3, 0.215, 0.01);
   EXPECT_NEAR(m.accuracy.median * 1e3, 0.208, 0.01);
   EXPECT_NEAR(m.completeness_within * 100, 99.92, 0.02);

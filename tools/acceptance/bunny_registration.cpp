@@ -1,4 +1,4 @@
-// Issue 3's acceptance measure on the real Stanford bunny: the ten scans registered in memory
+// Registration acceptance measure on the real Stanford bunny: the ten scans registered in memory
 // from their own frames, checked against bun.conf, once as they are and once with every scan moved
 // by a random rigid motion. By default every option is at its default and the scans are in
 // bun.conf's order; with --project the options of the project's preprocess, initial_alignment and
@@ -246,7 +246,7 @@ int run() {
   ok = verdict("no accepted pair is off by more than 1 deg", none_wrong) && ok;
   ok = verdict("moving the scans changes no decision", same_decisions) && ok;
   ok = verdict("moving the scans changes no error by more than 0.02 deg", same_errors) && ok;
-  // Not one of issue 3's criteria: where criterion 3's accuracy fails, whether the scans allow
+  // Not one of the acceptance criteria: where criterion 3's accuracy fails, whether the scans allow
   // better (ICP started at bun.conf lands elsewhere) or not (it lands on our pose).
   std::printf("%s  the >= 30 %% pairs are within 0.02 deg and 0.1 x resolution of ICP started at bun.conf "
               "(worst %.4f deg, %.4f mm); informational\n",

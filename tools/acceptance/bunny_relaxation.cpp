@@ -1,4 +1,4 @@
-// Issue 4's acceptance measures on the real Stanford bunny, from a workspace whose preprocess and
+// Relaxation acceptance measures on the real Stanford bunny, from a workspace whose preprocess and
 // pairwise_icp stages have run (`scan2mesh run bunny.yaml --until pairwise_icp`): per-scan errors
 // against bun.conf after the graph solve and after multiview ICP, -j 1 / -j 2 identity, a false
 // loop closure (30 deg, and 100 x resolution) injected into the bunny's pairs, and the residuals of
@@ -250,7 +250,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   std::printf("\n");
   bool ok = verdict("all scans within 0.5 deg and 1 mm",
                     em.max_rotation <= 0.5 && em.max_translation <= 1e-3);
-  // Issue 4 asked for a median of 0.15 deg. That held only while the registration missed true
+  // The original goal was a median of 0.15 deg. That held only while the registration missed true
   // pairs: with every pair the scans support (since the frame-invariant preprocess grid, e.g.
   // bun270->bun000 at 35 % overlap), the relaxed poses sit 0.17-0.24 deg from bun.conf under every
   // weighting tried, while fitting the scans more tightly than bun.conf does
@@ -259,7 +259,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   ok = verdict("median <= 0.2 deg and <= 0.3 mm",
                em.median_rotation <= kMedianRotationDeg && em.median_translation <= 0.3e-3) &&
        ok;
-  std::printf("note  issue 4's median bound of 0.15 deg: %s (%.4f deg)\n",
+  std::printf("note  the original median goal of 0.15 deg: %s (%.4f deg)\n",
               em.median_rotation <= 0.15 ? "met" : "not met", em.median_rotation);
   ok = verdict("identical poses for -j 1 and -j 2", same) && ok;
   ok = verdict("every injected false closure is pruned", pruned_all) && ok;

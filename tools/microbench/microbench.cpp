@@ -26,7 +26,7 @@
 
 namespace {
 
-// Every kernel runs on one thread: the per-item times compare with the issue's single-thread figures.
+// Every kernel runs on one thread: the per-item times compare with the single-thread target figures.
 constexpr int kThreads = 1;
 
 // The bunny pair bun045 -> bun000, raw and preprocessed with the default options, loaded once.
@@ -185,7 +185,7 @@ BENCHMARK(BM_IcpIteration)
     ->Arg(static_cast<int>(s2m::icp::Metric::kSymmetric))
     ->Unit(benchmark::kMillisecond);
 
-// The raw 1-NN queries of the same source points on the same target tree: the yardstick of issue 6's
+// The raw 1-NN queries of the same source points on the same target tree: the yardstick of the
 // "one ICP iteration <= 1.2 x raw queries" target.
 void BM_IcpPairKnn1(benchmark::State& state) {
   REQUIRE_BUNNY(state, b);

@@ -1,4 +1,4 @@
-// End-to-end registration acceptance (issue 3): simulated scans of asymmetric shapes, preprocessed
+// End-to-end registration acceptance: simulated scans of asymmetric shapes, preprocessed
 // with default options, aligned pairwise from their own frames (initial_alignment) and refined by
 // ICP (pairwise_icp), checked against the simulator's ground-truth poses; plus invariance to rigid
 // motions of the scans, thread independence, and the effect of the pair-selection options.
@@ -16,12 +16,12 @@
 // mesh and the bumpy blob; the smooth blobs' tests stay disabled (below). The bumpy blob passes
 // both tests for bump seeds 3-7 at 240 x 320; at 200 x 266 every seed found and refined all its
 // >= 30 % pairs, but motions flipped one 14-25 % pair per seed (marginal plane-RMSE or RANSAC
-// outcomes, measured for issue 3). Left out
+// outcomes, measured for the registration acceptance). Left out
 // on purpose: the sphere and the plain torus
 // (invariant under continuous rotations: a pair has no unique relative pose), and the rounded box
 // (its symmetries and flat faces give many pairs several exact fits: with the default pipeline 19
 // of its 36 pairs were accepted at a wrong pose of > 3 degrees or > 3 x resolution, as measured
-// for issue 3). The accuracy asked for is beyond what these images give: with 120 x 160 images and
+// for this test). The accuracy asked for is beyond what these images give: with 120 x 160 images and
 // noise 0.1 x resolution the noise-only (Cramer-Rao) 1-sigma rotation error of the default blob's
 // >= 30 % pairs is 0.04-0.12 degree (ring pairs) and 0.10-0.26 degree (top-view pairs), and ICP
 // started at the true pose lands 0.02-0.42 degree off, within ~2 sigma (docs/stages/pairwise_icp.md).
@@ -212,7 +212,7 @@ void print_summary(const test::ScanSet& set, const std::vector<std::vector<doubl
               max_trans / set.resolution);
 }
 
-// Checks issue 3's acceptance on one outcome against the set's truth.
+// Checks the registration acceptance on one outcome against the set's truth.
 void expect_acceptance(const test::ScanSet& set, const std::vector<std::vector<double>>& overlap,
                        const Outcome& o) {
   const size_t n = set.clouds.size();
