@@ -47,10 +47,9 @@ struct RelaxOptions {
   // inlier count), so a whitened residual of 1 ~ an RMS point displacement of one sigma.
   Length information_sigma = Length::Auto(1.0);
   // After the solve, a scan whose pose covariance has a translation std (or a rotation std times
-  // its overlaps' radius) above this many information_sigma is reported undetermined: the data
-  // do not fix it. An edge's whitened unit is one sigma for the whole pair, so constrained scans
-  // show ~1-30 (growing along chains); a direction no pair constrains shows ~3e4 (the 1e-9 floor of
-  // sqrt_information). Scans held by the prior are reported whatever their std (relax()).
+  // its overlaps' radius) above this many information_sigma is reported undetermined: the data do
+  // not fix it. So is a scan held by the prior, whatever its std (relax()). Stds seen, constrained
+  // or not: docs/stages/global_relaxation.md.
   double undetermined_std = 1000;
 
   // Multiview ICP after the graph solve (multiview_icp.h): every pose refined at once against all

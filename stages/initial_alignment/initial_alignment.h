@@ -57,10 +57,8 @@ struct AlignOptions {
   // polish on a keypoint sample, sparse verification) before the best verify_hypotheses go on.
   int screen_hypotheses = 64;
   // accept: matches within max_correspondence_distance under the final transform (multistart,
-  // given: overlapping keypoints) >= this. Only a floor: the verification on the dense points
-  // separates right from wrong (simulated blob ring: right pairs kept 2-93 inliers, wrong ones up
-  // to 21, so a count alone cannot); a floor of 6 flipped right pairs with 4-5 inliers when the
-  // scans were moved.
+  // given: overlapping keypoints) >= this. Only a floor: right and wrong pairs' counts overlap, so
+  // the dense verification separates them (docs/stages/initial_alignment.md).
   int min_inliers = 3;
   double min_overlap = 0.10;  // accept: overlap >= this share of the source keypoints
   // accept: RMSE of the overlapping verification points' distances to the target's tangent
@@ -68,10 +66,8 @@ struct AlignOptions {
   // fit of noisy scans passes it); max_noise_ratio is the test that tells slid fits apart.
   Length max_plane_rmse = Length::Auto(1.0);
   // accept (fpfh, given): the dense plane RMSE <= this x the residual the two scans' own noise
-  // leaves (PairAlignment::expected_plane_rmse). Noise differs between data sets, so a multiple of
-  // the resolution alone cannot separate right from slid fits everywhere; measured on the
-  // simulated blob rings: right pairs 0.85-1.4, wrong ones >= 3.1; Stanford bunny: right pairs
-  // 1.8-2.4 (real scans also differ by calibration, not noise alone), wrong ones >= 3.2.
+  // leaves (PairAlignment::expected_plane_rmse): noise differs between data sets, so no multiple of
+  // the resolution tells right from slid fits everywhere (docs/stages/initial_alignment.md).
   double max_noise_ratio = 2.7;
   // Accept (fpfh) only when no polished hypothesis turned by more than 45 degrees from the winner
   // leaves this share of the winner's tight residuals or more: a symmetric scene fits the turned
@@ -81,13 +77,11 @@ struct AlignOptions {
   // rejected or not a candidate, whose predicted overlap under the pose composed through the
   // maximum-weight spanning tree of the accepted pairs is at least complete_min_overlap, is aligned
   // again from that pose (polish and verification as for method given) and kept when it passes
-  // the usual checks with that overlap. Descriptors miss some true pairs (bunny: bun270->bun000,
-  // 34 % overlap, had no consistent RANSAC sample for some keypoint grids), and retrieval never
+  // the usual checks with that overlap. Descriptors miss some true pairs and retrieval never
   // proposes others; the tree finds them at the cost of a polish.
   bool complete_pairs = false;
   // The bar is above min_overlap: the pairs features miss below it are weak links that cost
-  // accuracy (bunny: adding five 16-22 % pairs this way raised the median pose error after the
-  // relaxation from 0.147 to 0.179 degrees).
+  // accuracy (docs/stages/initial_alignment.md).
   double complete_min_overlap = 0.2;
   // Candidate pairs (the stage, not align_scans, applies these):
   int all_pairs_up_to = 40;     // with at most this many scans every pair is tried

@@ -35,8 +35,7 @@ enum class PointToPointSolver {
 // What the user writes under `pairwise_icp:`. Lengths are in scan units or `auto` (x resolution).
 struct IcpOptions {
   // Error metric minimised. Symmetric by default: on curved scans point_to_plane's tangent planes
-  // bias the fit along weakly constrained directions (simulated blob pairs: median 0.49, max 5.6
-  // degrees from the true pose; symmetric: 0.06 and 0.48).
+  // bias the fit along weakly constrained directions (docs/stages/pairwise_icp.md).
   Metric metric = Metric::kSymmetric;
   PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;  // closed form for point_to_point
   int max_iterations = 50;                                              // per pyramid level
@@ -47,10 +46,9 @@ struct IcpOptions {
   Length min_correspondence_distance = Length::Auto(2.0);  // the decay stops here
   double outlier_k_sigma = 0;       // reject residuals > k x robust sigma (1.4826 x median |r|); 0 = off
   double trim_fraction = 1.0;       // keep this fraction of correspondences with the smallest residuals
-  // Reject pairs whose normals differ by more; 0 = off (needs normals). On by default: a point
-  // near a thin part (an ear, a sheet seen from both sides) has its nearest neighbour on the far
-  // side within the correspondence distance, with the opposite normal; such pairs turned good
-  // initial alignments of simulated bunny scans (0.02-0.08 deg) into 0.8-2.2 deg fits.
+  // Reject pairs whose normals differ by more; 0 = off (needs normals). On by default: near a thin
+  // part (an ear, a sheet seen from both sides) the nearest neighbour may be the far side's, facing
+  // away, and such pairs pull good alignments off (docs/stages/pairwise_icp.md).
   double max_normal_angle_deg = 45;
   // Ignore correspondences whose target point lies on the target scan's boundary (Turk & Levoy
   // 1994): a source point beyond the target's border has its nearest neighbour there, off the
@@ -79,11 +77,10 @@ struct IcpOptions {
   double min_overlap = 0.1;                     // refined pairs overlapping less are rejected
   // Refined pairs whose plane RMSE (overlapping source points to the target's tangent planes)
   // exceeds this multiple of the scans' own noise are rejected: a slid fit cannot fake a residual
-  // at the noise level (bunny: right pairs 2.0-2.7, a pair 3.5 degrees off 6.3). 0 = off.
+  // at the noise level (docs/stages/pairwise_icp.md). 0 = off.
   double max_noise_ratio = 3.5;
   // A refined pair is marked degenerate when the fit sees less than this share of some rotation's
-  // or translation's point displacement (degeneracy.h; docs/stages/pairwise_icp.md gives the
-  // measured shares: slid planes and tunnels below 0.002, objects and rooms above 0.04).
+  // or translation's point displacement (degeneracy.h; docs/stages/pairwise_icp.md: the shares).
   // Degenerate pairs stay accepted; global_relaxation ignores them along the weak directions.
   double degeneracy_ratio = 0.01;
 };
