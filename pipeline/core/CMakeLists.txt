@@ -23,6 +23,11 @@ target_include_directories(s2m_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/scan2mesh>)
 target_link_libraries(s2m_core PUBLIC Eigen3::Eigen OpenMP::OpenMP_CXX yaml-cpp PRIVATE FLANN::FLANN OpenSSL::Crypto)
+# A sanitized build's libraries need the sanitizer runtime wherever they are linked, also in a
+# project that uses the installed package: every stage library links s2m_core.
+if(SCAN2MESH_SANITIZE)
+  target_link_options(s2m_core INTERFACE -fsanitize=address,undefined)
+endif()
 
 # Triangle meshes: files through OpenMesh, hygiene checks, distances to points (CGAL AABB tree).
 add_library(s2m_mesh
