@@ -53,16 +53,7 @@ TEST(MlsFunction, WeighsTheNearerTangentPlaneAsTheGaussianSays) {
   EXPECT_NEAR(v[0], (w0 * 0.5 + w1 * -0.5) / (w0 + w1), 1e-12);
 }
 
-const test::MergedScans& sphere_data() {
-  static const test::MergedScans data = [] {
-    test::SimulatedRig rig;
-    rig.noise_sigma = 0.002;
-    rig.rows = 90;
-    rig.cols = 120;
-    return test::merged_shape_scans("sphere", rig);
-  }();
-  return data;
-}
+const test::MergedScans& sphere_data() { return test::noisy_sphere_scans(); }
 
 double rms_sphere_distance(const TriangleMesh& mesh) {
   double sum = 0;

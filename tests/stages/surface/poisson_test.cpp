@@ -91,19 +91,8 @@ TEST(MarchingTetrahedra, CellLimitIsAnError) {
   EXPECT_THROW(mesh_level_set(analytic(sphere_distance), seeds, g), StageError);
 }
 
-// The preprocessed, merged points of simulated sphere scans under their true poses.
-
 // Noisy sphere scans preprocessed and merged under their true poses, made once.
-const test::MergedScans& sphere_data() {
-  static const test::MergedScans data = [] {
-    test::SimulatedRig rig;
-    rig.noise_sigma = 0.002;
-    rig.rows = 90;
-    rig.cols = 120;
-    return test::merged_shape_scans("sphere", rig);
-  }();
-  return data;
-}
+const test::MergedScans& sphere_data() { return test::noisy_sphere_scans(); }
 
 TEST(PoissonReconstruct, SimulatedSphereIsAccurateClosedAndManifold) {
   const test::MergedScans& d = sphere_data();

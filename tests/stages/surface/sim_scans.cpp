@@ -73,4 +73,15 @@ MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig
   return d;
 }
 
+const MergedScans& noisy_sphere_scans() {
+  static const MergedScans data = [] {
+    SimulatedRig rig;
+    rig.noise_sigma = 0.002;
+    rig.rows = 90;
+    rig.cols = 120;
+    return merged_shape_scans("sphere", rig);
+  }();
+  return data;
+}
+
 }  // namespace s2m::test

@@ -44,4 +44,7 @@ struct MergedScans {
 };
 MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig);
 
+// The unit sphere's scans with noise 0.002 (90 x 120 images), merged once per test program.
+const MergedScans& noisy_sphere_scans();
+
 }  // namespace s2m::test
