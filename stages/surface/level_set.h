@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <utility>
 #include <vector>
 
 #include "pipeline/core/mesh.h"
@@ -60,5 +61,17 @@ BandedLevelSet mesh_level_set_near(const BatchEvaluator& evaluate, const std::ve
                                    const std::vector<Eigen::Vector3f>* band_points, size_t max_cells, int threads,
                                    const CancelToken* cancel = nullptr,
                                    const std::function<void()>& before_face_test = nullptr);
+
+// Moves the mesh and the counts into a reconstruction's result (PoissonResult, MlsResult: the
+// fields of the same names).
+template <class Result>
+void move_level_set_into(BandedLevelSet&& level, Result* result) {
+  result->mesh = std::move(level.level.mesh);
+  result->faces_built = level.faces_built;
+  result->band_faces_dropped = level.band_faces_dropped;
+  result->function_evaluations = level.level.evaluations;
+  result->surface_cells = level.level.surface_cells;
+  result->cells_outside_band = level.level.cells_outside_band;
+}
 
 }  // namespace s2m::surface

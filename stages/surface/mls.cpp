@@ -78,12 +78,7 @@ MlsResult mls_reconstruct(const std::vector<Eigen::Vector3f>& points, const std:
                                              options.band_points, options.max_cells, threads, cancel);
   MlsResult result;
   result.input_points = points.size();
-  result.faces_built = level.faces_built;
-  result.band_faces_dropped = level.band_faces_dropped;
-  result.mesh = std::move(level.level.mesh);
-  result.function_evaluations = level.level.evaluations;
-  result.surface_cells = level.level.surface_cells;
-  result.cells_outside_band = level.level.cells_outside_band;
+  move_level_set_into(std::move(level), &result);
   result.mesh_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

@@ -163,12 +163,7 @@ PoissonResult poisson_reconstruct(const std::vector<Eigen::Vector3f>& points,
           input.clear();
           input.shrink_to_fit();
         });
-    result.faces_built = level.faces_built;
-    result.band_faces_dropped = level.band_faces_dropped;
-    result.mesh = std::move(level.level.mesh);
-    result.function_evaluations = level.level.evaluations;
-    result.surface_cells = level.level.surface_cells;
-    result.cells_outside_band = level.level.cells_outside_band;
+    move_level_set_into(std::move(level), &result);
   } else {
     using STr = CGAL::Surface_mesher::Surface_mesh_default_triangulation_3_generator<Kernel>::Type;
     using C2t3 = CGAL::Surface_mesh_complex_2_in_triangulation_3<STr>;
