@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "config/schema.h"
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"

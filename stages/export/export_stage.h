@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "config/schema.h"
+#include "config/vocabulary.h"
 #include "pipeline/core/mesh.h"
 #include "pipeline/core/mesh_check.h"
 #include "pipeline/core/mesh_io.h"

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <optional>
 
+#include "config/schema.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"

@@ -14,6 +14,7 @@
 #include <memory>
 #include <numeric>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/spanning_tree.h"

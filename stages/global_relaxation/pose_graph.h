@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "config/schema.h"
+#include "config/vocabulary.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/robust_kernel.h"
 #include "pipeline/core/spanning_tree.h"

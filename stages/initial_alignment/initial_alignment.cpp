@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <numeric>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/overlap.h"

@@ -9,7 +9,7 @@
 #include <utility>
 #include <vector>
 
-#include "config/schema.h"
+#include "config/vocabulary.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "stages/initial_alignment/fpfh.h"

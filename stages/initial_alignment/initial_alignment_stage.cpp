@@ -8,6 +8,7 @@
 #include <set>
 #include <tuple>
 
+#include "config/schema.h"
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"

@@ -11,6 +11,7 @@
 #include <limits>
 #include <random>
 
+#include "config/schema.h"
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"

@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-#include "config/schema.h"
+#include "config/vocabulary.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"

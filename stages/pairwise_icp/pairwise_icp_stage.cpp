@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/overlap.h"

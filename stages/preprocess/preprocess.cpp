@@ -14,6 +14,7 @@
 #include <optional>
 #include <sstream>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/intrinsic_frame.h"
 #include "pipeline/core/kdtree.h"

@@ -11,6 +11,7 @@
 #include <optional>
 #include <set>
 
+#include "config/schema.h"
 #include "config/yaml_util.h"
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"

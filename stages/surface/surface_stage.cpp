@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "config/schema.h"
 #include "config/yaml_util.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"

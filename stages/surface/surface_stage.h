@@ -6,7 +6,7 @@
 #include <memory>
 #include <string>
 
-#include "config/schema.h"
+#include "config/vocabulary.h"
 #include "pipeline/core/mesh_check.h"
 #include "pipeline/stage/stage.h"
 #include "stages/surface/advancing_front.h"

@@ -25,7 +25,7 @@ set(S2M_FUZZ_READER_SOURCES
   pipeline/core/conf.cpp pipeline/core/errors.cpp pipeline/core/files.cpp pipeline/core/las.cpp
   pipeline/core/mesh_scan.cpp pipeline/core/pairs.cpp pipeline/core/ply.cpp pipeline/core/ptx.cpp
   pipeline/core/scan_io.cpp pipeline/core/text.cpp
-  config/project.cpp config/schema.cpp config/templates.cpp config/yaml_util.cpp
+  config/project.cpp config/schema.cpp config/templates.cpp config/vocabulary.cpp config/yaml_util.cpp
   pipeline/app/manifest.cpp)
 list(TRANSFORM S2M_FUZZ_READER_SOURCES PREPEND ${PROJECT_SOURCE_DIR}/)
 

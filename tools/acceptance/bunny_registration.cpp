@@ -19,6 +19,7 @@
 #include <random>
 
 #include "pipeline/core/conf.h"
+#include "config/schema.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/spanning_tree.h"

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "pipeline/core/conf.h"
+#include "config/schema.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/spanning_tree.h"

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"

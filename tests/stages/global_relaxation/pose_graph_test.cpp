@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/spanning_tree.h"

@@ -8,6 +8,7 @@
 #include <chrono>
 #include <random>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "tests/stages/initial_alignment/align_test_data.h"
 

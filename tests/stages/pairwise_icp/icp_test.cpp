@@ -11,6 +11,7 @@
 #include <memory>
 #include <tuple>
 
+#include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "tests/stages/pairwise_icp/surface.h"
 

@@ -13,6 +13,7 @@
 #include <limits>
 #include <random>
 
+#include "config/schema.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"

@@ -15,6 +15,7 @@
 #include <string>
 
 #include "pipeline/core/kdtree.h"
+#include "config/schema.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/mesh_metrics.h"
 #include "stages/surface/surface_stage.h"

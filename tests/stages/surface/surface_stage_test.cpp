@@ -14,6 +14,7 @@
 #include <map>
 
 #include "config/project.h"
+#include "config/schema.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
