@@ -119,7 +119,7 @@ int main(int argc, char** argv) try {
     double t[2];
     for (int pass = 0; pass < 2; ++pass) {
       o.max_iterations = pass == 0 ? 1 : k + 1;
-      const s2m::icp::IcpSettings s = s2m::icp::resolve(o, resolution, threads);
+      const s2m::icp::ResolvedIcpOptions s = s2m::icp::resolve(o, resolution, threads);
       const auto t0 = std::chrono::steady_clock::now();
       const auto res = s2m::icp::align(source, target, tree, start, s);
       t[pass] = seconds_since(t0);

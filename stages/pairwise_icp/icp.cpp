@@ -271,7 +271,7 @@ void check_options(const IcpOptions& o) {
     fail("kernel_scale: must be > 0 when adaptive_kernel_scale is false, got " + o.kernel_scale.text());
 }
 
-IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
+ResolvedIcpOptions resolve(const IcpOptions& o, double resolution, int threads) {
   check_options(o);
   auto length = [&](const Length& l, const char* name) {
     if (l.automatic && !(resolution > 0 && std::isfinite(resolution)))
@@ -279,31 +279,15 @@ IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
            format_number(resolution));
     return l.resolve(resolution);
   };
-  IcpSettings s;
-  s.metric = o.metric;
-  s.point_to_point_solver = o.point_to_point_solver;
-  s.max_iterations = o.max_iterations;
+  ResolvedIcpOptions s;
+  s.options = o;
   s.max_correspondence_distance = length(o.max_correspondence_distance, "max_correspondence_distance");
   if (s.max_correspondence_distance == 0) s.max_correspondence_distance = kInf;
-  s.correspondence_distance_decay = o.correspondence_distance_decay;
   s.min_correspondence_distance = length(o.min_correspondence_distance, "min_correspondence_distance");
-  s.outlier_k_sigma = o.outlier_k_sigma;
-  s.trim_fraction = o.trim_fraction;
-  s.max_normal_angle_deg = o.max_normal_angle_deg;
-  s.reject_boundaries = o.reject_boundaries;
   s.boundary_radius = length(o.boundary_radius, "boundary_radius");
-  s.boundary_angle_deg = o.boundary_angle_deg;
-  s.ransac_rejection = o.ransac_rejection;
   s.ransac_threshold = length(o.ransac_threshold, "ransac_threshold");
-  s.ransac_iterations = o.ransac_iterations;
-  s.kernel = o.kernel;
   s.kernel_scale = length(o.kernel_scale, "kernel_scale");
-  s.adaptive_kernel_scale = o.adaptive_kernel_scale;
   s.transformation_epsilon = length(o.transformation_epsilon, "transformation_epsilon");
-  s.rotation_epsilon_deg = o.rotation_epsilon_deg;
-  s.euclidean_fitness_epsilon = o.euclidean_fitness_epsilon;
-  s.min_correspondences = o.min_correspondences;
-  s.level_voxel_sizes.clear();
   if (o.levels == 1) {
     s.level_voxel_sizes.push_back(0.0);
   } else {
@@ -311,47 +295,27 @@ IcpSettings resolve(const IcpOptions& o, double resolution, int threads) {
     for (int l = o.levels - 1; l >= 0; --l)
       s.level_voxel_sizes.push_back(finest * std::pow(o.level_ratio, l));
   }
-  s.accelerate = o.accelerate;
-  s.seed = static_cast<uint64_t>(o.seed);
   s.threads = std::max(1, threads);
-  check_settings(s);
+  check(s);
   return s;
 }
 
-void check_settings(const IcpSettings& s) {
-  if (s.max_iterations < 1) fail("max_iterations: must be >= 1, got " + std::to_string(s.max_iterations));
+void check(const ResolvedIcpOptions& s) {
   if (!(s.max_correspondence_distance > 0))
     fail("max_correspondence_distance: must be > 0 (+inf = no limit), got " +
          format_number(s.max_correspondence_distance));
-  if (!(s.correspondence_distance_decay > 0 && s.correspondence_distance_decay <= 1))
-    fail("correspondence_distance_decay: must be in (0, 1], got " +
-         format_number(s.correspondence_distance_decay));
-  if (!(s.min_correspondence_distance >= 0) || !std::isfinite(s.min_correspondence_distance))
-    fail("min_correspondence_distance: must be finite and >= 0, got " +
-         format_number(s.min_correspondence_distance));
-  if (!(s.outlier_k_sigma >= 0) || !std::isfinite(s.outlier_k_sigma))
-    fail("outlier_k_sigma: must be finite and >= 0, got " + format_number(s.outlier_k_sigma));
-  if (!(s.trim_fraction > 0 && s.trim_fraction <= 1))
-    fail("trim_fraction: must be in (0, 1], got " + format_number(s.trim_fraction));
-  if (!(s.max_normal_angle_deg >= 0 && s.max_normal_angle_deg <= 180))
-    fail("max_normal_angle_deg: must be in [0, 180], got " + format_number(s.max_normal_angle_deg));
-  if (s.reject_boundaries && !(s.boundary_radius > 0 && std::isfinite(s.boundary_radius)))
+  const auto finite_at_least_zero = [](double v, const char* name) {
+    if (!(v >= 0) || !std::isfinite(v)) fail(std::string(name) + ": must be finite and >= 0, got " + format_number(v));
+  };
+  finite_at_least_zero(s.min_correspondence_distance, "min_correspondence_distance");
+  finite_at_least_zero(s.kernel_scale, "kernel_scale");
+  finite_at_least_zero(s.transformation_epsilon, "transformation_epsilon");
+  if (s.options.reject_boundaries && !(s.boundary_radius > 0 && std::isfinite(s.boundary_radius)))
     fail("boundary_radius: must be finite and > 0, got " + format_number(s.boundary_radius));
-  if (s.reject_boundaries && !(s.boundary_angle_deg >= 1 && s.boundary_angle_deg <= 359))
-    fail("boundary_angle_deg: must be in [1, 359], got " + format_number(s.boundary_angle_deg));
-  if (s.ransac_rejection && !(s.ransac_threshold > 0 && std::isfinite(s.ransac_threshold)))
+  if (s.options.ransac_rejection && !(s.ransac_threshold > 0 && std::isfinite(s.ransac_threshold)))
     fail("ransac_threshold: must be finite and > 0, got " + format_number(s.ransac_threshold));
-  if (s.ransac_rejection && s.ransac_iterations < 1)
-    fail("ransac_iterations: must be >= 1, got " + std::to_string(s.ransac_iterations));
-  if (!(s.kernel_scale >= 0) || !std::isfinite(s.kernel_scale))
-    fail("kernel_scale: must be finite and >= 0, got " + format_number(s.kernel_scale));
-  if (s.kernel != RobustKernel::kNone && !s.adaptive_kernel_scale && !(s.kernel_scale > 0))
+  if (s.options.kernel != RobustKernel::kNone && !s.options.adaptive_kernel_scale && !(s.kernel_scale > 0))
     fail("kernel_scale: must be > 0 when adaptive_kernel_scale is false");
-  if (!(s.transformation_epsilon >= 0) || !(s.rotation_epsilon_deg >= 0) ||
-      !(s.euclidean_fitness_epsilon >= 0))
-    fail("transformation_epsilon, rotation_epsilon_deg, euclidean_fitness_epsilon: must be >= 0");
-  if (s.min_correspondences < 3)
-    fail("min_correspondences: must be >= 3, got " + std::to_string(s.min_correspondences));
   if (s.level_voxel_sizes.empty()) fail("level_voxel_sizes: needs at least one level");
   for (double v : s.level_voxel_sizes)
     if (!(v >= 0) || !std::isfinite(v))
@@ -601,45 +565,45 @@ void ransac_reject(std::vector<double>& residual, size_t n, const std::vector<Ei
 }  // namespace
 
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const CancelToken* cancel) {
   return align(source, target, target_tree, initial_guess, settings, std::vector<uint8_t>(), cancel);
 }
 
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const std::vector<uint8_t>& target_boundary, const CancelToken* cancel) {
   const auto start = std::chrono::steady_clock::now();
-  check_settings(settings);
-  const IcpSettings& s = settings;
+  check(settings);
+  const ResolvedIcpOptions& s = settings;
   const int threads = s.threads;
   if (source.empty()) fail("align: the source cloud is empty");
   if (target.empty()) fail("align: the target cloud is empty");
   if (target_tree.size() != target.size())
     fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
          std::to_string(target.size()));
-  const bool use_normal_angle = s.max_normal_angle_deg > 0 && s.max_normal_angle_deg < 180;
-  const bool need_source_normals = s.metric == Metric::kSymmetric || use_normal_angle;
-  const bool need_target_normals = s.metric != Metric::kPointToPoint || use_normal_angle;
+  const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
+  const bool need_source_normals = s.options.metric == Metric::kSymmetric || use_normal_angle;
+  const bool need_target_normals = s.options.metric != Metric::kPointToPoint || use_normal_angle;
   if (need_source_normals && !source.has_normals())
     fail("align: the source cloud has no normals (needed by the symmetric metric and max_normal_angle_deg)");
   if (need_target_normals && !target.has_normals())
     fail(
         "align: the target cloud has no normals (needed by point_to_plane, symmetric and "
         "max_normal_angle_deg)");
-  const double cos_max_angle = std::cos(rad(s.max_normal_angle_deg));
+  const double cos_max_angle = std::cos(rad(s.options.max_normal_angle_deg));
   if (!target_boundary.empty() && target_boundary.size() != target.size())
     fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +
          std::to_string(target.size()) + " points");
-  const bool use_boundary = s.reject_boundaries && target.has_normals();
+  const bool use_boundary = s.options.reject_boundaries && target.has_normals();
   std::vector<uint8_t> computed_boundary;
   if (use_boundary && target_boundary.empty())
     computed_boundary =
-        boundary_points(target, target_tree, s.boundary_radius, s.boundary_angle_deg, threads);
+        boundary_points(target, target_tree, s.boundary_radius, s.options.boundary_angle_deg, threads);
   const uint8_t* on_boundary =
       use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
-  const bool want_sigma = s.outlier_k_sigma > 0;
-  const bool want_kernel = s.kernel != RobustKernel::kNone;
+  const bool want_sigma = s.options.outlier_k_sigma > 0;
+  const bool want_kernel = s.options.kernel != RobustKernel::kNone;
 
   const std::vector<Eigen::Vector3f>& tp = target.points;
   const std::vector<Eigen::Vector3f>& tn = target.normals;
@@ -689,7 +653,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     bool has_two_back = false;
     TerminationReason level_reason = TerminationReason::kMaxIterations;
 
-    for (int it = 0; it < s.max_iterations; ++it) {
+    for (int it = 0; it < s.options.max_iterations; ++it) {
       if (cancel) cancel->check();
       last_distance = distance;
       const Eigen::Vector3d c = pose * centroid;
@@ -716,7 +680,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
           return;
         }
         const Eigen::Vector3d diff = (mv[i] - tp[j]).cast<double>();
-        switch (s.metric) {
+        switch (s.options.metric) {
           case Metric::kPointToPoint:
             res[i] = std::sqrt(static_cast<double>(d2[i]));
             break;
@@ -737,27 +701,27 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 
       // Rejection, in this order: k-sigma, trimming, RANSAC.
       if (want_sigma) {
-        const double limit = s.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
+        const double limit = s.options.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
         for (size_t i = 0; i < n; ++i)
           if (std::fabs(res[i]) > limit) res[i] = std::numeric_limits<double>::quiet_NaN();
       }
-      if (s.trim_fraction < 1) {
+      if (s.options.trim_fraction < 1) {
         size_t valid = 0;
         for (size_t i = 0; i < n; ++i) valid += std::isnan(res[i]) ? 0 : 1;
-        trim(buf.residual, n, static_cast<size_t>(std::ceil(s.trim_fraction * static_cast<double>(valid))),
+        trim(buf.residual, n, static_cast<size_t>(std::ceil(s.options.trim_fraction * static_cast<double>(valid))),
              &buf.scratch);
       }
-      if (s.ransac_rejection) {
+      if (s.options.ransac_rejection) {
         const uint64_t sample_seed =
-            s.seed * 0x9E3779B97F4A7C15ull + (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
-        ransac_reject(buf.residual, n, buf.moved, buf.nn, tp, s.ransac_threshold, s.ransac_iterations,
+            static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull + (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
+        ransac_reject(buf.residual, n, buf.moved, buf.nn, tp, s.ransac_threshold, s.options.ransac_iterations,
                       sample_seed, &buf.candidates, threads);
       }
       double kernel_scale = 0;
       if (want_kernel) {
         kernel_scale = s.kernel_scale;
-        if (s.adaptive_kernel_scale)
-          kernel_scale = std::max(kernel_scale, kernel_tuning_constant(s.kernel) * kMadToSigma *
+        if (s.options.adaptive_kernel_scale)
+          kernel_scale = std::max(kernel_scale, kernel_tuning_constant(s.options.kernel) * kMadToSigma *
                                                     median_abs(buf.residual, n, &buf.scratch));
         // A zero scale (all residuals exactly 0) would divide by zero; plain least squares is exact there.
         if (!(kernel_scale > 0)) kernel_scale = kInf;
@@ -771,13 +735,13 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         for (size_t i = ci * kChunk; i < end; ++i) {
           const double r = res[i];
           if (std::isnan(r)) continue;
-          const double w = want_kernel ? robust_weight(s.kernel, r, kernel_scale) : 1.0;
+          const double w = want_kernel ? robust_weight(s.options.kernel, r, kernel_scale) : 1.0;
           acc.squared_residuals += r * r;
           ++acc.inliers;
           const int j = nn[i];
           const Eigen::Vector3d p = mv[i].cast<double>() - c;
           const Eigen::Vector3d q = tp[j].cast<double>() - c;
-          switch (s.metric) {
+          switch (s.options.metric) {
             case Metric::kPointToPoint:
               acc.moments.add(p, q, w);
               break;
@@ -806,7 +770,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       for (const auto& ch : buf.chunks) {
         total.squared_residuals += ch.squared_residuals;
         total.inliers += ch.inliers;
-        if (s.metric == Metric::kPointToPoint) {
+        if (s.options.metric == Metric::kPointToPoint) {
           total.moments.merge(ch.moments);
         } else {
           total.equations.merge(ch.equations);
@@ -821,7 +785,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       record.inliers = total.inliers;
       record.kernel_scale = std::isfinite(kernel_scale) ? kernel_scale : 0.0;
       record.mse = total.inliers > 0 ? total.squared_residuals / static_cast<double>(total.inliers) : 0.0;
-      if (total.inliers < static_cast<size_t>(s.min_correspondences)) {
+      if (total.inliers < static_cast<size_t>(s.options.min_correspondences)) {
         result.trace.push_back(record);
         level_reason = TerminationReason::kTooFewCorrespondences;
         break;
@@ -829,9 +793,9 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 
       // The update, as a motion of the moved source about the centroid c.
       Eigen::Isometry3d local = Eigen::Isometry3d::Identity();  // in coordinates centred at c
-      switch (s.metric) {
+      switch (s.options.metric) {
         case Metric::kPointToPoint:
-          local = s.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
+          local = s.options.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
                                                                        : solve_svd(total.moments);
           break;
         case Metric::kPointToPlane: {
@@ -862,7 +826,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       ++result.iterations;
 
       const auto within_epsilon = [&](const Eigen::Isometry3d& motion) {
-        return rotation_angle_deg(motion.linear()) <= s.rotation_epsilon_deg &&
+        return rotation_angle_deg(motion.linear()) <= s.options.rotation_epsilon_deg &&
                (motion * c - c).norm() <= s.transformation_epsilon;
       };
       const bool small_update = within_epsilon(update) ||
@@ -870,8 +834,8 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       two_back = one_back;
       has_two_back = true;
       const bool flat_error =
-          s.euclidean_fitness_epsilon > 0 && !std::isnan(previous_mse) &&
-          std::fabs(previous_mse - record.mse) <= s.euclidean_fitness_epsilon * previous_mse;
+          s.options.euclidean_fitness_epsilon > 0 && !std::isnan(previous_mse) &&
+          std::fabs(previous_mse - record.mse) <= s.options.euclidean_fitness_epsilon * previous_mse;
       if (small_update || flat_error) {
         result.trace.push_back(record);
         level_reason =
@@ -880,7 +844,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       }
       previous_mse = record.mse;
 
-      if (s.accelerate && it + 1 < s.max_iterations) {
+      if (s.options.accelerate && it + 1 < s.options.max_iterations) {
         // Shift the history by the state just measured, then try to extrapolate past the new pose.
         if (history_size == 3) {
           history[0] = history[1];
@@ -905,7 +869,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         }
       }
       result.trace.push_back(record);
-      distance = std::max(min_distance, distance * s.correspondence_distance_decay);
+      distance = std::max(min_distance, distance * s.options.correspondence_distance_decay);
     }
     if (level + 1 == level_count) reason = level_reason;
   }

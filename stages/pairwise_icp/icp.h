@@ -91,45 +91,30 @@ const Schema<IcpOptions>& icp_schema();
 // Cross-field checks the schema cannot express. Throws StageError("pairwise_icp", "FIELD: why").
 void check_options(const IcpOptions& options);
 
-// IcpOptions with every length absolute (scan units), what align() runs on.
-struct IcpSettings {
-  Metric metric = Metric::kPointToPlane;
-  PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;
-  int max_iterations = 50;
+// What align() runs on: the options as given (checked by check_options) and their lengths in scan
+// units. Made only by resolve(), so it has no defaults of its own.
+struct ResolvedIcpOptions {
+  IcpOptions options;
   double max_correspondence_distance = 0;  // finest level; +inf = no limit
-  double correspondence_distance_decay = 1.0;
   double min_correspondence_distance = 0;
-  double outlier_k_sigma = 0;
-  double trim_fraction = 1.0;
-  double max_normal_angle_deg = 0;
-  bool reject_boundaries = false;
   double boundary_radius = 0;
-  double boundary_angle_deg = 90;
-  bool ransac_rejection = false;
   double ransac_threshold = 0;
-  int ransac_iterations = 100;
-  RobustKernel kernel = RobustKernel::kNone;
   double kernel_scale = 0;
-  bool adaptive_kernel_scale = true;
   double transformation_epsilon = 0;
-  double rotation_epsilon_deg = 1e-4;
-  double euclidean_fitness_epsilon = 1e-6;
-  int min_correspondences = 10;
   // Voxel edge per pyramid level, coarse to fine; 0 = the source as it is. Level l's correspondence
   // distances are the finest ones x level_voxel_sizes[l] / level_voxel_sizes.back() (x 1 when 0).
-  std::vector<double> level_voxel_sizes{0.0};
-  bool accelerate = false;
-  uint64_t seed = 1;
+  std::vector<double> level_voxel_sizes;
   int threads = 1;  // OpenMP threads; results are identical for any count
 };
 
 // Resolves `auto` lengths against `resolution` (scan units per point spacing) and builds the
 // pyramid: levels L give voxels level_voxel_size x level_ratio^(L-1) ... x 1. Throws StageError
 // when an auto length meets a resolution <= 0 or the options fail check_options.
-IcpSettings resolve(const IcpOptions& options, double resolution, int threads = 1);
+ResolvedIcpOptions resolve(const IcpOptions& options, double resolution, int threads = 1);
 
-// Checks the settings align() is given (finite, in range). Throws StageError.
-void check_settings(const IcpSettings& settings);
+// Checks the resolved lengths align() is given (finite, in range; the options themselves are
+// check_options'). Throws StageError.
+void check(const ResolvedIcpOptions& resolved);
 
 enum class TerminationReason {
   kTransformationEpsilon,  // the last update was below transformation/rotation epsilon (converged)
@@ -186,14 +171,14 @@ struct IcpResult {
 // otherwise, also for an empty cloud or a tree of another size). Checks `cancel` between iterations
 // (throws Cancelled). Deterministic and identical for any settings.threads.
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const CancelToken* cancel = nullptr);
 
 // Same, with the target's boundary flags given (from boundary_points(), once per target and reused
 // across pairs); `target_boundary` must have target.size() entries (or be empty: then computed
 // here when settings.reject_boundaries asks for them).
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                const Eigen::Isometry3d& initial_guess, const IcpSettings& settings,
+                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const std::vector<uint8_t>& target_boundary, const CancelToken* cancel = nullptr);
 
 // Boundary flags of a cloud with normals (1 = boundary): a point is on the boundary when its

@@ -129,7 +129,7 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
                                double resolution, int threads, const CancelToken* cancel,
                                const ProgressSink* progress) {
   const std::string stage = icp::kStageName;
-  const icp::IcpSettings settings = icp::resolve(options, resolution, threads);
+  const icp::ResolvedIcpOptions settings = icp::resolve(options, resolution, threads);
   const double overlap_distance = options.overlap_distance.resolve(resolution);
   const auto index = [&](const std::string& name) {
     const auto it = std::find(names.begin(), names.end(), name);
@@ -143,9 +143,9 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
   const auto prepare = [&](size_t i) {
     if (trees[i]) return;
     trees[i] = std::make_unique<KdTree>(clouds[i].points);
-    if (settings.reject_boundaries)
+    if (settings.options.reject_boundaries)
       boundaries[i] = icp::boundary_points(clouds[i], *trees[i], settings.boundary_radius,
-                                           settings.boundary_angle_deg, threads);
+                                           settings.options.boundary_angle_deg, threads);
     noise[i] = options.max_noise_ratio > 0 ? self_plane_noise(clouds[i], *trees[i], clouds[i].points, threads) : 0.0;
   };
   PairSetRefinement out;

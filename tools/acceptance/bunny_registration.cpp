@@ -170,7 +170,7 @@ std::map<std::string, PairError> pair_errors(const Registration& r,
         static_cast<double>(std::count_if(d2.begin(), d2.end(), [&](float d) { return d <= limit; })) /
         q.size();
     // The data limit: ICP started at the ground truth, in the frames the run saw.
-    const icp::IcpSettings settings = icp::resolve(g_config.icp, r.resolution, 2);
+    const icp::ResolvedIcpOptions settings = icp::resolve(g_config.icp, r.resolution, 2);
     const icp::IcpResult from_truth =
         icp::align(r.clouds[s], r.clouds[t], tree, motions[t] * truth * motions[s].inverse(), settings);
     const Eigen::Isometry3d refined = motions[t].inverse() * from_truth.transform * motions[s];

@@ -166,10 +166,10 @@ void BM_IcpIteration(benchmark::State& state) {
   s2m::icp::IcpOptions o;
   o.metric = static_cast<s2m::icp::Metric>(state.range(0));
   o.max_iterations = 1;
-  const s2m::icp::IcpSettings s = s2m::icp::resolve(o, b->resolution, kThreads);
+  const s2m::icp::ResolvedIcpOptions s = s2m::icp::resolve(o, b->resolution, kThreads);
   const s2m::KdTree tree(b->target.points);
   const std::vector<uint8_t> boundary =
-      s2m::icp::boundary_points(b->target, tree, s.boundary_radius, s.boundary_angle_deg, kThreads);
+      s2m::icp::boundary_points(b->target, tree, s.boundary_radius, s.options.boundary_angle_deg, kThreads);
   for (auto _ : state) {
     const s2m::icp::IcpResult r = s2m::icp::align(b->source, b->target, tree, b->start, s, boundary);
     benchmark::DoNotOptimize(r.transform);

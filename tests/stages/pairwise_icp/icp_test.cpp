@@ -142,7 +142,7 @@ TEST_P(IcpCombo, RecoversAKnownMotion) {
   IcpOptions o = base_options();
   apply(m, r, k, &o);
   if (o.metric == Metric::kPointToPoint) o.accelerate = true;  // plain point-to-point converges slowly
-  const IcpSettings s = resolve(o, p.resolution);
+  const ResolvedIcpOptions s = resolve(o, p.resolution);
   const IcpResult res = align(p.source, p.target, *p.tree, Eigen::Isometry3d::Identity(), s);
   EXPECT_TRUE(res.converged) << describe(res, p);
   EXPECT_LT(angle_error_deg(res.transform, p.truth), 0.05) << describe(res, p);
@@ -364,7 +364,7 @@ TEST(Icp, PyramidConvergesFromALargerInitialError) {
   const IcpResult single =
       align(p.source, p.target, *p.tree, Eigen::Isometry3d::Identity(), resolve(o, p.resolution));
   o.levels = 3;  // voxels 4, 2, 1 x resolution; correspondence distances 20, 10, 5 x resolution
-  const IcpSettings s = resolve(o, p.resolution);
+  const ResolvedIcpOptions s = resolve(o, p.resolution);
   ASSERT_EQ(s.level_voxel_sizes.size(), 3u);
   const IcpResult pyramid = align(p.source, p.target, *p.tree, Eigen::Isometry3d::Identity(), s);
   EXPECT_GT(angle_error_deg(single.transform, p.truth), 1.0) << describe(single, p);
@@ -493,9 +493,9 @@ TEST(Boundary, RejectionDropsThePairsWithATargetBoundaryPoint) {
   const KdTree tree(target.points);
   const double resolution = median_spacing(target.points);
   IcpOptions o;  // defaults: symmetric metric, auto*3 pairing bound, reject_boundaries on
-  const IcpSettings settings = resolve(o, resolution);
+  const ResolvedIcpOptions settings = resolve(o, resolution);
   const std::vector<uint8_t> flags =
-      boundary_points(target, tree, settings.boundary_radius, settings.boundary_angle_deg);
+      boundary_points(target, tree, settings.boundary_radius, settings.options.boundary_angle_deg);
   // By hand, at the start pose: pairs within the bound, and those whose target point is flagged.
   size_t within = 0, on_boundary = 0;
   for (const auto& q : source.points) {
@@ -569,7 +569,7 @@ TEST(Icp, RejectsMissingNormalsAndBadInputs) {
   PointCloud bare_target = p.target;
   bare_target.normals.clear();
   const KdTree bare_tree(bare_target.points);
-  const IcpSettings plane = resolve(base_options(), p.resolution);
+  const ResolvedIcpOptions plane = resolve(base_options(), p.resolution);
   EXPECT_THROW(align(p.source, bare_target, bare_tree, Eigen::Isometry3d::Identity(), plane), StageError);
   IcpOptions o = base_options();
   o.metric = Metric::kPointToPoint;
@@ -598,7 +598,7 @@ TEST(Icp, HonoursCancellation) {
 
 TEST(IcpOptions, ResolveTurnsAutoLengthsIntoScanUnits) {
   IcpOptions o;
-  const IcpSettings s = resolve(o, 0.5);
+  const ResolvedIcpOptions s = resolve(o, 0.5);
   EXPECT_DOUBLE_EQ(s.max_correspondence_distance, 1.5);  // auto*3
   EXPECT_DOUBLE_EQ(s.min_correspondence_distance, 1.0);  // auto*2
   EXPECT_DOUBLE_EQ(s.ransac_threshold, 1.5);
@@ -608,7 +608,7 @@ TEST(IcpOptions, ResolveTurnsAutoLengthsIntoScanUnits) {
   o.levels = 3;
   o.max_correspondence_distance = Length::Absolute(0);  // no limit
   o.transformation_epsilon = Length::Absolute(1e-6);
-  const IcpSettings t = resolve(o, 0.5, 4);
+  const ResolvedIcpOptions t = resolve(o, 0.5, 4);
   EXPECT_EQ(t.level_voxel_sizes, (std::vector<double>{2.0, 1.0, 0.5}));
   EXPECT_TRUE(std::isinf(t.max_correspondence_distance));
   EXPECT_DOUBLE_EQ(t.transformation_epsilon, 1e-6);
