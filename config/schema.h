@@ -356,12 +356,19 @@ class Schema : public SectionSchema {
     return "";
   }
 
+  // Every option's decoded value as text, (name, value) sorted by name.
+  std::vector<std::pair<std::string, std::string>> values(const T& t) const {
+    std::vector<std::pair<std::string, std::string>> out;
+    for (const auto& f : fields_) out.emplace_back(f.decl.name, f.text(t));
+    // Sorted as canonical_text's "name=value" lines always were: by name followed by '='.
+    std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first + "=" < b.first + "="; });
+    return out;
+  }
+
+  // values() as "name=value" lines: the text whose digest decides a stage's staleness.
   std::string canonical_text(const T& t) const {
-    std::vector<std::string> lines;
-    for (const auto& f : fields_) lines.push_back(f.decl.name + "=" + f.text(t));
-    std::sort(lines.begin(), lines.end());
     std::string out;
-    for (const auto& l : lines) out += l + "\n";
+    for (const auto& [name, value] : values(t)) out += name + "=" + value + "\n";
     return out;
   }
 

@@ -361,19 +361,14 @@ class SurfaceStage : public Stage {
   std::string name_ = kName;
 };
 
-void SurfaceStage::run(StageContext& ctx) const {
-  const Project& project = *ctx.project;
-  const Workspace& ws = *ctx.workspace;
-  const int threads = std::max(1, ctx.threads);
-  const auto checkpoint = [&] {
-    if (ctx.cancel) ctx.cancel->check();
-  };
-  const surface::SurfaceOptions options =
-      surface::surface_schema().decode_or_throw(project.stage_section(name_), project.file);
-  surface::check_options(options);
-  const double resolution = read_preprocess_resolution(ws);
+// The posed scans' points merged in the world frame, and the names of the scans without a pose.
+struct MergedInput {
+  surface::MergedCloud merged;
+  std::vector<std::string> missing;
+};
 
-  const auto start = std::chrono::steady_clock::now();
+MergedInput merge_posed_scans(const Project& project, const Workspace& ws, const surface::SurfaceOptions& options,
+                              double resolution, int threads, const CancelToken* cancel) {
   std::vector<std::string> paths, names;
   for (const auto& s : project.scans) {
     paths.push_back(s.path);
@@ -381,14 +376,13 @@ void SurfaceStage::run(StageContext& ctx) const {
   }
   const ConfFile conf = read_global_poses(ws);
   const std::vector<std::optional<Eigen::Isometry3d>> poses = match_conf_poses(conf, paths, names);
-  std::vector<std::string> missing;
+  MergedInput in;
   for (size_t i = 0; i < poses.size(); ++i) {
-    if (!poses[i]) missing.push_back(names[i]);
+    if (!poses[i]) in.missing.push_back(names[i]);
   }
-  if (missing.size() == names.size())
+  if (in.missing.size() == names.size())
     throw StageError(kName, "no scan has a pose in " + global_poses_path(ws));
 
-  ProgressCounter progress(ctx.progress, kName, "surface", 3);
   std::vector<PointCloud> clouds;
   if (options.source == surface::SurfaceSource::kPreprocessed) {
     clouds = read_preprocessed_clouds(project, ws);
@@ -398,46 +392,26 @@ void SurfaceStage::run(StageContext& ctx) const {
     const Eigen::Vector3d offset = read_preprocess_offset(ws);  // the frame preprocess read them in
     clouds.resize(project.scans.size());
     for (size_t i = 0; i < project.scans.size(); ++i) {
-      checkpoint();
+      if (cancel) cancel->check();
       if (!poses[i]) continue;
-      clouds[i] = preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads,
-                                  ctx.cancel)
-                      .cloud;
+      clouds[i] =
+          preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads, cancel).cloud;
     }
   }
-  const surface::MergedCloud merged = surface::merge_clouds(clouds, poses);
-  clouds.clear();
-  clouds.shrink_to_fit();
-  const double merge_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  progress.add();
-  checkpoint();
+  in.merged = surface::merge_clouds(clouds, poses);
+  return in;
+}
 
-  const surface::SurfaceResult r =
-      surface::reconstruct_surface(merged, options, resolution, threads, ctx.cancel);
-  progress.add();
-  checkpoint();
-
-  write_mesh(surface_mesh_path(ws), r.mesh, MeshWriteOptions{true, true});
-  write_merged_cloud(surface_cloud_path(ws), merged);
-  const auto& s = surface::surface_schema();
-
+// surface.yaml: the options as decoded, the lengths the method used, the counts of every step and
+// the mesh report. No times: a declared output holds the same bytes on every run.
+std::string surface_report_text(const surface::SurfaceOptions& options, const surface::SurfaceResult& r,
+                                const std::vector<std::string>& missing) {
   YAML::Emitter out;
   out << YAML::BeginMap;
   out << YAML::Key << "method" << YAML::Value << surface::method_name(r.method);
   out << YAML::Key << "options" << YAML::Value << YAML::BeginMap;
-  {
-    // The decoded options as "name=value" lines, the same text that decides staleness.
-    const std::string canonical = s.canonical_text(options);
-    size_t pos = 0;
-    while (pos < canonical.size()) {
-      const size_t end = canonical.find('\n', pos);
-      const std::string line = canonical.substr(pos, end - pos);
-      const size_t eq = line.find('=');
-      out << YAML::Key << line.substr(0, eq) << YAML::Value << line.substr(eq + 1);
-      pos = end == std::string::npos ? canonical.size() : end + 1;
-    }
-  }
+  for (const auto& [name, value] : surface::surface_schema().values(options))
+    out << YAML::Key << name << YAML::Value << value;
   out << YAML::EndMap;
   const surface::ResolvedLengths& L = r.lengths;
   out << YAML::Key << "resolved" << YAML::Value << YAML::BeginMap;
@@ -495,11 +469,12 @@ void SurfaceStage::run(StageContext& ctx) const {
   }
   out << YAML::Key << "mesh" << YAML::Value;
   emit_mesh_report(out, r.report);
-  // No times here: a declared output holds the same bytes on every run; times go to the manifest.
   out << YAML::EndMap;
-  atomic_write_text(surface_report_path(ws), std::string(out.c_str()) + "\n");
-  progress.add();
+  return std::string(out.c_str()) + "\n";
+}
 
+// What the manifest records of a run: counts and step times.
+void record_metrics(const surface::SurfaceResult& r, double merge_seconds, StageContext& ctx) {
   ctx.metrics["method"] = surface::method_name(r.method);
   ctx.metrics["merged_points"] = r.merged_points;
   ctx.metrics["reconstruction_points"] = r.reconstruction_points;
@@ -519,10 +494,43 @@ void SurfaceStage::run(StageContext& ctx) const {
   ctx.metrics["mesh_seconds"] = r.mesh_seconds;
   ctx.metrics["trim_seconds"] = r.trim_seconds;
   ctx.metrics["clean_seconds"] = r.clean_seconds;
+}
+
+void SurfaceStage::run(StageContext& ctx) const {
+  const Project& project = *ctx.project;
+  const Workspace& ws = *ctx.workspace;
+  const int threads = std::max(1, ctx.threads);
+  const auto checkpoint = [&] {
+    if (ctx.cancel) ctx.cancel->check();
+  };
+  const surface::SurfaceOptions options =
+      surface::surface_schema().decode_or_throw(project.stage_section(name_), project.file);
+  surface::check_options(options);
+  const double resolution = read_preprocess_resolution(ws);
+
+  ProgressCounter progress(ctx.progress, kName, "surface", 3);
+  const auto start = std::chrono::steady_clock::now();
+  MergedInput in = merge_posed_scans(project, ws, options, resolution, threads, ctx.cancel);
+  const double merge_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  progress.add();
+  checkpoint();
+
+  const surface::SurfaceResult r =
+      surface::reconstruct_surface(in.merged, options, resolution, threads, ctx.cancel);
+  progress.add();
+  checkpoint();
+
+  write_mesh(surface_mesh_path(ws), r.mesh, MeshWriteOptions{true, true});
+  write_merged_cloud(surface_cloud_path(ws), in.merged);
+  atomic_write_text(surface_report_path(ws), surface_report_text(options, r, in.missing));
+  progress.add();
+
+  record_metrics(r, merge_seconds, ctx);
   ctx.summary.push_back(r.brief());
-  if (!missing.empty()) {
+  if (!in.missing.empty()) {
     std::string list;
-    for (const auto& m : missing) list += (list.empty() ? "" : ", ") + m;
+    for (const auto& m : in.missing) list += (list.empty() ? "" : ", ") + m;
     ctx.summary.push_back("left out (no pose): " + list);
   }
 }
