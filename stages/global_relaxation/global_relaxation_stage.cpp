@@ -78,7 +78,7 @@ class GlobalRelaxationStage : public Stage {
 
     std::optional<relax::MultiviewResult> multiview;
     if (options.multiview_icp) {
-      const relax::MultiviewSettings settings = relax::resolve_multiview(options, resolution);
+      const relax::ResolvedMultiviewOptions settings = relax::resolve_multiview(options, resolution);
       const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
       std::vector<const PointCloud*> refs;
       for (const PointCloud& c : clouds) refs.push_back(&c);

@@ -162,7 +162,7 @@ void world_box(const ScanData& s, const Eigen::Isometry3d& pose, Eigen::Vector3d
 // `distance`, in a fixed pair order; pairs with too few matches are left out.
 std::vector<PairMatches> associate(const std::vector<ScanData>& scans,
                                    const std::vector<std::optional<Eigen::Isometry3d>>& poses,
-                                   double distance, const MultiviewSettings& s, int threads) {
+                                   double distance, const ResolvedMultiviewOptions& s, int threads) {
   const int n = static_cast<int>(scans.size());
   std::vector<Eigen::Vector3d> lo(n), hi(n);
   for (int i = 0; i < n; ++i)
@@ -258,7 +258,7 @@ std::vector<bool> anchored(int n, const std::vector<PairMatches>& pairs, int fix
 
 }  // namespace
 
-void check_multiview_settings(const MultiviewSettings& s) {
+void check_multiview(const ResolvedMultiviewOptions& s) {
   const auto bad = [](const std::string& what) { throw StageError(kStage, what); };
   if (s.rounds < 1) bad("multiview_rounds: must be >= 1");
   if (!(s.max_distance > 0) || !std::isfinite(s.max_distance)) bad("multiview_max_distance: must be > 0");
@@ -275,9 +275,9 @@ void check_multiview_settings(const MultiviewSettings& s) {
 
 MultiviewResult multiview_icp(const std::vector<const PointCloud*>& clouds,
                               const std::vector<std::optional<Eigen::Isometry3d>>& poses, int fixed,
-                              const MultiviewSettings& settings, int threads, const CancelToken* cancel) {
+                              const ResolvedMultiviewOptions& settings, int threads, const CancelToken* cancel) {
   const Clock::time_point start = Clock::now();
-  check_multiview_settings(settings);
+  check_multiview(settings);
   const int n = static_cast<int>(clouds.size());
   if (static_cast<int>(poses.size()) != n)
     throw StageError(kStage, "multiview_icp: " + std::to_string(poses.size()) + " poses for " +

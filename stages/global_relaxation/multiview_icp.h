@@ -21,7 +21,7 @@ enum class MultiviewMetric {
 
 // What multiview_icp() runs with; lengths absolute, in scan units (resolve_multiview() makes these
 // from the user's options).
-struct MultiviewSettings {
+struct ResolvedMultiviewOptions {
   MultiviewMetric metric = MultiviewMetric::kPointToPlane;
   int rounds = 10;                   // re-association rounds at most
   double max_distance = 0;           // correspondence distance of the first round (> 0)
@@ -43,7 +43,7 @@ struct MultiviewSettings {
 inline constexpr double kMultiviewDistanceDecay = 0.7;
 
 // Throws StageError("global_relaxation", "FIELD: why") for settings multiview_icp() cannot run.
-void check_multiview_settings(const MultiviewSettings& settings);
+void check_multiview(const ResolvedMultiviewOptions& settings);
 
 struct MultiviewRound {
   double max_distance = 0;     // correspondence distance of the round
@@ -87,7 +87,7 @@ struct MultiviewResult {
 // Cancelled between rounds.
 MultiviewResult multiview_icp(const std::vector<const PointCloud*>& clouds,
                               const std::vector<std::optional<Eigen::Isometry3d>>& poses, int fixed,
-                              const MultiviewSettings& settings, int threads = 1,
+                              const ResolvedMultiviewOptions& settings, int threads = 1,
                               const CancelToken* cancel = nullptr);
 
 }  // namespace s2m::relax

@@ -445,13 +445,13 @@ void check_options(const RelaxOptions& o) {
     throw StageError(kStageName, problem);
 }
 
-MultiviewSettings resolve_multiview(const RelaxOptions& o, double resolution) {
+ResolvedMultiviewOptions resolve_multiview(const RelaxOptions& o, double resolution) {
   const bool needs_resolution = o.multiview_max_distance.automatic || o.multiview_min_distance.automatic ||
                                 o.multiview_robust_scale.automatic;
   if (needs_resolution && !(resolution > 0))
     throw StageError(kStageName,
                      "multiview_*: 'auto' lengths need the scan resolution, which is unknown (<= 0)");
-  MultiviewSettings s;
+  ResolvedMultiviewOptions s;
   s.metric = o.multiview_metric;
   s.rounds = o.multiview_rounds;
   s.max_distance = o.multiview_max_distance.resolve(resolution);
@@ -463,7 +463,7 @@ MultiviewSettings resolve_multiview(const RelaxOptions& o, double resolution) {
   s.robust_scale = o.multiview_robust_scale.resolve(resolution);
   // A round that moves no scan by 1/1000 of the final distance has nothing left to gain.
   s.translation_epsilon = 1e-3 * s.min_distance;
-  check_multiview_settings(s);
+  check_multiview(s);
   return s;
 }
 

@@ -75,7 +75,7 @@ void check_options(const RelaxOptions& options);
 
 // The multiview ICP settings of `options` at `resolution` (scan units); throws StageError when an
 // `auto` length meets a resolution <= 0 or a value is out of range.
-MultiviewSettings resolve_multiview(const RelaxOptions& options, double resolution);
+ResolvedMultiviewOptions resolve_multiview(const RelaxOptions& options, double resolution);
 
 // One relative-pose measurement: `transform` maps points of scan `source` into scan `target`'s
 // frame. `information` (6x6, order rotation xyz then translation xyz) weighs the error xi of

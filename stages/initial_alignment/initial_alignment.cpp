@@ -216,13 +216,13 @@ void check_options(const AlignOptions& o) {
                 " <= " + o.keypoint_voxel.text() + "), or descriptors see almost no neighbours");
 }
 
-AlignLengths resolve_lengths(const AlignOptions& o, double resolution) {
+ResolvedAlignLengths resolve_lengths(const AlignOptions& o, double resolution) {
   const bool any_auto = o.keypoint_voxel.automatic || o.feature_radius.automatic ||
                         o.max_correspondence_distance.automatic || o.overlap_distance.automatic ||
                         o.max_plane_rmse.automatic;
   require(!any_auto || (resolution > 0 && std::isfinite(resolution)),
           "resolution " + fmt("%g", resolution) + " cannot resolve 'auto' lengths (needs > 0)");
-  AlignLengths l;
+  ResolvedAlignLengths l;
   l.keypoint_voxel = o.keypoint_voxel.resolve(resolution);
   l.feature_radius = o.feature_radius.resolve(resolution);
   l.max_correspondence_distance = o.max_correspondence_distance.resolve(resolution);
@@ -245,7 +245,7 @@ void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOption
                      int threads) {
   if (f.has_descriptors) return;
   const auto t0 = std::chrono::steady_clock::now();
-  const AlignLengths len = resolve_lengths(options, resolution);
+  const ResolvedAlignLengths len = resolve_lengths(options, resolution);
   const std::vector<FpfhDescriptor> d = compute_fpfh(cloud.points, cloud.normals, f.keypoint_indices,
                                                      len.feature_radius, threads, options.min_feature_neighbors);
   for (size_t k = 0; k < d.size(); ++k) {
@@ -262,7 +262,7 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
                                    int threads) {
   const auto t0 = std::chrono::steady_clock::now();
   require(cloud.has_normals(), "the cloud has no normals (the preprocess stage estimates them)");
-  const AlignLengths len = resolve_lengths(options, resolution);
+  const ResolvedAlignLengths len = resolve_lengths(options, resolution);
   ScanFeatures f;
   f.keypoint_indices = intrinsic_voxel_keypoints(cloud.points, len.keypoint_voxel);
   for (int i : f.keypoint_indices) {
@@ -300,7 +300,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   check_options(options);
   require(target_cloud.has_normals(), "the target cloud has no normals");
   require(target_tree.size() == target_cloud.size(), "the KD-tree is not built over the target cloud");
-  const AlignLengths len = resolve_lengths(options, resolution);
+  const ResolvedAlignLengths len = resolve_lengths(options, resolution);
   PairAlignment out;
   out.method = matches_features(options.method) ? AlignMethod::kFpfh : options.method;  // what was run
   auto finish = [&](std::string reason) {

@@ -99,14 +99,14 @@ const Schema<AlignOptions>& align_schema();
 void check_options(const AlignOptions& options);
 
 // The lengths in scan units. Throws StageError when an `auto` length meets resolution <= 0.
-struct AlignLengths {
+struct ResolvedAlignLengths {
   double keypoint_voxel = 0;
   double feature_radius = 0;
   double max_correspondence_distance = 0;
   double overlap_distance = 0;
   double max_plane_rmse = 0;
 };
-AlignLengths resolve_lengths(const AlignOptions& options, double resolution);
+ResolvedAlignLengths resolve_lengths(const AlignOptions& options, double resolution);
 
 // How far apart the points of a pair may be under its prior relative pose: prior_translation +
 // prior_rotation_deg (radians) x the median distance of the source keypoints from their frame's

@@ -74,7 +74,7 @@ double translation_error(const Eigen::Isometry3d& pose, const Eigen::Isometry3d&
   return (pose.translation() - truth.translation()).norm();
 }
 
-MultiviewSettings settings_for(const Scans& s) {
+ResolvedMultiviewOptions settings_for(const Scans& s) {
   RelaxOptions o;
   o.multiview_max_points = 2000;
   return resolve_multiview(o, s.resolution);
@@ -153,7 +153,7 @@ TEST(MultiviewIcp, TheTruthIsAFixedPoint) {
 TEST(MultiviewIcp, IdenticalForOneAndTwoThreads) {
   const Scans& s = blob_scans();
   const RelaxResult graph = noisy_graph_solve(s);
-  MultiviewSettings settings = settings_for(s);
+  ResolvedMultiviewOptions settings = settings_for(s);
   settings.max_points = 800;  // the property does not need many points; the test's time does
   const MultiviewResult one = multiview_icp(s.refs(), graph.poses, graph.fixed, settings, 1);
   const MultiviewResult two = multiview_icp(s.refs(), graph.poses, graph.fixed, settings, 2);
@@ -183,7 +183,7 @@ TEST(MultiviewIcp, ScansWithoutOverlapAreReportedAndLeftInPlace) {
 TEST(MultiviewIcp, RejectsBadInput) {
   const Scans& s = blob_scans();
   const Poses truth(s.truth.begin(), s.truth.end());
-  MultiviewSettings bad = settings_for(s);
+  ResolvedMultiviewOptions bad = settings_for(s);
   bad.min_distance = 2 * bad.max_distance;
   EXPECT_THROW(multiview_icp(s.refs(), truth, 0, bad, 1), StageError);
   Poses no_fixed = truth;
@@ -198,7 +198,7 @@ TEST(MultiviewIcp, RejectsBadInput) {
 
 TEST(ResolveMultiview, AutoLengthsAreMultiplesOfTheResolution) {
   RelaxOptions o;
-  const MultiviewSettings s = resolve_multiview(o, 0.002);
+  const ResolvedMultiviewOptions s = resolve_multiview(o, 0.002);
   EXPECT_DOUBLE_EQ(s.max_distance, 0.008);
   EXPECT_DOUBLE_EQ(s.min_distance, 0.004);
   EXPECT_DOUBLE_EQ(s.robust_scale, 0.002);

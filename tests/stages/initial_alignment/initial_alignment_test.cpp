@@ -189,7 +189,7 @@ TEST(AlignOptionsSchema, DecodesValidatesAndResolves) {
   const AlignOptions o = schema.decode(node, "stages.initial_alignment", &issues);
   EXPECT_TRUE(issues.empty());
   EXPECT_EQ(o.method, AlignMethod::kMultistart);
-  const AlignLengths l = resolve_lengths(o, 0.002);
+  const ResolvedAlignLengths l = resolve_lengths(o, 0.002);
   EXPECT_DOUBLE_EQ(l.feature_radius, 0.008);
   EXPECT_DOUBLE_EQ(l.max_correspondence_distance, 0.01);
   EXPECT_DOUBLE_EQ(l.keypoint_voxel, 0.004);
