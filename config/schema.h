@@ -361,7 +361,8 @@ class Schema : public SectionSchema {
     std::vector<std::pair<std::string, std::string>> out;
     for (const auto& f : fields_) out.emplace_back(f.decl.name, f.text(t));
     // Sorted as canonical_text's "name=value" lines always were: by name followed by '='.
-    std::sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.first + "=" < b.first + "="; });
+    std::sort(out.begin(), out.end(),
+              [](const auto& a, const auto& b) { return a.first + "=" < b.first + "="; });
     return out;
   }
 

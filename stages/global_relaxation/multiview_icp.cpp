@@ -275,7 +275,8 @@ void check_multiview(const ResolvedMultiviewOptions& s) {
 
 MultiviewResult multiview_icp(const std::vector<const PointCloud*>& clouds,
                               const std::vector<std::optional<Eigen::Isometry3d>>& poses, int fixed,
-                              const ResolvedMultiviewOptions& settings, int threads, const CancelToken* cancel) {
+                              const ResolvedMultiviewOptions& settings, int threads,
+                              const CancelToken* cancel) {
   const Clock::time_point start = Clock::now();
   check_multiview(settings);
   const int n = static_cast<int>(clouds.size());

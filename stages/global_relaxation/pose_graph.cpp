@@ -17,8 +17,8 @@
 #include "config/schema.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/robust_stats.h"
+#include "pipeline/core/spanning_tree.h"
 
 namespace s2m::relax {
 namespace {

@@ -15,8 +15,8 @@
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/parallel.h"
-#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
 

@@ -305,7 +305,8 @@ void check(const ResolvedIcpOptions& s) {
     fail("max_correspondence_distance: must be > 0 (+inf = no limit), got " +
          format_number(s.max_correspondence_distance));
   const auto finite_at_least_zero = [](double v, const char* name) {
-    if (!(v >= 0) || !std::isfinite(v)) fail(std::string(name) + ": must be finite and >= 0, got " + format_number(v));
+    if (!(v >= 0) || !std::isfinite(v))
+      fail(std::string(name) + ": must be finite and >= 0, got " + format_number(v));
   };
   finite_at_least_zero(s.min_correspondence_distance, "min_correspondence_distance");
   finite_at_least_zero(s.kernel_scale, "kernel_scale");
@@ -701,19 +702,21 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 
       // Rejection, in this order: k-sigma, trimming, RANSAC.
       if (want_sigma) {
-        const double limit = s.options.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
+        const double limit =
+            s.options.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
         for (size_t i = 0; i < n; ++i)
           if (std::fabs(res[i]) > limit) res[i] = std::numeric_limits<double>::quiet_NaN();
       }
       if (s.options.trim_fraction < 1) {
         size_t valid = 0;
         for (size_t i = 0; i < n; ++i) valid += std::isnan(res[i]) ? 0 : 1;
-        trim(buf.residual, n, static_cast<size_t>(std::ceil(s.options.trim_fraction * static_cast<double>(valid))),
+        trim(buf.residual, n,
+             static_cast<size_t>(std::ceil(s.options.trim_fraction * static_cast<double>(valid))),
              &buf.scratch);
       }
       if (s.options.ransac_rejection) {
-        const uint64_t sample_seed =
-            static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull + (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
+        const uint64_t sample_seed = static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull +
+                                     (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
         ransac_reject(buf.residual, n, buf.moved, buf.nn, tp, s.ransac_threshold, s.options.ransac_iterations,
                       sample_seed, &buf.candidates, threads);
       }
@@ -796,7 +799,7 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
       switch (s.options.metric) {
         case Metric::kPointToPoint:
           local = s.options.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
-                                                                       : solve_svd(total.moments);
+                                                                               : solve_svd(total.moments);
           break;
         case Metric::kPointToPlane: {
           const Vector6d x = solve_normal_equations(total.equations);

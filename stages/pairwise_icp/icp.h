@@ -14,8 +14,8 @@
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
-#include "stages/pairwise_icp/rigid_fit.h"
 #include "pipeline/core/robust_kernel.h"
+#include "stages/pairwise_icp/rigid_fit.h"
 
 namespace s2m::icp {
 

@@ -13,9 +13,9 @@
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
+#include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/degeneracy.h"
 #include "stages/pairwise_icp/icp.h"
-#include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
 
 namespace s2m {

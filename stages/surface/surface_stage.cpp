@@ -367,8 +367,9 @@ struct MergedInput {
   std::vector<std::string> missing;
 };
 
-MergedInput merge_posed_scans(const Project& project, const Workspace& ws, const surface::SurfaceOptions& options,
-                              double resolution, int threads, const CancelToken* cancel) {
+MergedInput merge_posed_scans(const Project& project, const Workspace& ws,
+                              const surface::SurfaceOptions& options, double resolution, int threads,
+                              const CancelToken* cancel) {
   std::vector<std::string> paths, names;
   for (const auto& s : project.scans) {
     paths.push_back(s.path);
@@ -395,7 +396,8 @@ MergedInput merge_posed_scans(const Project& project, const Workspace& ws, const
       if (cancel) cancel->check();
       if (!poses[i]) continue;
       clouds[i] =
-          preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads, cancel).cloud;
+          preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads, cancel)
+              .cloud;
     }
   }
   in.merged = surface::merge_clouds(clouds, poses);

@@ -18,12 +18,12 @@
 #include <map>
 #include <random>
 
-#include "pipeline/core/conf.h"
 #include "config/schema.h"
+#include "pipeline/core/conf.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"
-#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/spanning_tree.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess.h"

@@ -18,12 +18,12 @@
 #include <string>
 #include <vector>
 
-#include "pipeline/core/conf.h"
 #include "config/schema.h"
+#include "pipeline/core/conf.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
-#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/spanning_tree.h"
 #include "pipeline/stage/stage.h"
 #include "stages/global_relaxation/multiview_icp.h"
 #include "stages/global_relaxation/pose_graph.h"

@@ -12,8 +12,8 @@
 #include <filesystem>
 #include <string>
 
-#include "pipeline/core/conf.h"
 #include "config/schema.h"
+#include "pipeline/core/conf.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/mesh_metrics.h"

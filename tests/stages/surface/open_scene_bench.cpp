@@ -14,8 +14,8 @@
 #include <sstream>
 #include <string>
 
-#include "pipeline/core/kdtree.h"
 #include "config/schema.h"
+#include "pipeline/core/kdtree.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/mesh_metrics.h"
 #include "stages/surface/surface_stage.h"
