@@ -19,20 +19,21 @@ enum class MultiviewMetric {
   kSymmetric,     // (a - b) . (n_a + n_b), both scans' normals (Rusinkiewicz 2019)
 };
 
-// What multiview_icp() runs with; lengths absolute, in scan units (resolve_multiview() makes these
-// from the user's options).
+// What multiview_icp() runs with; lengths absolute, in scan units. Made by resolve_multiview()
+// from the user's options (RelaxOptions holds their defaults); only the solver's own constants
+// below have values here.
 struct ResolvedMultiviewOptions {
   MultiviewMetric metric = MultiviewMetric::kPointToPlane;
-  int rounds = 10;                   // re-association rounds at most
+  int rounds = 0;                    // re-association rounds at most
   double max_distance = 0;           // correspondence distance of the first round (> 0)
   double min_distance = 0;           // the distance shrinks by kMultiviewDistanceDecay per round down to this
   size_t max_points = 0;             // source points per scan, evenly spaced over the cloud; 0 = all
-  double max_normal_angle_deg = 45;  // correspondences whose normals differ more are dropped
-  double min_overlap = 0.05;         // an ordered pair is used when this share of the source sample matches
+  double max_normal_angle_deg = 0;   // correspondences whose normals differ more are dropped
+  double min_overlap = 0;            // an ordered pair is used when this share of the source sample matches
   // Drop correspondences at either scan's border (points whose neighbours lie to one side): a
   // range scan's edges are its noisiest points, and a source point beyond the target's edge
   // matches the edge point instead of its true partner.
-  bool reject_boundary = true;
+  bool reject_boundary = false;
   double robust_scale = 0;  // Cauchy scale on the point residuals (scan units); 0 = plain least squares
   int max_iterations = 20;  // Ceres iterations per round
   // Converged: a round at min_distance moved no scan by more than these.
