@@ -301,6 +301,7 @@ ResolvedIcpOptions resolve(const IcpOptions& o, double resolution, int threads) 
 }
 
 void check(const ResolvedIcpOptions& s) {
+  check_options(s.options);  // the options may have been changed since resolve()
   if (!(s.max_correspondence_distance > 0))
     fail("max_correspondence_distance: must be > 0 (+inf = no limit), got " +
          format_number(s.max_correspondence_distance));

@@ -112,8 +112,8 @@ struct ResolvedIcpOptions {
 // when an auto length meets a resolution <= 0 or the options fail check_options.
 ResolvedIcpOptions resolve(const IcpOptions& options, double resolution, int threads = 1);
 
-// Checks the resolved lengths align() is given (finite, in range; the options themselves are
-// check_options'). Throws StageError.
+// Checks what align() is given: the options (check_options) and the resolved lengths (finite, in
+// range). Throws StageError.
 void check(const ResolvedIcpOptions& resolved);
 
 enum class TerminationReason {
