@@ -341,7 +341,7 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   const auto status_of = [&](const std::string& stage) -> const StageStatus& {
     for (const auto& s : statuses)
       if (s.stage->name() == stage) return s;
-    throw StageError("export", "no stage " + stage);
+    throw StageError(kExportStageName, "no stage " + stage);
   };
   // Files of a stage that is not done are not this project's current result.
   const auto require_done = [&](const std::string& stage) {

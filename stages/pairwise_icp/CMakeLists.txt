@@ -3,6 +3,7 @@
 add_library(s2m_pairwise_icp
   degeneracy.cpp
   icp.cpp
+  icp_options.cpp
   pairwise_icp_stage.cpp
   rigid_fit.cpp
 )

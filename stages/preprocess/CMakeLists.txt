@@ -1,5 +1,6 @@
 add_library(s2m_preprocess
   preprocess.cpp
+  preprocess_options.cpp
   preprocess_stage.cpp
 )
 # Neighbour search goes through s2m_core's KdTree; OpenMP comes with s2m_core.

@@ -269,7 +269,7 @@ void PreprocessStage::run(StageContext& context) const {
     total_turned += s.normals.flipped_by_reference;
   }
   summary << YAML::EndSeq << YAML::EndMap;
-  atomic_write_text(ws.file(kName, "summary.yaml"), std::string(summary.c_str()) + "\n");
+  atomic_write_text(preprocess_summary_path(ws), std::string(summary.c_str()) + "\n");
 
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   context.metrics["scans"] = static_cast<unsigned long long>(n);
