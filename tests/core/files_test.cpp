@@ -59,8 +59,9 @@ TEST(Files, RemoveTemporariesCountsOnlyMarkedFiles) {
   const std::string dir = test::scratch_dir("files_temps");
   fs::create_directories(dir + "/a/b");
   std::ofstream(dir + "/keep.ply") << "x";
-  std::ofstream(dir + "/x.ply" + kTempMarker + ".123") << "x";
-  std::ofstream(dir + "/a/b/y.yaml" + kTempMarker + ".9") << "x";
+  // Writer PIDs above any pid_max (2^22): dead, whatever runs on the machine.
+  std::ofstream(dir + "/x.ply" + kTempMarker + ".999999998") << "x";
+  std::ofstream(dir + "/a/b/y.yaml" + kTempMarker + ".999999999") << "x";
   EXPECT_EQ(remove_temporaries(dir), 2);
   EXPECT_TRUE(file_exists(dir + "/keep.ply"));
   EXPECT_EQ(temporaries_in(dir), 0);
