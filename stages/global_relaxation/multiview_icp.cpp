@@ -32,6 +32,7 @@ constexpr int kBorderNeighbours = 12;
 constexpr double kBorderShift = 0.25;
 
 using Clock = std::chrono::steady_clock;
+using icp::Vec3;
 
 double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -99,32 +100,26 @@ struct PairMatches {
 class PointCost {
  public:
   PointCost(const Correspondence& c, const Eigen::Vector3d& source_centroid,
-            const Eigen::Vector3d& target_centroid, MultiviewMetric metric)
+            const Eigen::Vector3d& target_centroid, icp::Metric metric)
       : a_(c.a - source_centroid),
         b_(c.b - target_centroid),
         offset_(source_centroid - target_centroid),
         na_(c.na),
         nb_(c.nb),
-        symmetric_(metric == MultiviewMetric::kSymmetric) {}
+        symmetric_(metric == icp::Metric::kSymmetric) {}
 
   template <class T>
   bool operator()(const T* source, const T* target, T* residual) const {
-    const T a[3] = {T(a_.x()), T(a_.y()), T(a_.z())};
-    const T b[3] = {T(b_.x()), T(b_.y()), T(b_.z())};
-    const T nb[3] = {T(nb_.x()), T(nb_.y()), T(nb_.z())};
-    T ra[3], rb[3], n[3];
-    ceres::AngleAxisRotatePoint(source, a, ra);
-    ceres::AngleAxisRotatePoint(target, b, rb);
-    ceres::AngleAxisRotatePoint(target, nb, n);
-    if (symmetric_) {
-      const T na[3] = {T(na_.x()), T(na_.y()), T(na_.z())};
-      T rna[3];
-      ceres::AngleAxisRotatePoint(source, na, rna);
-      for (int k = 0; k < 3; ++k) n[k] += rna[k];
-    }
-    T r = T(0);
-    for (int k = 0; k < 3; ++k) r += (ra[k] + source[3 + k] - rb[k] - target[3 + k] + T(offset_[k])) * n[k];
-    residual[0] = r;
+    const Vec3<T> a = a_.cast<T>(), b = b_.cast<T>(), na = na_.cast<T>(), nb = nb_.cast<T>();
+    Vec3<T> ra, rb, rna, rnb;
+    ceres::AngleAxisRotatePoint(source, a.data(), ra.data());
+    ceres::AngleAxisRotatePoint(target, b.data(), rb.data());
+    ceres::AngleAxisRotatePoint(source, na.data(), rna.data());
+    ceres::AngleAxisRotatePoint(target, nb.data(), rnb.data());
+    const Vec3<T> d = ra + Eigen::Map<const Vec3<T>>(source + 3) - rb -
+                      Eigen::Map<const Vec3<T>>(target + 3) + offset_.cast<T>();
+    residual[0] = symmetric_ ? icp::SymmetricFactor::residual(d, rna, rnb)
+                             : icp::PointToPlaneFactor::residual(d, rna, rnb);
     return true;
   }
 
@@ -222,12 +217,11 @@ std::vector<PairMatches> associate(const std::vector<ScanData>& scans,
 }
 
 // The residual at zero corrections (the poses of the association).
-double residual_now(const Correspondence& c, MultiviewMetric metric) {
-  const Eigen::Vector3d n = metric == MultiviewMetric::kSymmetric ? Eigen::Vector3d(c.na + c.nb) : c.nb;
-  return (c.a - c.b).dot(n);
+double residual_now(const Correspondence& c, icp::Metric metric) {
+  return icp::residual(metric, c.a - c.b, c.na, c.nb);
 }
 
-double rms_of(const std::vector<PairMatches>& pairs, MultiviewMetric metric, size_t* count) {
+double rms_of(const std::vector<PairMatches>& pairs, icp::Metric metric, size_t* count) {
   double sum = 0;
   size_t m = 0;
   for (const PairMatches& p : pairs) {

@@ -9,21 +9,18 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
 
 namespace s2m::relax {
 
-enum class MultiviewMetric {
-  kPointToPlane,  // (a - b) . n_b, the target's normal
-  kSymmetric,     // (a - b) . (n_a + n_b), both scans' normals (Rusinkiewicz 2019)
-};
-
 // What multiview_icp() runs with; lengths absolute, in scan units. Made by resolve_multiview()
 // from the user's options (RelaxOptions holds their defaults); only the solver's own constants
 // below have values here.
 struct ResolvedMultiviewOptions {
-  MultiviewMetric metric = MultiviewMetric::kPointToPlane;
+  // The correspondences' factor (pipeline/core/icp_factor.h): point_to_plane or symmetric.
+  icp::Metric metric = icp::Metric::kPointToPlane;
   int rounds = 0;                    // re-association rounds at most
   double max_distance = 0;           // correspondence distance of the first round (> 0)
   double min_distance = 0;           // the distance shrinks by kMultiviewDistanceDecay per round down to this

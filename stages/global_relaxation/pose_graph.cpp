@@ -416,7 +416,7 @@ const Schema<RelaxOptions>& relax_schema() {
         "multiview_icp", &O::multiview_icp,
         "after the graph solve, refine all poses at once by point-level ICP against every overlapping scan");
     s.choice("multiview_metric", &O::multiview_metric,
-             {{"point_to_plane", MultiviewMetric::kPointToPlane}, {"symmetric", MultiviewMetric::kSymmetric}},
+             {{"point_to_plane", icp::Metric::kPointToPlane}, {"symmetric", icp::Metric::kSymmetric}},
              "multiview ICP residual: distance along the target normal, or along the sum of both normals");
     s.option("multiview_rounds", &O::multiview_rounds, "", Range::Closed(1, 1000),
              "multiview ICP re-association rounds at most (stops earlier once converged)");

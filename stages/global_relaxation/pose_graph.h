@@ -56,7 +56,7 @@ struct RelaxOptions {
   // the scans it overlaps, at the point level. Off by default: on the bunny it lowers the max
   // error against bun.conf but raises the median (docs/stages/global_relaxation.md, Measured).
   bool multiview_icp = false;
-  MultiviewMetric multiview_metric = MultiviewMetric::kPointToPlane;  // residual of a correspondence
+  icp::Metric multiview_metric = icp::Metric::kPointToPlane;          // residual of a correspondence
   int multiview_rounds = 10;                                          // re-association rounds at most
   Length multiview_max_distance = Length::Auto(4.0);  // correspondence distance of the first round
   Length multiview_min_distance = Length::Auto(2.0);  // shrinks x0.7 per round down to this

@@ -1,11 +1,11 @@
-// Compact ICP: exact nearest neighbours, distance and normal gating, a Gauss-Newton point-to-plane
-// step (small-angle linearisation) inside a trust region.
+// Compact ICP: exact nearest neighbours, distance and normal gating, the shared point-to-plane
+// factor's Gauss-Newton step (icp_factor.h) inside a trust region.
 #include "stages/initial_alignment/refine.h"
 
-#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/math.h"
 
 namespace s2m {
@@ -95,6 +95,9 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
                         const std::vector<Eigen::Vector3f>& target_normals, const KdTree& target_tree,
                         const Eigen::Isometry3d& initial, const RefineOptions& options, int threads) {
   Eigen::Isometry3d t = initial;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& q : source_points) centroid += q.cast<double>();
+  if (!source_points.empty()) centroid /= static_cast<double>(source_points.size());
   const double final_d = options.max_correspondence_distance;
   const double start_d = std::max(options.initial_distance, final_d);
   const int shrink_steps = std::max(1, (2 * options.iterations) / 3);
@@ -108,42 +111,30 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
     const Pairing p =
         pair_points(moved, moved_normals, target_normals, target_tree, d, options.normal_angle_deg, threads);
     if (p.source.size() < 6) break;
-    Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
-    {
-      // Minimise sum ((p + w x p + u - q) . n)^2 over the small rotation w and translation u.
-      Eigen::Matrix<double, 6, 6> a = Eigen::Matrix<double, 6, 6>::Zero();
-      Eigen::Matrix<double, 6, 1> b = Eigen::Matrix<double, 6, 1>::Zero();
-      for (size_t k = 0; k < p.source.size(); ++k) {
-        const Eigen::Vector3d ps = moved[p.source[k]].cast<double>();
-        const Eigen::Vector3d q = target_points[p.target[k]].cast<double>();
-        const Eigen::Vector3d n = target_normals[p.target[k]].cast<double>();
-        Eigen::Matrix<double, 6, 1> j;
-        j << ps.cross(n), n;
-        const double r = (ps - q).dot(n);
-        a += j * j.transpose();
-        b -= j * r;
-      }
-      // A tiny ridge keeps flat or sliding configurations solvable; it barely moves the others.
-      a += Eigen::Matrix<double, 6, 6>::Identity() * (1e-9 * a.trace() + 1e-30);
-      Eigen::Matrix<double, 6, 1> x = a.ldlt().solve(b);
-      if (!x.allFinite()) break;
-      // Trust region: the linearisation holds for small steps only; far from the answer an
-      // unclamped step overshoots and loses every pair.
-      const double scale = std::min({1.0, kMaxStepAngle / std::max(x.head<3>().norm(), 1e-300),
-                                     d / std::max(x.tail<3>().norm(), 1e-300)});
-      x *= scale;
-      const Eigen::Vector3d w = x.head<3>();
-      const double angle = w.norm();
-      if (angle > 0) step.linear() = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix();
-      step.translation() = x.tail<3>();
+    // One Gauss-Newton step of the point-to-plane factor about the moved source's centroid.
+    const Eigen::Vector3d c = t * centroid;
+    icp::NormalEquations6 equations;
+    for (size_t k = 0; k < p.source.size(); ++k) {
+      const Eigen::Vector3d ps = moved[p.source[k]].cast<double>();
+      const Eigen::Vector3d q = target_points[p.target[k]].cast<double>();
+      const Eigen::Vector3d n = target_normals[p.target[k]].cast<double>();
+      const Eigen::Vector3d none = Eigen::Vector3d::Zero();
+      equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, n),
+                    icp::PointToPlaneFactor::residual<double>(ps - q, none, n), 1.0);
     }
+    Vector6d x = icp::solve_normal_equations(equations);
+    if (!x.allFinite()) break;
+    // Trust region: the linearisation holds for small steps only; far from the answer an
+    // unclamped step overshoots and loses every pair.
+    x *= std::min({1.0, kMaxStepAngle / std::max(x.head<3>().norm(), 1e-300),
+                   d / std::max(x.tail<3>().norm(), 1e-300)});
+    const Eigen::Isometry3d step = icp::about(icp::PointToPlaneFactor::motion(x), c);
     t = step * t;
     // Largest displacement of a point of the source's extent under the step.
     if (options.convergence_distance > 0 && d <= final_d) {
       double reach = 0;
-      for (int idx : p.source) reach = std::max(reach, static_cast<double>(moved[idx].norm()));
-      const double rot = Eigen::AngleAxisd(step.linear()).angle();
-      if (rot * reach + step.translation().norm() < options.convergence_distance) {
+      for (int idx : p.source) reach = std::max(reach, (moved[idx].cast<double>() - c).norm());
+      if (x.head<3>().norm() * reach + x.tail<3>().norm() < options.convergence_distance) {
         ++it;
         break;
       }

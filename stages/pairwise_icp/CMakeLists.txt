@@ -1,11 +1,10 @@
-# Pairwise ICP: the algorithms (rigid fits, robust kernels, degeneracy, icp::align) and the stage
+# Pairwise ICP: the algorithms (degeneracy, icp::align on the ICP core in pipeline/core) and the stage
 # adapter (reads the initial pairs, runs icp::align per pair, writes pairs.yaml).
 add_library(s2m_pairwise_icp
   degeneracy.cpp
   icp.cpp
   icp_options.cpp
   pairwise_icp_stage.cpp
-  rigid_fit.cpp
 )
 target_link_libraries(s2m_pairwise_icp PUBLIC s2m_core s2m_config s2m_preprocess s2m_initial_alignment)
 

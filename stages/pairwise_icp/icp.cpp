@@ -424,6 +424,215 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   return align(source, target, target_tree, initial_guess, settings, std::vector<uint8_t>(), cancel);
 }
 
+namespace {
+
+// What every iteration reads: the options, the target, and the rules derived from them once.
+struct Problem {
+  const ResolvedIcpOptions& s;
+  const std::vector<Eigen::Vector3f>& target_points;
+  const std::vector<Eigen::Vector3f>& target_normals;
+  const KdTree& tree;
+  const uint8_t* on_boundary;  // target boundary flags, or nullptr when not rejected
+  bool need_source_normals;
+  bool use_normal_angle;
+  double cos_max_angle;
+};
+
+// A pyramid level's source: the cloud itself or its voxel subsample, with the centroid and radius
+// its motions are taken about.
+struct LevelSource {
+  std::vector<Eigen::Vector3f> sub_points, sub_normals;
+  const std::vector<Eigen::Vector3f>* points = nullptr;
+  const std::vector<Eigen::Vector3f>* normals = nullptr;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double radius = 0;
+};
+
+LevelSource level_source(const PointCloud& source, double voxel, bool with_normals) {
+  static const std::vector<Eigen::Vector3f> kNoNormals;
+  LevelSource l;
+  if (voxel > 0) {
+    voxel_subsample(source.points, with_normals ? source.normals : kNoNormals, voxel, &l.sub_points,
+                    &l.sub_normals);
+    l.points = &l.sub_points;
+    l.normals = &l.sub_normals;
+  } else {
+    l.points = &source.points;
+    l.normals = &source.normals;
+  }
+  // Rotations are linearised about the moved source centroid: well conditioned far from the
+  // origin, and the centroid's displacement is the translation the epsilon criterion measures.
+  for (const auto& p : *l.points) l.centroid += p.cast<double>();
+  l.centroid /= static_cast<double>(l.points->size());
+  for (const auto& p : *l.points) l.radius = std::max(l.radius, (p.cast<double>() - l.centroid).norm());
+  l.radius = std::max(l.radius, 1e-12);
+  return l;
+}
+
+// Correspondence search: each moved source point's nearest target point within `distance` and
+// the metric's residual, NaN without a usable partner (none in reach, on the target's boundary,
+// normals disagreeing). Returns how many points found a partner in reach.
+size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d& pose, double distance,
+             Buffers* buf) {
+  const ResolvedIcpOptions& s = pr.s;
+  const int threads = s.threads;
+  const size_t n = src.points->size();
+  transform_points(*src.points, pose, &buf->moved, threads);
+  pr.tree.knn_within(buf->moved.data(), n, 1, static_cast<float>(distance), &buf->nn, &buf->d2, threads);
+  const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
+  const Eigen::Matrix3f rot = pose.linear().cast<float>();
+  const Eigen::Vector3f* mv = buf->moved.data();
+  const int* nn = buf->nn.data();
+  const float* d2 = buf->d2.data();
+  double* res = buf->residual.data();
+  const std::vector<Eigen::Vector3f>& sn = *src.normals;
+  const std::vector<Eigen::Vector3f>& tp = pr.target_points;
+  const std::vector<Eigen::Vector3f>& tn = pr.target_normals;
+  const Metric metric = s.options.metric;
+  parallel_for(n, threads, [&](size_t i) {
+    constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+    const int j = nn[i];
+    if (j < 0 || !(d2[i] <= max_d2) || (pr.on_boundary && pr.on_boundary[j])) {
+      res[i] = kNaN;
+      return;
+    }
+    Eigen::Vector3f np = Eigen::Vector3f::Zero();
+    if (pr.need_source_normals) np = rot * sn[i];
+    if (pr.use_normal_angle && np.dot(tn[j]) < pr.cos_max_angle) {
+      res[i] = kNaN;
+      return;
+    }
+    // point_to_point's residual is the distance the search measured.
+    res[i] = metric == Metric::kPointToPoint
+                 ? std::sqrt(static_cast<double>(d2[i]))
+                 : residual(metric, (mv[i] - tp[j]).cast<double>(), np.cast<double>(), tn[j].cast<double>());
+  });
+  size_t matched = 0;
+  for (size_t i = 0; i < n; ++i) matched += std::isnan(res[i]) ? 0 : 1;
+  return matched;
+}
+
+// The rejection steps, in this order: k-sigma, trimming, RANSAC; each sets residuals to NaN.
+void reject(const Problem& pr, size_t level, int iteration, size_t n, Buffers* buf) {
+  const ResolvedIcpOptions& s = pr.s;
+  std::vector<double>& res = buf->residual;
+  if (s.options.outlier_k_sigma > 0) {
+    const double limit = s.options.outlier_k_sigma * kMadToSigma * median_abs(res, n, &buf->scratch);
+    for (size_t i = 0; i < n; ++i)
+      if (std::fabs(res[i]) > limit) res[i] = std::numeric_limits<double>::quiet_NaN();
+  }
+  if (s.options.trim_fraction < 1) {
+    size_t valid = 0;
+    for (size_t i = 0; i < n; ++i) valid += std::isnan(res[i]) ? 0 : 1;
+    trim(res, n, static_cast<size_t>(std::ceil(s.options.trim_fraction * static_cast<double>(valid))),
+         &buf->scratch);
+  }
+  if (s.options.ransac_rejection) {
+    const uint64_t sample_seed = static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull +
+                                 (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(iteration);
+    ransac_reject(res, n, buf->moved, buf->nn, pr.target_points, s.ransac_threshold,
+                  s.options.ransac_iterations, sample_seed, &buf->candidates, s.threads);
+  }
+}
+
+// The IRLS kernel's parameter this iteration: the configured scale, raised to the tuning constant
+// x robust sigma when adaptive; +inf (plain least squares) without a kernel or for all-zero residuals.
+double kernel_scale_now(const ResolvedIcpOptions& s, size_t n, Buffers* buf) {
+  if (s.options.kernel == RobustKernel::kNone) return kInf;
+  double k = s.kernel_scale;
+  if (s.options.adaptive_kernel_scale)
+    k = std::max(k, kernel_tuning_constant(s.options.kernel) * kMadToSigma *
+                        median_abs(buf->residual, n, &buf->scratch));
+  return k > 0 ? k : kInf;
+}
+
+// The metric's weighted sums over the surviving correspondences, about c, in fixed chunks
+// combined in chunk order.
+ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matrix3f& rot,
+                    const Eigen::Vector3d& c, double kernel_scale, size_t n, Buffers* buf) {
+  const ResolvedIcpOptions& s = pr.s;
+  const Metric metric = s.options.metric;
+  const bool weighted = s.options.kernel != RobustKernel::kNone;
+  const double* res = buf->residual.data();
+  const int* nn = buf->nn.data();
+  const Eigen::Vector3f* mv = buf->moved.data();
+  const std::vector<Eigen::Vector3f>& sn = *src.normals;
+  const std::vector<Eigen::Vector3f>& tp = pr.target_points;
+  const std::vector<Eigen::Vector3f>& tn = pr.target_normals;
+  ChunkSum* chunks = buf->chunks.data();
+  parallel_for(buf->chunks.size(), s.threads, [&](size_t ci) {
+    ChunkSum acc;
+    const size_t end = std::min(n, (ci + 1) * kChunk);
+    for (size_t i = ci * kChunk; i < end; ++i) {
+      const double r = res[i];
+      if (std::isnan(r)) continue;
+      const double w = weighted ? robust_weight(s.options.kernel, r, kernel_scale) : 1.0;
+      acc.squared_residuals += r * r;
+      ++acc.inliers;
+      const int j = nn[i];
+      const Eigen::Vector3d p = mv[i].cast<double>() - c;
+      const Eigen::Vector3d q = tp[j].cast<double>() - c;
+      if (metric == Metric::kPointToPoint) {
+        acc.moments.add(p, q, w);
+      } else {
+        Eigen::Vector3d np = Eigen::Vector3d::Zero();
+        if (metric == Metric::kSymmetric) np = Eigen::Vector3f(rot * sn[i]).cast<double>();
+        acc.equations.add(linearize(metric, p, q, np, tn[j].cast<double>()), r, w);
+      }
+    }
+    chunks[ci] = acc;
+  });
+  ChunkSum total;
+  for (const ChunkSum& ch : buf->chunks) {
+    total.squared_residuals += ch.squared_residuals;
+    total.inliers += ch.inliers;
+    total.moments.merge(ch.moments);
+    total.equations.merge(ch.equations);
+  }
+  return total;
+}
+
+// The update as a motion in coordinates centred at c: point_to_point in closed form, the plane
+// metrics by the Gauss-Newton step of their rows.
+Eigen::Isometry3d solve_update(const IcpOptions& o, const ChunkSum& total) {
+  if (o.metric == Metric::kPointToPoint)
+    return o.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
+                                                                : solve_svd(total.moments);
+  return step_motion(o.metric, solve_normal_equations(total.equations));
+}
+
+// Besl-McKay acceleration across iterations of one level.
+struct Accelerator {
+  std::array<State, 3> history;
+  std::array<double, 3> history_mse{};
+  int size = 0;
+
+  // Records the state before the update just made with its mse; when the last three updates were
+  // consistent, returns true with `pose` moved along the path.
+  bool step(const State& before, double mse, const LevelSource& src, Eigen::Isometry3d* pose) {
+    if (size == 3) {  // shift the history by the state just measured
+      history[0] = history[1];
+      history[1] = history[2];
+      history_mse[0] = history_mse[1];
+      history_mse[1] = history_mse[2];
+      size = 2;
+    }
+    history[size] = before;
+    history_mse[size] = mse;
+    ++size;
+    if (size < 3) return false;
+    const State next = pose_state(*pose, src.centroid, src.radius);
+    const double jump = acceleration_step(history, history_mse, next);
+    if (!(jump > 0)) return false;
+    const State last = next - history[2];
+    *pose = state_pose(next + last * (jump / last.norm()), src.centroid, src.radius);
+    size = 0;  // a jump breaks the path: collect fresh consistent updates
+    return true;
+  }
+};
+
+}  // namespace
+
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
                 const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const std::vector<uint8_t>& target_boundary, const CancelToken* cancel) {
@@ -445,7 +654,6 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     fail(
         "align: the target cloud has no normals (needed by point_to_plane, symmetric and "
         "max_normal_angle_deg)");
-  const double cos_max_angle = std::cos(rad(s.options.max_normal_angle_deg));
   if (!target_boundary.empty() && target_boundary.size() != target.size())
     fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +
          std::to_string(target.size()) + " points");
@@ -456,11 +664,9 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         boundary_points(target, target_tree, s.boundary_radius, s.options.boundary_angle_deg, threads);
   const uint8_t* on_boundary =
       use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
-  const bool want_sigma = s.options.outlier_k_sigma > 0;
-  const bool want_kernel = s.options.kernel != RobustKernel::kNone;
-
-  const std::vector<Eigen::Vector3f>& tp = target.points;
-  const std::vector<Eigen::Vector3f>& tn = target.normals;
+  const Problem pr{
+      s,           target.points,       target.normals,   target_tree,
+      on_boundary, need_source_normals, use_normal_angle, std::cos(rad(s.options.max_normal_angle_deg))};
 
   IcpResult result;
   Eigen::Isometry3d pose = initial_guess;
@@ -472,34 +678,15 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   TerminationReason reason = TerminationReason::kMaxIterations;
 
   for (size_t level = 0; level < level_count; ++level) {
-    // The level's source: the cloud itself, or its voxel subsample.
     const double voxel = s.level_voxel_sizes[level];
-    static const std::vector<Eigen::Vector3f> kNoNormals;
-    std::vector<Eigen::Vector3f> sub_points, sub_normals;
-    if (voxel > 0)
-      voxel_subsample(source.points, need_source_normals ? source.normals : kNoNormals, voxel, &sub_points,
-                      &sub_normals);
-    const std::vector<Eigen::Vector3f>& sp = voxel > 0 ? sub_points : source.points;
-    const std::vector<Eigen::Vector3f>& sn = voxel > 0 ? sub_normals : source.normals;
-    const size_t n = sp.size();
+    const LevelSource src = level_source(source, voxel, need_source_normals);
+    const size_t n = src.points->size();
     const double scale = (voxel > 0 && finest_voxel > 0) ? voxel / finest_voxel : 1.0;
     double distance = s.max_correspondence_distance * scale;
     const double min_distance = std::min(distance, s.min_correspondence_distance * scale);
-
-    // Rotations are linearised about the moved source centroid: well conditioned far from the
-    // origin, and the centroid's displacement is the translation the epsilon criterion measures.
-    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-    for (const auto& p : sp) centroid += p.cast<double>();
-    centroid /= static_cast<double>(n);
-    double radius = 0;
-    for (const auto& p : sp) radius = std::max(radius, (p.cast<double>() - centroid).norm());
-    radius = std::max(radius, 1e-12);
-
     buf.residual.assign(n, 0.0);
     buf.chunks.resize(chunk_count(n));
-    std::array<State, 3> history;
-    std::array<double, 3> history_mse{};
-    int history_size = 0;
+    Accelerator accelerator;
     double previous_mse = std::numeric_limits<double>::quiet_NaN();
     // The pose before the previous update: ICP can settle into a cycle between two correspondence
     // sets whose steps never shrink, and the pose that returns to within epsilon has converged.
@@ -510,134 +697,15 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     for (int it = 0; it < s.options.max_iterations; ++it) {
       if (cancel) cancel->check();
       last_distance = distance;
-      const Eigen::Vector3d c = pose * centroid;
-      const Eigen::Matrix3f rot = pose.linear().cast<float>();
-      transform_points(sp, pose, &buf.moved, threads);
-      target_tree.knn_within(buf.moved.data(), n, 1, static_cast<float>(distance), &buf.nn, &buf.d2, threads);
-
-      // Residual of every source point under the metric; NaN when it has no usable partner.
-      const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
-      const Eigen::Vector3f* mv = buf.moved.data();
-      const int* nn = buf.nn.data();
-      const float* d2 = buf.d2.data();
-      double* res = buf.residual.data();
-      parallel_for(n, threads, [&](size_t i) {
-        const int j = nn[i];
-        if (j < 0 || !(d2[i] <= max_d2) || (on_boundary && on_boundary[j])) {
-          res[i] = std::numeric_limits<double>::quiet_NaN();
-          return;
-        }
-        Eigen::Vector3f np = Eigen::Vector3f::Zero();
-        if (need_source_normals) np = rot * sn[i];
-        if (use_normal_angle && np.dot(tn[j]) < cos_max_angle) {
-          res[i] = std::numeric_limits<double>::quiet_NaN();
-          return;
-        }
-        const Eigen::Vector3d diff = (mv[i] - tp[j]).cast<double>();
-        switch (s.options.metric) {
-          case Metric::kPointToPoint:
-            res[i] = std::sqrt(static_cast<double>(d2[i]));
-            break;
-          case Metric::kPointToPlane:
-            res[i] = tn[j].cast<double>().dot(diff);
-            break;
-          case Metric::kSymmetric: {
-            Eigen::Vector3d sum =
-                (np.dot(tn[j]) < 0 ? Eigen::Vector3f(-np) : np).cast<double>() + tn[j].cast<double>();
-            const double len = sum.norm();
-            res[i] = len > 0 ? sum.dot(diff) / len : std::numeric_limits<double>::quiet_NaN();
-            break;
-          }
-        }
-      });
-      size_t matched = 0;
-      for (size_t i = 0; i < n; ++i) matched += std::isnan(res[i]) ? 0 : 1;
-
-      // Rejection, in this order: k-sigma, trimming, RANSAC.
-      if (want_sigma) {
-        const double limit =
-            s.options.outlier_k_sigma * kMadToSigma * median_abs(buf.residual, n, &buf.scratch);
-        for (size_t i = 0; i < n; ++i)
-          if (std::fabs(res[i]) > limit) res[i] = std::numeric_limits<double>::quiet_NaN();
-      }
-      if (s.options.trim_fraction < 1) {
-        size_t valid = 0;
-        for (size_t i = 0; i < n; ++i) valid += std::isnan(res[i]) ? 0 : 1;
-        trim(buf.residual, n,
-             static_cast<size_t>(std::ceil(s.options.trim_fraction * static_cast<double>(valid))),
-             &buf.scratch);
-      }
-      if (s.options.ransac_rejection) {
-        const uint64_t sample_seed = static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull +
-                                     (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(it);
-        ransac_reject(buf.residual, n, buf.moved, buf.nn, tp, s.ransac_threshold, s.options.ransac_iterations,
-                      sample_seed, &buf.candidates, threads);
-      }
-      double kernel_scale = 0;
-      if (want_kernel) {
-        kernel_scale = s.kernel_scale;
-        if (s.options.adaptive_kernel_scale)
-          kernel_scale = std::max(kernel_scale, kernel_tuning_constant(s.options.kernel) * kMadToSigma *
-                                                    median_abs(buf.residual, n, &buf.scratch));
-        // A zero scale (all residuals exactly 0) would divide by zero; plain least squares is exact there.
-        if (!(kernel_scale > 0)) kernel_scale = kInf;
-      }
-
-      // Weighted sums in fixed chunks, combined in chunk order.
-      ChunkSum* chunks = buf.chunks.data();
-      parallel_for(buf.chunks.size(), threads, [&](size_t ci) {
-        ChunkSum acc;
-        const size_t end = std::min(n, (ci + 1) * kChunk);
-        for (size_t i = ci * kChunk; i < end; ++i) {
-          const double r = res[i];
-          if (std::isnan(r)) continue;
-          const double w = want_kernel ? robust_weight(s.options.kernel, r, kernel_scale) : 1.0;
-          acc.squared_residuals += r * r;
-          ++acc.inliers;
-          const int j = nn[i];
-          const Eigen::Vector3d p = mv[i].cast<double>() - c;
-          const Eigen::Vector3d q = tp[j].cast<double>() - c;
-          switch (s.options.metric) {
-            case Metric::kPointToPoint:
-              acc.moments.add(p, q, w);
-              break;
-            case Metric::kPointToPlane: {
-              const Eigen::Vector3d nq = tn[j].cast<double>();
-              Vector6d jac;
-              jac << p.cross(nq), nq;
-              acc.equations.add(jac, r, w);
-              break;
-            }
-            case Metric::kSymmetric: {
-              const Eigen::Vector3f np = rot * sn[i];
-              Eigen::Vector3d sum =
-                  (np.dot(tn[j]) < 0 ? Eigen::Vector3f(-np) : np).cast<double>() + tn[j].cast<double>();
-              sum.normalize();
-              Vector6d jac;
-              jac << (p + q).cross(sum), sum;
-              acc.equations.add(jac, r, w);
-              break;
-            }
-          }
-        }
-        chunks[ci] = acc;
-      });
-      ChunkSum total;
-      for (const auto& ch : buf.chunks) {
-        total.squared_residuals += ch.squared_residuals;
-        total.inliers += ch.inliers;
-        if (s.options.metric == Metric::kPointToPoint) {
-          total.moments.merge(ch.moments);
-        } else {
-          total.equations.merge(ch.equations);
-        }
-      }
-
+      const Eigen::Vector3d c = pose * src.centroid;
       IcpIteration record;
       record.level = static_cast<int>(level);
       record.iteration = it;
       record.max_distance = distance;
-      record.correspondences = matched;
+      record.correspondences = match(pr, src, pose, distance, &buf);
+      reject(pr, level, it, n, &buf);
+      const double kernel_scale = kernel_scale_now(s, n, &buf);
+      const ChunkSum total = accumulate(pr, src, pose.linear().cast<float>(), c, kernel_scale, n, &buf);
       record.inliers = total.inliers;
       record.kernel_scale = std::isfinite(kernel_scale) ? kernel_scale : 0.0;
       record.mse = total.inliers > 0 ? total.squared_residuals / static_cast<double>(total.inliers) : 0.0;
@@ -647,34 +715,9 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         break;
       }
 
-      // The update, as a motion of the moved source about the centroid c.
-      Eigen::Isometry3d local = Eigen::Isometry3d::Identity();  // in coordinates centred at c
-      switch (s.options.metric) {
-        case Metric::kPointToPoint:
-          local = s.options.point_to_point_solver == PointToPointSolver::kHorn ? solve_horn(total.moments)
-                                                                               : solve_svd(total.moments);
-          break;
-        case Metric::kPointToPlane: {
-          const Vector6d x = solve_normal_equations(total.equations);
-          local.linear() = rotation_from_vector(x.head<3>());
-          local.translation() = x.tail<3>();
-          break;
-        }
-        case Metric::kSymmetric: {
-          // Rusinkiewicz: the solved rotation parameter is axis x tan(theta); the motion is
-          // R(theta) . translate(t cos theta) . R(theta), i.e. the source turns by 2 theta in all.
-          const Vector6d x = solve_normal_equations(total.equations);
-          const double tan_theta = x.head<3>().norm();
-          const double theta = std::atan(tan_theta);
-          const Eigen::Matrix3d half = tan_theta > 0 ? rotation_from_vector(x.head<3>() * (theta / tan_theta))
-                                                     : Eigen::Matrix3d::Identity();
-          local.linear() = half * half;
-          local.translation() = half * (x.tail<3>() * std::cos(theta));
-          break;
-        }
-      }
-      Eigen::Isometry3d update = Eigen::Translation3d(c) * local * Eigen::Translation3d(-c);
-      const State before = pose_state(pose, centroid, radius);
+      const Eigen::Isometry3d local = solve_update(s.options, total);
+      const Eigen::Isometry3d update = about(local, c);
+      const State before = pose_state(pose, src.centroid, src.radius);
       const Eigen::Isometry3d one_back = pose;
       pose = update * pose;
       record.update_rotation_deg = rotation_angle_deg(local.linear());
@@ -699,30 +742,10 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
         break;
       }
       previous_mse = record.mse;
-
-      if (s.options.accelerate && it + 1 < s.options.max_iterations) {
-        // Shift the history by the state just measured, then try to extrapolate past the new pose.
-        if (history_size == 3) {
-          history[0] = history[1];
-          history[1] = history[2];
-          history_mse[0] = history_mse[1];
-          history_mse[1] = history_mse[2];
-          history_size = 2;
-        }
-        history[history_size] = before;
-        history_mse[history_size] = record.mse;
-        ++history_size;
-        if (history_size == 3) {
-          const State next = pose_state(pose, centroid, radius);
-          const double step = acceleration_step(history, history_mse, next);
-          if (step > 0) {
-            const State last = next - history[2];
-            pose = state_pose(next + last * (step / last.norm()), centroid, radius);
-            record.accelerated = true;
-            history_size = 0;  // a jump breaks the path: collect fresh consistent updates
-            has_two_back = false;
-          }
-        }
+      if (s.options.accelerate && it + 1 < s.options.max_iterations &&
+          accelerator.step(before, record.mse, src, &pose)) {
+        record.accelerated = true;
+        has_two_back = false;
       }
       result.trace.push_back(record);
       distance = std::max(min_distance, distance * s.options.correspondence_distance_decay);
@@ -731,12 +754,13 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   }
 
   // Final evaluation on every source point at the final pose (Open3D's fitness, rmse, information).
+  const std::vector<Eigen::Vector3f>& tp = target.points;
   transform_points(source.points, pose, &buf.moved, threads);
   target_tree.knn_within(buf.moved.data(), buf.moved.size(), 1, static_cast<float>(last_distance), &buf.nn,
                          &buf.d2, threads);
   static const std::vector<Eigen::Vector3f> kNone;
-  const Evaluation eval =
-      evaluate(tp, target.has_normals() ? tn : kNone, buf.nn, buf.d2, buf.moved.size(), last_distance, threads);
+  const Evaluation eval = evaluate(tp, target.has_normals() ? target.normals : kNone, buf.nn, buf.d2,
+                                   buf.moved.size(), last_distance, threads);
   result.transform = pose;
   result.max_distance = last_distance;
   result.correspondences = eval.matched;

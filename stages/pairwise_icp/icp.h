@@ -11,21 +11,16 @@
 #include <vector>
 
 #include "config/vocabulary.h"
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
+#include "pipeline/core/rigid_fit.h"
 #include "pipeline/core/robust_kernel.h"
-#include "stages/pairwise_icp/rigid_fit.h"
 
 namespace s2m::icp {
 
 inline constexpr const char* kStageName = "pairwise_icp";
-
-enum class Metric {
-  kPointToPoint,  // sum |T p - q|^2, closed form per iteration (needs no normals)
-  kPointToPlane,  // sum (n_q . (T p - q))^2, linearised (needs target normals)
-  kSymmetric,     // sum ((T p - q) . (n_p + n_q))^2, Rusinkiewicz 2019 (needs both clouds' normals)
-};
 
 enum class PointToPointSolver {
   kSvd,   // Arun / Umeyama with the reflection fix

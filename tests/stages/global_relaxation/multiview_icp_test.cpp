@@ -215,7 +215,7 @@ TEST(ResolveMultiview, AutoLengthsAreMultiplesOfTheResolution) {
   const RelaxOptions d = relax_schema().decode(node, "stages.global_relaxation", &issues);
   EXPECT_TRUE(issues.empty());
   EXPECT_TRUE(d.multiview_icp);
-  EXPECT_EQ(d.multiview_metric, MultiviewMetric::kSymmetric);
+  EXPECT_EQ(d.multiview_metric, icp::Metric::kSymmetric);
   EXPECT_EQ(d.multiview_rounds, 4);
   EXPECT_EQ(d.multiview_max_distance, Length::Absolute(0.01));
   EXPECT_EQ(d.multiview_min_distance, Length::Auto(1.5));

@@ -513,9 +513,9 @@ TEST(RegistrationOptions, GivenPosesPerturbedByTwoDegreesAreAcceptedAndRefined) 
 
 TEST(RegistrationOptions, DISABLED_GivenPosesPerturbedByTwoDegreesOnTheBlob) { check_given_poses(kBlob); }
 
-// Method auto (the default) with priors stated good to 5 degrees: poses turned by 2 degrees, but
-// one scan's prior 40 degrees and a fifth of the object's size off -- beyond the polish's reach
-// (it recovers 15 degrees on this object), within the ten times the stated uncertainty past which
+// Method auto (the default) with priors stated good to 10 degrees: poses turned by 2 degrees, but
+// one scan's prior 80 degrees and a fifth of the object's size off -- beyond the polish's reach
+// (it recovers 40 degrees on this object), within the ten times the stated uncertainty past which
 // a feature match would contradict the prior. Pairs of two good priors are aligned from them
 // ("prior"); the bad scan's pairs fail from the prior and are found by features ("fpfh"); every
 // overlapping pair is tried and ends as accurate as from the scans' own frames.
@@ -530,12 +530,12 @@ TEST(RegistrationOptions, AutoMethodAlignsFromPriorsAndMatchesFeaturesWhereTheyF
   for (size_t i = 0; i < set.poses.size(); ++i) {
     const Eigen::Vector3d axis = Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
     Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
-    turn.linear() = Eigen::AngleAxisd((i == bad ? 40.0 : 2.0) * M_PI / 180.0, axis).toRotationMatrix();
+    turn.linear() = Eigen::AngleAxisd((i == bad ? 80.0 : 2.0) * M_PI / 180.0, axis).toRotationMatrix();
     if (i == bad) turn.translation() = Eigen::Vector3d(0.2, -0.1, 0.1);  // the object's half-size is 1
     poses.push_back(turn * set.poses[i]);
   }
   AlignOptions align;
-  align.prior_rotation_deg = 5;
+  align.prior_rotation_deg = 10;
   const Outcome o = register_scans(set.clouds, set.names, set.resolution, align, icp::IcpOptions{}, kThreads, poses);
   print_pairs(set, overlap, o);
   const size_t n = set.clouds.size();

@@ -1,5 +1,5 @@
 // Tests of the closed-form rigid fits (SVD, Horn), the 6x6 solve and the robust kernels.
-#include "stages/pairwise_icp/rigid_fit.h"
+#include "pipeline/core/rigid_fit.h"
 
 #include <gtest/gtest.h>
 

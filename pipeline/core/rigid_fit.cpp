@@ -1,5 +1,5 @@
 // Closed-form rigid fits: Arun/Umeyama SVD, Horn's quaternion and the 6x6 linear solve.
-#include "stages/pairwise_icp/rigid_fit.h"
+#include "pipeline/core/rigid_fit.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
