@@ -3,6 +3,7 @@
 add_library(s2m_initial_alignment
   fpfh.cpp
   initial_alignment.cpp
+  initial_alignment_options.cpp
   initial_alignment_stage.cpp
   keypoints.cpp
   matching.cpp

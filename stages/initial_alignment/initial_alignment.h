@@ -16,6 +16,8 @@
 
 namespace s2m {
 
+inline constexpr const char* kInitialAlignmentStageName = "initial_alignment";
+
 enum class AlignMethod {
   kAuto,        // pairs whose scans both have a prior pose: from the prior, FPFH where that fails; others FPFH
   kFpfh,        // FPFH matches + RANSAC (docs/stages/initial_alignment.md)

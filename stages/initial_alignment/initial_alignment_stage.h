@@ -16,8 +16,6 @@
 
 namespace s2m {
 
-inline constexpr const char* kInitialAlignmentStageName = "initial_alignment";
-
 std::unique_ptr<Stage> make_initial_alignment_stage();
 
 // What the stage writes: every candidate pair with its coarse transform or the reason it was

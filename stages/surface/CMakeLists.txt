@@ -7,6 +7,7 @@ add_library(s2m_surface
   mls.cpp
   mesh_finish.cpp
   poisson.cpp
+  surface_options.cpp
   surface_stage.cpp
   trim.cpp
 )
