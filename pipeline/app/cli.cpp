@@ -255,7 +255,7 @@ void print_comparison(const MeshComparison& c) {
 }
 
 void evaluate_workspace_mesh(const Project& p, const Workspace& ws, const MeshEvaluationOptions& options) {
-  const std::string mesh_file = surface_mesh_path(ws);
+  const std::string mesh_file = surface::surface_mesh_path(ws);
   if (!file_exists(mesh_file)) {
     std::printf("mesh: none in the workspace yet (run the surface stage to measure it)\n");
     return;
@@ -280,7 +280,8 @@ int cmd_evaluate(const std::string& path, MeshEvaluationOptions mesh_options, co
     Length length;
     std::string error;
     parse_length(tolerance, kAutoToleranceMultiple, &length, &error);
-    mesh_options.tolerance = length.automatic ? length.resolve(read_preprocess_resolution(ws)) : length.value;
+    mesh_options.tolerance =
+        length.automatic ? length.resolve(preprocess::read_preprocess_resolution(ws)) : length.value;
   }
   mesh_options.seed = p.seed;
   mesh_options.threads = resolve_threads(p, 0);
@@ -341,7 +342,7 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   const auto status_of = [&](const std::string& stage) -> const StageStatus& {
     for (const auto& s : statuses)
       if (s.stage->name() == stage) return s;
-    throw StageError(kExportStageName, "no stage " + stage);
+    throw StageError(exporter::kExportStageName, "no stage " + stage);
   };
   // Files of a stage that is not done are not this project's current result.
   const auto require_done = [&](const std::string& stage) {
@@ -371,24 +372,28 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
     throw UsageError("--cloud", request.cloud + ": the cloud is written as PLY: use a .ply file name");
   }
-  if (!request.mesh.empty() || !request.cloud.empty()) require_done(kSurfaceStageName);
+  if (!request.mesh.empty() || !request.cloud.empty()) require_done(surface::kSurfaceStageName);
   if (!request.mesh.empty()) {
     bool local_frame = false;
-    const MeshReport report = export_mesh_file(ws, request.mesh, !request.ascii, &local_frame);
-    std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface_mesh_path(ws).c_str(),
-                mesh_report_brief(report).c_str());
-    if (local_frame) std::printf("note: %s\n", stl_local_frame_note(read_preprocess_offset(ws)).c_str());
+    const MeshReport report = exporter::export_mesh_file(ws, request.mesh, !request.ascii, &local_frame);
+    std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface::surface_mesh_path(ws).c_str(),
+                exporter::mesh_report_brief(report).c_str());
+    if (local_frame)
+      std::printf("note: %s\n",
+                  exporter::stl_local_frame_note(preprocess::read_preprocess_offset(ws)).c_str());
   }
   if (!request.cloud.empty()) {
-    const size_t n = export_cloud_file(ws, request.cloud, request.color_by_scan);
-    std::printf("wrote %s (from %s): %zu points%s\n", request.cloud.c_str(), surface_cloud_path(ws).c_str(),
-                n, request.color_by_scan ? ", coloured by scan" : "");
+    const size_t n = exporter::export_cloud_file(ws, request.cloud, request.color_by_scan);
+    std::printf("wrote %s (from %s): %zu points%s\n", request.cloud.c_str(),
+                surface::surface_cloud_path(ws).c_str(), n,
+                request.color_by_scan ? ", coloured by scan" : "");
   }
   if (!pairs_out.empty()) {
     // The refined pairs, or the initial ones while pairwise_icp has never run.
     std::string from, stage;
-    const std::pair<const char*, std::string> candidates[] = {{icp::kStageName, refined_pairs_path(ws)},
-                                                              {kInitialAlignmentStageName, initial_pairs_path(ws)}};
+    const std::pair<const char*, std::string> candidates[] = {
+        {icp::kStageName, icp::refined_pairs_path(ws)},
+        {align::kInitialAlignmentStageName, align::initial_pairs_path(ws)}};
     for (const auto& [candidate, path] : candidates) {
       if (file_exists(path) || status_of(candidate).record != nullptr) {
         stage = candidate;
@@ -403,13 +408,13 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
     std::printf("wrote %s (from %s)\n", pairs_out.c_str(), from.c_str());
   }
   if (!poses_out.empty()) {
-    const std::string from = global_poses_path(ws);
+    const std::string from = relax::global_poses_path(ws);
     if (!file_exists(from)) throw StageError("export", "no global poses in the workspace yet: run global_relaxation first");
     require_done(relax::kStageName);
     // The workspace's poses are between local frames; exported, they apply to the scan files as
     // written (file -> files' common frame), the offset folded into the translations.
     ConfFile conf = read_conf(from);
-    const Eigen::Vector3d offset = read_preprocess_offset(ws);
+    const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
     for (auto& e : conf.entries) e.pose = pose_to_file_frame(e.pose, offset);
     write_conf(poses_out, conf);
     std::printf("wrote %s (from %s)\n", poses_out.c_str(), from.c_str());

@@ -48,7 +48,7 @@ std::vector<std::optional<Eigen::Isometry3d>> ground_truth(const Project& projec
   auto truth =
       match_conf_poses(read_conf(project.ground_truth_file), scan_paths(project), scan_names(project));
   if (project.coordinate_offset.given) {
-    const Eigen::Vector3d offset = read_preprocess_offset(Workspace(project.workspace));
+    const Eigen::Vector3d offset = preprocess::read_preprocess_offset(Workspace(project.workspace));
     for (auto& t : truth)
       if (t) t = pose_to_local(*t, offset);
   }
@@ -100,7 +100,7 @@ void emit_stats(YAML::Emitter& out, const char* key, const ErrorStats& s) {
 RegistrationEvaluation evaluate_registration(const Project& project, const Workspace& ws) {
   if (project.ground_truth_file.empty()) throw StageError("evaluate", "the project names no ground_truth .conf");
   RegistrationEvaluation ev;
-  for (const std::string& f : {refined_pairs_path(ws), initial_pairs_path(ws)}) {
+  for (const std::string& f : {icp::refined_pairs_path(ws), align::initial_pairs_path(ws)}) {
     if (file_exists(f)) {
       ev.pairs_from = f;
       break;
@@ -118,7 +118,7 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
 
   // Poses: the global ones once that stage exists, else the spanning tree of the pair results.
   std::vector<std::optional<Eigen::Isometry3d>> estimate;
-  const std::string global = global_poses_path(ws);
+  const std::string global = relax::global_poses_path(ws);
   if (file_exists(global)) {
     ev.poses_from = global;
     estimate = match_conf_poses(read_conf(global), scan_paths(project), names);
@@ -152,9 +152,11 @@ RegistrationEvaluation evaluate_registration(const Project& project, const Works
   // True overlap of each pair from the preprocessed clouds, when they are there.
   std::vector<PointCloud> clouds;
   bool have_clouds = ev.resolution > 0;
-  for (const auto& n : names) have_clouds = have_clouds && file_exists(preprocessed_cloud_path(ws, n));
+  for (const auto& n : names)
+    have_clouds = have_clouds && file_exists(preprocess::preprocessed_cloud_path(ws, n));
   if (have_clouds) {
-    for (const auto& n : names) clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, n)));
+    for (const auto& n : names)
+      clouds.push_back(read_point_cloud(preprocess::preprocessed_cloud_path(ws, n)));
   }
   std::vector<std::unique_ptr<KdTree>> trees(names.size());
 
@@ -252,10 +254,10 @@ std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
       throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " +
                                        project.scans[i].name);
     }
-    const PointCloud cloud =
-        read_point_cloud(project.scans[i].path, project.coordinate_offset.given
-                                                    ? read_preprocess_offset(Workspace(project.workspace))
-                                                    : Eigen::Vector3d::Zero());
+    const PointCloud cloud = read_point_cloud(
+        project.scans[i].path, project.coordinate_offset.given
+                                   ? preprocess::read_preprocess_offset(Workspace(project.workspace))
+                                   : Eigen::Vector3d::Zero());
     const Eigen::Isometry3f pose = truth[i]->cast<float>();
     for (const Eigen::Vector3f& p : cloud.points) {
       if (p.allFinite()) points.push_back(pose * p);
@@ -277,9 +279,9 @@ double default_mesh_tolerance(const Project& project, const Workspace& ws, std::
     // held to less than its data resolve.
     const double mm = 0.001 / unit->second;
     double noise = 0;
-    if (file_exists(preprocess_summary_path(ws))) {
+    if (file_exists(preprocess::preprocess_summary_path(ws))) {
       try {
-        noise = YAML::LoadFile(preprocess_summary_path(ws))["noise"].as<double>(0.0);
+        noise = YAML::LoadFile(preprocess::preprocess_summary_path(ws))["noise"].as<double>(0.0);
       } catch (const YAML::Exception&) {
         noise = 0;  // an old summary without it: the fixed rule
       }
@@ -291,20 +293,20 @@ double default_mesh_tolerance(const Project& project, const Workspace& ws, std::
     if (rule != nullptr) *rule = "1 mm (units: " + project.units + ")";
     return mm;
   }
-  if (!file_exists(preprocess_summary_path(ws))) {
+  if (!file_exists(preprocess::preprocess_summary_path(ws))) {
     throw StageError("evaluate",
                      "units '" + project.units +
                          "' are not a metric length and the workspace has no preprocess resolution: "
                          "give --tolerance");
   }
-  const double resolution = read_preprocess_resolution(ws);
+  const double resolution = preprocess::read_preprocess_resolution(ws);
   if (rule != nullptr) *rule = "2 x resolution (units '" + project.units + "' are not metric)";
   return 2.0 * resolution;
 }
 
 // The mesh moved from the frame of the global poses into the ground truth's frame.
 TriangleMesh in_ground_truth_frame(const Project& project, const Workspace& ws, const TriangleMesh& mesh) {
-  const std::string global = global_poses_path(ws);
+  const std::string global = relax::global_poses_path(ws);
   if (!file_exists(global)) throw StageError("evaluate", "the mesh has no global poses beside it: run global_relaxation first");
   const auto estimate = match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
   const auto truth = ground_truth(project);

@@ -12,12 +12,12 @@ namespace s2m {
 const std::vector<std::unique_ptr<Stage>>& stage_registry() {
   static const std::vector<std::unique_ptr<Stage>> stages = [] {
     std::vector<std::unique_ptr<Stage>> s;
-    s.push_back(make_preprocess_stage());
-    s.push_back(make_initial_alignment_stage());
-    s.push_back(make_pairwise_icp_stage());
-    s.push_back(make_global_relaxation_stage());
-    s.push_back(make_surface_stage());
-    s.push_back(make_export_stage());
+    s.push_back(preprocess::make_preprocess_stage());
+    s.push_back(align::make_initial_alignment_stage());
+    s.push_back(icp::make_pairwise_icp_stage());
+    s.push_back(relax::make_global_relaxation_stage());
+    s.push_back(surface::make_surface_stage());
+    s.push_back(exporter::make_export_stage());
     return s;
   }();
   return stages;

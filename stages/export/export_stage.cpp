@@ -16,7 +16,7 @@
 
 namespace fs = std::filesystem;
 
-namespace s2m {
+namespace s2m::exporter {
 
 namespace {
 
@@ -24,7 +24,7 @@ constexpr const char* kRunSurfaceFirst = "run the surface stage first (scan2mesh
 
 // The merged cloud as read, checked for the columns the export needs.
 PlyData read_surface_cloud(const Workspace& ws, bool need_scan) {
-  const std::string path = surface_cloud_path(ws);
+  const std::string path = surface::surface_cloud_path(ws);
   if (!file_exists(path))
     throw StageError(kExportStageName,
                      "the workspace has no merged cloud (" + path + "); " + kRunSurfaceFirst);
@@ -111,8 +111,8 @@ class ExportStage : public Stage {
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     const ExportOptions options = decode(project);
-    std::vector<std::string> in = {surface_mesh_path(ws)};
-    if (options.cloud) in.push_back(surface_cloud_path(ws));
+    std::vector<std::string> in = {surface::surface_mesh_path(ws)};
+    if (options.cloud) in.push_back(surface::surface_cloud_path(ws));
     return in;
   }
 
@@ -130,7 +130,7 @@ class ExportStage : public Stage {
     if (ctx.cancel != nullptr) ctx.cancel->check();
     MeshReport report;
     const TriangleMesh mesh = load_surface_mesh(ws, &report);
-    const Eigen::Vector3d offset = read_preprocess_offset(ws);
+    const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
 
     std::string written;
     size_t done = 0;
@@ -204,7 +204,7 @@ std::string export_mesh_path(const Workspace& ws, MeshFormat format) {
 std::string export_cloud_path(const Workspace& ws) { return ws.file(kExportStageName, "cloud.ply"); }
 
 TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report) {
-  const std::string path = surface_mesh_path(ws);
+  const std::string path = surface::surface_mesh_path(ws);
   if (!file_exists(path))
     throw StageError(kExportStageName, "the workspace has no mesh yet (" + path + "); " + kRunSurfaceFirst);
   TriangleMesh mesh = read_mesh(path);
@@ -217,7 +217,7 @@ MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool b
   const MeshFormat format = mesh_format_for(path);  // a bad extension fails before any work
   MeshReport report;
   const TriangleMesh mesh = load_surface_mesh(ws, &report);
-  const Eigen::Vector3d offset = read_preprocess_offset(ws);
+  const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
   write_mesh(path, mesh, export_write_options(format, binary, offset));
   if (local_frame != nullptr) *local_frame = stl_in_local_frame(format, offset);
   return report;
@@ -235,7 +235,7 @@ size_t export_cloud_file(const Workspace& ws, const std::string& path, bool colo
   if (ext != ".ply") throw IoError(path, "the cloud is written as PLY: use a .ply file name");
   PlyData ply = read_surface_cloud(ws, color_by_scan);
   PlyElement& vertex = *ply.find("vertex");
-  const Eigen::Vector3d offset = read_preprocess_offset(ws);
+  const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
   if (offset != Eigen::Vector3d::Zero()) {
     // Back in the files' frame: double, so the large coordinates keep their millimetres.
     const char* names[3] = {"x", "y", "z"};
@@ -315,4 +315,4 @@ std::string mesh_report_brief(const MeshReport& r) {
   return s;
 }
 
-}  // namespace s2m
+}  // namespace s2m::exporter

@@ -17,7 +17,7 @@
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/stage/stage.h"
 
-namespace s2m {
+namespace s2m::exporter {
 
 inline constexpr const char* kExportStageName = "export";
 
@@ -65,4 +65,4 @@ std::array<uint8_t, 3> scan_color(size_t scan);
 YAML::Node mesh_report_yaml(const MeshReport& report);
 std::string mesh_report_brief(const MeshReport& report);
 
-}  // namespace s2m
+}  // namespace s2m::exporter

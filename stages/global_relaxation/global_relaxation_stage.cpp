@@ -18,7 +18,7 @@
 
 namespace fs = std::filesystem;
 
-namespace s2m {
+namespace s2m::relax {
 
 namespace {
 
@@ -43,8 +43,8 @@ class GlobalRelaxationStage : public Stage {
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
     // The clouds are read only by multiview ICP, but inputs may not depend on the options.
-    std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(refined_pairs_path(ws));
+    std::vector<std::string> in = preprocess::preprocess_outputs(project, ws);
+    in.push_back(icp::refined_pairs_path(ws));
     return in;
   }
 
@@ -54,12 +54,12 @@ class GlobalRelaxationStage : public Stage {
 
   void run(StageContext& ctx) const override {
     const Workspace& ws = *ctx.workspace;
-    const Project project = without_skipped_scans(*ctx.project, ws);
+    const Project project = preprocess::without_skipped_scans(*ctx.project, ws);
     const relax::RelaxOptions options =
         relax::relax_schema().decode_or_throw(project.stage_section(name_), project.file);
     relax::check_options(options);
-    const double resolution = read_preprocess_resolution(ws);
-    const PairsFile pairs = read_refined_pairs(ws);
+    const double resolution = preprocess::read_preprocess_resolution(ws);
+    const PairsFile pairs = icp::read_refined_pairs(ws);
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
     const relax::PoseGraph graph = relax::graph_from_pairs(pairs.pairs, names, options, resolution);
@@ -70,7 +70,7 @@ class GlobalRelaxationStage : public Stage {
     for (const auto& s : project.scans) all_given = all_given && s.initial_pose.has_value();
     if (all_given) {
       // The project's poses are between file frames; the scans were read in the local one.
-      const Eigen::Vector3d offset = read_preprocess_offset(*ctx.workspace);
+      const Eigen::Vector3d offset = preprocess::read_preprocess_offset(*ctx.workspace);
       for (const auto& s : project.scans) initial.push_back(pose_to_local(*s.initial_pose, offset));
     }
     ctx.cancel->check();
@@ -79,7 +79,7 @@ class GlobalRelaxationStage : public Stage {
     std::optional<relax::MultiviewResult> multiview;
     if (options.multiview_icp) {
       const relax::ResolvedMultiviewOptions settings = relax::resolve_multiview(options, resolution);
-      const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
+      const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
       std::vector<const PointCloud*> refs;
       for (const PointCloud& c : clouds) refs.push_back(&c);
       multiview = relax::multiview_icp(refs, r.poses, r.fixed, settings, ctx.threads, ctx.cancel);
@@ -276,4 +276,4 @@ std::string global_poses_path(const Workspace& ws) { return ws.file(relax::kStag
 std::string global_poses_report_path(const Workspace& ws) { return ws.file(relax::kStageName, "poses.yaml"); }
 ConfFile read_global_poses(const Workspace& ws) { return read_conf(global_poses_path(ws)); }
 
-}  // namespace s2m
+}  // namespace s2m::relax

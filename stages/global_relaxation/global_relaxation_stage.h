@@ -10,7 +10,7 @@
 #include "pipeline/core/conf.h"
 #include "pipeline/stage/stage.h"
 
-namespace s2m {
+namespace s2m::relax {
 
 std::unique_ptr<Stage> make_global_relaxation_stage();
 
@@ -21,4 +21,4 @@ std::string global_poses_path(const Workspace& ws);
 std::string global_poses_report_path(const Workspace& ws);
 ConfFile read_global_poses(const Workspace& ws);
 
-}  // namespace s2m
+}  // namespace s2m::relax

@@ -9,7 +9,7 @@
 #include "pipeline/core/math.h"
 #include "pipeline/core/parallel.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -177,4 +177,4 @@ std::vector<FpfhDescriptor> compute_fpfh(const std::vector<Eigen::Vector3f>& poi
   return out;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

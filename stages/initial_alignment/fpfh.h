@@ -6,7 +6,7 @@
 #include <array>
 #include <vector>
 
-namespace s2m {
+namespace s2m::align {
 
 inline constexpr int kFpfhBins = 11;             // bins per angle
 inline constexpr int kFpfhDims = 3 * kFpfhBins;  // theta | alpha | phi
@@ -45,4 +45,4 @@ bool fpfh_valid(const FpfhDescriptor& descriptor);
 // Euclidean distance between descriptors.
 double fpfh_distance(const FpfhDescriptor& a, const FpfhDescriptor& b);
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -18,7 +18,7 @@
 #include "stages/initial_alignment/refine.h"
 #include "stages/initial_alignment/sample_consensus.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -399,4 +399,4 @@ PairAlignment align_pair(const PointCloud& source, const PointCloud& target, con
   return out;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -14,7 +14,7 @@
 #include "pipeline/core/point_cloud.h"
 #include "stages/initial_alignment/fpfh.h"
 
-namespace s2m {
+namespace s2m::align {
 
 inline constexpr const char* kInitialAlignmentStageName = "initial_alignment";
 
@@ -187,4 +187,4 @@ PairAlignment align_pair(const PointCloud& source, const PointCloud& target, con
                          double resolution, uint64_t seed, int threads,
                          const Eigen::Isometry3d& initial = Eigen::Isometry3d::Identity());
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -8,7 +8,7 @@
 #include "pipeline/core/errors.h"
 #include "stages/initial_alignment/initial_alignment.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -139,4 +139,4 @@ ResolvedAlignLengths resolve_lengths(const AlignOptions& o, double resolution) {
   return l;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -20,7 +20,7 @@
 #include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -188,7 +188,7 @@ class InitialAlignmentStage : public Stage {
   }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
-    return preprocess_outputs(project, ws);
+    return preprocess::preprocess_outputs(project, ws);
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
@@ -197,7 +197,7 @@ class InitialAlignmentStage : public Stage {
 
   void run(StageContext& ctx) const override {
     const Workspace& ws = *ctx.workspace;
-    const Project project = without_skipped_scans(*ctx.project, ws);
+    const Project project = preprocess::without_skipped_scans(*ctx.project, ws);
     AlignOptions options = align_schema().decode_or_throw(project.stage_section(name_), project.file);
     // Listed pairs of a skipped scan have nothing to align.
     const auto unused = [&](const std::pair<std::string, std::string>& p) {
@@ -206,17 +206,17 @@ class InitialAlignmentStage : public Stage {
     options.pairs.erase(std::remove_if(options.pairs.begin(), options.pairs.end(), unused), options.pairs.end());
     options.exclude_pairs.erase(std::remove_if(options.exclude_pairs.begin(), options.exclude_pairs.end(), unused),
                                 options.exclude_pairs.end());
-    const double resolution = read_preprocess_resolution(ws);
+    const double resolution = preprocess::read_preprocess_resolution(ws);
     std::vector<std::string> names;
     std::vector<std::optional<Eigen::Isometry3d>> initial;
     // The project's poses are between file frames; the scans were read in the local one.
-    const Eigen::Vector3d offset = read_preprocess_offset(ws);
+    const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
     for (const auto& s : project.scans) {
       names.push_back(s.name);
       initial.push_back(s.initial_pose ? std::optional(pose_to_local(*s.initial_pose, offset))
                                        : std::nullopt);
     }
-    const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
+    const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
     PairSetAlignment result = align_all_pairs(clouds, names, initial, options, resolution, project.seed, ctx.threads,
                                               ctx.cancel, ctx.progress);
     PairsFile out;
@@ -520,4 +520,4 @@ std::unique_ptr<Stage> make_initial_alignment_stage() { return std::make_unique<
 std::string initial_pairs_path(const Workspace& ws) { return ws.file(kName, "pairs.yaml"); }
 PairsFile read_initial_pairs(const Workspace& ws) { return read_pairs(initial_pairs_path(ws)); }
 
-}  // namespace s2m
+}  // namespace s2m::align

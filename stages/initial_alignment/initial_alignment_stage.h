@@ -14,7 +14,7 @@
 #include "pipeline/stage/stage.h"
 #include "stages/initial_alignment/initial_alignment.h"
 
-namespace s2m {
+namespace s2m::align {
 
 std::unique_ptr<Stage> make_initial_alignment_stage();
 
@@ -62,4 +62,4 @@ std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::st
                                                        const std::vector<std::optional<Eigen::Isometry3d>>& poses,
                                                        const AlignOptions& options, double resolution, int threads);
 
-}  // namespace s2m
+}  // namespace s2m::align

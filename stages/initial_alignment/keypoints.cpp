@@ -11,7 +11,7 @@
 
 #include "pipeline/core/intrinsic_frame.h"
 
-namespace s2m {
+namespace s2m::align {
 
 std::vector<int> voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size) {
   std::vector<int> all(points.size());
@@ -57,4 +57,4 @@ std::vector<int> intrinsic_voxel_keypoints(const std::vector<Eigen::Vector3f>& p
   return voxel_keypoints(local, voxel_size);
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

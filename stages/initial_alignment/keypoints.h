@@ -5,7 +5,7 @@
 #include <Eigen/Core>
 #include <vector>
 
-namespace s2m {
+namespace s2m::align {
 
 // Indices (ascending) of one point per occupied voxel of a grid of cubes of edge voxel_size aligned
 // at the origin: the point nearest the voxel's centre, the lower index on a tie. Unlike a centroid,
@@ -21,4 +21,4 @@ std::vector<int> voxel_keypoints(const std::vector<Eigen::Vector3f>& points, dou
 // matter either.
 std::vector<int> intrinsic_voxel_keypoints(const std::vector<Eigen::Vector3f>& points, double voxel_size);
 
-}  // namespace s2m
+}  // namespace s2m::align

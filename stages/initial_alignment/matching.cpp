@@ -7,7 +7,7 @@
 
 #include "pipeline/core/parallel.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -78,4 +78,4 @@ std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& so
   return out;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

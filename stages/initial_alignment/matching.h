@@ -6,7 +6,7 @@
 
 #include "stages/initial_alignment/fpfh.h"
 
-namespace s2m {
+namespace s2m::align {
 
 struct Correspondence {
   int source = -1;     // index into the source descriptors (and their keypoints)
@@ -27,4 +27,4 @@ std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& so
                                            const std::vector<FpfhDescriptor>& target,
                                            const MatchOptions& options, int threads);
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -10,7 +10,7 @@
 #include "stages/initial_alignment/refine.h"
 #include "stages/initial_alignment/sample_consensus.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -168,4 +168,4 @@ MultistartResult multistart_registration(const std::vector<Eigen::Vector3f>& sou
   return result;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -10,7 +10,7 @@
 
 #include "pipeline/core/kdtree.h"
 
-namespace s2m {
+namespace s2m::align {
 
 // The 24 rotations of the cube (octahedral group), identity first.
 std::vector<Eigen::Quaterniond> cube_rotations();
@@ -54,4 +54,4 @@ MultistartResult multistart_registration(const std::vector<Eigen::Vector3f>& sou
                                          const KdTree& target_tree, const MultistartOptions& options,
                                          int threads);
 
-}  // namespace s2m
+}  // namespace s2m::align

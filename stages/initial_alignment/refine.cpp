@@ -8,7 +8,7 @@
 #include "pipeline/core/icp_factor.h"
 #include "pipeline/core/math.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -146,4 +146,4 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
   return result;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

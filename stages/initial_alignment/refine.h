@@ -8,7 +8,7 @@
 
 #include "pipeline/core/kdtree.h"
 
-namespace s2m {
+namespace s2m::align {
 
 struct RefineOptions {
   int iterations = 20;                     // at most
@@ -49,4 +49,4 @@ RefineResult evaluate_alignment(const std::vector<Eigen::Vector3f>& source_point
                                 const Eigen::Isometry3d& transform, double max_distance,
                                 double normal_angle_deg, int threads = 1);
 
-}  // namespace s2m
+}  // namespace s2m::align

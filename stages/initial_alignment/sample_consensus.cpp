@@ -10,7 +10,7 @@
 #include "pipeline/core/math.h"
 #include "pipeline/core/parallel.h"
 
-namespace s2m {
+namespace s2m::align {
 
 namespace {
 
@@ -340,4 +340,4 @@ RansacResult ransac_registration(const std::vector<Eigen::Vector3f>& source_poin
   return result;
 }
 
-}  // namespace s2m
+}  // namespace s2m::align

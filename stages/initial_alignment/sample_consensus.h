@@ -11,7 +11,7 @@
 
 #include "stages/initial_alignment/matching.h"
 
-namespace s2m {
+namespace s2m::align {
 
 struct RansacOptions {
   double max_correspondence_distance = 0;  // inlier bound |T p_s - p_t|, scan units (> 0)
@@ -93,4 +93,4 @@ RansacResult ransac_registration(const std::vector<Eigen::Vector3f>& source_poin
 // Rotation angle (degrees) of a^-1 b.
 double rotation_difference_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b);
 
-}  // namespace s2m
+}  // namespace s2m::align

@@ -18,7 +18,7 @@
 #include "stages/pairwise_icp/icp.h"
 #include "stages/preprocess/preprocess_stage.h"
 
-namespace s2m {
+namespace s2m::icp {
 
 namespace {
 
@@ -64,8 +64,8 @@ class PairwiseIcpStage : public Stage {
   }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(initial_pairs_path(ws));
+    std::vector<std::string> in = preprocess::preprocess_outputs(project, ws);
+    in.push_back(align::initial_pairs_path(ws));
     return in;
   }
 
@@ -78,11 +78,11 @@ class PairwiseIcpStage : public Stage {
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options =
         icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
-    const double resolution = read_preprocess_resolution(ws);
-    const PairsFile initial = read_initial_pairs(ws);
+    const double resolution = preprocess::read_preprocess_resolution(ws);
+    const PairsFile initial = align::read_initial_pairs(ws);
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
-    const std::vector<PointCloud> clouds = read_preprocessed_clouds(project, ws);
+    const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
     PairSetRefinement r = refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads,
                                        ctx.cancel, ctx.progress);
     PairsFile out;
@@ -211,4 +211,4 @@ std::unique_ptr<Stage> make_pairwise_icp_stage() { return std::make_unique<Pairw
 std::string refined_pairs_path(const Workspace& ws) { return ws.file(icp::kStageName, "pairs.yaml"); }
 PairsFile read_refined_pairs(const Workspace& ws) { return read_pairs(refined_pairs_path(ws)); }
 
-}  // namespace s2m
+}  // namespace s2m::icp

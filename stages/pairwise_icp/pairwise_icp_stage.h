@@ -11,7 +11,7 @@
 #include "pipeline/stage/stage.h"
 #include "stages/pairwise_icp/icp.h"
 
-namespace s2m {
+namespace s2m::icp {
 
 std::unique_ptr<Stage> make_pairwise_icp_stage();
 
@@ -33,4 +33,4 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
                                double resolution, int threads, const CancelToken* cancel = nullptr,
                                const ProgressSink* progress = nullptr);
 
-}  // namespace s2m
+}  // namespace s2m::icp

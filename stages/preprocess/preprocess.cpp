@@ -21,7 +21,7 @@
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/robust_stats.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 
 namespace {
 
@@ -550,4 +550,4 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   return result;
 }
 
-}  // namespace s2m
+}  // namespace s2m::preprocess

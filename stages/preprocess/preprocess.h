@@ -13,7 +13,7 @@
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 
 // How the sign of each normal is decided (docs/stages/preprocess.md, "Orientation").
 enum class NormalOrientation {
@@ -218,4 +218,4 @@ double working_resolution(double spacing, double noise);
 double resolution_of(const SurfaceSpacing& spacing);
 double scan_resolution(const PointCloud& cloud, int threads);
 
-}  // namespace s2m
+}  // namespace s2m::preprocess

@@ -5,7 +5,7 @@
 #include "pipeline/core/errors.h"
 #include "stages/preprocess/preprocess.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 
 namespace {
 
@@ -86,4 +86,4 @@ void check_options(const PreprocessOptions& o) {
     throw StageError(kStage, "view_direction: must be a non-zero vector");
 }
 
-}  // namespace s2m
+}  // namespace s2m::preprocess

@@ -22,7 +22,7 @@
 #include "pipeline/core/scan_io.h"
 #include "stages/preprocess/preprocess.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 
 namespace {
 
@@ -384,4 +384,4 @@ double read_preprocess_resolution(const Workspace& ws) {
   return resolution;
 }
 
-}  // namespace s2m
+}  // namespace s2m::preprocess

@@ -9,7 +9,7 @@
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/stage/stage.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 
 std::unique_ptr<Stage> make_preprocess_stage();
 
@@ -34,4 +34,4 @@ Eigen::Vector3d read_preprocess_offset(const Workspace& ws);
 // scan (auto_coordinate_offset). Reads that scan only for `auto`.
 Eigen::Vector3d resolve_coordinate_offset(const Project& project);
 
-}  // namespace s2m
+}  // namespace s2m::preprocess

@@ -25,9 +25,7 @@
 
 namespace fs = std::filesystem;
 
-namespace s2m {
-
-namespace surface {
+namespace s2m::surface {
 
 namespace {
 
@@ -187,8 +185,6 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   return r;
 }
 
-}  // namespace surface
-
 namespace {
 
 constexpr const char* kName = kSurfaceStageName;
@@ -247,8 +243,8 @@ class SurfaceStage : public Stage {
   }
 
   std::vector<std::string> inputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> in = preprocess_outputs(project, ws);
-    in.push_back(global_poses_path(ws));
+    std::vector<std::string> in = preprocess::preprocess_outputs(project, ws);
+    in.push_back(relax::global_poses_path(ws));
     // Full resolution reads the scan files themselves. An invalid section is reported by run().
     IssueList ignored(project.file);
     const surface::SurfaceOptions o =
@@ -283,29 +279,30 @@ MergedInput merge_posed_scans(const Project& project, const Workspace& ws,
     paths.push_back(s.path);
     names.push_back(s.name);
   }
-  const ConfFile conf = read_global_poses(ws);
+  const ConfFile conf = relax::read_global_poses(ws);
   const std::vector<std::optional<Eigen::Isometry3d>> poses = match_conf_poses(conf, paths, names);
   MergedInput in;
   for (size_t i = 0; i < poses.size(); ++i) {
     if (!poses[i]) in.missing.push_back(names[i]);
   }
   if (in.missing.size() == names.size())
-    throw StageError(kName, "no scan has a pose in " + global_poses_path(ws));
+    throw StageError(kName, "no scan has a pose in " + relax::global_poses_path(ws));
 
   std::vector<PointCloud> clouds;
   if (options.source == surface::SurfaceSource::kPreprocessed) {
-    clouds = read_preprocessed_clouds(project, ws);
+    clouds = preprocess::read_preprocessed_clouds(project, ws);
   } else {
-    PreprocessOptions full;
+    preprocess::PreprocessOptions full;
     full.voxel_size = Length::Absolute(0);
-    const Eigen::Vector3d offset = read_preprocess_offset(ws);  // the frame preprocess read them in
+    const Eigen::Vector3d offset =
+        preprocess::read_preprocess_offset(ws);  // the frame preprocess read them in
     clouds.resize(project.scans.size());
     for (size_t i = 0; i < project.scans.size(); ++i) {
       if (cancel) cancel->check();
       if (!poses[i]) continue;
-      clouds[i] =
-          preprocess_scan(read_point_cloud(project.scans[i].path, offset), full, resolution, threads, cancel)
-              .cloud;
+      clouds[i] = preprocess::preprocess_scan(read_point_cloud(project.scans[i].path, offset), full,
+                                              resolution, threads, cancel)
+                      .cloud;
     }
   }
   in.merged = surface::merge_clouds(clouds, poses);
@@ -416,7 +413,7 @@ void SurfaceStage::run(StageContext& ctx) const {
   const surface::SurfaceOptions options =
       surface::surface_schema().decode_or_throw(project.stage_section(name_), project.file);
   surface::check_options(options);
-  const double resolution = read_preprocess_resolution(ws);
+  const double resolution = preprocess::read_preprocess_resolution(ws);
 
   ProgressCounter progress(ctx.progress, kName, "surface", 3);
   const auto start = std::chrono::steady_clock::now();
@@ -453,4 +450,4 @@ std::string surface_mesh_path(const Workspace& ws) { return ws.file(kName, "mesh
 std::string surface_report_path(const Workspace& ws) { return ws.file(kName, "surface.yaml"); }
 std::string surface_cloud_path(const Workspace& ws) { return ws.file(kName, "merged.ply"); }
 
-}  // namespace s2m
+}  // namespace s2m::surface

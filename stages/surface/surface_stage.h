@@ -15,7 +15,7 @@
 #include "stages/surface/poisson.h"
 #include "stages/surface/trim.h"
 
-namespace s2m {
+namespace s2m::surface {
 
 inline constexpr const char* kSurfaceStageName = "surface";
 
@@ -28,8 +28,6 @@ std::string surface_mesh_path(const Workspace& ws);
 std::string surface_cloud_path(const Workspace& ws);
 // The stage report: mesh figures and trimming (no timings, so it is reproducible).
 std::string surface_report_path(const Workspace& ws);
-
-namespace surface {
 
 enum class SurfaceMethod { kAuto, kPoisson, kMls, kAdvancingFront };
 enum class SurfaceSource { kPreprocessed, kFullResolution };
@@ -126,5 +124,4 @@ struct SurfaceResult {
 SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOptions& options, double resolution,
                                   int threads = 1, const CancelToken* cancel = nullptr);
 
-}  // namespace surface
-}  // namespace s2m
+}  // namespace s2m::surface

@@ -41,8 +41,8 @@ struct Bunny {
 
 // The options and seed of the registration stages (defaults, or a project's sections).
 struct Config {
-  PreprocessOptions preprocess;
-  AlignOptions align;
+  preprocess::PreprocessOptions preprocess;
+  align::AlignOptions align;
   icp::IcpOptions icp;
   uint64_t seed = 1;
   bool sorted_scans = false;  // the project's glob order instead of bun.conf's
@@ -58,8 +58,8 @@ Config project_config(const std::string& file) {
   if (root["seed"]) c.seed = root["seed"].as<uint64_t>();
   const YAML::Node stages = root["stages"];
   const auto section = [&](const char* name) { return stages ? stages[name] : YAML::Node(); };
-  c.preprocess = preprocess_schema().decode_or_throw(section("preprocess"), file);
-  c.align = align_schema().decode_or_throw(section("initial_alignment"), file);
+  c.preprocess = preprocess::preprocess_schema().decode_or_throw(section("preprocess"), file);
+  c.align = align::align_schema().decode_or_throw(section("initial_alignment"), file);
   c.icp = icp::icp_schema().decode_or_throw(section("pairwise_icp"), file);
   return c;
 }
@@ -105,7 +105,7 @@ Registration register_bunny(const std::vector<Eigen::Isometry3d>& motions) {
     for (auto& p : moved[i].points) p = m * p;
     if (moved[i].sensor.view_direction)
       moved[i].sensor.view_direction = motions[i].linear() * *moved[i].sensor.view_direction;
-    resolutions.push_back(scan_resolution(moved[i], 2));
+    resolutions.push_back(preprocess::scan_resolution(moved[i], 2));
   }
   // The median as the preprocess stage takes it (the mean of the two middle values for an even
   // count): the upper middle value alone, 0.549 instead of 0.534 mm on the bunny, moved every `auto`
@@ -113,17 +113,17 @@ Registration register_bunny(const std::vector<Eigen::Isometry3d>& motions) {
   std::sort(resolutions.begin(), resolutions.end());
   const size_t m = resolutions.size();
   r.resolution = m % 2 ? resolutions[m / 2] : 0.5 * (resolutions[m / 2 - 1] + resolutions[m / 2]);
-  const PreprocessOptions& pre = g_config.preprocess;
+  const preprocess::PreprocessOptions& pre = g_config.preprocess;
   auto t0 = std::chrono::steady_clock::now();
   for (size_t i = 0; i < moved.size(); ++i) {
-    PreprocessOptions o = pre;
+    preprocess::PreprocessOptions o = pre;
     // The scanner looks along +z of the scan's own frame; a moved scan carries that direction along.
     o.view_direction = motions[i].linear() * pre.view_direction;
-    r.clouds.push_back(preprocess_scan(moved[i], o, r.resolution, 2, nullptr).cloud);
+    r.clouds.push_back(preprocess::preprocess_scan(moved[i], o, r.resolution, 2, nullptr).cloud);
   }
   r.preprocess_seconds = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
-  const PairSetAlignment initial =
+  const align::PairSetAlignment initial =
       align_all_pairs(r.clouds, b.names, {}, g_config.align, r.resolution, g_config.seed, 2);
   r.align_seconds = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();

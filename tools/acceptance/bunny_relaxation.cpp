@@ -150,10 +150,10 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   for (const ConfEntry& e : conf.entries) {
     d.names.push_back(fs::path(e.file).stem().string());
     d.truth.push_back(conf.entries.front().pose.inverse() * e.pose);
-    d.clouds.push_back(read_point_cloud(preprocessed_cloud_path(ws, d.names.back())));
+    d.clouds.push_back(read_point_cloud(preprocess::preprocessed_cloud_path(ws, d.names.back())));
   }
-  d.pairs = read_refined_pairs(ws).pairs;
-  d.resolution = read_preprocess_resolution(ws);
+  d.pairs = icp::read_refined_pairs(ws).pairs;
+  d.resolution = preprocess::read_preprocess_resolution(ws);
   std::printf("bunny: %zu scans, resolution %.4g mm, %zu pairs (%zu accepted)\n", d.names.size(),
               1000 * d.resolution, d.pairs.size(),
               static_cast<size_t>(std::count_if(d.pairs.begin(), d.pairs.end(),

@@ -80,14 +80,15 @@ int main(int argc, char** argv) {
     std::vector<double> resolutions;
     for (const auto& p : paths) {
       raw.push_back(read_point_cloud(p));
-      resolutions.push_back(scan_resolution(raw.back(), threads));
+      resolutions.push_back(preprocess::scan_resolution(raw.back(), threads));
     }
     std::sort(resolutions.begin(), resolutions.end());
     const double resolution =
         0.5 * (resolutions[(resolutions.size() - 1) / 2] + resolutions[resolutions.size() / 2]);
     std::vector<PointCloud> clouds;
     for (const auto& c : raw)
-      clouds.push_back(preprocess_scan(c, PreprocessOptions(), resolution, threads).cloud);
+      clouds.push_back(
+          preprocess::preprocess_scan(c, preprocess::PreprocessOptions(), resolution, threads).cloud);
     const double t1 = now_seconds();
 
     const surface::MergedCloud merged = surface::merge_clouds(clouds, poses);

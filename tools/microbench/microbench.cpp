@@ -55,12 +55,12 @@ const BunnyPair* bunny_pair() {
     auto p = std::make_unique<BunnyPair>();
     p->raw_target = s2m::read_point_cloud(dir + "/bun000.ply");
     p->raw_source = s2m::read_point_cloud(dir + "/bun045.ply");
-    s2m::drop_invalid(p->raw_target);
-    s2m::drop_invalid(p->raw_source);
-    p->resolution = s2m::scan_resolution(p->raw_target, kThreads);
-    const s2m::PreprocessOptions defaults;
-    p->target = s2m::preprocess_scan(p->raw_target, defaults, p->resolution, kThreads).cloud;
-    p->source = s2m::preprocess_scan(p->raw_source, defaults, p->resolution, kThreads).cloud;
+    s2m::preprocess::drop_invalid(p->raw_target);
+    s2m::preprocess::drop_invalid(p->raw_source);
+    p->resolution = s2m::preprocess::scan_resolution(p->raw_target, kThreads);
+    const s2m::preprocess::PreprocessOptions defaults;
+    p->target = s2m::preprocess::preprocess_scan(p->raw_target, defaults, p->resolution, kThreads).cloud;
+    p->source = s2m::preprocess::preprocess_scan(p->raw_source, defaults, p->resolution, kThreads).cloud;
     const s2m::ConfFile conf = s2m::read_conf(dir + "/bun.conf");
     p->start = conf_pose(conf, "bun000").inverse() * conf_pose(conf, "bun045");
     return p;
@@ -122,7 +122,7 @@ BENCHMARK(BM_KdTreeKnn)->Arg(1)->Arg(20)->Unit(benchmark::kMillisecond);
 // 8 x resolution), oriented toward the view direction (no reference normals).
 void BM_EstimateNormals(benchmark::State& state) {
   REQUIRE_BUNNY(state, b);
-  s2m::NormalOptions o;
+  s2m::preprocess::NormalOptions o;
   o.neighbors = 20;
   o.radius = 8.0 * b->resolution;
   o.min_neighbors = 6;
@@ -133,7 +133,7 @@ void BM_EstimateNormals(benchmark::State& state) {
     state.PauseTiming();
     s2m::PointCloud cloud = input;
     state.ResumeTiming();
-    const s2m::NormalResult r = s2m::estimate_normals(cloud, o, kThreads);
+    const s2m::preprocess::NormalResult r = s2m::preprocess::estimate_normals(cloud, o, kThreads);
     benchmark::DoNotOptimize(r.estimated);
   }
   state.SetItemsProcessed(state.iterations() * input.size());
@@ -144,10 +144,10 @@ BENCHMARK(BM_EstimateNormals)->Unit(benchmark::kMillisecond);
 // 2 x resolution, feature radius 10 x resolution, 8 neighbours at least).
 void BM_Fpfh(benchmark::State& state) {
   REQUIRE_BUNNY(state, b);
-  const std::vector<int> keys = s2m::intrinsic_voxel_keypoints(b->target.points, 2.0 * b->resolution);
+  const std::vector<int> keys = s2m::align::intrinsic_voxel_keypoints(b->target.points, 2.0 * b->resolution);
   for (auto _ : state) {
-    const auto d =
-        s2m::compute_fpfh(b->target.points, b->target.normals, keys, 10.0 * b->resolution, kThreads, 8);
+    const auto d = s2m::align::compute_fpfh(b->target.points, b->target.normals, keys, 10.0 * b->resolution,
+                                            kThreads, 8);
     benchmark::DoNotOptimize(d.data());
   }
   state.SetItemsProcessed(state.iterations() * keys.size());

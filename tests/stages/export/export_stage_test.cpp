@@ -17,7 +17,7 @@
 #include "stages/surface/surface_stage.h"
 #include "tests/test_support.h"
 
-namespace s2m {
+namespace s2m::exporter {
 namespace {
 
 // A unit octahedron, outward, plus one face repeated and one with a repeated corner: after
@@ -72,8 +72,8 @@ Project hand_project(const std::string& dir, const std::string& export_yaml) {
 }
 
 void fill_workspace(const Workspace& ws) {
-  write_mesh(surface_mesh_path(ws), dirty_octahedron());
-  write_merged_cloud(surface_cloud_path(ws), 7);
+  write_mesh(surface::surface_mesh_path(ws), dirty_octahedron());
+  write_merged_cloud(surface::surface_cloud_path(ws), 7);
 }
 
 TEST(ExportStage, WritesEveryListedFormatAndTheColouredCloud) {
@@ -86,7 +86,7 @@ TEST(ExportStage, WritesEveryListedFormatAndTheColouredCloud) {
   EXPECT_EQ(stage->name(), "export");
   EXPECT_EQ(stage->schema().section(), "export");
   EXPECT_EQ(stage->inputs(project, ws),
-            (std::vector<std::string>{surface_mesh_path(ws), surface_cloud_path(ws)}));
+            (std::vector<std::string>{surface::surface_mesh_path(ws), surface::surface_cloud_path(ws)}));
   const std::vector<std::string> outputs = stage->outputs(project, ws);
   ASSERT_EQ(outputs, (std::vector<std::string>{ws.file("export", "mesh.ply"), ws.file("export", "mesh.obj"),
                                                ws.file("export", "mesh.off"), ws.file("export", "mesh.stl"),
@@ -147,7 +147,7 @@ TEST(ExportStage, DefaultsWriteBinaryPlyOnly) {
   const Workspace ws(project.workspace);
   fill_workspace(ws);
   const auto stage = make_export_stage();
-  EXPECT_EQ(stage->inputs(project, ws), std::vector<std::string>{surface_mesh_path(ws)});
+  EXPECT_EQ(stage->inputs(project, ws), std::vector<std::string>{surface::surface_mesh_path(ws)});
   ASSERT_EQ(stage->outputs(project, ws), std::vector<std::string>{ws.file("export", "mesh.ply")});
   StageContext ctx;
   ctx.project = &project;
@@ -228,4 +228,4 @@ TEST(ExportFunctions, ReportBriefNamesProblems) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::exporter

@@ -88,7 +88,7 @@ inline PointCloud blob_samples(double sag, double voxel) {
   std::vector<Eigen::Vector3f> points;
   for (const auto& v : mesh.vertices) points.push_back(v.cast<float>());
   PointCloud c;
-  for (int i : voxel_keypoints(points, voxel)) {
+  for (int i : align::voxel_keypoints(points, voxel)) {
     c.points.push_back(points[i]);
     c.normals.push_back(shape_true_normal(Shape::kBlob, params, mesh.vertices[i]).cast<float>());
   }
@@ -120,7 +120,7 @@ inline const BlobViews& blob_views() {
     rig.seed = 7;
     for (const SimulatedScan& s : simulate_scans(mesh, rig)) {
       PointCloud c;
-      for (int i : voxel_keypoints(s.cloud.points, v.voxel)) {
+      for (int i : align::voxel_keypoints(s.cloud.points, v.voxel)) {
         c.points.push_back(s.cloud.points[i]);
         c.normals.push_back(s.cloud.normals[i]);
       }

@@ -6,7 +6,7 @@
 
 #include "tests/stages/initial_alignment/align_test_data.h"
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 using test::kPi;
@@ -99,4 +99,4 @@ TEST(Fpfh, SameForAnyThreadCountAndInvalidWhenIsolated) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

@@ -6,7 +6,7 @@
 
 #include <memory>
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 // A 3 x 1 m floor patch sampled every 5 cm, in its own frame (x along the strip).
@@ -71,4 +71,4 @@ TEST(PriorCandidatePairs, ScansWithoutAPriorArePairedByTheFeatureRule) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

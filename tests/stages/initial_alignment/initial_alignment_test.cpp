@@ -12,7 +12,7 @@
 #include "pipeline/core/errors.h"
 #include "tests/stages/initial_alignment/align_test_data.h"
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 // Resolution of the thinned views: their voxel.
@@ -220,4 +220,4 @@ TEST(AlignOptionsSchema, CheckOptionsNamesTheField) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

@@ -8,7 +8,7 @@
 #include <cmath>
 #include <random>
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 TEST(VoxelKeypoints, PicksThePointNearestEachVoxelCentre) {
@@ -96,4 +96,4 @@ TEST(IntrinsicVoxelKeypoints, GridCellsAreCentredOnTheCentroidAlongThePrincipalA
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

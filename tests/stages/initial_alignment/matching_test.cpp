@@ -3,7 +3,7 @@
 
 #include <gtest/gtest.h>
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 FpfhDescriptor unit(int bin, float value = 100.0f) {
@@ -56,4 +56,4 @@ TEST(MatchFeatures, RatioTestDropsAmbiguousMatches) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

@@ -8,7 +8,7 @@
 
 #include "tests/stages/initial_alignment/align_test_data.h"
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 // Largest angle from a random rotation to its nearest member of `set`, over `trials` rotations.
@@ -77,4 +77,4 @@ TEST(Multistart, RecoversALargeRotationOfTheBlob) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

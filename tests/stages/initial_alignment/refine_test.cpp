@@ -6,7 +6,7 @@
 
 #include "tests/stages/initial_alignment/align_test_data.h"
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 TEST(Refine, ConvergesExactlyOnASubsetOfTheTarget) {
@@ -80,4 +80,4 @@ TEST(EvaluateAlignment, FitnessIsTheOverlappingShare) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

@@ -8,7 +8,7 @@
 
 #include "tests/stages/initial_alignment/align_test_data.h"
 
-namespace s2m {
+namespace s2m::align {
 namespace {
 
 const Eigen::Isometry3d kTruth = test::make_transform(120, {0.3, -1, 0.6}, {0.5, 2.0, -1.0});
@@ -148,4 +148,4 @@ TEST(Ransac, TooFewCorrespondencesFindNothing) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::align

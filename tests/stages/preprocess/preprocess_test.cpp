@@ -25,7 +25,7 @@
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
 
-namespace s2m {
+namespace s2m::preprocess {
 namespace {
 
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
@@ -836,4 +836,4 @@ TEST(PreprocessBunny, NormalsAgreeWithTheReconstruction) {
 }
 
 }  // namespace
-}  // namespace s2m
+}  // namespace s2m::preprocess

@@ -51,15 +51,16 @@ Outcome register_pair(const Eigen::Isometry3d& motion, const Eigen::Isometry3d& 
   PointCloud target = read_point_cloud(dir + "/target.ply");
   const Eigen::Isometry3f m = motion.cast<float>();
   for (auto& p : source.points)
-    if (is_valid_point(p)) p = m * p;  // no-returns stay the exact zeros the reader drops
+    if (preprocess::is_valid_point(p)) p = m * p;  // no-returns stay the exact zeros the reader drops
   source.sensor.origin = motion.translation();
-  const double r0 = scan_resolution(source, 2), r1 = scan_resolution(target, 2);
+  const double r0 = preprocess::scan_resolution(source, 2), r1 = preprocess::scan_resolution(target, 2);
   const double resolution = 0.5 * (r0 + r1);  // the stage's median of two scans
-  const PreprocessOptions pre;
-  std::vector<PointCloud> clouds = {preprocess_scan(source, pre, resolution, 2).cloud,
-                                    preprocess_scan(target, pre, resolution, 2).cloud};
+  const preprocess::PreprocessOptions pre;
+  std::vector<PointCloud> clouds = {preprocess::preprocess_scan(source, pre, resolution, 2).cloud,
+                                    preprocess::preprocess_scan(target, pre, resolution, 2).cloud};
   const std::vector<std::string> names = {"source", "target"};
-  const PairSetAlignment initial = align_all_pairs(clouds, names, {}, AlignOptions{}, resolution, 1, 2);
+  const align::PairSetAlignment initial =
+      align_all_pairs(clouds, names, {}, align::AlignOptions{}, resolution, 1, 2);
   const icp::IcpOptions icp_options;
   const std::vector<PairResult> refined = refine_pairs(clouds, names, initial.pairs, icp_options, resolution, 2).pairs;
   Outcome out;

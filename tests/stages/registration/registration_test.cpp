@@ -135,19 +135,19 @@ const std::vector<std::vector<double>>& overlaps(int k) {
 
 // Both registration stages over one set of clouds.
 struct Outcome {
-  PairSetAlignment initial;
-  PairSetRefinement refined;
+  align::PairSetAlignment initial;
+  icp::PairSetRefinement refined;
   double align_seconds = 0;
   double icp_seconds = 0;
 };
 Outcome register_scans(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
-                       double resolution, const AlignOptions& align, const icp::IcpOptions& icp, int threads,
-                       const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses = {}) {
+                       double resolution, const align::AlignOptions& align, const icp::IcpOptions& icp,
+                       int threads, const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses = {}) {
   Outcome o;
   std::vector<std::optional<Eigen::Isometry3d>> poses = initial_poses;
   poses.resize(clouds.size());
   auto t0 = std::chrono::steady_clock::now();
-  o.initial = align_all_pairs(clouds, names, poses, align, resolution, kSeed, threads);
+  o.initial = align::align_all_pairs(clouds, names, poses, align, resolution, kSeed, threads);
   o.align_seconds = seconds_since(t0);
   t0 = std::chrono::steady_clock::now();
   o.refined = refine_pairs(clouds, names, o.initial.pairs, icp, resolution, threads);
@@ -161,8 +161,9 @@ const Outcome& default_outcome(int k) {
   auto it = cache.find(k);
   if (it == cache.end()) {
     const test::ScanSet& set = scan_set(k);
-    it = cache.emplace(k, register_scans(set.clouds, set.names, set.resolution, AlignOptions{}, icp::IcpOptions{},
-                                         kThreads))
+    it = cache
+             .emplace(k, register_scans(set.clouds, set.names, set.resolution, align::AlignOptions{},
+                                        icp::IcpOptions{}, kThreads))
              .first;
     std::printf("[ info ] %s: initial_alignment %.2f s, pairwise_icp %.2f s\n", set.label.c_str(),
                 it->second.align_seconds, it->second.icp_seconds);
@@ -261,8 +262,8 @@ void check_motion_invariance(int k) {
   moved.resolution = test::project_resolution(moved.raw, kThreads);
   EXPECT_NEAR(moved.resolution, base.resolution, 1e-3 * base.resolution);
   test::preprocess_all(&moved, kThreads);
-  const Outcome after =
-      register_scans(moved.clouds, moved.names, moved.resolution, AlignOptions{}, icp::IcpOptions{}, kThreads);
+  const Outcome after = register_scans(moved.clouds, moved.names, moved.resolution, align::AlignOptions{},
+                                       icp::IcpOptions{}, kThreads);
   ASSERT_EQ(after.refined.pairs.size(), before.refined.pairs.size());
   double max_change = 0;
   for (size_t i = 0; i < after.refined.pairs.size(); ++i) {
@@ -342,7 +343,7 @@ TEST(RegistrationThreads, OneAndTwoThreadsGiveIdenticalPairs) {
   const test::ScanSet& set = scan_set(kBlob);
   const Outcome& two = default_outcome(kBlob);
   const Outcome one =
-      register_scans(set.clouds, set.names, set.resolution, AlignOptions{}, icp::IcpOptions{}, 1);
+      register_scans(set.clouds, set.names, set.resolution, align::AlignOptions{}, icp::IcpOptions{}, 1);
   ASSERT_EQ(one.refined.pairs.size(), two.refined.pairs.size());
   for (size_t i = 0; i < one.initial.pairs.size(); ++i) expect_same_pair(one.initial.pairs[i], two.initial.pairs[i]);
   for (size_t i = 0; i < one.refined.pairs.size(); ++i) expect_same_pair(one.refined.pairs[i], two.refined.pairs[i]);
@@ -372,10 +373,11 @@ const PairResult* find_pair(const std::vector<PairResult>& pairs, const std::str
 TEST(RegistrationOptions, ExcludePairsRemovesThePairAndLeavesTheOthersUnchanged) {
   const test::ScanSet& set = scan_set(kBlob);
   const Subset sub = first_scans(4);
-  AlignOptions options;
+  align::AlignOptions options;
   options.exclude_pairs = {{"view_00", "view_01"}};  // either order names the pair (view_01 -> view_00)
-  const PairSetAlignment r = align_all_pairs(sub.clouds, sub.names, std::vector<std::optional<Eigen::Isometry3d>>(4),
-                                             options, set.resolution, kSeed, kThreads);
+  const align::PairSetAlignment r =
+      align::align_all_pairs(sub.clouds, sub.names, std::vector<std::optional<Eigen::Isometry3d>>(4), options,
+                             set.resolution, kSeed, kThreads);
   EXPECT_EQ(r.pairs.size(), 5u);
   EXPECT_EQ(find_pair(r.pairs, "view_01", "view_00"), nullptr);
   // Each pair has its own seed and the features are per scan: the remaining pairs come out as in
@@ -387,12 +389,13 @@ TEST(RegistrationOptions, ExcludePairsRemovesThePairAndLeavesTheOthersUnchanged)
   }
 }
 
-// The blob scans' features, for candidate_pairs.
-const std::vector<ScanFeatures>& blob_features() {
-  static const std::vector<ScanFeatures> features = [] {
+// The blob scans' features, for align::candidate_pairs.
+const std::vector<align::ScanFeatures>& blob_features() {
+  static const std::vector<align::ScanFeatures> features = [] {
     const test::ScanSet& set = scan_set(kBlob);
-    std::vector<ScanFeatures> f;
-    for (const auto& c : set.clouds) f.push_back(compute_scan_features(c, AlignOptions{}, set.resolution, kThreads));
+    std::vector<align::ScanFeatures> f;
+    for (const auto& c : set.clouds)
+      f.push_back(align::compute_scan_features(c, align::AlignOptions{}, set.resolution, kThreads));
     return f;
   }();
   return features;
@@ -404,10 +407,10 @@ bool contains(const std::vector<std::pair<int, int>>& pairs, int s, int t) {
 
 TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
   const test::ScanSet& set = scan_set(kBlob);
-  AlignOptions options;
+  align::AlignOptions options;
   options.all_pairs_up_to = 4;  // < 9 scans: neighbour retrieval
   options.neighbors_per_scan = 1;
-  const auto without = candidate_pairs(set.names, blob_features(), options);
+  const auto without = align::candidate_pairs(set.names, blob_features(), options);
   EXPECT_LT(without.size(), 36u);
   // A pair the retrieval did not choose.
   std::pair<int, int> missing{-1, -1};
@@ -416,7 +419,7 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
       if (!contains(without, s, t)) missing = {s, t};
   ASSERT_GE(missing.first, 0);
   options.pairs = {{set.names[missing.second], set.names[missing.first]}};
-  const auto with = candidate_pairs(set.names, blob_features(), options);
+  const auto with = align::candidate_pairs(set.names, blob_features(), options);
   EXPECT_EQ(with.size(), without.size() + 1);
   EXPECT_TRUE(contains(with, missing.first, missing.second));
   for (const auto& p : without) EXPECT_TRUE(contains(with, p.first, p.second));
@@ -428,15 +431,15 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
 TEST(RegistrationOptions, NeighbourRetrievalWithTreeCompletionFindsEveryOverlappingPair) {
   const test::ScanSet& set = scan_set(kBlob);
   const auto& overlap = overlaps(kBlob);
-  AlignOptions options;
+  align::AlignOptions options;
   options.all_pairs_up_to = 8;  // 9 scans: retrieval
   options.neighbors_per_scan = 4;
-  const auto candidates = candidate_pairs(set.names, blob_features(), options);
+  const auto candidates = align::candidate_pairs(set.names, blob_features(), options);
   ASSERT_LT(candidates.size(), 36u);
   options.complete_pairs = true;
-  const PairSetAlignment r =
-      align_all_pairs(set.clouds, set.names, std::vector<std::optional<Eigen::Isometry3d>>(set.clouds.size()),
-                      options, set.resolution, kSeed, kThreads);
+  const align::PairSetAlignment r = align::align_all_pairs(
+      set.clouds, set.names, std::vector<std::optional<Eigen::Isometry3d>>(set.clouds.size()), options,
+      set.resolution, kSeed, kThreads);
   int overlapping = 0, proposed = 0, from_tree = 0;
   for (int s = 1; s < 9; ++s) {
     for (int t = 0; t < s; ++t) {
@@ -471,7 +474,8 @@ TEST(RegistrationOptions, HighMinOverlapOfPairwiseIcpRejectsWithTheOverlapReason
   const Outcome& o = default_outcome(kBlob);
   icp::IcpOptions options;
   options.min_overlap = 0.99;
-  const PairSetRefinement r = refine_pairs(set.clouds, set.names, o.initial.pairs, options, set.resolution, kThreads);
+  const icp::PairSetRefinement r =
+      refine_pairs(set.clouds, set.names, o.initial.pairs, options, set.resolution, kThreads);
   ASSERT_EQ(r.pairs.size(), o.initial.pairs.size());
   EXPECT_EQ(count_accepted(r.pairs), 0u);
   for (size_t i = 0; i < r.pairs.size(); ++i) {
@@ -497,8 +501,8 @@ void check_given_poses(int k) {
     turn.linear() = Eigen::AngleAxisd(2.0 * M_PI / 180.0, axis).toRotationMatrix();
     poses.push_back(turn * p);
   }
-  AlignOptions align;
-  align.method = AlignMethod::kGiven;
+  align::AlignOptions align;
+  align.method = align::AlignMethod::kGiven;
   const Outcome o = register_scans(set.clouds, set.names, set.resolution, align, icp::IcpOptions{}, kThreads, poses);
   print_pairs(set, overlaps(k), o);
   print_summary(set, overlaps(k), o);
@@ -534,7 +538,7 @@ TEST(RegistrationOptions, AutoMethodAlignsFromPriorsAndMatchesFeaturesWhereTheyF
     if (i == bad) turn.translation() = Eigen::Vector3d(0.2, -0.1, 0.1);  // the object's half-size is 1
     poses.push_back(turn * set.poses[i]);
   }
-  AlignOptions align;
+  align::AlignOptions align;
   align.prior_rotation_deg = 10;
   const Outcome o = register_scans(set.clouds, set.names, set.resolution, align, icp::IcpOptions{}, kThreads, poses);
   print_pairs(set, overlap, o);

@@ -43,7 +43,7 @@ inline double median_of(std::vector<double> v) {
 // The project resolution: median of the scans' own median spacings (as the preprocess stage does).
 inline double project_resolution(const std::vector<PointCloud>& raw, int threads) {
   std::vector<double> r;
-  for (const auto& c : raw) r.push_back(scan_resolution(c, threads));
+  for (const auto& c : raw) r.push_back(preprocess::scan_resolution(c, threads));
   return median_of(r);
 }
 
@@ -51,7 +51,8 @@ inline double project_resolution(const std::vector<PointCloud>& raw, int threads
 inline void preprocess_all(ScanSet* set, int threads) {
   set->clouds.clear();
   for (const auto& c : set->raw)
-    set->clouds.push_back(preprocess_scan(c, PreprocessOptions{}, set->resolution, threads).cloud);
+    set->clouds.push_back(
+        preprocess::preprocess_scan(c, preprocess::PreprocessOptions{}, set->resolution, threads).cloud);
 }
 
 // Simulates the rig on `mesh` with range noise `noise_factor` x the scans' resolution:

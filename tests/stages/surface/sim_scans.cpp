@@ -60,13 +60,14 @@ MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig
   const SimulatedSet set = simulate_shape(shape, rig);
   MergedScans d;
   std::vector<double> res;
-  for (const auto& c : set.clouds) res.push_back(scan_resolution(c, 2));
+  for (const auto& c : set.clouds) res.push_back(preprocess::scan_resolution(c, 2));
   std::sort(res.begin(), res.end());
   d.resolution = res[res.size() / 2];
   std::vector<PointCloud> clouds;
   std::vector<std::optional<Eigen::Isometry3d>> poses;
   for (size_t i = 0; i < set.clouds.size(); ++i) {
-    clouds.push_back(preprocess_scan(set.clouds[i], PreprocessOptions(), d.resolution, 2).cloud);
+    clouds.push_back(
+        preprocess::preprocess_scan(set.clouds[i], preprocess::PreprocessOptions(), d.resolution, 2).cloud);
     poses.push_back(set.poses[i]);
   }
   d.merged = surface::merge_clouds(clouds, poses);

@@ -143,7 +143,7 @@ TEST(SurfaceOptionsCheck, BadValuesNameTheField) {
   }
 }
 
-std::vector<const SectionSchema*> schemas() { return {&preprocess_schema(), &surface_schema()}; }
+std::vector<const SectionSchema*> schemas() { return {&preprocess::preprocess_schema(), &surface_schema()}; }
 
 TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
   const std::string dir = test::scratch_dir("surface_stage_run");
@@ -159,7 +159,7 @@ TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
     ctx.project = &project;
     ctx.workspace = &ws;
     ctx.threads = 2;
-    make_preprocess_stage()->run(ctx);
+    preprocess::make_preprocess_stage()->run(ctx);
   }
   // Poses of all scans but the last (it is then left out).
   ConfFile conf = read_conf(dir + "/ground_truth.conf");
@@ -247,7 +247,7 @@ TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   ctx.project = &project;
   ctx.workspace = &ws;
   ctx.threads = 2;
-  make_preprocess_stage()->run(ctx);
+  preprocess::make_preprocess_stage()->run(ctx);
   std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
   write_conf(ws.file("global_relaxation", "poses.conf"), read_conf(dir + "/ground_truth.conf"));
 
@@ -260,7 +260,7 @@ TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   const YAML::Node summary = YAML::LoadFile(ws.file("surface", "surface.yaml"));
   EXPECT_EQ(summary["method"].as<std::string>(), "advancing_front");
   size_t preprocessed = 0, raw = 0;
-  for (const auto& c : read_preprocessed_clouds(project, ws)) preprocessed += c.size();
+  for (const auto& c : preprocess::read_preprocessed_clouds(project, ws)) preprocessed += c.size();
   for (const auto& scan : project.scans) raw += read_point_cloud(scan.path).size();
   EXPECT_EQ(summary["points"]["merged"].as<size_t>(), raw);
   EXPECT_GT(raw, preprocessed);
@@ -268,7 +268,7 @@ TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   const TriangleMesh mesh = read_mesh(surface_mesh_path(ws));
   ASSERT_GT(mesh.face_count(), 1000u);
   ASSERT_TRUE(mesh.has_normals());
-  const double resolution = read_preprocess_resolution(ws);
+  const double resolution = preprocess::read_preprocess_resolution(ws);
   EXPECT_LT(rms_distance(mesh, sphere_distance), 0.01 * resolution);  // vertices are scan points
   size_t outward = 0;
   for (size_t v = 0; v < mesh.vertex_count(); ++v) outward += mesh.normals[v].dot(mesh.vertices[v]) > 0;
@@ -311,7 +311,7 @@ TEST(SurfaceStage, MissingPosesAreAnError) {
   StageContext ctx;
   ctx.project = &project;
   ctx.workspace = &ws;
-  make_preprocess_stage()->run(ctx);
+  preprocess::make_preprocess_stage()->run(ctx);
   EXPECT_THROW(make_surface_stage()->run(ctx), IoError);  // no poses.conf yet
   std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
   write_conf(ws.file("global_relaxation", "poses.conf"), ConfFile());
