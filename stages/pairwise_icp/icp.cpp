@@ -15,6 +15,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/robust_stats.h"
+#include "pipeline/core/voxel_grid.h"
 
 namespace s2m::icp {
 
@@ -203,41 +204,20 @@ void voxel_subsample(const std::vector<Eigen::Vector3f>& points, const std::vect
                      double voxel, std::vector<Eigen::Vector3f>* out_points,
                      std::vector<Eigen::Vector3f>* out_normals) {
   const bool with_normals = !normals.empty() && normals.size() == points.size();
-  struct Key {
-    int64_t x, y, z;
-    uint32_t index;
-  };
-  std::vector<Key> keys(points.size());
-  for (size_t i = 0; i < points.size(); ++i) {
-    const Eigen::Vector3f& p = points[i];
-    keys[i] = {static_cast<int64_t>(std::floor(p.x() / voxel)),
-               static_cast<int64_t>(std::floor(p.y() / voxel)),
-               static_cast<int64_t>(std::floor(p.z() / voxel)), static_cast<uint32_t>(i)};
-  }
-  // The index breaks ties, so the sums below add points in one fixed order.
-  std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) {
-    if (a.x != b.x) return a.x < b.x;
-    if (a.y != b.y) return a.y < b.y;
-    if (a.z != b.z) return a.z < b.z;
-    return a.index < b.index;
-  });
+  const VoxelGroups cells = voxel_groups(points, voxel);
   out_points->clear();
   out_normals->clear();
-  for (size_t begin = 0; begin < keys.size();) {
-    size_t end = begin;
+  for (size_t c = 0; c < cells.size(); ++c) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero(), n = Eigen::Vector3d::Zero();
-    while (end < keys.size() && keys[end].x == keys[begin].x && keys[end].y == keys[begin].y &&
-           keys[end].z == keys[begin].z) {
-      p += points[keys[end].index].cast<double>();
-      if (with_normals) n += normals[keys[end].index].cast<double>();
-      ++end;
+    for (size_t j = cells.begin[c]; j < cells.begin[c + 1]; ++j) {
+      p += points[cells.order[j]].cast<double>();
+      if (with_normals) n += normals[cells.order[j]].cast<double>();
     }
-    out_points->push_back((p / static_cast<double>(end - begin)).cast<float>());
+    out_points->push_back((p / static_cast<double>(cells.begin[c + 1] - cells.begin[c])).cast<float>());
     if (with_normals) {
       const double len = n.norm();
       out_normals->push_back(len > 0 ? Eigen::Vector3f((n / len).cast<float>()) : Eigen::Vector3f::Zero());
     }
-    begin = end;
   }
 }
 

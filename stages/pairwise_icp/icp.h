@@ -189,9 +189,10 @@ Matrix6d information_matrix(const std::vector<Eigen::Vector3f>& source,
                             const std::vector<Eigen::Vector3f>& target, const KdTree& target_tree,
                             const Eigen::Isometry3d& transform, double max_distance, int threads = 1);
 
-// Voxel-grid subsampling (cubes of edge `voxel` aligned at the origin, points of a voxel -> their
-// centroid, normals averaged and renormalised), ordered by voxel key; used for the pyramid.
-// `normals` may be empty (then out_normals is emptied).
+// Voxel-grid subsampling for the pyramid: the cells of voxel_groups (pipeline/core/voxel_grid.h,
+// in the points' intrinsic frame, so the pyramid moves with the scan), each cell's points -> their
+// centroid, normals averaged and renormalised, in first-point order. `normals` may be empty (then
+// out_normals is emptied).
 void voxel_subsample(const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
                      double voxel, std::vector<Eigen::Vector3f>* out_points,
                      std::vector<Eigen::Vector3f>* out_normals);

@@ -10,16 +10,15 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
-#include <numeric>
 #include <optional>
 #include <sstream>
 
 #include "config/yaml_util.h"
 #include "pipeline/core/errors.h"
-#include "pipeline/core/intrinsic_frame.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/robust_stats.h"
+#include "pipeline/core/voxel_grid.h"
 
 namespace s2m::preprocess {
 
@@ -275,31 +274,8 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
   if (!(voxel_size > 0) || n == 0) return r;
 
   // The cells are laid out in the cloud's own frame, so a moved scan keeps its cells.
-  const IntrinsicFrame frame = intrinsic_frame(cloud.points);
-  using Key = std::array<int64_t, 3>;
-  std::vector<Key> keys(n);
-  const double inv = 1.0 / voxel_size;
-#pragma omp parallel for num_threads(threads) schedule(static)
-  for (long long i = 0; i < static_cast<long long>(n); ++i) {
-    const Eigen::Vector3d c = (frame.local(cloud.points[i].cast<double>()) * inv).array().floor();
-    keys[i] = {static_cast<int64_t>(c.x()), static_cast<int64_t>(c.y()), static_cast<int64_t>(c.z())};
-  }
-  // Grouped by voxel key, ties by point index; the voxels are then put in the order of their
-  // first point, the scan's own order, which a motion of the scan does not change either.
-  std::vector<uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(),
-            [&](uint32_t a, uint32_t b) { return keys[a] != keys[b] ? keys[a] < keys[b] : a < b; });
-  std::vector<size_t> group;  // group g (one voxel) holds order[group[g] .. group[g + 1])
-  for (size_t j = 0; j < n; ++j) {
-    if (j == 0 || keys[order[j]] != keys[order[j - 1]]) group.push_back(j);
-  }
-  const size_t groups = group.size();
-  group.push_back(n);
-  std::vector<uint32_t> output(groups);  // output voxel -> its group
-  std::iota(output.begin(), output.end(), 0u);
-  std::sort(output.begin(), output.end(), [&](uint32_t a, uint32_t b) { return order[group[a]] < order[group[b]]; });
-  const size_t voxels = groups;
+  const VoxelGroups cells = voxel_groups(cloud.points, voxel_size, threads);
+  const size_t voxels = cells.size();
 
   const bool has_normals = cloud.normals.size() == n;
   const bool has_colors = cloud.colors.size() == n;
@@ -315,10 +291,10 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
   for (long long v = 0; v < static_cast<long long>(voxels); ++v) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero(), nrm = Eigen::Vector3d::Zero(), rgb = Eigen::Vector3d::Zero();
     double value = 0;
-    const size_t first = group[output[v]], last = group[output[v] + 1];
+    const size_t first = cells.begin[v], last = cells.begin[v + 1];
     const size_t count = last - first;
     for (size_t j = first; j < last; ++j) {
-      const uint32_t i = order[j];
+      const uint32_t i = cells.order[j];
       p += cloud.points[i].cast<double>();
       if (has_normals) nrm += cloud.normals[i].cast<double>();  // zero normals add nothing
       if (has_colors) rgb += cloud.colors[i].cast<double>();
