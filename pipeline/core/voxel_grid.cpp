@@ -7,6 +7,7 @@
 #include <numeric>
 
 #include "pipeline/core/intrinsic_frame.h"
+#include "pipeline/core/parallel.h"
 
 namespace s2m {
 
@@ -18,7 +19,8 @@ VoxelGroups voxel_groups(const std::vector<Eigen::Vector3f>& points, double voxe
   using Key = std::array<int64_t, 3>;
   std::vector<Key> keys(n);
   const double inv = 1.0 / voxel;
-#pragma omp parallel for num_threads(std::max(threads, 1)) schedule(static) if (threads > 1)
+  const int t = omp_threads(threads);
+#pragma omp parallel for num_threads(t) schedule(static) if (t > 1)
   for (long long i = 0; i < static_cast<long long>(n); ++i) {
     const Eigen::Vector3d c = (frame.local(points[i].cast<double>()) * inv).array().floor();
     keys[i] = {static_cast<int64_t>(c.x()), static_cast<int64_t>(c.y()), static_cast<int64_t>(c.z())};

@@ -21,7 +21,8 @@ struct VoxelGroups {
 };
 
 // Cells of edge `voxel` (> 0). The points must be finite: one NaN would move every point's cell
-// through the frame. Deterministic and identical for any thread count.
+// through the frame. `threads` <= 0: all (omp_threads). Deterministic and identical for any
+// thread count.
 VoxelGroups voxel_groups(const std::vector<Eigen::Vector3f>& points, double voxel, int threads = 1);
 
 }  // namespace s2m
