@@ -28,3 +28,6 @@ add_subdirectory(fuzz)
 add_test(NAME install_find_package
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/install/install_test.sh ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR}
           ${PROJECT_BINARY_DIR}/test-scratch/install)
+
+# The layer table of docs/architecture.md against every project #include.
+add_test(NAME layers COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/layers_test.sh ${PROJECT_SOURCE_DIR})
