@@ -24,6 +24,7 @@
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
 #include "pipeline/core/text.h"
+#include "pipeline/core/units.h"
 #include "scan2mesh/version.h"
 #include "stages/export/export_stage.h"
 #include "stages/global_relaxation/global_relaxation_stage.h"
@@ -332,7 +333,32 @@ struct ExportRequest {
   std::string cloud;   // --cloud FILE.ply
   bool color_by_scan = false;
   bool allow_stale = false;  // --allow-stale: export files of a stage that is not done, saying so
+  std::string units;         // --units UNIT: mesh and cloud converted from the project's units
+  double scale = 0;          // --scale FACTOR: mesh and cloud multiplied by it (0 = not given)
 };
+
+// The factor --units or --scale asks for, and the words that say so ("" for none). Throws
+// UsageError when it cannot apply.
+double export_scale(const Project& p, const ExportRequest& request, std::string* said) {
+  if (request.units.empty() && request.scale == 0) return 1.0;
+  if (request.mesh.empty() && request.cloud.empty())
+    throw UsageError(request.units.empty() ? "--scale" : "--units", "applies to --mesh and --cloud only");
+  if (!request.units.empty()) {
+    if (!metres_per_unit(request.units))
+      throw UsageError("--units",
+                       "unknown unit '" + request.units + "' (known: " + known_length_units() + ")");
+    const std::optional<double> factor = unit_scale(p.units, request.units);
+    if (!factor)
+      throw UsageError("--units", "the project's units '" + p.units + "' are not a known length unit (" +
+                                      known_length_units() + "): give --scale instead");
+    *said = "in " + request.units + " (x " + format_number(*factor) + " from " + p.units + ")";
+    return *factor;
+  }
+  if (!(request.scale > 0) || !std::isfinite(request.scale))
+    throw UsageError("--scale", "must be positive and finite, got " + format_number(request.scale));
+  *said = "scaled by " + format_number(request.scale);
+  return request.scale;
+}
 
 int cmd_export(const std::string& path, const ExportRequest& request) {
   const Project p = load(path);
@@ -361,6 +387,9 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
     throw UsageError("export", "nothing to export: give --mesh FILE, --cloud FILE.ply, --pairs FILE.yaml or "
                                "--poses FILE.conf");
   }
+  std::string scale_said;
+  const double scale = export_scale(p, request, &scale_said);
+  const std::string scale_note = scale_said.empty() ? "" : ", " + scale_said;
   // Check both names before any work, so a typo does not fail after a long write.
   if (!request.mesh.empty()) {
     try {
@@ -375,18 +404,19 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!request.mesh.empty() || !request.cloud.empty()) require_done(surface::kSurfaceStageName);
   if (!request.mesh.empty()) {
     bool local_frame = false;
-    const MeshReport report = exporter::export_mesh_file(ws, request.mesh, !request.ascii, &local_frame);
-    std::printf("wrote %s (from %s): %s\n", request.mesh.c_str(), surface::surface_mesh_path(ws).c_str(),
-                exporter::mesh_report_brief(report).c_str());
+    const MeshReport report =
+        exporter::export_mesh_file(ws, request.mesh, !request.ascii, &local_frame, scale);
+    std::printf("wrote %s (from %s): %s%s\n", request.mesh.c_str(), surface::surface_mesh_path(ws).c_str(),
+                exporter::mesh_report_brief(report).c_str(), scale_note.c_str());
     if (local_frame)
       std::printf("note: %s\n",
                   exporter::stl_local_frame_note(preprocess::read_preprocess_offset(ws)).c_str());
   }
   if (!request.cloud.empty()) {
-    const size_t n = exporter::export_cloud_file(ws, request.cloud, request.color_by_scan);
-    std::printf("wrote %s (from %s): %zu points%s\n", request.cloud.c_str(),
-                surface::surface_cloud_path(ws).c_str(), n,
-                request.color_by_scan ? ", coloured by scan" : "");
+    const size_t n = exporter::export_cloud_file(ws, request.cloud, request.color_by_scan, scale);
+    std::printf("wrote %s (from %s): %zu points%s%s\n", request.cloud.c_str(),
+                surface::surface_cloud_path(ws).c_str(), n, request.color_by_scan ? ", coloured by scan" : "",
+                scale_note.c_str());
   }
   if (!pairs_out.empty()) {
     // The refined pairs, or the initial ones while pairwise_icp has never run.
@@ -482,6 +512,12 @@ int run_cli(int argc, char** argv) {
   exp->add_flag("--color-by-scan", export_request.color_by_scan, "With --cloud: one colour per scan");
   exp->add_option("--pairs", export_request.pairs, "Pair results as YAML (see docs/formats.md)");
   exp->add_option("--poses", export_request.poses, "Global poses as a Stanford .conf");
+  auto* units_opt = exp->add_option("--units", export_request.units,
+                                    "With --mesh / --cloud: convert from the project's units to this one "
+                                    "(um mm cm dm m km in ft)");
+  exp->add_option("--scale", export_request.scale,
+                  "With --mesh / --cloud: multiply coordinates by this factor")
+      ->excludes(units_opt);
   exp->add_flag("--allow-stale", export_request.allow_stale,
                 "Export the last files of a stage that is stale, failed or interrupted (with a warning)");
 

@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <map>
 #include <memory>
 
 #include "pipeline/core/conf.h"
@@ -17,8 +16,9 @@
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
-#include "pipeline/core/spanning_tree.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/spanning_tree.h"
+#include "pipeline/core/units.h"
 #include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
@@ -270,14 +270,10 @@ std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
 constexpr double kNoiseTolerance = 2.0;
 
 double default_mesh_tolerance(const Project& project, const Workspace& ws, std::string* rule) {
-  // Metres per unit for the metric length units a project may state.
-  static const std::map<std::string, double> kMetres = {
-      {"m", 1.0}, {"dm", 0.1}, {"cm", 0.01}, {"mm", 0.001}, {"um", 1e-6}};
-  const auto unit = kMetres.find(project.units);
-  if (unit != kMetres.end()) {
+  if (const std::optional<double> metres = metres_per_unit(project.units)) {
     // 1 mm, unless the scans' own noise is coarser (LiDAR: centimetres): a surface cannot be
     // held to less than its data resolve.
-    const double mm = 0.001 / unit->second;
+    const double mm = 0.001 / *metres;
     double noise = 0;
     if (file_exists(preprocess::preprocess_summary_path(ws))) {
       try {
@@ -296,11 +292,11 @@ double default_mesh_tolerance(const Project& project, const Workspace& ws, std::
   if (!file_exists(preprocess::preprocess_summary_path(ws))) {
     throw StageError("evaluate",
                      "units '" + project.units +
-                         "' are not a metric length and the workspace has no preprocess resolution: "
+                         "' are not a known length unit and the workspace has no preprocess resolution: "
                          "give --tolerance");
   }
   const double resolution = preprocess::read_preprocess_resolution(ws);
-  if (rule != nullptr) *rule = "2 x resolution (units '" + project.units + "' are not metric)";
+  if (rule != nullptr) *rule = "2 x resolution (units '" + project.units + "' are not a known length unit)";
   return 2.0 * resolution;
 }
 

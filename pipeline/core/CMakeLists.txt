@@ -19,6 +19,7 @@ add_library(s2m_core
   robust_stats.cpp
   scan_io.cpp
   text.cpp
+  units.cpp
   voxel_grid.cpp
 )
 target_include_directories(s2m_core PUBLIC

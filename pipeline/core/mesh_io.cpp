@@ -19,6 +19,7 @@
 #include <algorithm>
 #include <cctype>
 #include <charconv>
+#include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <limits>
@@ -442,6 +443,18 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWriteOptions& options) {
   const MeshFormat format = mesh_format_for(path);
   check_mesh_indices(path, mesh);
+  if (options.scale != 1.0) {
+    if (!(options.scale > 0) || !std::isfinite(options.scale))
+      throw IoError(path,
+                    "the export scale must be positive and finite, got " + std::to_string(options.scale));
+    TriangleMesh scaled = mesh;
+    for (Eigen::Vector3d& v : scaled.vertices) v *= options.scale;
+    MeshWriteOptions unscaled = options;
+    unscaled.scale = 1.0;
+    unscaled.offset = options.offset * options.scale;
+    write_mesh(path, scaled, unscaled);
+    return;
+  }
   const bool binary = options.binary && (format == MeshFormat::kPly || format == MeshFormat::kStl);
   const bool normals = options.normals && mesh.has_normals() && format != MeshFormat::kStl;
 

@@ -18,6 +18,9 @@ struct MeshWriteOptions {
   // Non-zero: PLY gets double x y z, OBJ and OFF the shortest text that reads back to the same
   // double; STL, float only, is refused (IoError).
   Eigen::Vector3d offset = Eigen::Vector3d::Zero();
+  // Multiplies every vertex after the offset is added, (v + offset) x scale: a change of units on
+  // export (> 0 and finite, IoError otherwise). Normals are unchanged.
+  double scale = 1.0;
 };
 
 // The format for a path's extension (.ply .obj .off .stl, any case); throws IoError naming the

@@ -213,12 +213,15 @@ TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report) {
   return mesh;
 }
 
-MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary, bool* local_frame) {
+MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary, bool* local_frame,
+                            double scale) {
   const MeshFormat format = mesh_format_for(path);  // a bad extension fails before any work
   MeshReport report;
   const TriangleMesh mesh = load_surface_mesh(ws, &report);
   const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
-  write_mesh(path, mesh, export_write_options(format, binary, offset));
+  MeshWriteOptions options = export_write_options(format, binary, offset);
+  options.scale = scale;
+  write_mesh(path, mesh, options);
   if (local_frame != nullptr) *local_frame = stl_in_local_frame(format, offset);
   return report;
 }
@@ -229,10 +232,12 @@ std::string stl_local_frame_note(const Eigen::Vector3d& offset) {
          "]; add it back to every vertex, or export PLY, OBJ or OFF";
 }
 
-size_t export_cloud_file(const Workspace& ws, const std::string& path, bool color_by_scan) {
+size_t export_cloud_file(const Workspace& ws, const std::string& path, bool color_by_scan, double scale) {
   std::string ext = fs::path(path).extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
   if (ext != ".ply") throw IoError(path, "the cloud is written as PLY: use a .ply file name");
+  if (!(scale > 0) || !std::isfinite(scale))
+    throw IoError(path, "the export scale must be positive and finite, got " + std::to_string(scale));
   PlyData ply = read_surface_cloud(ws, color_by_scan);
   PlyElement& vertex = *ply.find("vertex");
   const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
@@ -244,6 +249,10 @@ size_t export_cloud_file(const Workspace& ws, const std::string& path, bool colo
       p.type = PlyType::kFloat64;
       for (double& v : p.values) v += offset[k];
     }
+  }
+  if (scale != 1.0) {
+    for (const char* name : {"x", "y", "z"})
+      for (double& v : vertex.find(name)->values) v *= scale;
   }
   if (color_by_scan) {
     const std::vector<double> scans = vertex.find("scan")->values;
@@ -265,7 +274,8 @@ size_t export_cloud_file(const Workspace& ws, const std::string& path, bool colo
   }
   ply.comments.push_back(std::string("scan2mesh merged aligned cloud") +
                          (color_by_scan ? ", coloured by scan" : "") +
-                         (offset != Eigen::Vector3d::Zero() ? ", coordinate_offset added back" : ""));
+                         (offset != Eigen::Vector3d::Zero() ? ", coordinate_offset added back" : "") +
+                         (scale != 1.0 ? ", scaled by " + format_number(scale) : ""));
   write_ply(path, ply, PlyFormat::kBinaryLittleEndian);
   return vertex.count;
 }

@@ -44,18 +44,21 @@ TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report);
 // load_surface_mesh, then writes `path` in the format of its extension (binary applies to PLY;
 // STL is always binary). Returns the report. With a coordinate offset (read_preprocess_offset)
 // the vertices get it back in double (PLY double x y z, OBJ/OFF full digits); STL cannot hold
-// it and is written in the local frame, saying so in *local_frame (false otherwise).
+// it and is written in the local frame, saying so in *local_frame (false otherwise). `scale`
+// multiplies the vertices after the offset (a change of units, unit_scale in units.h).
 MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary,
-                            bool* local_frame = nullptr);
+                            bool* local_frame = nullptr, double scale = 1.0);
 
 // The note an STL export in the local frame comes with, naming the offset left out.
 std::string stl_local_frame_note(const Eigen::Vector3d& offset);
 
 // Writes the surface stage's merged cloud (x y z nx ny nz float, scan ushort) to `path` (.ply,
 // binary), adding red/green/blue from scan_color() when `color_by_scan`. With a coordinate offset
-// x y z become double with the offset added back. Returns the point count.
-// Throws StageError when the workspace has no merged cloud yet, IoError when `path` is not .ply.
-size_t export_cloud_file(const Workspace& ws, const std::string& path, bool color_by_scan);
+// x y z become double with the offset added back; `scale` then multiplies x y z (a change of
+// units). Returns the point count. Throws StageError when the workspace has no merged cloud yet,
+// IoError when `path` is not .ply or the scale is not positive and finite.
+size_t export_cloud_file(const Workspace& ws, const std::string& path, bool color_by_scan,
+                         double scale = 1.0);
 
 // A fixed palette: scan i gets hue i x golden ratio (mod 1) at fixed saturation and value, so
 // neighbouring scans differ strongly and the colours never depend on the number of scans.

@@ -131,6 +131,19 @@ for ext in ply obj off stl; do
 done
 "$s2m" export "$full/project.yaml" --cloud "$full/cloud.ply" --color-by-scan >/dev/null 2>&1
 check "export --cloud --color-by-scan writes colours" grep -aq "property uchar red" "$full/cloud.ply"
+"$s2m" export "$full/project.yaml" --mesh "$full/mm.obj" --units mm >"$full/mm.log" 2>&1
+check "export --units mm says what it wrote" grep -q "in mm (x 1000 from m)" "$full/mm.log"
+# Every vertex of the millimetre OBJ is 1000 x the same vertex of out.obj (the project is in m).
+check "export --units mm: every vertex x 1000" awk '
+  NR == FNR { if ($1 == "v") { ++n; a[n] = $2; b[n] = $3; c[n] = $4 } next }
+  $1 == "v" { ++m; d = ($2 - 1000 * a[m])^2 + ($3 - 1000 * b[m])^2 + ($4 - 1000 * c[m])^2
+              if (d > 1e-8 * (1 + $2^2 + $3^2 + $4^2)) bad = 1 }
+  END { exit (bad || m != n || n == 0) }' "$full/out.obj" "$full/mm.obj"
+"$s2m" export "$full/project.yaml" --mesh "$full/x.obj" --units furlong >/dev/null 2>"$full/units.log"
+check "export --units with an unknown unit: exit 2" test $? -eq 2
+check "export --units with an unknown unit: the known ones are named" grep -q "known: um, mm" "$full/units.log"
+"$s2m" export "$full/project.yaml" --poses "$full/p.conf" --scale 2 >/dev/null 2>"$full/scale.log"
+check "export --scale without --mesh or --cloud: exit 2" test $? -eq 2
 "$s2m" export "$full/project.yaml" --mesh "$full/out.foo" >/dev/null 2>"$full/bad.log"
 check "export --mesh with an unknown extension: exit 2 (an argument error)" test $? -eq 2
 check "export --mesh with an unknown extension: one error line naming the file" \

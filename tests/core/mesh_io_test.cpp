@@ -157,6 +157,32 @@ TEST(MeshIo, NormalsCanBeLeftOut) {
   }
 }
 
+// A change of units on export: (v + offset) x scale in every format (not v x scale + offset),
+// normals unchanged; with and without an offset (our own writers, OpenMesh's).
+TEST(MeshIo, ScaleMultipliesTheVerticesAfterTheOffset) {
+  const std::string dir = test::scratch_dir("mesh_io_scale");
+  const TriangleMesh mesh = octahedron();
+  for (const Eigen::Vector3d& offset : {Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(5, -3, 2)}) {
+    MeshWriteOptions options;
+    options.offset = offset;
+    options.scale = 1000;
+    for (const std::string ext : {"ply", "obj", "off"}) {
+      write_mesh(dir + "/m." + ext, mesh, options);
+      const TriangleMesh back = read_mesh(dir + "/m." + ext);
+      ASSERT_EQ(back.vertex_count(), mesh.vertex_count()) << ext;
+      for (size_t i = 0; i < mesh.vertex_count(); ++i) {
+        const Eigen::Vector3d want = (mesh.vertices[i] + offset) * 1000;
+        // read_mesh reads float coordinates: the offset is small enough for them
+        EXPECT_LT((back.vertices[i] - want).norm(), 1e-6 * (1 + want.norm())) << ext << " vertex " << i;
+        EXPECT_LT((back.normals[i] - mesh.normals[i]).norm(), 1e-6) << ext << " vertex " << i;
+      }
+    }
+  }
+  MeshWriteOptions bad;
+  bad.scale = 0;
+  EXPECT_THROW(write_mesh(dir + "/bad.ply", mesh, bad), IoError);
+}
+
 // Three triangles on one edge: a non-manifold mesh OpenMesh's halfedge structure cannot hold.
 // It must still be written and read back as it is, with the same counts in CGAL's reader.
 TEST(MeshIo, NonManifoldMeshKeepsEveryFace) {
