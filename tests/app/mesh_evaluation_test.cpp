@@ -147,8 +147,10 @@ TEST(MeshEvaluation, ToleranceRule) {
   EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.1);
   project.units = "m";
   EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.001);
-  // Not a metric unit, and no preprocess resolution in the workspace: the user must say.
-  project.units = "ft";
+  project.units = "ft";  // a length unit, if not a metric one: 1 mm in feet
+  EXPECT_DOUBLE_EQ(default_mesh_tolerance(project, ws, &rule), 0.001 / 0.3048);
+  // Not a known length unit, and no preprocess resolution in the workspace: the user must say.
+  project.units = "pixels";
   EXPECT_THROW(default_mesh_tolerance(project, ws, &rule), StageError);
   fs::create_directories(dir + "/preprocess");
   std::ofstream(dir + "/preprocess/summary.yaml") << "resolution: 0.25\n";
