@@ -15,28 +15,45 @@ Eigen::Vector3d random_unit(std::mt19937& rng) {
   return Eigen::Vector3d(g(rng), g(rng), g(rng)).normalized();
 }
 
+// A reference point c, a source point p around it and its partner q nearby.
+struct Sample {
+  Eigen::Vector3d c, p, q;
+};
+
+Sample random_sample(std::mt19937& rng) {
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  Sample s;
+  s.c = Eigen::Vector3d(u(rng), u(rng), u(rng));
+  s.p = s.c + Eigen::Vector3d(u(rng), u(rng), u(rng));
+  s.q = s.p + 0.1 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+  return s;
+}
+
+// Each entry of `row` against the central difference of `offset` (a function of the 6-vector).
+template <class Offset>
+void expect_row_is_the_derivative(const Vector6d& row, const Offset& offset, int trial) {
+  const double h = 1e-6;
+  for (int k = 0; k < 6; ++k) {
+    Vector6d x = Vector6d::Zero();
+    x[k] = h;
+    EXPECT_NEAR(row[k], (offset(x) - offset(-x)) / (2 * h), 1e-7) << "trial " << trial << ", parameter " << k;
+  }
+}
+
 // The point-to-plane row is d/d(w, t) of n_q . (R(w) (p - c) + c + t - q) at zero motion.
 TEST(IcpFactor, PointToPlaneRowMatchesFiniteDifferences) {
   std::mt19937 rng(3);
-  std::uniform_real_distribution<double> u(-2.0, 2.0);
-  const double h = 1e-6;
+  const Eigen::Vector3d none = Eigen::Vector3d::Zero();
   for (int trial = 0; trial < 20; ++trial) {
-    const Eigen::Vector3d c(u(rng), u(rng), u(rng));
-    const Eigen::Vector3d p = c + Eigen::Vector3d(u(rng), u(rng), u(rng));
-    const Eigen::Vector3d q = p + 0.1 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const Sample s = random_sample(rng);
     const Eigen::Vector3d nq = random_unit(rng);
-    const Vector6d row = PointToPlaneFactor::linearize(p - c, q - c, Eigen::Vector3d::Zero(), nq);
-    for (int k = 0; k < 6; ++k) {
-      Vector6d x = Vector6d::Zero();
-      x[k] = h;
-      const Eigen::Vector3d plus = about(PointToPlaneFactor::motion(x), c) * p;
-      const Eigen::Vector3d minus = about(PointToPlaneFactor::motion(-x), c) * p;
-      const double numeric =
-          (PointToPlaneFactor::residual<double>(plus - q, Eigen::Vector3d::Zero(), nq) -
-           PointToPlaneFactor::residual<double>(minus - q, Eigen::Vector3d::Zero(), nq)) /
-          (2 * h);
-      EXPECT_NEAR(row[k], numeric, 1e-7) << "trial " << trial << ", parameter " << k;
-    }
+    expect_row_is_the_derivative(
+        PointToPlaneFactor::linearize(s.p - s.c, s.q - s.c, none, nq),
+        [&](const Vector6d& x) {
+          return PointToPlaneFactor::residual<double>(about(PointToPlaneFactor::motion(x), s.c) * s.p - s.q,
+                                                      none, nq);
+        },
+        trial);
   }
 }
 
@@ -44,25 +61,17 @@ TEST(IcpFactor, PointToPlaneRowMatchesFiniteDifferences) {
 // translation moves the source, and the offset is read along the fixed normal direction.
 TEST(IcpFactor, SymmetricRowMatchesFiniteDifferencesOfTheHalfTurns) {
   std::mt19937 rng(5);
-  std::uniform_real_distribution<double> u(-2.0, 2.0);
-  const double h = 1e-6;
   for (int trial = 0; trial < 20; ++trial) {
-    const Eigen::Vector3d c(u(rng), u(rng), u(rng));
-    const Eigen::Vector3d p = c + Eigen::Vector3d(u(rng), u(rng), u(rng));
-    const Eigen::Vector3d q = p + 0.1 * Eigen::Vector3d(u(rng), u(rng), u(rng));
+    const Sample s = random_sample(rng);
     const Eigen::Vector3d np = random_unit(rng), nq = random_unit(rng);
     const Eigen::Vector3d n = SymmetricFactor::direction(np, nq).normalized();
-    const Vector6d row = SymmetricFactor::linearize(p - c, q - c, np, nq);
-    const auto offset = [&](const Vector6d& x) {
-      const Eigen::Matrix3d r = rotation_from_vector(x.head<3>());
-      const Eigen::Vector3d ps = r * (p - c) + x.tail<3>(), qs = r.transpose() * (q - c);
-      return n.dot(ps - qs);
-    };
-    for (int k = 0; k < 6; ++k) {
-      Vector6d x = Vector6d::Zero();
-      x[k] = h;
-      EXPECT_NEAR(row[k], (offset(x) - offset(-x)) / (2 * h), 1e-7) << "trial " << trial << ", parameter " << k;
-    }
+    expect_row_is_the_derivative(
+        SymmetricFactor::linearize(s.p - s.c, s.q - s.c, np, nq),
+        [&](const Vector6d& x) {
+          const Eigen::Matrix3d r = rotation_from_vector(x.head<3>());
+          return n.dot(r * (s.p - s.c) + x.tail<3>() - r.transpose() * (s.q - s.c));
+        },
+        trial);
   }
 }
 
