@@ -8,7 +8,7 @@ namespace s2m {
 namespace {
 
 const std::map<std::string, double>& table() {
-  static const std::map<std::string, double> t = {{"um", 1e-6}, {"mm", 1e-3}, {"cm", 1e-2}, {"dm", 0.1},
+  static const std::map<std::string, double> t = {{"um", 1e-6}, {"mm", 1e-3}, {"cm", 1e-2},   {"dm", 0.1},
                                                   {"m", 1.0},   {"km", 1e3},  {"in", 0.0254}, {"ft", 0.3048}};
   return t;
 }

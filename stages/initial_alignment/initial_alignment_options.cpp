@@ -73,13 +73,15 @@ const Schema<AlignOptions>& align_schema() {
     s.option("prior_translation", &O::prior_translation, Range::Positive(),
              "auto, given: how far a prior relative pose may be off in translation (odometry grade); the "
              "polish from it starts pairing points this far apart, plus the rotation's share");
-    s.option("prior_rotation_deg", &O::prior_rotation_deg, "degrees", Range::Closed(0, 90),
-             "auto, given: how far a prior relative pose may be off in rotation; adds this angle x the source "
-             "points' median range to the starting pair distance");
+    s.option(
+        "prior_rotation_deg", &O::prior_rotation_deg, "degrees", Range::Closed(0, 90),
+        "auto, given: how far a prior relative pose may be off in rotation; adds this angle x the source "
+        "points' median range to the starting pair distance");
     s.option("overlap_distance", &O::overlap_distance, Range::Positive(),
              "overlap: a source keypoint overlaps when the target is within this (normals agreeing)");
     s.option("verify_hypotheses", &O::verify_hypotheses, "", Range::Closed(1, 1000),
-             "fpfh: distinct RANSAC hypotheses polished and verified on the dense points (most tight residuals wins)");
+             "fpfh: distinct RANSAC hypotheses polished and verified on the dense points (most tight "
+             "residuals wins)");
     s.option("screen_hypotheses", &O::screen_hypotheses, "", Range::Closed(1, 10000),
              "fpfh: distinct RANSAC hypotheses ranked by a short polish and a sparse verification; the best "
              "verify_hypotheses of them are verified in full");
@@ -92,13 +94,15 @@ const Schema<AlignOptions>& align_schema() {
              "accept: RMSE of the overlapping keypoints' distances to the target's tangent planes <= this");
     s.option("max_noise_ratio", &O::max_noise_ratio, "", Range::AtLeast(1),
              "accept (fpfh, given): dense plane RMSE <= this x what the two scans' own noise leaves");
-    s.option("max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
-             "accept (fpfh): the best polished hypothesis turned by > 45 degrees from the winner leaves < this "
-             "share of the winner's tight residuals (a symmetric scene fits both); 1 = off");
-    s.option("complete_pairs", &O::complete_pairs,
-             "after matching, pairs joined by the accepted ones (rejected, or never candidates) with a predicted "
-             "overlap >= min_overlap are aligned again from the pose composed through the accepted pairs' "
-             "spanning tree (method tree)");
+    s.option(
+        "max_ambiguity", &O::max_ambiguity, "fraction", Range::OpenClosed(0, 1),
+        "accept (fpfh): the best polished hypothesis turned by > 45 degrees from the winner leaves < this "
+        "share of the winner's tight residuals (a symmetric scene fits both); 1 = off");
+    s.option(
+        "complete_pairs", &O::complete_pairs,
+        "after matching, pairs joined by the accepted ones (rejected, or never candidates) with a predicted "
+        "overlap >= min_overlap are aligned again from the pose composed through the accepted pairs' "
+        "spanning tree (method tree)");
     s.option("complete_min_overlap", &O::complete_min_overlap, "fraction", Range::Closed(0, 1),
              "complete_pairs: predicted and final overlap of a pair from the tree >= this");
     s.option("all_pairs_up_to", &O::all_pairs_up_to, "scans", Range::AtLeast(2),

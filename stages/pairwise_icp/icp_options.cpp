@@ -19,7 +19,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 
 }  // namespace
 
-
 const Schema<IcpOptions>& icp_schema() {
   static const Schema<IcpOptions> schema = [] {
     Schema<IcpOptions> s(kStageName,

@@ -46,13 +46,14 @@ const Schema<PreprocessOptions>& preprocess_schema() {
              "neighbours farther than this are left out of the normal fit; 0 = no limit");
     s.option("min_neighbors_for_normal", &O::min_neighbors_for_normal, "", Range::Closed(3, 1000),
              "fewer neighbours inside normal_radius: keep the grid normal, or drop the point");
-    s.choice(
-        "orientation", &O::orientation,
-        {{"auto", NormalOrientation::kAuto},
-         {"grid", NormalOrientation::kGrid},
-         {"sensor", NormalOrientation::kSensor},
-         {"view_direction", NormalOrientation::kViewDirection}},
-        "normal signs: auto = grid if the scan has one, else a mesh scan's winding, else the sensor origin or view direction the file gives, else toward the scan origin (the scanner's place in LiDAR, terrestrial and depth-camera files)");
+    s.choice("orientation", &O::orientation,
+             {{"auto", NormalOrientation::kAuto},
+              {"grid", NormalOrientation::kGrid},
+              {"sensor", NormalOrientation::kSensor},
+              {"view_direction", NormalOrientation::kViewDirection}},
+             "normal signs: auto = grid if the scan has one, else a mesh scan's winding, else the sensor "
+             "origin or view direction the file gives, else toward the scan origin (the scanner's place in "
+             "LiDAR, terrestrial and depth-camera files)");
     s.option("view_direction", &O::view_direction, "unit vector",
              "direction from the surface toward the scanner (scan frame), for scans that do not give one");
     s.option("max_edge", &O::max_edge, Range::Positive(),
@@ -73,11 +74,12 @@ void check_options(const PreprocessOptions& o) {
   if (const std::string problem = preprocess_schema().range_problem(o); !problem.empty())
     throw StageError(kStage, problem);
   if (o.min_range.automatic || o.max_range.automatic)
-    throw StageError(kStage, std::string(o.min_range.automatic ? "min_range" : "max_range") +
-                                 ": must be an absolute length (the resolution is measured after the range limits)");
+    throw StageError(kStage,
+                     std::string(o.min_range.automatic ? "min_range" : "max_range") +
+                         ": must be an absolute length (the resolution is measured after the range limits)");
   if (o.max_range.value > 0 && o.min_range.value >= o.max_range.value)
-    throw StageError(kStage, "min_range: must be below max_range (" + o.min_range.text() + " >= " +
-                                 o.max_range.text() + ")");
+    throw StageError(kStage, "min_range: must be below max_range (" + o.min_range.text() +
+                                 " >= " + o.max_range.text() + ")");
   if (o.min_neighbors_for_normal > o.normal_neighbors)
     throw StageError(kStage, "min_neighbors_for_normal: must be in [3, normal_neighbors = " +
                                  std::to_string(o.normal_neighbors) + "], got " +

@@ -20,16 +20,16 @@ const Schema<SurfaceOptions>& surface_schema() {
         "Merge the aligned scans into one oriented point set and reconstruct a mesh (CGAL "
         "Poisson or advancing front), trimming surface the data does not support.");
     using O = SurfaceOptions;
-    s.choice(
-        "method", &O::method,
-        {{"auto", SurfaceMethod::kAuto},
-         {"poisson", SurfaceMethod::kPoisson},
-         {"mls", SurfaceMethod::kMls},
-         {"advancing_front", SurfaceMethod::kAdvancingFront}},
-        "auto: mls when most scanners stand inside the data's bounding box (a scene), else poisson (an "
-        "object); poisson: implicit surface, closes holes (then trimmed); mls: moving-least-squares distance to the "
-        "points' tangent planes, meshed near the data only (no global solve, open where the data end); "
-        "advancing_front: interpolates the points, for clean dense data");
+    s.choice("method", &O::method,
+             {{"auto", SurfaceMethod::kAuto},
+              {"poisson", SurfaceMethod::kPoisson},
+              {"mls", SurfaceMethod::kMls},
+              {"advancing_front", SurfaceMethod::kAdvancingFront}},
+             "auto: mls when most scanners stand inside the data's bounding box (a scene), else poisson (an "
+             "object); poisson: implicit surface, closes holes (then trimmed); mls: moving-least-squares "
+             "distance to the "
+             "points' tangent planes, meshed near the data only (no global solve, open where the data end); "
+             "advancing_front: interpolates the points, for clean dense data");
     s.choice(
         "source", &O::source,
         {{"preprocessed", SurfaceSource::kPreprocessed}, {"full_resolution", SurfaceSource::kFullResolution}},

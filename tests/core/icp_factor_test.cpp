@@ -78,12 +78,14 @@ TEST(IcpFactor, SymmetricRowMatchesFiniteDifferencesOfTheHalfTurns) {
 TEST(IcpFactor, SymmetricDirectionIgnoresTheSourceNormalsSign) {
   const Eigen::Vector3d d(0.3, -0.2, 0.5);
   const Eigen::Vector3d np = Eigen::Vector3d(0.1, 0.2, 1.0).normalized(), nq(0, 0, 1);
-  EXPECT_DOUBLE_EQ(SymmetricFactor::residual<double>(d, np, nq), SymmetricFactor::residual<double>(d, -np, nq));
+  EXPECT_DOUBLE_EQ(SymmetricFactor::residual<double>(d, np, nq),
+                   SymmetricFactor::residual<double>(d, -np, nq));
   // Equal normals: the symmetric offset is the point-to-plane one.
   EXPECT_DOUBLE_EQ(SymmetricFactor::residual<double>(d, nq, nq),
                    PointToPlaneFactor::residual<double>(d, Eigen::Vector3d::Zero(), nq));
   EXPECT_DOUBLE_EQ(residual(Metric::kPointToPoint, d, np, nq), d.norm());
-  EXPECT_TRUE(std::isnan(SymmetricFactor::residual<double>(d, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero())));
+  EXPECT_TRUE(
+      std::isnan(SymmetricFactor::residual<double>(d, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero())));
 }
 
 // Points on three faces of a box corner, moved by a known motion: Gauss-Newton steps of either
@@ -116,8 +118,8 @@ TEST(IcpFactor, GaussNewtonStepsRecoverAKnownMotion) {
       NormalEquations6 eq;
       for (size_t i = 0; i < q.size(); ++i) {
         const Eigen::Vector3d np = pose.linear() * (truth.inverse().linear() * nq[i]);
-        eq.add(linearize(metric, moved[i] - c, q[i] - c, np, nq[i]), residual(metric, moved[i] - q[i], np, nq[i]),
-               1.0);
+        eq.add(linearize(metric, moved[i] - c, q[i] - c, np, nq[i]),
+               residual(metric, moved[i] - q[i], np, nq[i]), 1.0);
       }
       pose = about(step_motion(metric, solve_normal_equations(eq)), c) * pose;
     }
