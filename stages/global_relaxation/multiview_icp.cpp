@@ -111,10 +111,10 @@ class PointCost {
   template <class T>
   bool operator()(const T* source, const T* target, T* residual) const {
     const Vec3<T> a = a_.cast<T>(), b = b_.cast<T>(), na = na_.cast<T>(), nb = nb_.cast<T>();
-    Vec3<T> ra, rb, rna, rnb;
+    Vec3<T> ra, rb, rnb, rna = Vec3<T>::Zero();  // the source normal only for the symmetric factor
     ceres::AngleAxisRotatePoint(source, a.data(), ra.data());
     ceres::AngleAxisRotatePoint(target, b.data(), rb.data());
-    ceres::AngleAxisRotatePoint(source, na.data(), rna.data());
+    if (symmetric_) ceres::AngleAxisRotatePoint(source, na.data(), rna.data());
     ceres::AngleAxisRotatePoint(target, nb.data(), rnb.data());
     const Vec3<T> d = ra + Eigen::Map<const Vec3<T>>(source + 3) - rb -
                       Eigen::Map<const Vec3<T>>(target + 3) + offset_.cast<T>();
