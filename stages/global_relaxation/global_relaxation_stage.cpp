@@ -77,7 +77,8 @@ class GlobalRelaxationStage : public Stage {
     relax::RelaxResult r = relax::relax(graph, options, initial, ctx.threads);
 
     std::optional<relax::MultiviewResult> multiview;
-    if (options.multiview_icp) {
+    const double spacing = preprocess::read_preprocess_spacing(ws);
+    if (relax::multiview_runs(options.multiview_icp, resolution, spacing)) {
       const relax::ResolvedMultiviewOptions settings = relax::resolve_multiview(options, resolution);
       const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
       std::vector<const PointCloud*> refs;
@@ -119,7 +120,14 @@ class GlobalRelaxationStage : public Stage {
       mv["seconds"] = m.seconds;
       mv["unrefined"] = m.unrefined.size();
       ctx.metrics["multiview_icp"] = mv;
-      ctx.summary.push_back(m.brief());
+      std::string line = m.brief();
+      if (options.multiview_icp == relax::MultiviewMode::kAuto) {
+        char why[120];
+        std::snprintf(why, sizeof why, " (auto: noise-limited scans, resolution %.3g > spacing %.3g)",
+                      resolution, spacing);
+        line += why;
+      }
+      ctx.summary.push_back(line);
     }
     // Scans the data do not determine, with the direction and the std.
     size_t undetermined = 0;

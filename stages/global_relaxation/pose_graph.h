@@ -25,6 +25,14 @@ enum class OnDisconnected {
 };
 
 // What the user writes under `global_relaxation:`.
+// Whether global relaxation refines the poses by multiview ICP: always, never, or (auto) when the
+// scans are noise-limited, that is when the project's working resolution is set by the noise
+// rather than the sampling (the preprocess summary's resolution > spacing). There each pair's fit
+// carries a bias of its own scans' noisy normals that the graph cannot average away, and the joint
+// re-association removes most of it; on sampling-limited scans it bought no accuracy.
+enum class MultiviewMode { kAuto, kOn, kOff };
+bool multiview_runs(MultiviewMode mode, double resolution, double spacing);
+
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
@@ -53,9 +61,9 @@ struct RelaxOptions {
   double undetermined_std = 1000;
 
   // Multiview ICP after the graph solve (multiview_icp.h): every pose refined at once against all
-  // the scans it overlaps, at the point level. Off by default: on the bunny it lowers the max
-  // error against bun.conf but raises the median (docs/stages/global_relaxation.md, Measured).
-  bool multiview_icp = false;
+  // the scans it overlaps, at the point level. `auto` runs it on noise-limited scans only
+  // (multiview_runs()); docs/stages/global_relaxation.md has the figures on both kinds.
+  MultiviewMode multiview_icp = MultiviewMode::kAuto;
   icp::Metric multiview_metric = icp::Metric::kPointToPlane;          // residual of a correspondence
   int multiview_rounds = 10;                                          // re-association rounds at most
   Length multiview_max_distance = Length::Auto(4.0);  // correspondence distance of the first round

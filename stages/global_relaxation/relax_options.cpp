@@ -1,5 +1,5 @@
 // The global_relaxation section: its schema (decoding, ranges, docs, digest), the option checks
-// and the resolution of the multiview ICP's `auto` lengths.
+// and the resolution of the multiview ICP's `auto` settings.
 #include <algorithm>
 #include <string>
 
@@ -44,9 +44,10 @@ const Schema<RelaxOptions>& relax_schema() {
     s.option("undetermined_std", &O::undetermined_std, "information_sigma", Range::Positive(),
              "a scan whose pose std (translation, or rotation x its overlaps' radius) exceeds this many "
              "information_sigma is reported undetermined");
-    s.option(
-        "multiview_icp", &O::multiview_icp,
-        "after the graph solve, refine all poses at once by point-level ICP against every overlapping scan");
+    s.choice("multiview_icp", &O::multiview_icp,
+             {{"auto", MultiviewMode::kAuto}, {"true", MultiviewMode::kOn}, {"false", MultiviewMode::kOff}},
+             "after the graph solve, refine all poses at once by point-level ICP against every overlapping "
+             "scan; auto = when the scans are noise-limited (preprocess resolution > spacing)");
     s.choice("multiview_metric", &O::multiview_metric,
              {{"point_to_plane", icp::Metric::kPointToPlane}, {"symmetric", icp::Metric::kSymmetric}},
              "multiview ICP residual: distance along the target normal, or along the sum of both normals");
@@ -75,6 +76,11 @@ void check_options(const RelaxOptions& o) {
   // Every option's range is the schema's; no rule here relates options to each other.
   if (const std::string problem = relax_schema().range_problem(o); !problem.empty())
     throw StageError(kStageName, problem);
+}
+
+bool multiview_runs(MultiviewMode mode, double resolution, double spacing) {
+  if (mode != MultiviewMode::kAuto) return mode == MultiviewMode::kOn;
+  return resolution > spacing;  // the rule preprocess re-samples noise-limited scans by
 }
 
 ResolvedMultiviewOptions resolve_multiview(const RelaxOptions& o, double resolution) {

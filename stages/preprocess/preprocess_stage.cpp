@@ -371,17 +371,25 @@ Eigen::Vector3d read_preprocess_offset(const Workspace& ws) {
   }
 }
 
-double read_preprocess_resolution(const Workspace& ws) {
+namespace {
+
+double read_summary_length(const Workspace& ws, const char* key) {
   const std::string path = preprocess_summary_path(ws);
-  double resolution = 0;
+  double value = 0;
   try {
     const YAML::Node root = YAML::LoadFile(path);
-    resolution = root["resolution"].as<double>(0.0);
+    value = root[key].as<double>(0.0);
   } catch (const YAML::Exception& e) {
     throw IoError(path, "unreadable preprocess summary: " + e.msg);
   }
-  if (!(resolution > 0)) throw IoError(path, "no positive 'resolution' in the preprocess summary");
-  return resolution;
+  if (!(value > 0)) throw IoError(path, std::string("no positive '") + key + "' in the preprocess summary");
+  return value;
 }
+
+}  // namespace
+
+double read_preprocess_resolution(const Workspace& ws) { return read_summary_length(ws, "resolution"); }
+
+double read_preprocess_spacing(const Workspace& ws) { return read_summary_length(ws, "spacing"); }
 
 }  // namespace s2m::preprocess

@@ -25,6 +25,9 @@ std::vector<PointCloud> read_preprocessed_clouds(const Project& project, const W
 Project without_skipped_scans(const Project& project, const Workspace& ws);
 // The project resolution recorded in summary.yaml; throws IoError when it is missing or not > 0.
 double read_preprocess_resolution(const Workspace& ws);
+// The scans' median sampling spacing recorded in summary.yaml (the resolution when the noise is
+// finer than it); throws IoError when it is missing or not > 0.
+double read_preprocess_spacing(const Workspace& ws);
 // The coordinate offset the readers subtracted (summary.yaml `coordinate_offset`; zero when the
 // project sets none). Every later reader of the raw scans and every export uses this one, so an
 // `auto` offset is decided once. Zero when there is no summary (nothing was read with an offset);

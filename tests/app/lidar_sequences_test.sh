@@ -3,6 +3,8 @@
 # own frames (no poses given), judged against the simulator's ground truth:
 # - a street (repetitive facades and poles, where far pairs slide by whole spacings): every frame
 #   within 0.3 deg / 5 cm;
+# - a corridor with the robot's odometry as initial poses (2 cm / 1 deg per frame): every frame
+#   within 0.3 deg / 3 cm (the graph solve alone left 0.43 deg / 34 mm here);
 # - a corridor with identical doors facing each other (symmetric under a half turn): no frame may
 #   come out wrong unannounced; either it lands within 1 deg / 10 cm or the run names it
 #   (undetermined, or a refusal that names the ambiguous pairs).
@@ -35,6 +37,18 @@ reg=$root/street/work/evaluation/registration.yaml
 check "street: every frame is evaluated" test "$(grep -c 'scan: frame_' "$reg")" -eq 6
 off=$(frames_off "$reg" 0.3 0.05 | tr '\n' ' ')
 check "street: every frame within 0.3 deg / 5 cm (off: ${off:-none})" test -z "$off"
+
+# --- corridor with odometry priors (noise-limited scans: global relaxation runs multiview ICP) ---
+"$sim" lidar --scene corridor --frames 8 --beams 32 --azimuth 720 --noise 0.02 --odometry 0.02,1 --seed 2 \
+  --no-reference -o "$root/corridor-odometry" >/dev/null || { echo "FAIL: simulator (corridor, odometry)"; exit 1; }
+"$s2m" run --until global_relaxation "$root/corridor-odometry/project.yaml" >"$root/corridor-odometry.log" 2>&1
+check "corridor with odometry: the run succeeds" test $? -eq 0
+check "corridor with odometry: auto runs multiview ICP on the noise-limited scans" \
+  grep -q "multiview ICP: .*(auto: noise-limited scans" "$root/corridor-odometry.log"
+"$s2m" evaluate "$root/corridor-odometry/project.yaml" >"$root/corridor-odometry-eval.log" 2>&1
+reg=$root/corridor-odometry/work/evaluation/registration.yaml
+off=$(frames_off "$reg" 0.3 0.03 | tr '\n' ' ')
+check "corridor with odometry: every frame within 0.3 deg / 3 cm (off: ${off:-none})" test -z "$off"
 
 # --- corridor, no priors ---
 "$sim" lidar --scene corridor --frames 6 --beams 32 --azimuth 720 --noise 0.02 --seed 2 --no-reference \

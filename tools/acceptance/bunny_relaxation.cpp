@@ -43,6 +43,7 @@ struct Data {
   std::vector<PointCloud> clouds;        // preprocessed
   std::vector<PairResult> pairs;         // pairwise_icp's
   double resolution = 0;
+  double spacing = 0;  // the stage's multiview_icp: auto compares the two
 };
 
 struct Errors {
@@ -94,7 +95,7 @@ Run run_relaxation(const Data& d, const std::vector<PairResult>& pairs, const re
   const relax::PoseGraph g = relax::graph_from_pairs(pairs, d.names, o, d.resolution);
   out.graph = relax::relax(g, o, {}, threads);
   out.graph_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (o.multiview_icp) {
+  if (relax::multiview_runs(o.multiview_icp, d.resolution, d.spacing)) {
     std::vector<const PointCloud*> refs;
     for (const PointCloud& c : d.clouds) refs.push_back(&c);
     out.multiview = relax::multiview_icp(refs, out.graph.poses, out.graph.fixed,
@@ -154,6 +155,7 @@ int run(const std::string& workspace, const std::string& bunny_dir, const std::s
   }
   d.pairs = icp::read_refined_pairs(ws).pairs;
   d.resolution = preprocess::read_preprocess_resolution(ws);
+  d.spacing = preprocess::read_preprocess_spacing(ws);
   std::printf("bunny: %zu scans, resolution %.4g mm, %zu pairs (%zu accepted)\n", d.names.size(),
               1000 * d.resolution, d.pairs.size(),
               static_cast<size_t>(std::count_if(d.pairs.begin(), d.pairs.end(),

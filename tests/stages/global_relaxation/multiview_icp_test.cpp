@@ -214,13 +214,33 @@ TEST(ResolveMultiview, AutoLengthsAreMultiplesOfTheResolution) {
   IssueList issues("project.yaml");
   const RelaxOptions d = relax_schema().decode(node, "stages.global_relaxation", &issues);
   EXPECT_TRUE(issues.empty());
-  EXPECT_TRUE(d.multiview_icp);
+  EXPECT_EQ(d.multiview_icp, MultiviewMode::kOn);
   EXPECT_EQ(d.multiview_metric, icp::Metric::kSymmetric);
   EXPECT_EQ(d.multiview_rounds, 4);
   EXPECT_EQ(d.multiview_max_distance, Length::Absolute(0.01));
   EXPECT_EQ(d.multiview_min_distance, Length::Auto(1.5));
   EXPECT_EQ(d.multiview_max_points, 0);
   EXPECT_FALSE(d.multiview_reject_boundary);
+}
+
+// auto runs multiview ICP exactly when preprocess found the scans noise-limited (resolution above
+// the sampling spacing); true and false override it either way.
+TEST(MultiviewRuns, AutoFollowsTheNoiseLimitedRuleAndTheSwitchesOverrideIt) {
+  IssueList issues("project.yaml");
+  const RelaxOptions defaults = relax_schema().decode(YAML::Node(), "stages.global_relaxation", &issues);
+  EXPECT_EQ(defaults.multiview_icp, MultiviewMode::kAuto);
+  EXPECT_TRUE(multiview_runs(MultiviewMode::kAuto, 0.0315, 0.0172));       // the corridor: 3 sigma > spacing
+  EXPECT_FALSE(multiview_runs(MultiviewMode::kAuto, 0.000534, 0.000534));  // the bunny: resolution = spacing
+  EXPECT_TRUE(multiview_runs(MultiviewMode::kOn, 0.000534, 0.000534));
+  EXPECT_FALSE(multiview_runs(MultiviewMode::kOff, 0.0315, 0.0172));
+  const RelaxOptions off =
+      relax_schema().decode(YAML::Load("multiview_icp: false"), "stages.global_relaxation", &issues);
+  EXPECT_EQ(off.multiview_icp, MultiviewMode::kOff);
+  EXPECT_TRUE(issues.empty());
+  relax_schema().decode(YAML::Load("multiview_icp: yes please"), "stages.global_relaxation", &issues);
+  ASSERT_EQ(issues.issues().size(), 1u);
+  EXPECT_NE(issues.issues()[0].message.find("expected one of auto | true | false"), std::string::npos)
+      << issues.issues()[0].message;
 }
 
 }  // namespace
