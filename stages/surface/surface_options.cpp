@@ -77,6 +77,12 @@ const Schema<SurfaceOptions>& surface_schema() {
              "radius around a face centroid the density is counted in");
     s.option("min_component_share", &O::min_component_share, "", Range::Closed(0, 1),
              "after trimming, drop face-connected pieces with less than this share of the area; 0 = off");
+    s.option("decimate_error", &O::decimate_error, Range::AtLeast(0),
+             "decimate by quadric edge collapses that keep the surface within this of its vertices (borders "
+             "kept); 0 = off");
+    s.option(
+        "decimate_faces", &O::decimate_faces, "faces", Range::AtLeast(0),
+        "decimation stops at this many faces (within decimate_error); 0 = as far as decimate_error allows");
     return s;
   }();
   return schema;
@@ -89,6 +95,8 @@ void check_options(const SurfaceOptions& o) {
     bad("watertight: method mls meshes only near the data and closes no hole; use method poisson");
   if (o.method == SurfaceMethod::kMls && !(o.trim_distance.value > 0))
     bad("trim_distance: method mls needs a band around the data (> 0)");
+  if (o.decimate_faces > 0 && !(o.decimate_error.value > 0))
+    bad("decimate_faces: needs decimate_error > 0 (the bound every collapse keeps)");
 }
 
 const char* method_name(SurfaceMethod method) {

@@ -21,6 +21,7 @@
 #include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/preprocess/preprocess.h"
 #include "stages/preprocess/preprocess_stage.h"
+#include "stages/surface/decimate.h"
 #include "stages/surface/mesh_finish.h"
 
 namespace fs = std::filesystem;
@@ -67,6 +68,13 @@ std::string SurfaceResult::brief() const {
                   trim.area_before);
     out += buf;
   }
+  if (decimated) {
+    std::snprintf(buf, sizeof buf, "; decimated %zu -> %zu faces within %.3g", decimation.faces_before,
+                  decimation.faces_after, lengths.decimate_error);
+    out += buf;
+  } else if (!decimation.why.empty()) {
+    out += "; not decimated: " + decimation.why;
+  }
   return out;
 }
 
@@ -90,6 +98,7 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   L.trim_distance = options.trim_distance.resolve(resolution);
   L.density_radius = options.density_radius.resolve(resolution);
   L.min_density = options.min_density / (resolution * resolution);
+  L.decimate_error = options.decimate_error.resolve(resolution);
   if (options.depth > 0) {
     Eigen::Vector3f lo = merged.points[0], hi = merged.points[0];
     for (const auto& p : merged.points) {
@@ -178,8 +187,26 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   // Trimming can leave two fans touching at one vertex; one vertex per fan keeps the mesh manifold.
   r.vertices_split = split_nonmanifold_vertices(mesh);
   r.report = check_and_clean_mesh(mesh);
-  compute_vertex_normals(mesh);
   r.clean_seconds = seconds_since(start);
+  checkpoint();
+  if (L.decimate_error > 0) {
+    start = std::chrono::steady_clock::now();
+    DecimateOptions d;
+    d.max_error = L.decimate_error;
+    d.target_faces = static_cast<size_t>(options.decimate_faces);
+    r.decimation = decimate_mesh(mesh, d);
+    r.decimated = r.decimation.ran;
+    if (r.decimated) {  // the report describes the mesh as written; removals of both passes count
+      const MeshReport before = r.report;
+      r.report = check_and_clean_mesh(mesh);
+      r.report.degenerate_faces_removed += before.degenerate_faces_removed;
+      r.report.duplicate_faces_removed += before.duplicate_faces_removed;
+      r.report.unreferenced_vertices_removed += before.unreferenced_vertices_removed;
+      r.report.faces_flipped += before.faces_flipped;
+    }
+    r.decimate_seconds = seconds_since(start);
+  }
+  compute_vertex_normals(mesh);
   if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
   r.mesh = std::move(mesh);
   return r;
@@ -374,6 +401,19 @@ std::string surface_report_text(const surface::SurfaceOptions& options, const su
   } else {
     out << "off (watertight)";
   }
+  out << YAML::Key << "decimation" << YAML::Value;
+  if (r.decimated) {
+    out << YAML::BeginMap;
+    out << YAML::Key << "max_error" << YAML::Value << format_number(L.decimate_error);
+    out << YAML::Key << "vertices_before" << YAML::Value << r.decimation.vertices_before;
+    out << YAML::Key << "faces_before" << YAML::Value << r.decimation.faces_before;
+    out << YAML::Key << "vertices_after" << YAML::Value << r.decimation.vertices_after;
+    out << YAML::Key << "faces_after" << YAML::Value << r.decimation.faces_after;
+    out << YAML::Key << "boundary_vertices_kept" << YAML::Value << r.decimation.boundary_vertices;
+    out << YAML::EndMap;
+  } else {
+    out << (r.decimation.why.empty() ? std::string("off") : "not run: " + r.decimation.why);
+  }
   out << YAML::Key << "mesh" << YAML::Value;
   emit_mesh_report(out, r.report);
   out << YAML::EndMap;
@@ -401,6 +441,8 @@ void record_metrics(const surface::SurfaceResult& r, double merge_seconds, Stage
   ctx.metrics["mesh_seconds"] = r.mesh_seconds;
   ctx.metrics["trim_seconds"] = r.trim_seconds;
   ctx.metrics["clean_seconds"] = r.clean_seconds;
+  if (r.decimated) ctx.metrics["faces_decimated"] = r.decimation.faces_before - r.decimation.faces_after;
+  ctx.metrics["decimate_seconds"] = r.decimate_seconds;
 }
 
 void SurfaceStage::run(StageContext& ctx) const {

@@ -10,6 +10,7 @@
 #include "pipeline/core/mesh_check.h"
 #include "pipeline/stage/stage.h"
 #include "stages/surface/advancing_front.h"
+#include "stages/surface/decimate.h"
 #include "stages/surface/merge.h"
 #include "stages/surface/mls.h"
 #include "stages/surface/poisson.h"
@@ -61,6 +62,10 @@ struct SurfaceOptions {
   double min_density = 0;  // drop faces with fewer points per resolution^2 around them; 0 = off
   Length density_radius = Length::Auto(4.0);  // radius the density is counted in
   double min_component_share = 0.01;          // drop pieces with less than this share of the area; 0 = off
+  // Decimation (decimate.h), after trimming: collapses that keep the surface within this of its
+  // points; 0 = off. decimate_faces stops earlier at a face count (0 = no count).
+  Length decimate_error = Length::Absolute(0);
+  int decimate_faces = 0;
 };
 
 // The declaration of section "surface": YAML decoding, validation, docs and digest.
@@ -86,6 +91,7 @@ struct ResolvedLengths {
   double trim_distance = 0;
   double density_radius = 0;
   double min_density = 0;  // points per unit area
+  double decimate_error = 0;
 };
 
 struct SurfaceResult {
@@ -107,12 +113,15 @@ struct SurfaceResult {
   size_t vertices_split = 0;  // bow-tie vertices given one copy per extra fan (after trimming)
   bool trimmed = false;
   surface::TrimReport trim;
+  bool decimated = false;
+  surface::DecimateReport decimation;
   MeshReport report;  // of the mesh as written
   double thin_seconds = 0;
   double solve_seconds = 0;  // Poisson implicit function
   double mesh_seconds = 0;   // meshing (Poisson), the whole MLS or the whole advancing front
   double trim_seconds = 0;
   double clean_seconds = 0;
+  double decimate_seconds = 0;
 
   std::string brief() const;  // one line for `status`
 };

@@ -108,6 +108,30 @@ TEST(ReconstructSurface, TrimmedSphereKeepsOnlySurfaceNearTheData) {
   EXPECT_LT(rms_distance(r.mesh, sphere_distance), 0.5 * d.resolution);
 }
 
+// Decimation after trimming: far fewer faces, the open rim kept where it was, and the surface as
+// close to the true sphere as the dense mesh (the bound is a tenth of the resolution).
+TEST(ReconstructSurface, DecimatedTrimmedSphereKeepsItsAccuracyAndItsRim) {
+  test::SimulatedRig rig = noisy_rig();
+  rig.bottom_view = false;
+  rig.elevation_deg = 40;
+  const test::MergedScans d = test::merged_shape_scans("sphere", rig);
+  SurfaceOptions o;
+  const SurfaceResult dense = reconstruct_surface(d.merged, o, d.resolution, 2);
+  o.decimate_error = Length::Auto(0.1);
+  const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
+  ASSERT_TRUE(r.decimated) << r.decimation.why;
+  EXPECT_DOUBLE_EQ(r.lengths.decimate_error, 0.1 * d.resolution);
+  EXPECT_EQ(r.decimation.faces_before, dense.report.faces);
+  EXPECT_EQ(r.report.faces, r.decimation.faces_after);
+  EXPECT_LT(r.report.faces, dense.report.faces / 2);
+  EXPECT_TRUE(r.report.manifold());
+  EXPECT_EQ(r.report.boundary_edges, dense.report.boundary_edges);  // border vertices are locked
+  EXPECT_TRUE(r.mesh.has_normals());
+  EXPECT_LT(rms_distance(r.mesh, sphere_distance),
+            rms_distance(dense.mesh, sphere_distance) + 0.1 * d.resolution);
+  EXPECT_NE(r.brief().find("decimated"), std::string::npos) << r.brief();
+}
+
 TEST(SurfaceOptionsCheck, BadValuesNameTheField) {
   const auto message_of = [](const SurfaceOptions& o) {
     try {
@@ -126,6 +150,10 @@ TEST(SurfaceOptionsCheck, BadValuesNameTheField) {
   o = SurfaceOptions();
   o.angle = 45;
   EXPECT_NE(message_of(o).find("angle"), std::string::npos);
+  o = SurfaceOptions();
+  o.decimate_faces = 1000;  // a face count with decimation off has no bound to keep
+  EXPECT_NE(message_of(o).find("decimate_faces: needs decimate_error > 0"), std::string::npos)
+      << message_of(o);
   EXPECT_EQ(message_of(SurfaceOptions()), "");
 
   IssueList issues("p.yaml");

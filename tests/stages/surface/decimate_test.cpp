@@ -1,0 +1,113 @@
+// Decimation with known answers: a flat sheet collapses to a few faces with its border kept
+// exactly; a sphere keeps every original vertex within the bound of the decimated surface.
+#include "stages/surface/decimate.h"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <set>
+#include <stdexcept>
+
+#include "pipeline/core/mesh_check.h"
+#include "pipeline/core/mesh_metrics.h"
+#include "tests/mesh_support.h"
+
+namespace s2m::surface {
+namespace {
+
+// An n x n grid of unit squares in the z = 0 plane, two faces per square, counter-clockwise.
+TriangleMesh flat_sheet(int n) {
+  TriangleMesh m;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) m.vertices.emplace_back(x, y, 0.0);
+  const auto id = [n](int x, int y) { return static_cast<int32_t>(y * (n + 1) + x); };
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      m.faces.push_back({id(x, y), id(x + 1, y), id(x + 1, y + 1)});
+      m.faces.push_back({id(x, y), id(x + 1, y + 1), id(x, y + 1)});
+    }
+  }
+  return m;
+}
+
+MeshReport report_of(TriangleMesh m) { return check_and_clean_mesh(m); }  // on a copy
+
+double area_of(const TriangleMesh& m) {
+  double a = 0;
+  for (const auto& f : m.faces)
+    a += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
+  return a;
+}
+
+std::vector<Eigen::Vector3f> as_float(const std::vector<Eigen::Vector3d>& v) {
+  std::vector<Eigen::Vector3f> out;
+  for (const auto& p : v) out.push_back(p.cast<float>());
+  return out;
+}
+
+TEST(Decimate, AFlatSheetCollapsesToItsBorderWhichStaysExactly) {
+  TriangleMesh m = flat_sheet(30);  // 1,800 faces; the border has 120 vertices
+  const DecimateReport r = decimate_mesh(m, DecimateOptions{1e-6, 0, 45});
+  ASSERT_TRUE(r.ran) << r.why;
+  EXPECT_EQ(r.faces_before, 1800u);
+  EXPECT_EQ(r.boundary_vertices, 120u);
+  // No interior vertex is needed: a triangulation of the 120 border vertices has 118 faces.
+  EXPECT_EQ(m.vertex_count(), 120u);
+  EXPECT_EQ(m.face_count(), 118u);
+  EXPECT_NEAR(area_of(m), 900.0, 1e-9);
+  const MeshReport check = report_of(m);
+  EXPECT_TRUE(check.manifold());
+  EXPECT_EQ(check.boundary_edges, 120u);
+  for (const auto& v : m.vertices) {
+    EXPECT_EQ(v.z(), 0.0);
+    EXPECT_TRUE(v.x() == 0 || v.x() == 30 || v.y() == 0 || v.y() == 30) << v.transpose();
+  }
+}
+
+TEST(Decimate, EveryOriginalVertexStaysWithinTheBoundOfTheDecimatedSphere) {
+  const TriangleMesh original = test::unit_icosphere(5);  // 20,480 faces, edges ~0.03
+  for (double bound : {0.002, 0.01}) {
+    TriangleMesh m = original;
+    const DecimateReport r = decimate_mesh(m, DecimateOptions{bound, 0, 45});
+    ASSERT_TRUE(r.ran) << r.why;
+    EXPECT_LT(m.face_count(), original.face_count() / 3) << "bound " << bound;
+    const MeshReport check = report_of(m);
+    EXPECT_TRUE(check.closed && check.manifold()) << "bound " << bound;
+    // Halfedge collapses keep a subset of the vertices: each lies on the unit sphere.
+    for (const auto& v : m.vertices) EXPECT_NEAR(v.norm(), 1.0, 1e-12);
+    const std::vector<double> d = distances_to_mesh(m, as_float(original.vertices));
+    EXPECT_LE(*std::max_element(d.begin(), d.end()), bound * 1.0001 + 1e-7) << "bound " << bound;
+  }
+  TriangleMesh coarse = original, fine = original;
+  decimate_mesh(coarse, DecimateOptions{0.01, 0, 45});
+  decimate_mesh(fine, DecimateOptions{0.002, 0, 45});
+  EXPECT_LT(coarse.face_count(), fine.face_count());
+}
+
+TEST(Decimate, StopsAtTheFaceCountAndIsDeterministic) {
+  TriangleMesh a = test::unit_icosphere(4), b = test::unit_icosphere(4);  // 5,120 faces
+  const DecimateReport ra = decimate_mesh(a, DecimateOptions{0.05, 2000, 45});
+  decimate_mesh(b, DecimateOptions{0.05, 2000, 45});
+  ASSERT_TRUE(ra.ran);
+  EXPECT_LE(a.face_count(), 2000u);
+  EXPECT_GE(a.face_count(), 1990u);  // each collapse removes two faces of a closed mesh
+  EXPECT_EQ(a.vertices, b.vertices);
+  EXPECT_EQ(a.faces, b.faces);
+}
+
+TEST(Decimate, AMeshOpenMeshCannotHoldIsLeftAsItIs) {
+  TriangleMesh m = flat_sheet(2);
+  m.vertices.emplace_back(0.5, 0.5, 1.0);  // a third face on the edge (0, 4): non-manifold
+  m.faces.push_back({0, 4, static_cast<int32_t>(m.vertex_count() - 1)});
+  const TriangleMesh before = m;
+  const DecimateReport r = decimate_mesh(m, DecimateOptions{0.1, 0, 45});
+  EXPECT_FALSE(r.ran);
+  EXPECT_NE(r.why.find("non-manifold"), std::string::npos) << r.why;
+  EXPECT_EQ(m.faces, before.faces);
+  EXPECT_EQ(m.vertices, before.vertices);
+  EXPECT_THROW(decimate_mesh(m, DecimateOptions{0, 0, 45}), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace s2m::surface
