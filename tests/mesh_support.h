@@ -1,6 +1,7 @@
 // Meshes with known geometry shared by the mesh tests.
 #pragma once
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
@@ -46,6 +47,14 @@ inline TriangleMesh unit_icosphere(int levels, bool with_normals = false) {
   }
   if (with_normals) m.normals = m.vertices;
   return m;
+}
+
+// Total area of the faces.
+inline double mesh_area(const TriangleMesh& m) {
+  double a = 0;
+  for (const auto& f : m.faces)
+    a += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
+  return a;
 }
 
 }  // namespace s2m::test

@@ -1,5 +1,6 @@
 // The in-memory triangle mesh every surface-side stage passes around: shared vertices, optional
-// per-vertex normals, and faces as vertex index triples (counter-clockwise seen from outside).
+// per-vertex normals and colours, and faces as vertex index triples (counter-clockwise seen from
+// outside).
 #pragma once
 
 #include <Eigen/Core>
@@ -12,11 +13,13 @@ namespace s2m {
 struct TriangleMesh {
   std::vector<Eigen::Vector3d> vertices;
   std::vector<Eigen::Vector3d> normals;        // empty, or one unit normal per vertex
+  std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // empty, or one RGB colour per vertex
   std::vector<std::array<int32_t, 3>> faces;   // indices into vertices
 
   size_t vertex_count() const { return vertices.size(); }
   size_t face_count() const { return faces.size(); }
   bool has_normals() const { return !normals.empty() && normals.size() == vertices.size(); }
+  bool has_colors() const { return !colors.empty() && colors.size() == vertices.size(); }
 };
 
 }  // namespace s2m

@@ -310,18 +310,20 @@ size_t remove_unreferenced_vertices(TriangleMesh& mesh) {
   for (const auto& t : mesh.faces) {
     for (const int32_t v : t) remap[v] = 0;
   }
-  const bool normals = mesh.has_normals();
+  const bool normals = mesh.has_normals(), colors = mesh.has_colors();
   int32_t next = 0;
   for (size_t v = 0; v < mesh.vertices.size(); ++v) {
     if (remap[v] < 0) continue;
     remap[v] = next;
     mesh.vertices[next] = mesh.vertices[v];
     if (normals) mesh.normals[next] = mesh.normals[v];
+    if (colors) mesh.colors[next] = mesh.colors[v];
     ++next;
   }
   const size_t removed = mesh.vertices.size() - static_cast<size_t>(next);
   mesh.vertices.resize(next);
   if (normals) mesh.normals.resize(next);
+  if (colors) mesh.colors.resize(next);
   for (auto& t : mesh.faces) {
     for (int32_t& v : t) v = remap[v];
   }

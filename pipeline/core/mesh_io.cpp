@@ -28,6 +28,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/openmesh_messages.h"
 #include "pipeline/core/ply.h"
 
 namespace s2m {
@@ -40,57 +41,6 @@ namespace omio = OpenMesh::IO;
 // Nine significant digits print every float exactly, so text formats round-trip bit for bit.
 constexpr std::streamsize kTextPrecision = 9;
 
-// OpenMesh reports problems on its global omerr/omlog streams (std::cerr by default). Library
-// code must not print, so while a file is read or written those streams go into a buffer whose
-// text becomes part of the IoError. The mutex serialises users of the global streams.
-class OpenMeshMessages {
- public:
-  OpenMeshMessages() : lock_(mutex()) {
-    for (size_t s = 0; s < kStreams; ++s) {
-      for (size_t t = 0; t < kTargets; ++t) detached_[s][t] = stream(s).disconnect(target(t));
-    }
-    omerr().connect(buffer_);
-    omlog().connect(discard_);
-    omout().connect(discard_);
-  }
-  ~OpenMeshMessages() {
-    for (size_t s = 0; s < kStreams; ++s) stream(s).flush();
-    omerr().disconnect(buffer_);
-    omlog().disconnect(discard_);
-    omout().disconnect(discard_);
-    for (size_t s = 0; s < kStreams; ++s) {
-      for (size_t t = 0; t < kTargets; ++t) {
-        if (detached_[s][t]) stream(s).connect(target(t));
-      }
-    }
-  }
-  OpenMeshMessages(const OpenMeshMessages&) = delete;
-  OpenMeshMessages& operator=(const OpenMeshMessages&) = delete;
-
-  // OpenMesh's messages so far, on one line ("" when it said nothing).
-  std::string text() {
-    omerr().flush();
-    std::string s = buffer_.str();
-    std::replace(s.begin(), s.end(), '\n', ' ');
-    while (!s.empty() && std::isspace(static_cast<unsigned char>(s.back()))) s.pop_back();
-    return s;
-  }
-
- private:
-  static constexpr size_t kStreams = 3;
-  static constexpr size_t kTargets = 3;
-  static OpenMesh::mostream& stream(size_t s) { return s == 0 ? omerr() : (s == 1 ? omlog() : omout()); }
-  static std::ostream& target(size_t t) { return t == 0 ? std::cerr : (t == 1 ? std::clog : std::cout); }
-  static std::mutex& mutex() {
-    static std::mutex m;
-    return m;
-  }
-  std::lock_guard<std::mutex> lock_;
-  std::ostringstream buffer_;
-  std::ostringstream discard_;
-  bool detached_[kStreams][kTargets] = {};
-};
-
 om::Vec3f to_om(const Eigen::Vector3d& v) {
   return om::Vec3f(static_cast<float>(v.x()), static_cast<float>(v.y()), static_cast<float>(v.z()));
 }
@@ -99,8 +49,8 @@ om::Vec3f to_om(const Eigen::Vector3d& v) {
 // everything else answers "none".
 class SoupExporter : public omio::BaseExporter {
  public:
-  SoupExporter(const TriangleMesh& mesh, bool normals)
-      : mesh_(mesh), normals_(normals && mesh.has_normals()) {}
+  SoupExporter(const TriangleMesh& mesh, bool normals, bool colors)
+      : mesh_(mesh), normals_(normals && mesh.has_normals()), colors_(colors && mesh.has_colors()) {}
 
   om::Vec3f point(om::VertexHandle vh) const override { return to_om(mesh_.vertices[vh.idx()]); }
   om::Vec3d pointd(om::VertexHandle vh) const override {
@@ -117,12 +67,31 @@ class SoupExporter : public omio::BaseExporter {
     return om::Vec3d(n.x(), n.y(), n.z());
   }
   bool is_normal_double() const override { return false; }
-  om::Vec3uc color(om::VertexHandle) const override { return om::Vec3uc(0, 0, 0); }
-  om::Vec4uc colorA(om::VertexHandle) const override { return om::Vec4uc(0, 0, 0, 0); }
-  om::Vec3ui colori(om::VertexHandle) const override { return om::Vec3ui(0, 0, 0); }
-  om::Vec4ui colorAi(om::VertexHandle) const override { return om::Vec4ui(0, 0, 0, 0); }
-  om::Vec3f colorf(om::VertexHandle) const override { return om::Vec3f(0, 0, 0); }
-  om::Vec4f colorAf(om::VertexHandle) const override { return om::Vec4f(0, 0, 0, 0); }
+  om::Vec3uc color(om::VertexHandle vh) const override {
+    if (!colors_) return om::Vec3uc(0, 0, 0);
+    const auto& c = mesh_.colors[vh.idx()];
+    return om::Vec3uc(c[0], c[1], c[2]);
+  }
+  om::Vec4uc colorA(om::VertexHandle vh) const override {
+    const om::Vec3uc c = color(vh);
+    return om::Vec4uc(c[0], c[1], c[2], 255);
+  }
+  om::Vec3ui colori(om::VertexHandle vh) const override {
+    const om::Vec3uc c = color(vh);
+    return om::Vec3ui(c[0], c[1], c[2]);
+  }
+  om::Vec4ui colorAi(om::VertexHandle vh) const override {
+    const om::Vec3uc c = color(vh);
+    return om::Vec4ui(c[0], c[1], c[2], 255);
+  }
+  om::Vec3f colorf(om::VertexHandle vh) const override {
+    const om::Vec3uc c = color(vh);
+    return om::Vec3f(c[0] / 255.0f, c[1] / 255.0f, c[2] / 255.0f);
+  }
+  om::Vec4f colorAf(om::VertexHandle vh) const override {
+    const om::Vec3f c = colorf(vh);
+    return om::Vec4f(c[0], c[1], c[2], 1.0f);
+  }
   om::Vec2f texcoord(om::VertexHandle) const override { return om::Vec2f(0, 0); }
   om::Vec2f texcoord(om::HalfedgeHandle) const override { return om::Vec2f(0, 0); }
   om::Attributes::StatusInfo status(om::VertexHandle) const override { return {}; }
@@ -183,11 +152,13 @@ class SoupExporter : public omio::BaseExporter {
 
   bool is_triangle_mesh() const override { return true; }
   bool has_vertex_normals() const override { return normals_; }
+  bool has_vertex_colors() const override { return colors_; }
   bool has_face_normals() const override { return true; }
 
  private:
   const TriangleMesh& mesh_;
   bool normals_;
+  bool colors_;
   om::BaseKernel no_properties_;
 };
 
@@ -238,10 +209,23 @@ class SoupImporter : public omio::BaseImporter {
     normals_[vh.idx()] = Eigen::Vector3d(n[0], n[1], n[2]);
     has_normal_[vh.idx()] = true;
   }
-  void set_color(om::VertexHandle, const om::Vec3uc&) override {}
-  void set_color(om::VertexHandle, const om::Vec4uc&) override {}
-  void set_color(om::VertexHandle, const om::Vec3f&) override {}
-  void set_color(om::VertexHandle, const om::Vec4f&) override {}
+  void set_color(om::VertexHandle vh, const om::Vec3uc& c) override {
+    if (!valid(vh)) return;
+    if (colors_.size() < vertices_.size()) colors_.resize(vertices_.size(), Color(0, 0, 0));
+    colors_[vh.idx()] = Color(c[0], c[1], c[2]);
+  }
+  void set_color(om::VertexHandle vh, const om::Vec4uc& c) override {
+    set_color(vh, om::Vec3uc(c[0], c[1], c[2]));
+  }
+  void set_color(om::VertexHandle vh, const om::Vec3f& c) override {
+    const auto byte = [](float v) {
+      return static_cast<unsigned char>(std::lround(std::clamp(v, 0.0f, 1.0f) * 255));
+    };
+    set_color(vh, om::Vec3uc(byte(c[0]), byte(c[1]), byte(c[2])));
+  }
+  void set_color(om::VertexHandle vh, const om::Vec4f& c) override {
+    set_color(vh, om::Vec3f(c[0], c[1], c[2]));
+  }
   void set_texcoord(om::VertexHandle, const om::Vec2f&) override {}
   void set_status(om::VertexHandle, const om::Attributes::StatusInfo&) override {}
   void set_next(om::HalfedgeHandle, om::HalfedgeHandle) override {}
@@ -283,6 +267,10 @@ class SoupImporter : public omio::BaseImporter {
     const bool all = has_normal_.size() == mesh.vertices.size() &&
                      std::all_of(has_normal_.begin(), has_normal_.end(), [](bool b) { return b; });
     if (all && !mesh.vertices.empty()) mesh.normals = std::move(normals_);
+    if (!colors_.empty()) {
+      colors_.resize(mesh.vertices.size(), Color(0, 0, 0));
+      mesh.colors = std::move(colors_);
+    }
     return mesh;
   }
 
@@ -296,6 +284,8 @@ class SoupImporter : public omio::BaseImporter {
   std::vector<bool> has_normal_;
   std::vector<std::array<int32_t, 3>> faces_;
   bool bad_index_ = false;
+  using Color = Eigen::Matrix<uint8_t, 3, 1>;
+  std::vector<Color> colors_;
 };
 
 std::string lower_extension(const std::string& path) {
@@ -362,9 +352,9 @@ void append_vector(std::string* out, const Eigen::Vector3d& v) {
 }
 
 // Vertices + offset in double, by our own writers: OpenMesh's exporter interface passes float
-// points, which would round georeferenced coordinates to 0.25-1 m.
+// points, which would round georeferenced coordinates to 0.25-1 m. Also OBJ with colours.
 void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshFormat format, bool binary,
-                        bool normals, const Eigen::Vector3d& offset) {
+                        bool normals, bool colors, const Eigen::Vector3d& offset) {
   if (format == MeshFormat::kPly) {
     PlyData ply;
     ply.comments.push_back("scan2mesh mesh, coordinate_offset added back");
@@ -377,6 +367,14 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
       p.values.resize(mesh.vertex_count());
       for (size_t i = 0; i < mesh.vertex_count(); ++i)
         p.values[i] = k < 3 ? mesh.vertices[i][k] + offset[k] : static_cast<float>(mesh.normals[i][k - 3]);
+      vertex.properties.push_back(std::move(p));
+    }
+    for (int k = 0; colors && k < 3; ++k) {
+      PlyProperty p;
+      p.name = k == 0 ? "red" : (k == 1 ? "green" : "blue");
+      p.type = PlyType::kUInt8;
+      p.values.resize(mesh.vertex_count());
+      for (size_t i = 0; i < mesh.vertex_count(); ++i) p.values[i] = mesh.colors[i][k];
       vertex.properties.push_back(std::move(p));
     }
     PlyProperty indices;
@@ -404,6 +402,10 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
     for (size_t i = 0; i < mesh.vertex_count(); ++i) {
       text += "v ";
       append_vector(&text, mesh.vertices[i] + offset);
+      if (colors) {  // the common "v x y z r g b" extension, channels in [0, 1]
+        text += ' ';
+        append_vector(&text, mesh.colors[i].cast<double>() / 255.0);
+      }
       text += '\n';
     }
     if (normals) {
@@ -422,13 +424,16 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
       text += '\n';
     }
   } else {  // OFF
-    text += normals ? "NOFF\n" : "OFF\n";
+    text += std::string(colors ? "C" : "") + (normals ? "N" : "") + "OFF\n";
     text += std::to_string(mesh.vertex_count()) + " " + std::to_string(mesh.face_count()) + " 0\n";
     for (size_t i = 0; i < mesh.vertex_count(); ++i) {
       append_vector(&text, mesh.vertices[i] + offset);
       if (normals) {
         text += ' ';
         append_vector(&text, mesh.normals[i]);
+      }
+      if (colors) {  // after the normal, as Geomview's OFF orders them
+        for (int k = 0; k < 3; ++k) text += ' ' + std::to_string(mesh.colors[i][k]);
       }
       text += '\n';
     }
@@ -457,19 +462,22 @@ void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWri
   }
   const bool binary = options.binary && (format == MeshFormat::kPly || format == MeshFormat::kStl);
   const bool normals = options.normals && mesh.has_normals() && format != MeshFormat::kStl;
+  const bool colors = options.colors && mesh.has_colors() && format != MeshFormat::kStl;
 
   omio::Options opt = omio::Options::Default;
   if (binary) opt += omio::Options::Binary;
   // Little-endian PLY whatever the host, so equal meshes give equal bytes everywhere.
   if (binary && format == MeshFormat::kPly) opt += omio::Options::LSB;
   if (normals) opt += omio::Options::VertexNormal;
+  if (colors) opt += omio::Options::VertexColor;
   if (format == MeshFormat::kStl) opt += omio::Options::FaceNormal;
-  if (options.offset != Eigen::Vector3d::Zero()) {
-    write_shifted_mesh(path, mesh, format, binary, normals, options.offset);
+  // OpenMesh's OBJ writer refuses vertex colours: our text writer has the common extension.
+  if (options.offset != Eigen::Vector3d::Zero() || (colors && format == MeshFormat::kObj)) {
+    write_shifted_mesh(path, mesh, format, binary, normals, colors, options.offset);
     return;
   }
 
-  SoupExporter exporter(mesh, normals);
+  SoupExporter exporter(mesh, normals, colors);
   // Writing to a stream lets atomic_write own the temporary file and the rename; the format is
   // chosen from the extension name instead of the (temporary) file name.
   atomic_write(path, [&](std::ostream& out) {
@@ -490,6 +498,7 @@ TriangleMesh read_mesh(const std::string& path) {
 
   SoupImporter importer;
   omio::Options opt = omio::Options::VertexNormal;
+  opt += omio::Options::VertexColor;
   {
     OpenMeshMessages messages;
     if (!omio::IOManager().read(path, importer, opt)) {
@@ -502,6 +511,7 @@ TriangleMesh read_mesh(const std::string& path) {
   TriangleMesh mesh = importer.take();
   // The readers report through `opt` what the file held; normals they did not find are not kept.
   if (!opt.vertex_has_normal()) mesh.normals.clear();
+  if (!opt.vertex_has_color()) mesh.colors.clear();
   return mesh;
 }
 

@@ -14,6 +14,8 @@ enum class MeshFormat { kPly, kObj, kOff, kStl };
 struct MeshWriteOptions {
   bool binary = true;    // PLY and STL; OBJ and OFF are always text
   bool normals = true;   // write vertex normals when the mesh has them and the format allows
+  bool colors = true;    // write vertex colours when the mesh has them: PLY (uchar red green blue),
+                         // OBJ ("v x y z r g b", channels in [0, 1]) and OFF (COFF); STL has none
   // Added to every vertex (a project's coordinate_offset, restoring georeferenced coordinates).
   // Non-zero: PLY gets double x y z, OBJ and OFF the shortest text that reads back to the same
   // double; STL, float only, is refused (IoError).

@@ -6,6 +6,8 @@ add_library(s2m_surface
   merge.cpp
   mls.cpp
   decimate.cpp
+  colorize.cpp
+  holes.cpp
   mesh_finish.cpp
   poisson.cpp
   surface_options.cpp

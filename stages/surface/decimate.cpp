@@ -5,9 +5,10 @@
 #include <OpenMesh/Tools/Decimater/ModHausdorffT.hh>
 #include <OpenMesh/Tools/Decimater/ModNormalFlippingT.hh>
 #include <OpenMesh/Tools/Decimater/ModQuadricT.hh>
-
 #include <stdexcept>
 #include <vector>
+
+#include "pipeline/core/openmesh_messages.h"
 
 namespace s2m::surface {
 namespace {
@@ -29,6 +30,7 @@ DecimateReport decimate_mesh(TriangleMesh& mesh, const DecimateOptions& options)
   r.vertices_before = r.vertices_after = mesh.vertex_count();
   r.faces_before = r.faces_after = mesh.face_count();
 
+  OpenMeshMessages messages;  // OpenMesh prints its complaints; they go into `why` instead
   Mesh om;
   std::vector<Mesh::VertexHandle> handles;
   handles.reserve(mesh.vertex_count());
@@ -36,6 +38,8 @@ DecimateReport decimate_mesh(TriangleMesh& mesh, const DecimateOptions& options)
   for (const auto& f : mesh.faces) {
     if (!om.add_face(handles[f[0]], handles[f[1]], handles[f[2]]).is_valid()) {
       r.why = "a face OpenMesh cannot connect (non-manifold edge or vertex)";
+      if (const std::string said = messages.text(); !said.empty())
+        r.why += ": OpenMesh says \"" + said + "\"";
       return r;
     }
   }

@@ -35,6 +35,20 @@ MergedCloud merge_clouds(const std::vector<PointCloud>& clouds,
   out.points.reserve(total);
   out.normals.reserve(total);
   out.scan.reserve(total);
+  bool colors = false, intensity = false, all_colors = true, all_intensity = true;
+  for (size_t i = 0; i < clouds.size(); ++i) {
+    if (!poses[i] || clouds[i].empty()) continue;
+    const bool c = clouds[i].colors.size() == clouds[i].size(),
+               v = clouds[i].intensity.size() == clouds[i].size();
+    colors = colors || c;
+    intensity = intensity || v;
+    all_colors = all_colors && c;
+    all_intensity = all_intensity && v;
+  }
+  colors = colors && all_colors;
+  intensity = intensity && all_intensity;
+  if (colors) out.colors.reserve(total);
+  if (intensity) out.intensity.reserve(total);
   for (size_t i = 0; i < clouds.size(); ++i) {
     if (!poses[i]) continue;
     const PointCloud& c = clouds[i];
@@ -52,6 +66,8 @@ MergedCloud merge_clouds(const std::vector<PointCloud>& clouds,
       out.points.push_back((rotation * c.points[k].cast<double>() + translation).cast<float>());
       out.normals.push_back((rotation * (n / length)).cast<float>());
       out.scan.push_back(static_cast<uint16_t>(i));
+      if (colors) out.colors.push_back(c.colors[k]);
+      if (intensity) out.intensity.push_back(c.intensity[k]);
     }
   }
   return out;

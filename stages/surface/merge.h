@@ -17,6 +17,10 @@ struct MergedCloud {
   std::vector<Eigen::Vector3f> points;
   std::vector<Eigen::Vector3f> normals;  // unit, outward
   std::vector<uint16_t> scan;
+  // Empty, or one per point: kept when every posed scan that has points carries them (a mix
+  // would leave holes in the mesh's colour). Thinning does not carry them.
+  std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;
+  std::vector<float> intensity;
   // Per posed scan: its scanner's position in the world frame, when the scan knows it (a file
   // origin, a LiDAR's or depth camera's centre; not a far-away view direction).
   std::vector<std::optional<Eigen::Vector3d>> sensors;

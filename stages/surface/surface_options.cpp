@@ -77,6 +77,12 @@ const Schema<SurfaceOptions>& surface_schema() {
              "radius around a face centroid the density is counted in");
     s.option("min_component_share", &O::min_component_share, "", Range::Closed(0, 1),
              "after trimming, drop face-connected pieces with less than this share of the area; 0 = off");
+    s.option("fill_holes", &O::fill_holes, Range::AtLeast(0),
+             "after trimming, fill every hole whose border is at most this long (CGAL's triangulate, refine "
+             "and fair); longer borders stay open; 0 = off");
+    s.option("color_radius", &O::color_radius, Range::AtLeast(0),
+             "vertex colours: Gaussian-weighted mean of the merged points' colours (else intensity as grey) "
+             "within this of each vertex; 0 = no colours");
     s.option("decimate_error", &O::decimate_error, Range::AtLeast(0),
              "decimate by quadric edge collapses that keep the surface within this of its vertices (borders "
              "kept); 0 = off");

@@ -68,6 +68,14 @@ std::string SurfaceResult::brief() const {
                   trim.area_before);
     out += buf;
   }
+  if (colors.colored) out += colors.from_intensity ? "; vertex grey from intensity" : "; vertex colours";
+  if (holes_filled) {
+    std::snprintf(buf, sizeof buf, "; %zu of %zu holes filled (border <= %.3g)", holes.filled, holes.holes,
+                  lengths.fill_holes);
+    out += buf;
+  } else if (!holes.why.empty()) {
+    out += "; holes not filled: " + holes.why;
+  }
   if (decimated) {
     std::snprintf(buf, sizeof buf, "; decimated %zu -> %zu faces within %.3g", decimation.faces_before,
                   decimation.faces_after, lengths.decimate_error);
@@ -98,7 +106,9 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   L.trim_distance = options.trim_distance.resolve(resolution);
   L.density_radius = options.density_radius.resolve(resolution);
   L.min_density = options.min_density / (resolution * resolution);
+  L.fill_holes = options.fill_holes.resolve(resolution);
   L.decimate_error = options.decimate_error.resolve(resolution);
+  L.color_radius = options.color_radius.resolve(resolution);
   if (options.depth > 0) {
     Eigen::Vector3f lo = merged.points[0], hi = merged.points[0];
     for (const auto& p : merged.points) {
@@ -189,6 +199,23 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   r.report = check_and_clean_mesh(mesh);
   r.clean_seconds = seconds_since(start);
   checkpoint();
+  // Cleaning removals are counted once, whatever pass of the checker made them.
+  const auto recheck = [&] {
+    const MeshReport before = r.report;
+    r.report = check_and_clean_mesh(mesh);
+    r.report.degenerate_faces_removed += before.degenerate_faces_removed;
+    r.report.duplicate_faces_removed += before.duplicate_faces_removed;
+    r.report.unreferenced_vertices_removed += before.unreferenced_vertices_removed;
+    r.report.faces_flipped += before.faces_flipped;
+  };
+  if (L.fill_holes > 0 && !options.watertight && r.report.boundary_edges > 0) {
+    start = std::chrono::steady_clock::now();
+    r.holes = fill_small_holes(mesh, L.fill_holes);
+    r.holes_filled = r.holes.ran;
+    if (r.holes.filled > 0) recheck();
+    r.holes_seconds = seconds_since(start);
+    checkpoint();
+  }
   if (L.decimate_error > 0) {
     start = std::chrono::steady_clock::now();
     DecimateOptions d;
@@ -196,17 +223,11 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     d.target_faces = static_cast<size_t>(options.decimate_faces);
     r.decimation = decimate_mesh(mesh, d);
     r.decimated = r.decimation.ran;
-    if (r.decimated) {  // the report describes the mesh as written; removals of both passes count
-      const MeshReport before = r.report;
-      r.report = check_and_clean_mesh(mesh);
-      r.report.degenerate_faces_removed += before.degenerate_faces_removed;
-      r.report.duplicate_faces_removed += before.duplicate_faces_removed;
-      r.report.unreferenced_vertices_removed += before.unreferenced_vertices_removed;
-      r.report.faces_flipped += before.faces_flipped;
-    }
+    if (r.decimated) recheck();
     r.decimate_seconds = seconds_since(start);
   }
   compute_vertex_normals(mesh);
+  if (L.color_radius > 0) r.colors = color_vertices(mesh, merged, L.color_radius, threads);
   if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
   r.mesh = std::move(mesh);
   return r;
@@ -230,6 +251,24 @@ void write_merged_cloud(const std::string& path, const surface::MergedCloud& clo
     p.values.resize(cloud.size());
     for (size_t i = 0; i < cloud.size(); ++i)
       p.values[i] = a < 3 ? cloud.points[i][a] : cloud.normals[i][a - 3];
+    vertex.properties.push_back(std::move(p));
+  }
+  if (cloud.colors.size() == cloud.size()) {
+    const char* rgb[3] = {"red", "green", "blue"};
+    for (int k = 0; k < 3; ++k) {
+      PlyProperty p;
+      p.name = rgb[k];
+      p.type = PlyType::kUInt8;
+      p.values.resize(cloud.size());
+      for (size_t i = 0; i < cloud.size(); ++i) p.values[i] = cloud.colors[i][k];
+      vertex.properties.push_back(std::move(p));
+    }
+  }
+  if (cloud.intensity.size() == cloud.size() && cloud.size() > 0) {
+    PlyProperty p;
+    p.name = "intensity";
+    p.type = PlyType::kFloat32;
+    p.values.assign(cloud.intensity.begin(), cloud.intensity.end());
     vertex.properties.push_back(std::move(p));
   }
   PlyProperty scan;
@@ -401,6 +440,35 @@ std::string surface_report_text(const surface::SurfaceOptions& options, const su
   } else {
     out << "off (watertight)";
   }
+  out << YAML::Key << "holes" << YAML::Value;
+  if (r.holes_filled) {
+    out << YAML::BeginMap;
+    out << YAML::Key << "max_border" << YAML::Value << format_number(L.fill_holes);
+    out << YAML::Key << "found" << YAML::Value << r.holes.holes;
+    out << YAML::Key << "filled" << YAML::Value << r.holes.filled;
+    out << YAML::Key << "not_faired" << YAML::Value << r.holes.not_faired;
+    out << YAML::Key << "longest_filled_border" << YAML::Value << format_number(r.holes.longest_filled);
+    out << YAML::Key << "shortest_open_border" << YAML::Value << format_number(r.holes.shortest_open);
+    out << YAML::Key << "faces_added" << YAML::Value << r.holes.faces_added;
+    out << YAML::Key << "vertices_added" << YAML::Value << r.holes.vertices_added;
+    out << YAML::EndMap;
+  } else {
+    out << (r.holes.why.empty() ? std::string("off") : "not run: " + r.holes.why);
+  }
+  out << YAML::Key << "colors" << YAML::Value;
+  if (r.colors.colored) {
+    out << YAML::BeginMap;
+    out << YAML::Key << "from" << YAML::Value << (r.colors.from_intensity ? "intensity" : "rgb");
+    out << YAML::Key << "radius" << YAML::Value << format_number(L.color_radius);
+    if (r.colors.from_intensity) {
+      out << YAML::Key << "intensity_range" << YAML::Value << YAML::Flow << YAML::BeginSeq
+          << format_number(r.colors.intensity_low) << format_number(r.colors.intensity_high) << YAML::EndSeq;
+    }
+    out << YAML::Key << "vertices_without_support" << YAML::Value << r.colors.unsupported;
+    out << YAML::EndMap;
+  } else {
+    out << "none";
+  }
   out << YAML::Key << "decimation" << YAML::Value;
   if (r.decimated) {
     out << YAML::BeginMap;
@@ -441,6 +509,8 @@ void record_metrics(const surface::SurfaceResult& r, double merge_seconds, Stage
   ctx.metrics["mesh_seconds"] = r.mesh_seconds;
   ctx.metrics["trim_seconds"] = r.trim_seconds;
   ctx.metrics["clean_seconds"] = r.clean_seconds;
+  if (r.holes_filled) ctx.metrics["holes_filled"] = r.holes.filled;
+  ctx.metrics["holes_seconds"] = r.holes_seconds;
   if (r.decimated) ctx.metrics["faces_decimated"] = r.decimation.faces_before - r.decimation.faces_after;
   ctx.metrics["decimate_seconds"] = r.decimate_seconds;
 }

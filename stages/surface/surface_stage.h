@@ -10,7 +10,9 @@
 #include "pipeline/core/mesh_check.h"
 #include "pipeline/stage/stage.h"
 #include "stages/surface/advancing_front.h"
+#include "stages/surface/colorize.h"
 #include "stages/surface/decimate.h"
+#include "stages/surface/holes.h"
 #include "stages/surface/merge.h"
 #include "stages/surface/mls.h"
 #include "stages/surface/poisson.h"
@@ -62,7 +64,13 @@ struct SurfaceOptions {
   double min_density = 0;  // drop faces with fewer points per resolution^2 around them; 0 = off
   Length density_radius = Length::Auto(4.0);  // radius the density is counted in
   double min_component_share = 0.01;          // drop pieces with less than this share of the area; 0 = off
-  // Decimation (decimate.h), after trimming: collapses that keep the surface within this of its
+  // Hole filling (holes.h), after trimming: holes whose border is at most this long are closed;
+  // 0 = off.
+  Length fill_holes = Length::Auto(30.0);
+  // Vertex colours (colorize.h), last: from the merged points within this of each vertex (the
+  // scans' colours, else their intensity as grey); 0 = none.
+  Length color_radius = Length::Auto(2.0);
+  // Decimation (decimate.h), after hole filling: collapses that keep the surface within this of its
   // points; 0 = off. decimate_faces stops earlier at a face count (0 = no count).
   Length decimate_error = Length::Absolute(0);
   int decimate_faces = 0;
@@ -91,7 +99,9 @@ struct ResolvedLengths {
   double trim_distance = 0;
   double density_radius = 0;
   double min_density = 0;  // points per unit area
+  double fill_holes = 0;
   double decimate_error = 0;
+  double color_radius = 0;
 };
 
 struct SurfaceResult {
@@ -113,6 +123,9 @@ struct SurfaceResult {
   size_t vertices_split = 0;  // bow-tie vertices given one copy per extra fan (after trimming)
   bool trimmed = false;
   surface::TrimReport trim;
+  bool holes_filled = false;  // the hole step ran (it may have found nothing to fill)
+  surface::HoleReport holes;
+  surface::ColorReport colors;
   bool decimated = false;
   surface::DecimateReport decimation;
   MeshReport report;  // of the mesh as written
@@ -121,6 +134,7 @@ struct SurfaceResult {
   double mesh_seconds = 0;   // meshing (Poisson), the whole MLS or the whole advancing front
   double trim_seconds = 0;
   double clean_seconds = 0;
+  double holes_seconds = 0;
   double decimate_seconds = 0;
 
   std::string brief() const;  // one line for `status`

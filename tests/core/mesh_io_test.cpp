@@ -145,6 +145,46 @@ INSTANTIATE_TEST_SUITE_P(Formats, MeshRoundTrip,
                                            Case{"stl", "stl", true, false}),
                          [](const ::testing::TestParamInfo<Case>& info) { return info.param.name; });
 
+// Vertex colours survive PLY (binary and text), OBJ and OFF exactly, with and without normals and
+// through the coordinate-offset writers; STL, which has none, reads back without colours.
+TEST(MeshIo, VertexColoursRoundTripInEveryFormatThatHasThem) {
+  TriangleMesh m = octahedron();
+  for (size_t i = 0; i < m.vertex_count(); ++i)
+    m.colors.emplace_back(static_cast<uint8_t>(40 * i), static_cast<uint8_t>(255 - 17 * i),
+                          static_cast<uint8_t>(i * i));
+  const std::string dir = test::scratch_dir("mesh_io_colours");
+  const auto file = [&](const std::string& name) { return dir + "/" + name; };
+  for (const std::string ext : {".ply", ".obj", ".off"}) {
+    for (const bool binary : {true, false}) {
+      for (const bool normals : {true, false}) {
+        for (const bool offset : {false, true}) {
+          MeshWriteOptions o;
+          o.binary = binary;
+          o.normals = normals;
+          if (offset) o.offset = Eigen::Vector3d(500000, 4000000, 100);
+          const std::string path = file("c" + ext);
+          write_mesh(path, m, o);
+          const TriangleMesh back = read_mesh(path);
+          const std::string what =
+              ext + (binary ? " binary" : " text") + (normals ? " normals" : "") + (offset ? " offset" : "");
+          ASSERT_TRUE(back.has_colors()) << what;
+          EXPECT_EQ(back.colors, m.colors) << what;
+          EXPECT_EQ(back.has_normals(), normals) << what;
+          EXPECT_EQ(back.faces, m.faces) << what;
+        }
+      }
+    }
+  }
+  MeshWriteOptions no_colours;
+  no_colours.colors = false;
+  write_mesh(file("n.ply"), m, no_colours);
+  EXPECT_FALSE(read_mesh(file("n.ply")).has_colors());
+  write_mesh(file("s.stl"), m);
+  EXPECT_FALSE(read_mesh(file("s.stl")).has_colors());
+  write_mesh(file("plain.ply"), octahedron());
+  EXPECT_TRUE(read_mesh(file("plain.ply")).colors.empty());
+}
+
 TEST(MeshIo, NormalsCanBeLeftOut) {
   const std::string dir = test::scratch_dir("mesh_io_no_normals");
   MeshWriteOptions options;

@@ -31,14 +31,7 @@ TriangleMesh flat_sheet(int n) {
   return m;
 }
 
-MeshReport report_of(TriangleMesh m) { return check_and_clean_mesh(m); }  // on a copy
-
-double area_of(const TriangleMesh& m) {
-  double a = 0;
-  for (const auto& f : m.faces)
-    a += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
-  return a;
-}
+MeshReport report_of(const TriangleMesh& m) { return inspect_mesh(m); }
 
 std::vector<Eigen::Vector3f> as_float(const std::vector<Eigen::Vector3d>& v) {
   std::vector<Eigen::Vector3f> out;
@@ -55,7 +48,7 @@ TEST(Decimate, AFlatSheetCollapsesToItsBorderWhichStaysExactly) {
   // No interior vertex is needed: a triangulation of the 120 border vertices has 118 faces.
   EXPECT_EQ(m.vertex_count(), 120u);
   EXPECT_EQ(m.face_count(), 118u);
-  EXPECT_NEAR(area_of(m), 900.0, 1e-9);
+  EXPECT_NEAR(test::mesh_area(m), 900.0, 1e-9);
   const MeshReport check = report_of(m);
   EXPECT_TRUE(check.manifold());
   EXPECT_EQ(check.boundary_edges, 120u);

@@ -33,14 +33,6 @@ std::vector<Eigen::Vector3f> upper_hemisphere_points(size_t n_full) {
   return p;
 }
 
-double mesh_area(const TriangleMesh& m) {
-  double a = 0;
-  for (const auto& f : m.faces) {
-    a += 0.5 * (m.vertices[f[1]] - m.vertices[f[0]]).cross(m.vertices[f[2]] - m.vertices[f[0]]).norm();
-  }
-  return a;
-}
-
 double longest_edge(const TriangleMesh& m, size_t f) {
   const auto& t = m.faces[f];
   double l = 0;
@@ -117,7 +109,7 @@ TEST(TrimMesh, SphereWithDataOnTheUpperHalf) {
   // cut (a band about one edge wide around the equator-length circle) decide either way.
   EXPECT_NEAR(r.area_before, 4 * M_PI, 4 * M_PI * 2e-3);
   EXPECT_NEAR(r.area_removed, 2 * M_PI * (1 - std::sin(phi_d)), 2 * M_PI * (max_edge + margin));
-  EXPECT_NEAR(r.area_before - r.area_removed, mesh_area(mesh), 1e-9);
+  EXPECT_NEAR(r.area_before - r.area_removed, test::mesh_area(mesh), 1e-9);
 
   // The exact guarantee: every kept face scores <= d ...
   const KdTree tree(data);
