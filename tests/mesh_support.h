@@ -49,6 +49,22 @@ inline TriangleMesh unit_icosphere(int levels, bool with_normals = false) {
   return m;
 }
 
+// An n x n grid of unit squares in the plane z = `z`, (n + 1)^2 vertices row by row from the
+// origin, two counter-clockwise faces per square (normal +z).
+inline TriangleMesh grid_sheet(int n, double z = 0) {
+  TriangleMesh m;
+  for (int y = 0; y <= n; ++y)
+    for (int x = 0; x <= n; ++x) m.vertices.emplace_back(x, y, z);
+  for (int y = 0; y < n; ++y) {
+    for (int x = 0; x < n; ++x) {
+      const int32_t a = y * (n + 1) + x;
+      m.faces.push_back({a, a + 1, a + n + 2});
+      m.faces.push_back({a, a + n + 2, a + n + 1});
+    }
+  }
+  return m;
+}
+
 // Total area of the faces.
 inline double mesh_area(const TriangleMesh& m) {
   double a = 0;

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 namespace s2m {
@@ -14,6 +15,13 @@ struct TriangleMesh {
   std::vector<Eigen::Vector3d> vertices;
   std::vector<Eigen::Vector3d> normals;        // empty, or one unit normal per vertex
   std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // empty, or one RGB colour per vertex
+  // Named per-vertex values (e.g. the surface's quality fields), each with one value per vertex;
+  // PLY keeps them as float vertex properties, the other formats drop them.
+  struct Scalar {
+    std::string name;
+    std::vector<float> values;
+  };
+  std::vector<Scalar> scalars;
   std::vector<std::array<int32_t, 3>> faces;   // indices into vertices
 
   size_t vertex_count() const { return vertices.size(); }

@@ -318,9 +318,13 @@ size_t remove_unreferenced_vertices(TriangleMesh& mesh) {
     mesh.vertices[next] = mesh.vertices[v];
     if (normals) mesh.normals[next] = mesh.normals[v];
     if (colors) mesh.colors[next] = mesh.colors[v];
+    for (auto& s : mesh.scalars)
+      if (s.values.size() == mesh.vertices.size()) s.values[next] = s.values[v];
     ++next;
   }
   const size_t removed = mesh.vertices.size() - static_cast<size_t>(next);
+  for (auto& s : mesh.scalars)
+    if (s.values.size() == mesh.vertices.size()) s.values.resize(next);
   mesh.vertices.resize(next);
   if (normals) mesh.normals.resize(next);
   if (colors) mesh.colors.resize(next);

@@ -357,16 +357,19 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
                         bool normals, bool colors, const Eigen::Vector3d& offset) {
   if (format == MeshFormat::kPly) {
     PlyData ply;
-    ply.comments.push_back("scan2mesh mesh, coordinate_offset added back");
+    const bool shifted = offset != Eigen::Vector3d::Zero();
+    if (shifted) ply.comments.push_back("scan2mesh mesh, coordinate_offset added back");
     PlyElement vertex{"vertex", mesh.vertex_count(), {}};
     const char* names[6] = {"x", "y", "z", "nx", "ny", "nz"};
     for (int k = 0; k < (normals ? 6 : 3); ++k) {
       PlyProperty p;
       p.name = names[k];
-      p.type = k < 3 ? PlyType::kFloat64 : PlyType::kFloat32;
+      p.type = k < 3 && shifted ? PlyType::kFloat64 : PlyType::kFloat32;
       p.values.resize(mesh.vertex_count());
-      for (size_t i = 0; i < mesh.vertex_count(); ++i)
-        p.values[i] = k < 3 ? mesh.vertices[i][k] + offset[k] : static_cast<float>(mesh.normals[i][k - 3]);
+      for (size_t i = 0; i < mesh.vertex_count(); ++i) {
+        const double v = k < 3 ? mesh.vertices[i][k] + offset[k] : mesh.normals[i][k - 3];
+        p.values[i] = p.type == PlyType::kFloat64 ? v : static_cast<double>(static_cast<float>(v));
+      }
       vertex.properties.push_back(std::move(p));
     }
     for (int k = 0; colors && k < 3; ++k) {
@@ -375,6 +378,14 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
       p.type = PlyType::kUInt8;
       p.values.resize(mesh.vertex_count());
       for (size_t i = 0; i < mesh.vertex_count(); ++i) p.values[i] = mesh.colors[i][k];
+      vertex.properties.push_back(std::move(p));
+    }
+    for (const TriangleMesh::Scalar& scalar : mesh.scalars) {
+      if (scalar.values.size() != mesh.vertex_count()) continue;
+      PlyProperty p;
+      p.name = scalar.name;
+      p.type = PlyType::kFloat32;
+      p.values.assign(scalar.values.begin(), scalar.values.end());
       vertex.properties.push_back(std::move(p));
     }
     PlyProperty indices;
@@ -443,6 +454,23 @@ void write_shifted_mesh(const std::string& path, const TriangleMesh& mesh, MeshF
   atomic_write(path, [&](std::ostream& out) { out << text; });
 }
 
+// The PLY's other float vertex properties (not position, normal or colour), when the file holds
+// one value per vertex OpenMesh read: named per-vertex values such as the surface's quality.
+void read_ply_scalars(const std::string& path, TriangleMesh* mesh) {
+  static const char* const kKnown[] = {"x", "y", "z", "nx", "ny", "nz", "red", "green", "blue", "alpha"};
+  const PlyData ply = read_ply(path);
+  for (const PlyElement& e : ply.elements) {
+    if (e.name != "vertex" || e.count != mesh->vertex_count()) continue;
+    for (const PlyProperty& p : e.properties) {
+      if (p.is_list || std::find(std::begin(kKnown), std::end(kKnown), p.name) != std::end(kKnown)) continue;
+      TriangleMesh::Scalar s;
+      s.name = p.name;
+      s.values.assign(p.values.begin(), p.values.end());
+      mesh->scalars.push_back(std::move(s));
+    }
+  }
+}
+
 }  // namespace
 
 void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWriteOptions& options) {
@@ -471,8 +499,10 @@ void write_mesh(const std::string& path, const TriangleMesh& mesh, const MeshWri
   if (normals) opt += omio::Options::VertexNormal;
   if (colors) opt += omio::Options::VertexColor;
   if (format == MeshFormat::kStl) opt += omio::Options::FaceNormal;
-  // OpenMesh's OBJ writer refuses vertex colours: our text writer has the common extension.
-  if (options.offset != Eigen::Vector3d::Zero() || (colors && format == MeshFormat::kObj)) {
+  // OpenMesh's OBJ writer refuses vertex colours (our text writer has the common extension), and
+  // its PLY writer takes no named per-vertex values: those go through our own writers.
+  const bool scalars = format == MeshFormat::kPly && !mesh.scalars.empty();
+  if (options.offset != Eigen::Vector3d::Zero() || (colors && format == MeshFormat::kObj) || scalars) {
     write_shifted_mesh(path, mesh, format, binary, normals, colors, options.offset);
     return;
   }
@@ -512,6 +542,7 @@ TriangleMesh read_mesh(const std::string& path) {
   // The readers report through `opt` what the file held; normals they did not find are not kept.
   if (!opt.vertex_has_normal()) mesh.normals.clear();
   if (!opt.vertex_has_color()) mesh.colors.clear();
+  if (mesh_format_for(path) == MeshFormat::kPly) read_ply_scalars(path, &mesh);
   return mesh;
 }
 

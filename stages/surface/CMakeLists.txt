@@ -10,6 +10,7 @@ add_library(s2m_surface
   holes.cpp
   mesh_finish.cpp
   poisson.cpp
+  quality.cpp
   surface_options.cpp
   surface_stage.cpp
   trim.cpp

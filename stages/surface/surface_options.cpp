@@ -80,6 +80,9 @@ const Schema<SurfaceOptions>& surface_schema() {
     s.option("fill_holes", &O::fill_holes, Range::AtLeast(0),
              "after trimming, fill every hole whose border is at most this long (CGAL's triangulate, refine "
              "and fair); longer borders stay open; 0 = off");
+    s.option("vertex_quality", &O::vertex_quality,
+             "write per-vertex quality in mesh.ply: distance_to_data, point_density (points per unit^2) and "
+             "scan_count, within density_radius");
     s.option("color_radius", &O::color_radius, Range::AtLeast(0),
              "vertex colours: Gaussian-weighted mean of the merged points' colours (else intensity as grey) "
              "within this of each vertex; 0 = no colours");

@@ -228,6 +228,8 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   }
   compute_vertex_normals(mesh);
   if (L.color_radius > 0) r.colors = color_vertices(mesh, merged, L.color_radius, threads);
+  if (options.vertex_quality && mesh.vertex_count() > 0)
+    add_vertex_quality(mesh, merged, L.density_radius, threads);
   if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
   r.mesh = std::move(mesh);
   return r;

@@ -16,6 +16,7 @@
 #include "stages/surface/merge.h"
 #include "stages/surface/mls.h"
 #include "stages/surface/poisson.h"
+#include "stages/surface/quality.h"
 #include "stages/surface/trim.h"
 
 namespace s2m::surface {
@@ -67,6 +68,9 @@ struct SurfaceOptions {
   // Hole filling (holes.h), after trimming: holes whose border is at most this long are closed;
   // 0 = off.
   Length fill_holes = Length::Auto(30.0);
+  // Per-vertex quality fields (quality.h) in mesh.ply: distance to the data, point density and
+  // scan count within density_radius.
+  bool vertex_quality = true;
   // Vertex colours (colorize.h), last: from the merged points within this of each vertex (the
   // scans' colours, else their intensity as grey); 0 = none.
   Length color_radius = Length::Auto(2.0);

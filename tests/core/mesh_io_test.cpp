@@ -14,6 +14,7 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/mesh_check.h"
 #include "pipeline/core/ply.h"
 #include "tests/test_support.h"
 
@@ -183,6 +184,42 @@ TEST(MeshIo, VertexColoursRoundTripInEveryFormatThatHasThem) {
   EXPECT_FALSE(read_mesh(file("s.stl")).has_colors());
   write_mesh(file("plain.ply"), octahedron());
   EXPECT_TRUE(read_mesh(file("plain.ply")).colors.empty());
+}
+
+// Named per-vertex values survive PLY (with and without an offset) and follow their vertices
+// when unused vertices are dropped; OBJ has no place for them.
+TEST(MeshIo, VertexScalarsRoundTripThroughPly) {
+  TriangleMesh m = octahedron();
+  m.scalars.push_back({"distance_to_data", {0.5f, 1.5f, 2.5f, 3.5f, 4.5f, 5.5f}});
+  m.scalars.push_back({"scan_count", {1, 2, 3, 4, 5, 6}});
+  const std::string dir = test::scratch_dir("mesh_io_scalars");
+  for (const bool offset : {false, true}) {
+    MeshWriteOptions o;
+    if (offset) o.offset = Eigen::Vector3d(1000, 0, 0);
+    write_mesh(dir + "/s.ply", m, o);
+    const TriangleMesh back = read_mesh(dir + "/s.ply");
+    ASSERT_EQ(back.scalars.size(), 2u) << offset;
+    EXPECT_EQ(back.scalars[0].name, "distance_to_data");
+    EXPECT_EQ(back.scalars[0].values, m.scalars[0].values);
+    EXPECT_EQ(back.scalars[1].values, m.scalars[1].values);
+    EXPECT_TRUE(back.has_normals());
+    EXPECT_EQ(back.faces, m.faces);
+    if (!offset) {
+      for (size_t i = 0; i < m.vertex_count(); ++i)
+        for (int k = 0; k < 3; ++k)
+          EXPECT_EQ(back.vertices[i][k], static_cast<double>(static_cast<float>(m.vertices[i][k])));
+    }
+  }
+  write_mesh(dir + "/s.obj", m);
+  EXPECT_TRUE(read_mesh(dir + "/s.obj").scalars.empty());
+  TriangleMesh unused = m;
+  unused.vertices.insert(unused.vertices.begin(), Eigen::Vector3d(9, 9, 9));
+  unused.normals.insert(unused.normals.begin(), Eigen::Vector3d(0, 0, 1));
+  for (auto& s : unused.scalars) s.values.insert(s.values.begin(), -1.0f);
+  for (auto& f : unused.faces)
+    for (int32_t& v : f) ++v;
+  EXPECT_EQ(remove_unreferenced_vertices(unused), 1u);
+  EXPECT_EQ(unused.scalars[0].values, m.scalars[0].values);
 }
 
 TEST(MeshIo, NormalsCanBeLeftOut) {

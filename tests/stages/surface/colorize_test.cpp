@@ -10,26 +10,12 @@
 #include <stdexcept>
 
 #include "stages/surface/merge.h"
+#include "tests/mesh_support.h"
 
 namespace s2m::surface {
 namespace {
 
 using Color = Eigen::Matrix<uint8_t, 3, 1>;
-
-// A 10 x 10 sheet of unit squares at z = 0 (121 vertices).
-TriangleMesh sheet() {
-  TriangleMesh m;
-  for (int y = 0; y <= 10; ++y)
-    for (int x = 0; x <= 10; ++x) m.vertices.emplace_back(x, y, 0.0);
-  for (int y = 0; y < 10; ++y) {
-    for (int x = 0; x < 10; ++x) {
-      const int32_t a = y * 11 + x;
-      m.faces.push_back({a, a + 1, a + 12});
-      m.faces.push_back({a, a + 12, a + 11});
-    }
-  }
-  return m;
-}
 
 // Points every 0.25 over [x0, x1] x [0, 10] of scan `scan`, colour from `rgb(x)`.
 template <class F>
@@ -47,7 +33,7 @@ void add_points(MergedCloud* c, double x0, double x1, uint16_t scan, F rgb) {
 TEST(ColorVertices, ALinearRampIsReproducedAtTheVertices) {
   MergedCloud c;
   add_points(&c, 0, 10, 0, [](double x) { return Color(static_cast<uint8_t>(std::lround(20 * x)), 50, 200); });
-  TriangleMesh m = sheet();
+  TriangleMesh m = test::grid_sheet(10);
   const ColorReport r = color_vertices(m, c, 0.5, 2);
   ASSERT_TRUE(r.colored);
   EXPECT_FALSE(r.from_intensity);
@@ -66,7 +52,7 @@ TEST(ColorVertices, TwoExposuresMeetInTheirMeanWhereTheScansOverlap) {
   MergedCloud c;
   add_points(&c, 0, 6, 0, [](double) { return Color(100, 100, 100); });
   add_points(&c, 4, 10, 1, [](double) { return Color(140, 140, 140); });
-  TriangleMesh m = sheet();
+  TriangleMesh m = test::grid_sheet(10);
   color_vertices(m, c, 0.5, 1);
   for (size_t v = 0; v < m.vertex_count(); ++v) {
     const double x = m.vertices[v].x();
@@ -89,7 +75,7 @@ TEST(ColorVertices, IntensityBecomesGreyOverItsRobustRange) {
   add_points(&c, 0, 10, 0, [](double) { return Color(0, 0, 0); });
   c.colors.clear();
   for (const auto& p : c.points) c.intensity.push_back(1000.0f + 10.0f * p.x());
-  TriangleMesh m = sheet();
+  TriangleMesh m = test::grid_sheet(10);
   const ColorReport r = color_vertices(m, c, 0.5, 1);
   ASSERT_TRUE(r.colored);
   EXPECT_TRUE(r.from_intensity);
@@ -109,7 +95,7 @@ TEST(ColorVertices, WithoutColourOrIntensityTheMeshStaysUncoloured) {
   MergedCloud c;
   add_points(&c, 0, 10, 0, [](double) { return Color(1, 2, 3); });
   c.colors.clear();
-  TriangleMesh m = sheet();
+  TriangleMesh m = test::grid_sheet(10);
   m.colors.assign(m.vertex_count(), Color(9, 9, 9));
   EXPECT_FALSE(color_vertices(m, c, 0.5, 1).colored);
   EXPECT_TRUE(m.colors.empty());

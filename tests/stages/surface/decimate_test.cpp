@@ -16,21 +16,6 @@
 namespace s2m::surface {
 namespace {
 
-// An n x n grid of unit squares in the z = 0 plane, two faces per square, counter-clockwise.
-TriangleMesh flat_sheet(int n) {
-  TriangleMesh m;
-  for (int y = 0; y <= n; ++y)
-    for (int x = 0; x <= n; ++x) m.vertices.emplace_back(x, y, 0.0);
-  const auto id = [n](int x, int y) { return static_cast<int32_t>(y * (n + 1) + x); };
-  for (int y = 0; y < n; ++y) {
-    for (int x = 0; x < n; ++x) {
-      m.faces.push_back({id(x, y), id(x + 1, y), id(x + 1, y + 1)});
-      m.faces.push_back({id(x, y), id(x + 1, y + 1), id(x, y + 1)});
-    }
-  }
-  return m;
-}
-
 MeshReport report_of(const TriangleMesh& m) { return inspect_mesh(m); }
 
 std::vector<Eigen::Vector3f> as_float(const std::vector<Eigen::Vector3d>& v) {
@@ -40,7 +25,7 @@ std::vector<Eigen::Vector3f> as_float(const std::vector<Eigen::Vector3d>& v) {
 }
 
 TEST(Decimate, AFlatSheetCollapsesToItsBorderWhichStaysExactly) {
-  TriangleMesh m = flat_sheet(30);  // 1,800 faces; the border has 120 vertices
+  TriangleMesh m = test::grid_sheet(30);  // 1,800 faces; the border has 120 vertices
   const DecimateReport r = decimate_mesh(m, DecimateOptions{1e-6, 0, 45});
   ASSERT_TRUE(r.ran) << r.why;
   EXPECT_EQ(r.faces_before, 1800u);
@@ -90,7 +75,7 @@ TEST(Decimate, StopsAtTheFaceCountAndIsDeterministic) {
 }
 
 TEST(Decimate, AMeshOpenMeshCannotHoldIsLeftAsItIs) {
-  TriangleMesh m = flat_sheet(2);
+  TriangleMesh m = test::grid_sheet(2);
   m.vertices.emplace_back(0.5, 0.5, 1.0);  // a third face on the edge (0, 4): non-manifold
   m.faces.push_back({0, 4, static_cast<int32_t>(m.vertex_count() - 1)});
   const TriangleMesh before = m;
