@@ -162,15 +162,28 @@ std::vector<PairMatches> associate(const std::vector<ScanData>& scans,
   std::vector<Eigen::Vector3d> lo(n), hi(n);
   for (int i = 0; i < n; ++i)
     if (poses[i]) world_box(scans[i], *poses[i], &lo[i], &hi[i]);
+  const auto meet = [&](int i, int j) {
+    return !(((lo[i].array() - distance) > hi[j].array()).any() ||
+             ((lo[j].array() - distance) > hi[i].array()).any());
+  };
+  // picked[i][j]: j is among i's partners (all box-meeting scans, or the max_partners nearest).
+  std::vector<std::vector<bool>> picked(n, std::vector<bool>(n, false));
+  for (int i = 0; i < n; ++i) {
+    if (!poses[i]) continue;
+    const Eigen::Vector3d ci = *poses[i] * scans[i].centroid;
+    std::vector<std::pair<double, int>> near;
+    for (int j = 0; j < n; ++j)
+      if (j != i && poses[j] && meet(i, j)) near.emplace_back((*poses[j] * scans[j].centroid - ci).norm(), j);
+    std::sort(near.begin(), near.end());
+    const size_t keep =
+        s.max_partners > 0 ? std::min(near.size(), static_cast<size_t>(s.max_partners)) : near.size();
+    for (size_t k = 0; k < keep; ++k) picked[i][near[k].second] = true;
+  }
   std::vector<std::pair<int, int>> candidates;
   for (int i = 0; i < n; ++i) {
     if (!poses[i] || scans[i].sample.empty()) continue;
-    for (int j = 0; j < n; ++j) {
-      if (j == i || !poses[j]) continue;
-      const bool apart = ((lo[i].array() - distance) > hi[j].array()).any() ||
-                         ((lo[j].array() - distance) > hi[i].array()).any();
-      if (!apart) candidates.emplace_back(i, j);
-    }
+    for (int j = 0; j < n; ++j)
+      if (picked[i][j] || picked[j][i]) candidates.emplace_back(i, j);
   }
   const double cos_limit = std::cos(s.max_normal_angle_deg * kPi / 180.0);
   const float limit2 = static_cast<float>(distance * distance);
@@ -261,6 +274,7 @@ void check_multiview(const ResolvedMultiviewOptions& s) {
   if (!(s.max_normal_angle_deg > 0 && s.max_normal_angle_deg <= 180))
     bad("multiview_max_normal_angle_deg: must be in (0, 180]");
   if (!(s.min_overlap >= 0 && s.min_overlap <= 1)) bad("multiview_min_overlap: must be in [0, 1]");
+  if (s.max_partners < 0) bad("multiview_max_partners: must be >= 0");
   if (!(s.robust_scale >= 0) || !std::isfinite(s.robust_scale)) bad("multiview_robust_scale: must be >= 0");
   if (s.max_iterations < 1) bad("multiview max_iterations: must be >= 1");
   if (!(s.rotation_epsilon_deg >= 0) || !(s.translation_epsilon >= 0))

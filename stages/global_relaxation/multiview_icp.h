@@ -27,6 +27,10 @@ struct ResolvedMultiviewOptions {
   size_t max_points = 0;             // source points per scan, evenly spaced over the cloud; 0 = all
   double max_normal_angle_deg = 0;   // correspondences whose normals differ more are dropped
   double min_overlap = 0;            // an ordered pair is used when this share of the source sample matches
+  // Partners a scan looks in: the scans whose world boxes meet its box, the nearest by centroid
+  // first, at most this many (a pair counts when either scan picks the other), so a long sequence
+  // costs in proportion to its length, not its square. 0 = every scan whose box meets.
+  int max_partners = 0;
   // Drop correspondences at either scan's border (points whose neighbours lie to one side): a
   // range scan's edges are its noisiest points, and a source point beyond the target's edge
   // matches the edge point instead of its true partner.

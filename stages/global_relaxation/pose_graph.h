@@ -72,6 +72,7 @@ struct RelaxOptions {
   double multiview_max_normal_angle_deg = 45;  // correspondences with normals further apart are dropped
   bool multiview_reject_boundary = true;       // drop correspondences at the scans' borders
   double multiview_min_overlap = 0.05;  // share of a scan's sample matching another scan to use the pair
+  int multiview_max_partners = 12;      // nearest box-meeting scans a scan is paired with; 0 = all
   Length multiview_robust_scale = Length::Auto(1.0);  // Cauchy scale on point residuals; 0 = plain
 };
 

@@ -65,6 +65,9 @@ const Schema<RelaxOptions>& relax_schema() {
              "multiview ICP drops correspondences at either scan's border (its noisiest points)");
     s.option("multiview_min_overlap", &O::multiview_min_overlap, "", Range::Closed(0, 1),
              "share of a scan's sample that must match another scan for the pair to take part");
+    s.option("multiview_max_partners", &O::multiview_max_partners, "scans", Range::AtLeast(0),
+             "multiview ICP pairs each scan with at most this many scans whose boxes meet its own, nearest "
+             "centroid first (a pair counts when either picks the other); 0 = all");
     s.option("multiview_robust_scale", &O::multiview_robust_scale, Range::AtLeast(0),
              "Cauchy loss scale on the point residuals; 0 = plain least squares");
     return s;
@@ -97,6 +100,7 @@ ResolvedMultiviewOptions resolve_multiview(const RelaxOptions& o, double resolut
   s.max_points = static_cast<size_t>(std::max(o.multiview_max_points, 0));
   s.max_normal_angle_deg = o.multiview_max_normal_angle_deg;
   s.min_overlap = o.multiview_min_overlap;
+  s.max_partners = o.multiview_max_partners;
   s.reject_boundary = o.multiview_reject_boundary;
   s.robust_scale = o.multiview_robust_scale.resolve(resolution);
   // A round that moves no scan by 1/1000 of the final distance has nothing left to gain.

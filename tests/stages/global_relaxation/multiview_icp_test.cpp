@@ -138,6 +138,26 @@ TEST(MultiviewIcp, BringsEveryPoseOfANoisyGraphSolveCloserToTheTruth) {
   EXPECT_EQ(m.rounds.back().max_distance, settings_for(s).min_distance);
 }
 
+// A cap on the partners per scan bounds the pairs (a long sequence grows linearly) and, with each
+// scan still tied to its nearest neighbours, every pose still ends closer to the truth.
+TEST(MultiviewIcp, APartnerCapBoundsThePairsAndStillRefinesEveryPose) {
+  const Scans& s = blob_scans();
+  const RelaxResult graph = noisy_graph_solve(s);
+  ResolvedMultiviewOptions all = settings_for(s), capped = settings_for(s);
+  all.max_partners = 0;
+  capped.max_partners = 2;
+  const MultiviewResult a = multiview_icp(s.refs(), graph.poses, graph.fixed, all, 2);
+  const MultiviewResult c = multiview_icp(s.refs(), graph.poses, graph.fixed, capped, 2);
+  EXPECT_LE(c.pairs, 2u * 2u * s.truth.size());  // each scan picks 2; a pair counts both ways
+  EXPECT_LT(c.pairs, a.pairs);
+  for (size_t i = 1; i < s.truth.size(); ++i) {
+    EXPECT_LT(rotation_error_deg(*c.poses[i], s.truth[i]), rotation_error_deg(*graph.poses[i], s.truth[i]))
+        << s.names[i];
+  }
+  capped.max_partners = -1;
+  EXPECT_THROW(multiview_icp(s.refs(), graph.poses, graph.fixed, capped, 1), StageError);
+}
+
 TEST(MultiviewIcp, TheTruthIsAFixedPoint) {
   const Scans& s = blob_scans();
   const Poses truth(s.truth.begin(), s.truth.end());
