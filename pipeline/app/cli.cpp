@@ -232,6 +232,21 @@ constexpr int kMaxThreads = 1 << 16;
 // `evaluate --tolerance auto` means this many resolutions.
 constexpr double kAutoToleranceMultiple = 2.0;
 
+// `export --decimate auto` means this many resolutions: the surface stage's suggested bound
+// (docs/stages/surface.md, Decimate: the bunny's accuracy unchanged at it).
+constexpr double kAutoDecimateMultiple = 0.1;
+
+// "" when `text` is a positive length for --decimate, else why not (CLI11 validator).
+std::string check_decimate(const std::string& text) {
+  Length length;
+  std::string error;
+  if (parse_length(text, kAutoDecimateMultiple, &length, &error) && length.value > 0 &&
+      std::isfinite(length.value)) {
+    return "";
+  }
+  return "expected a positive length in scan units, 'auto' or 'auto*K', got '" + text + "'";
+}
+
 // "" when `text` is a positive length for --tolerance, else why not (CLI11 validator).
 std::string check_tolerance(const std::string& text) {
   Length length;
@@ -335,6 +350,7 @@ struct ExportRequest {
   bool allow_stale = false;  // --allow-stale: export files of a stage that is not done, saying so
   std::string units;         // --units UNIT: mesh and cloud converted from the project's units
   double scale = 0;          // --scale FACTOR: mesh and cloud multiplied by it (0 = not given)
+  std::string decimate;      // --decimate LEN: the mesh decimated within LEN ("" = not)
 };
 
 // The factor --units or --scale asks for, and the words that say so ("" for none). Throws
@@ -401,13 +417,27 @@ int cmd_export(const std::string& path, const ExportRequest& request) {
   if (!request.cloud.empty() && lower_extension(request.cloud) != ".ply") {
     throw UsageError("--cloud", request.cloud + ": the cloud is written as PLY: use a .ply file name");
   }
+  double decimate_error = 0;
+  if (!request.decimate.empty()) {
+    if (request.mesh.empty()) throw UsageError("--decimate", "applies to --mesh only");
+    Length length;
+    std::string error;
+    parse_length(request.decimate, kAutoDecimateMultiple, &length, &error);
+    decimate_error =
+        length.automatic ? length.resolve(preprocess::read_preprocess_resolution(ws)) : length.value;
+  }
   if (!request.mesh.empty() || !request.cloud.empty()) require_done(surface::kSurfaceStageName);
   if (!request.mesh.empty()) {
     bool local_frame = false;
-    const MeshReport report =
-        exporter::export_mesh_file(ws, request.mesh, !request.ascii, &local_frame, scale);
-    std::printf("wrote %s (from %s): %s%s\n", request.mesh.c_str(), surface::surface_mesh_path(ws).c_str(),
-                exporter::mesh_report_brief(report).c_str(), scale_note.c_str());
+    size_t faces_before = 0;
+    const MeshReport report = exporter::export_mesh_file(ws, request.mesh, !request.ascii, &local_frame,
+                                                         scale, decimate_error, &faces_before);
+    char decimated[96] = "";
+    if (decimate_error > 0)
+      std::snprintf(decimated, sizeof decimated, ", decimated from %zu faces within %.3g", faces_before,
+                    decimate_error);
+    std::printf("wrote %s (from %s): %s%s%s\n", request.mesh.c_str(), surface::surface_mesh_path(ws).c_str(),
+                exporter::mesh_report_brief(report).c_str(), decimated, scale_note.c_str());
     if (local_frame)
       std::printf("note: %s\n",
                   exporter::stl_local_frame_note(preprocess::read_preprocess_offset(ws)).c_str());
@@ -518,6 +548,10 @@ int run_cli(int argc, char** argv) {
   exp->add_option("--scale", export_request.scale,
                   "With --mesh / --cloud: multiply coordinates by this factor")
       ->excludes(units_opt);
+  exp->add_option("--decimate", export_request.decimate,
+                  "With --mesh: decimate it within this distance of its vertices (scan units, or auto*K: "
+                  "K x resolution; auto = auto*0.1)")
+      ->check([](const std::string& t) { return check_decimate(t); });
   exp->add_flag("--allow-stale", export_request.allow_stale,
                 "Export the last files of a stage that is stale, failed or interrupted (with a warning)");
 

@@ -12,6 +12,8 @@
 #include "pipeline/core/files.h"
 #include "pipeline/core/ply.h"
 #include "stages/preprocess/preprocess_stage.h"
+#include "stages/surface/decimate.h"
+#include "stages/surface/mesh_finish.h"
 #include "stages/surface/surface_stage.h"
 
 namespace fs = std::filesystem;
@@ -214,10 +216,19 @@ TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report) {
 }
 
 MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary, bool* local_frame,
-                            double scale) {
+                            double scale, double decimate_error, size_t* faces_before) {
   const MeshFormat format = mesh_format_for(path);  // a bad extension fails before any work
   MeshReport report;
-  const TriangleMesh mesh = load_surface_mesh(ws, &report);
+  TriangleMesh mesh = load_surface_mesh(ws, &report);
+  if (faces_before != nullptr) *faces_before = mesh.face_count();
+  if (decimate_error > 0) {
+    surface::DecimateOptions d;
+    d.max_error = decimate_error;
+    const surface::DecimateReport r = surface::decimate_mesh(mesh, d);
+    if (!r.ran) throw StageError(kExportStageName, "the mesh could not be decimated: " + r.why);
+    surface::compute_vertex_normals(mesh);
+    report = inspect_mesh(mesh);
+  }
   const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
   MeshWriteOptions options = export_write_options(format, binary, offset);
   options.scale = scale;

@@ -46,8 +46,12 @@ TriangleMesh load_surface_mesh(const Workspace& ws, MeshReport* report);
 // the vertices get it back in double (PLY double x y z, OBJ/OFF full digits); STL cannot hold
 // it and is written in the local frame, saying so in *local_frame (false otherwise). `scale`
 // multiplies the vertices after the offset (a change of units, unit_scale in units.h).
+// `decimate_error` > 0 first decimates the mesh within that distance of its vertices (scan units;
+// surface/decimate.h), recomputes its normals, and returns the report of the mesh written, with
+// the faces before in *faces_before when given.
 MeshReport export_mesh_file(const Workspace& ws, const std::string& path, bool binary,
-                            bool* local_frame = nullptr, double scale = 1.0);
+                            bool* local_frame = nullptr, double scale = 1.0, double decimate_error = 0,
+                            size_t* faces_before = nullptr);
 
 // The note an STL export in the local frame comes with, naming the offset left out.
 std::string stl_local_frame_note(const Eigen::Vector3d& offset);

@@ -43,6 +43,11 @@ DecimateReport decimate_mesh(TriangleMesh& mesh, const DecimateOptions& options)
       return r;
     }
   }
+  // Each vertex's index in the input: halfedge collapses keep the survivors where they were, so
+  // their colours and named values carry over.
+  OpenMesh::VPropHandleT<int> original;
+  om.add_property(original);
+  for (Mesh::VertexHandle v : om.vertices()) om.property(original, v) = v.idx();
   for (Mesh::VertexHandle v : om.vertices()) {
     if (om.is_boundary(v)) {
       om.status(v).set_locked(true);
@@ -74,9 +79,17 @@ DecimateReport decimate_mesh(TriangleMesh& mesh, const DecimateOptions& options)
 
   TriangleMesh out;
   out.vertices.reserve(om.n_vertices());
+  const bool colors = mesh.has_colors();
+  for (const TriangleMesh::Scalar& s : mesh.scalars)
+    if (s.values.size() == mesh.vertex_count()) out.scalars.push_back({s.name, {}});
   for (Mesh::VertexHandle v : om.vertices()) {
     const Mesh::Point& p = om.point(v);
     out.vertices.emplace_back(p[0], p[1], p[2]);
+    const int from = om.property(original, v);
+    if (colors) out.colors.push_back(mesh.colors[from]);
+    size_t k = 0;
+    for (const TriangleMesh::Scalar& s : mesh.scalars)
+      if (s.values.size() == mesh.vertex_count()) out.scalars[k++].values.push_back(s.values[from]);
   }
   out.faces.reserve(om.n_faces());
   for (Mesh::FaceHandle f : om.faces()) {

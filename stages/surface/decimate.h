@@ -25,7 +25,8 @@ struct DecimateReport {
   size_t boundary_vertices = 0;  // locked
 };
 
-// Decimates `mesh` in place (vertex normals are dropped: recompute them). Deterministic. A mesh
+// Decimates `mesh` in place: vertex normals are dropped (recompute them); colours and named
+// per-vertex values follow the vertices that stay (every one is an input vertex). Deterministic. A mesh
 // OpenMesh's halfedge structure cannot hold (a non-manifold edge) is left as it is, ran = false.
 // Throws std::invalid_argument for max_error <= 0.
 DecimateReport decimate_mesh(TriangleMesh& mesh, const DecimateOptions& options);

@@ -139,6 +139,17 @@ check "export --units mm: every vertex x 1000" awk '
   $1 == "v" { ++m; d = ($2 - 1000 * a[m])^2 + ($3 - 1000 * b[m])^2 + ($4 - 1000 * c[m])^2
               if (d > 1e-8 * (1 + $2^2 + $3^2 + $4^2)) bad = 1 }
   END { exit (bad || m != n || n == 0) }' "$full/out.obj" "$full/mm.obj"
+# --decimate: fewer faces, said in the summary; every vertex left is one of the full mesh's.
+"$s2m" export "$full/project.yaml" --mesh "$full/light.obj" --decimate auto*0.5 >"$full/dec.log" 2>&1
+check "export --decimate says what it decimated" grep -q "decimated from [0-9]* faces within" "$full/dec.log"
+check "export --decimate: fewer faces than the full mesh" \
+  test "$(grep -c '^f ' "$full/light.obj")" -lt "$(grep -c '^f ' "$full/out.obj")"
+check "export --decimate: every vertex is one of the full mesh's" awk '
+  NR == FNR { if ($1 == "v") full[$2 " " $3 " " $4] = 1; next }
+  $1 == "v" { ++m; if (!(($2 " " $3 " " $4) in full)) bad = 1 }
+  END { exit (bad || m == 0) }' "$full/out.obj" "$full/light.obj"
+"$s2m" export "$full/project.yaml" --cloud "$full/c.ply" --decimate auto >/dev/null 2>"$full/dec2.log"
+check "export --decimate without --mesh: exit 2" test $? -eq 2
 "$s2m" export "$full/project.yaml" --mesh "$full/x.obj" --units furlong >/dev/null 2>"$full/units.log"
 check "export --units with an unknown unit: exit 2" test $? -eq 2
 check "export --units with an unknown unit: the known ones are named" grep -q "known: um, mm" "$full/units.log"

@@ -63,6 +63,30 @@ TEST(Decimate, EveryOriginalVertexStaysWithinTheBoundOfTheDecimatedSphere) {
   EXPECT_LT(coarse.face_count(), fine.face_count());
 }
 
+// Colours and named values follow the vertices that stay: each survivor is an input vertex.
+TEST(Decimate, ColoursAndNamedValuesFollowTheirVertices) {
+  TriangleMesh m = test::unit_icosphere(4);
+  for (size_t i = 0; i < m.vertex_count(); ++i) {
+    const Eigen::Vector3d& p = m.vertices[i];
+    m.colors.emplace_back(static_cast<uint8_t>(127.5 * (p.x() + 1)),
+                          static_cast<uint8_t>(127.5 * (p.y() + 1)),
+                          static_cast<uint8_t>(127.5 * (p.z() + 1)));
+  }
+  TriangleMesh::Scalar z{"height", {}};
+  for (const auto& p : m.vertices) z.values.push_back(static_cast<float>(p.z()));
+  m.scalars.push_back(z);
+  ASSERT_TRUE(decimate_mesh(m, DecimateOptions{0.01, 0, 45}).ran);
+  ASSERT_TRUE(m.has_colors());
+  ASSERT_EQ(m.scalars.size(), 1u);
+  ASSERT_EQ(m.scalars[0].values.size(), m.vertex_count());
+  for (size_t i = 0; i < m.vertex_count(); ++i) {
+    const Eigen::Vector3d& p = m.vertices[i];
+    EXPECT_EQ(m.colors[i][0], static_cast<uint8_t>(127.5 * (p.x() + 1)));
+    EXPECT_EQ(m.colors[i][2], static_cast<uint8_t>(127.5 * (p.z() + 1)));
+    EXPECT_EQ(m.scalars[0].values[i], static_cast<float>(p.z()));
+  }
+}
+
 TEST(Decimate, StopsAtTheFaceCountAndIsDeterministic) {
   TriangleMesh a = test::unit_icosphere(4), b = test::unit_icosphere(4);  // 5,120 faces
   const DecimateReport ra = decimate_mesh(a, DecimateOptions{0.05, 2000, 45});
