@@ -236,26 +236,21 @@ constexpr double kAutoToleranceMultiple = 2.0;
 // (docs/stages/surface.md, Decimate: the bunny's accuracy unchanged at it).
 constexpr double kAutoDecimateMultiple = 0.1;
 
-// "" when `text` is a positive length for --decimate, else why not (CLI11 validator).
-std::string check_decimate(const std::string& text) {
+// "" when `text` is a positive length (scan units, 'auto' = auto_multiple x resolution, or
+// 'auto*K'), else why not: the CLI11 validator of --tolerance and --decimate.
+std::string check_length_argument(const std::string& text, double auto_multiple) {
   Length length;
   std::string error;
-  if (parse_length(text, kAutoDecimateMultiple, &length, &error) && length.value > 0 &&
-      std::isfinite(length.value)) {
+  if (parse_length(text, auto_multiple, &length, &error) && length.value > 0 && std::isfinite(length.value)) {
     return "";
   }
   return "expected a positive length in scan units, 'auto' or 'auto*K', got '" + text + "'";
 }
-
-// "" when `text` is a positive length for --tolerance, else why not (CLI11 validator).
 std::string check_tolerance(const std::string& text) {
-  Length length;
-  std::string error;
-  if (parse_length(text, kAutoToleranceMultiple, &length, &error) && length.value > 0 &&
-      std::isfinite(length.value)) {
-    return "";
-  }
-  return "expected a positive length in scan units, 'auto' or 'auto*K', got '" + text + "'";
+  return check_length_argument(text, kAutoToleranceMultiple);
+}
+std::string check_decimate(const std::string& text) {
+  return check_length_argument(text, kAutoDecimateMultiple);
 }
 
 // The mesh part of `evaluate`: a table and workspace/evaluation/mesh.yaml.
@@ -551,7 +546,7 @@ int run_cli(int argc, char** argv) {
   exp->add_option("--decimate", export_request.decimate,
                   "With --mesh: decimate it within this distance of its vertices (scan units, or auto*K: "
                   "K x resolution; auto = auto*0.1)")
-      ->check([](const std::string& t) { return check_decimate(t); });
+      ->check(check_decimate);
   exp->add_flag("--allow-stale", export_request.allow_stale,
                 "Export the last files of a stage that is stale, failed or interrupted (with a warning)");
 
