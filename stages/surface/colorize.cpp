@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
@@ -20,7 +21,8 @@ float percentile(std::vector<float> values, double share) {
 
 }  // namespace
 
-ColorReport color_vertices(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads) {
+ColorReport color_vertices(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads,
+                           const KdTree* shared_tree) {
   if (!(radius > 0)) throw std::invalid_argument("color_vertices: radius must be > 0");
   ColorReport r;
   const size_t n = merged.size();
@@ -46,7 +48,9 @@ ColorReport color_vertices(TriangleMesh& mesh, const MergedCloud& merged, double
     }
   }
 
-  const KdTree tree(merged.points);
+  std::optional<KdTree> own;
+  if (!shared_tree) own.emplace(merged.points);
+  const KdTree& tree = shared_tree ? *shared_tree : *own;
   std::vector<Eigen::Vector3f> queries;
   queries.reserve(mesh.vertex_count());
   for (const auto& v : mesh.vertices) queries.push_back(v.cast<float>());

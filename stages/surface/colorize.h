@@ -5,6 +5,7 @@
 
 #include <cstddef>
 
+#include "pipeline/core/kdtree.h"
 #include "pipeline/core/mesh.h"
 #include "stages/surface/merge.h"
 
@@ -23,6 +24,8 @@ struct ColorReport {
 // merged points' 1st-99th percentile range to grey 0-255. Fills mesh.colors; deterministic for
 // any thread count.
 constexpr int kColorNeighbors = 16;
-ColorReport color_vertices(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads = 1);
+// `tree`, when given, is a KD-tree over merged.points (the caller's, shared with other steps).
+ColorReport color_vertices(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads = 1,
+                           const KdTree* tree = nullptr);
 
 }  // namespace s2m::surface

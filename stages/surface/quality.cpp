@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -11,12 +12,15 @@
 
 namespace s2m::surface {
 
-void add_vertex_quality(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads) {
+void add_vertex_quality(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads,
+                        const KdTree* shared_tree) {
   if (!(radius > 0)) throw std::invalid_argument("add_vertex_quality: radius must be > 0");
   if (merged.size() == 0) throw std::invalid_argument("add_vertex_quality: no merged points");
   const size_t n = mesh.vertex_count();
   std::vector<float> distance(n), density(n), scans(n);
-  const KdTree tree(merged.points);
+  std::optional<KdTree> own;
+  if (!shared_tree) own.emplace(merged.points);
+  const KdTree& tree = shared_tree ? *shared_tree : *own;
   std::vector<Eigen::Vector3f> queries;
   queries.reserve(n);
   for (const auto& v : mesh.vertices) queries.push_back(v.cast<float>());

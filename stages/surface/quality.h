@@ -3,6 +3,7 @@
 // densely the data cover it, and how many scans saw it.
 #pragma once
 
+#include "pipeline/core/kdtree.h"
 #include "pipeline/core/mesh.h"
 #include "stages/surface/merge.h"
 
@@ -18,6 +19,8 @@ constexpr const char* kScanCount = "scan_count";             // scans with a poi
 // density is k / (pi d_k^2) when all k lie within it (d_k the k-th distance), else the count over
 // pi radius^2; scan count is the number of scans among them. Deterministic for any thread count.
 constexpr int kQualityNeighbors = 16;
-void add_vertex_quality(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads = 1);
+// `tree`, when given, is a KD-tree over merged.points (the caller's, shared with other steps).
+void add_vertex_quality(TriangleMesh& mesh, const MergedCloud& merged, double radius, int threads = 1,
+                        const KdTree* tree = nullptr);
 
 }  // namespace s2m::surface

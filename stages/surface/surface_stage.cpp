@@ -227,9 +227,14 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
     r.decimate_seconds = seconds_since(start);
   }
   compute_vertex_normals(mesh);
-  if (L.color_radius > 0) r.colors = color_vertices(mesh, merged, L.color_radius, threads);
-  if (options.vertex_quality && mesh.vertex_count() > 0)
-    add_vertex_quality(mesh, merged, L.density_radius, threads);
+  const bool colors = L.color_radius > 0 &&
+                      (merged.colors.size() == merged.size() || merged.intensity.size() == merged.size());
+  const bool quality = options.vertex_quality && mesh.vertex_count() > 0;
+  if (colors || quality) {
+    const KdTree tree(merged.points);  // one tree over the merged points for both steps
+    if (colors) r.colors = color_vertices(mesh, merged, L.color_radius, threads, &tree);
+    if (quality) add_vertex_quality(mesh, merged, L.density_radius, threads, &tree);
+  }
   if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
   r.mesh = std::move(mesh);
   return r;
