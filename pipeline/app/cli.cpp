@@ -232,9 +232,9 @@ constexpr int kMaxThreads = 1 << 16;
 // `evaluate --tolerance auto` means this many resolutions.
 constexpr double kAutoToleranceMultiple = 2.0;
 
-// `export --decimate auto` means this many resolutions: the surface stage's suggested bound
-// (docs/stages/surface.md, Decimate: the bunny's accuracy unchanged at it).
-constexpr double kAutoDecimateMultiple = 0.1;
+// `export --decimate auto` means this many resolutions: a light copy, 4 x the surface stage's
+// default bound (docs/stages/surface.md, Decimate: the bunny's accuracy unchanged at it).
+constexpr double kAutoDecimateMultiple = 1.0;
 
 // "" when `text` is a positive length (scan units, 'auto' = auto_multiple x resolution, or
 // 'auto*K'), else why not: the CLI11 validator of --tolerance and --decimate.
@@ -276,6 +276,7 @@ void evaluate_workspace_mesh(const Project& p, const Workspace& ws, const MeshEv
   std::printf("mesh %s: %zu vertices, %zu faces; distances in scan units, tolerance %.6g (%s)\n",
               mesh_file.c_str(), ev.vertices, ev.faces, ev.tolerance, ev.tolerance_rule.c_str());
   print_comparison(ev.scans);
+  print_comparison(ev.registered_scans);
   if (ev.reference_mesh) print_comparison(*ev.reference_mesh);
   const std::string out = ws.file("evaluation", "mesh.yaml");
   atomic_write_text(out, mesh_evaluation_to_yaml(ev));
@@ -545,7 +546,7 @@ int run_cli(int argc, char** argv) {
       ->excludes(units_opt);
   exp->add_option("--decimate", export_request.decimate,
                   "With --mesh: decimate it within this distance of its vertices (scan units, or auto*K: "
-                  "K x resolution; auto = auto*0.1)")
+                  "K x resolution; auto = auto*1)")
       ->check(check_decimate);
   exp->add_flag("--allow-stale", export_request.allow_stale,
                 "Export the last files of a stage that is stale, failed or interrupted (with a warning)");

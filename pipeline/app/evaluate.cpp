@@ -244,26 +244,51 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
   return std::string(out.c_str()) + "\n";
 }
 
-std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
-  if (project.ground_truth_file.empty())
-    throw StageError("evaluate", "the project names no ground_truth .conf");
-  const auto truth = ground_truth(project);
+namespace {
+
+// Every finite point of the scans that have a pose, mapped by it.
+std::vector<Eigen::Vector3f> posed_points(const Project& project,
+                                          const std::vector<std::optional<Eigen::Isometry3d>>& poses) {
+  const Eigen::Vector3d offset = project.coordinate_offset.given
+                                     ? preprocess::read_preprocess_offset(Workspace(project.workspace))
+                                     : Eigen::Vector3d::Zero();
   std::vector<Eigen::Vector3f> points;
   for (size_t i = 0; i < project.scans.size(); ++i) {
-    if (!truth[i]) {
-      throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " +
-                                       project.scans[i].name);
-    }
-    const PointCloud cloud = read_point_cloud(
-        project.scans[i].path, project.coordinate_offset.given
-                                   ? preprocess::read_preprocess_offset(Workspace(project.workspace))
-                                   : Eigen::Vector3d::Zero());
-    const Eigen::Isometry3f pose = truth[i]->cast<float>();
+    if (!poses[i]) continue;
+    const PointCloud cloud = read_point_cloud(project.scans[i].path, offset);
+    const Eigen::Isometry3f pose = poses[i]->cast<float>();
     for (const Eigen::Vector3f& p : cloud.points) {
       if (p.allFinite()) points.push_back(pose * p);
     }
   }
   return points;
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
+  if (project.ground_truth_file.empty())
+    throw StageError("evaluate", "the project names no ground_truth .conf");
+  const auto truth = ground_truth(project);
+  for (size_t i = 0; i < project.scans.size(); ++i) {
+    if (!truth[i]) {
+      throw StageError("evaluate", "ground truth " + project.ground_truth_file + " has no pose for scan " +
+                                       project.scans[i].name);
+    }
+  }
+  return posed_points(project, truth);
+}
+
+std::vector<Eigen::Vector3f> registered_points(const Project& project, const Workspace& ws,
+                                               size_t* scans_used) {
+  const std::string global = relax::global_poses_path(ws);
+  if (!file_exists(global))
+    throw StageError("evaluate", "no global poses in the workspace: run global_relaxation first");
+  const auto estimate = match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
+  if (scans_used != nullptr)
+    *scans_used = static_cast<size_t>(
+        std::count_if(estimate.begin(), estimate.end(), [](const auto& e) { return e.has_value(); }));
+  return posed_points(project, estimate);
 }
 
 // The default tolerance is at least this many times the scans' measured noise.
@@ -346,6 +371,12 @@ MeshEvaluation evaluate_mesh(const Project& project, const Workspace& ws, const 
                      project.ground_truth_file + ")";
   ev.scans.reference_points = reference.size();
   ev.scans.metrics = mesh_metrics(mesh, reference, metrics_options, options.threads);
+  size_t registered = 0;
+  const std::vector<Eigen::Vector3f> own = registered_points(project, ws, &registered);
+  ev.registered_scans.against =
+      std::to_string(registered) + " scans under the global poses (" + relax::global_poses_path(ws) + ")";
+  ev.registered_scans.reference_points = own.size();
+  ev.registered_scans.metrics = mesh_metrics(estimated_mesh, own, metrics_options, options.threads);
 
   if (!project.reference_mesh_file.empty()) {
     const TriangleMesh ref = read_mesh(project.reference_mesh_file);
@@ -376,6 +407,7 @@ std::string mesh_evaluation_to_yaml(const MeshEvaluation& ev) {
   out << YAML::Key << "tolerance" << YAML::Value << ev.tolerance;
   out << YAML::Key << "tolerance_rule" << YAML::Value << ev.tolerance_rule;
   emit_comparison(out, "scans", ev.scans);
+  emit_comparison(out, "registered_scans", ev.registered_scans);
   if (ev.reference_mesh) emit_comparison(out, "reference_mesh", *ev.reference_mesh);
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";

@@ -2,7 +2,9 @@
 // spanning tree of the newest pair results) and every pair result with the project's
 // ground-truth .conf. Errors are relative to the first scan, so the arbitrary world frame drops out.
 // When the workspace holds a surface mesh, it is measured too: accuracy and completeness against
-// the raw scans under the ground-truth poses, and against the project's reference mesh.
+// the raw scans under the ground-truth poses, under the workspace's own global poses (how well the
+// mesh fits the data as registered, free of the ground truth's own error), and against the
+// project's reference mesh.
 #pragma once
 
 #include <Eigen/Core>
@@ -100,6 +102,7 @@ struct MeshEvaluation {
   double tolerance = 0;
   std::string tolerance_rule;                    // how the tolerance was chosen, e.g. "1 mm (units: m)"
   MeshComparison scans;                          // against the raw scans under the ground-truth poses
+  MeshComparison registered_scans;               // against the raw scans under the global poses
   std::optional<MeshComparison> reference_mesh;  // when the project names a reference_mesh
 };
 
@@ -107,6 +110,12 @@ struct MeshEvaluation {
 // world frame by the project's ground-truth poses. Throws StageError when the project has no
 // ground_truth or it lacks a scan.
 std::vector<Eigen::Vector3f> ground_truth_points(const Project& project);
+
+// The same under the workspace's global poses (global_relaxation/poses.conf), in the mesh's frame;
+// scans without a global pose are left out (`scans_used` counts those in). Throws StageError when
+// there are no global poses.
+std::vector<Eigen::Vector3f> registered_points(const Project& project, const Workspace& ws,
+                                               size_t* scans_used = nullptr);
 
 // The default completeness/accuracy tolerance: 1 mm when `units` is a metric length unit (m, dm,
 // cm, mm, um), else 2 x the preprocess resolution recorded in the workspace. Throws StageError when

@@ -87,8 +87,8 @@ const Schema<SurfaceOptions>& surface_schema() {
              "vertex colours: Gaussian-weighted mean of the merged points' colours (else intensity as grey) "
              "within this of each vertex; 0 = no colours");
     s.option("decimate_error", &O::decimate_error, Range::AtLeast(0),
-             "decimate by quadric edge collapses that keep the surface within this of its vertices (borders "
-             "kept); 0 = off");
+             "decimate by quadric edge collapses (Garland-Heckbert) that keep every vertex within this of "
+             "the planes of the faces it replaces (borders kept); 0 = off");
     s.option(
         "decimate_faces", &O::decimate_faces, "faces", Range::AtLeast(0),
         "decimation stops at this many faces (within decimate_error); 0 = as far as decimate_error allows");

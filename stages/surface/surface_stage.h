@@ -74,9 +74,9 @@ struct SurfaceOptions {
   // Vertex colours (colorize.h), last: from the merged points within this of each vertex (the
   // scans' colours, else their intensity as grey); 0 = none.
   Length color_radius = Length::Auto(2.0);
-  // Decimation (decimate.h), after hole filling: collapses that keep the surface within this of its
-  // points; 0 = off. decimate_faces stops earlier at a face count (0 = no count).
-  Length decimate_error = Length::Absolute(0);
+  // Decimation (decimate.h), after hole filling: collapses that keep each vertex within this of
+  // its faces' planes; 0 = off. decimate_faces stops earlier at a face count (0 = no count).
+  Length decimate_error = Length::Auto(0.25);
   int decimate_faces = 0;
 };
 

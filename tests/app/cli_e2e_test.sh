@@ -139,15 +139,19 @@ check "export --units mm: every vertex x 1000" awk '
   $1 == "v" { ++m; d = ($2 - 1000 * a[m])^2 + ($3 - 1000 * b[m])^2 + ($4 - 1000 * c[m])^2
               if (d > 1e-8 * (1 + $2^2 + $3^2 + $4^2)) bad = 1 }
   END { exit (bad || m != n || n == 0) }' "$full/out.obj" "$full/mm.obj"
-# --decimate: fewer faces, said in the summary; every vertex left is one of the full mesh's.
+# --decimate: fewer faces, said in the summary; the lighter mesh spans the same box (its vertices
+# moved by at most the bound, here well under 1 % of the object's size).
 "$s2m" export "$full/project.yaml" --mesh "$full/light.obj" --decimate auto*0.5 >"$full/dec.log" 2>&1
 check "export --decimate says what it decimated" grep -q "decimated from [0-9]* faces within" "$full/dec.log"
 check "export --decimate: fewer faces than the full mesh" \
   test "$(grep -c '^f ' "$full/light.obj")" -lt "$(grep -c '^f ' "$full/out.obj")"
-check "export --decimate: every vertex is one of the full mesh's" awk '
-  NR == FNR { if ($1 == "v") full[$2 " " $3 " " $4] = 1; next }
-  $1 == "v" { ++m; if (!(($2 " " $3 " " $4) in full)) bad = 1 }
-  END { exit (bad || m == 0) }' "$full/out.obj" "$full/light.obj"
+check "export --decimate: the same bounding box within 1 %" awk '
+  function grow(k, v) { if (!(k in lo) || v < lo[k]) lo[k] = v; if (!(k in hi) || v > hi[k]) hi[k] = v }
+  $1 == "v" { f = (FILENAME == ARGV[1]) ? "a" : "b"; grow(f 1, $2); grow(f 2, $3); grow(f 3, $4) }
+  END { for (i = 1; i <= 3; ++i) {
+          size = hi["a" i] - lo["a" i]
+          if (size <= 0 || (lo["a" i] - lo["b" i])^2 > (0.01 * size)^2 || (hi["a" i] - hi["b" i])^2 > (0.01 * size)^2) exit 1 } }' \
+  "$full/out.obj" "$full/light.obj"
 "$s2m" export "$full/project.yaml" --cloud "$full/c.ply" --decimate auto >/dev/null 2>"$full/dec2.log"
 check "export --decimate without --mesh: exit 2" test $? -eq 2
 "$s2m" export "$full/project.yaml" --mesh "$full/x.obj" --units furlong >/dev/null 2>"$full/units.log"

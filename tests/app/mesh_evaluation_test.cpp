@@ -103,6 +103,21 @@ TEST(MeshEvaluation, ReproducesStanfordZipperFiguresOnTheRealBunny) {
   const MeshEvaluation two = evaluate_mesh(project, ws, mesh, zipper, options);
   EXPECT_EQ(one.scans.metrics.accuracy.mean, two.scans.metrics.accuracy.mean);
   EXPECT_EQ(one.scans.metrics.completeness.p95, two.scans.metrics.completeness.p95);
+
+  // The global poses are the truth seen from another frame, so the scans as registered are the
+  // scans under the truth: the same figures, up to float rounding.
+  const MeshMetrics& own = one.registered_scans.metrics;
+  EXPECT_EQ(one.registered_scans.reference_points, one.scans.reference_points);
+  EXPECT_NEAR(own.accuracy.mean, one.scans.metrics.accuracy.mean, 1e-8);
+  EXPECT_NEAR(own.completeness.mean, one.scans.metrics.completeness.mean, 1e-8);
+  // One scan registered 2 mm off: its points leave the mesh (completeness as registered worsens)
+  // while the comparison under the truth does not move.
+  ConfFile conf = read_conf(ws.file("global_relaxation", "poses.conf"));
+  conf.entries[2].pose.pretranslate(Eigen::Vector3d(0.002, 0, 0));
+  write_conf(ws.file("global_relaxation", "poses.conf"), conf);
+  const MeshEvaluation shifted = evaluate_mesh(project, ws, mesh, zipper, options);
+  EXPECT_EQ(shifted.scans.metrics.completeness.mean, two.scans.metrics.completeness.mean);
+  EXPECT_GT(shifted.registered_scans.metrics.completeness.mean, own.completeness.mean + 5e-5);
 }
 
 // A mesh compared with itself as the reference mesh: every distance is float rounding only.

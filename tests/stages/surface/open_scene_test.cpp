@@ -111,7 +111,9 @@ TEST(OpenScene, BandBuildsNoFaceThatTrimmingWouldRemove) {
 
   // Through the stage's computation: trimming finds nothing left to remove by distance, and the
   // faces built are the faces kept plus the band's thin edge.
-  const SurfaceResult r = reconstruct_surface(s.cloud, defaults, s.resolution, 2);
+  SurfaceOptions undecimated = defaults;  // the face counts are the band's, before any decimation
+  undecimated.decimate_error = Length::Absolute(0);
+  const SurfaceResult r = reconstruct_surface(s.cloud, undecimated, s.resolution, 2);
   ASSERT_TRUE(r.banded);
   EXPECT_EQ(r.faces_built, banded.faces_built);
   EXPECT_EQ(r.raw_faces, banded.mesh.face_count());

@@ -109,13 +109,14 @@ TEST(ReconstructSurface, TrimmedSphereKeepsOnlySurfaceNearTheData) {
 }
 
 // Decimation after trimming: far fewer faces, the open rim kept where it was, and the surface as
-// close to the true sphere as the dense mesh (the bound is a tenth of the resolution).
+// close to the true sphere as the undecimated mesh (the bound is a tenth of the resolution).
 TEST(ReconstructSurface, DecimatedTrimmedSphereKeepsItsAccuracyAndItsRim) {
   test::SimulatedRig rig = noisy_rig();
   rig.bottom_view = false;
   rig.elevation_deg = 40;
   const test::MergedScans d = test::merged_shape_scans("sphere", rig);
   SurfaceOptions o;
+  o.decimate_error = Length::Absolute(0);
   const SurfaceResult dense = reconstruct_surface(d.merged, o, d.resolution, 2);
   o.decimate_error = Length::Auto(0.1);
   const SurfaceResult r = reconstruct_surface(d.merged, o, d.resolution, 2);
@@ -151,6 +152,7 @@ TEST(SurfaceOptionsCheck, BadValuesNameTheField) {
   o.angle = 45;
   EXPECT_NE(message_of(o).find("angle"), std::string::npos);
   o = SurfaceOptions();
+  o.decimate_error = Length::Absolute(0);
   o.decimate_faces = 1000;  // a face count with decimation off has no bound to keep
   EXPECT_NE(message_of(o).find("decimate_faces: needs decimate_error > 0"), std::string::npos)
       << message_of(o);
@@ -257,7 +259,8 @@ TEST(SurfaceStage, RunsOnAWorkspaceAndWritesItsOutputs) {
 }
 
 // The other source and method through the stage: full-resolution scans (normals recomputed) and
-// the interpolating advancing front, whose vertices are scan points on the unit sphere.
+// the interpolating advancing front, whose vertices are scan points on the unit sphere (kept
+// undecimated here, so they stay the scan points).
 TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   const std::string dir = test::scratch_dir("surface_stage_afront");
   test::SimulatedRig rig;
@@ -267,7 +270,8 @@ TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   test::write_shape_project(dir, "sphere", rig);
   {
     std::ofstream f(dir + "/project.yaml", std::ios::app);
-    f << "stages:\n  surface:\n    source: full_resolution\n    method: advancing_front\n";
+    f << "stages:\n  surface:\n    source: full_resolution\n    method: advancing_front\n    decimate_error: "
+         "0\n";
   }
   const Project project = load_project(dir + "/project.yaml", schemas());
   const Workspace ws(project.workspace);
