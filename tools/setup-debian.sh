@@ -10,6 +10,7 @@ packages=(
   libopenmesh-dev libflann-dev liblz4-dev libyaml-cpp-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libomp-dev libssl-dev
+  python3-open3d  # the readback test: what Open3D reads from our meshes
 )
 
 missing=()

@@ -86,6 +86,9 @@ const Schema<SurfaceOptions>& surface_schema() {
     s.option("color_radius", &O::color_radius, Range::AtLeast(0),
              "vertex colours: Gaussian-weighted mean of the merged points' colours (else intensity as grey) "
              "within this of each vertex; 0 = no colours");
+    s.option("balance_colors", &O::balance_colors,
+             "vertex colours: first divide out each scan's R, G, B gain, estimated from the colour ratios "
+             "where scans overlap (exposure and white balance differences)");
     s.option("decimate_error", &O::decimate_error, Range::AtLeast(0),
              "decimate by quadric edge collapses (Garland-Heckbert) that keep every vertex within this of "
              "the planes of the faces it replaces (borders kept); 0 = off");

@@ -232,7 +232,8 @@ SurfaceResult reconstruct_surface(const MergedCloud& merged, const SurfaceOption
   const bool quality = options.vertex_quality && mesh.vertex_count() > 0;
   if (colors || quality) {
     const KdTree tree(merged.points);  // one tree over the merged points for both steps
-    if (colors) r.colors = color_vertices(mesh, merged, L.color_radius, threads, &tree);
+    if (colors)
+      r.colors = color_vertices(mesh, merged, L.color_radius, threads, &tree, options.balance_colors);
     if (quality) add_vertex_quality(mesh, merged, L.density_radius, threads, &tree);
   }
   if (mesh.face_count() == 0) bad("the reconstruction left no faces (all trimmed?)");
@@ -385,7 +386,8 @@ MergedInput merge_posed_scans(const Project& project, const Workspace& ws,
 // surface.yaml: the options as decoded, the lengths the method used, the counts of every step and
 // the mesh report. No times: a declared output holds the same bytes on every run.
 std::string surface_report_text(const surface::SurfaceOptions& options, const surface::SurfaceResult& r,
-                                const std::vector<std::string>& missing) {
+                                const std::vector<std::string>& missing,
+                                const std::vector<std::string>& scan_names) {
   YAML::Emitter out;
   out << YAML::BeginMap;
   out << YAML::Key << "method" << YAML::Value << surface::method_name(r.method);
@@ -472,6 +474,16 @@ std::string surface_report_text(const surface::SurfaceOptions& options, const su
           << format_number(r.colors.intensity_low) << format_number(r.colors.intensity_high) << YAML::EndSeq;
     }
     out << YAML::Key << "vertices_without_support" << YAML::Value << r.colors.unsupported;
+    if (!r.colors.gains.empty()) {
+      out << YAML::Key << "balanced_pairs" << YAML::Value << r.colors.balanced_pairs;
+      out << YAML::Key << "gains" << YAML::Value << YAML::BeginMap;  // per scan: R, G, B divided out
+      for (size_t i = 0; i < r.colors.gains.size() && i < scan_names.size(); ++i) {
+        const Eigen::Vector3f& g = r.colors.gains[i];
+        out << YAML::Key << scan_names[i] << YAML::Value << YAML::Flow << YAML::BeginSeq
+            << format_number(g[0]) << format_number(g[1]) << format_number(g[2]) << YAML::EndSeq;
+      }
+      out << YAML::EndMap;
+    }
     out << YAML::EndMap;
   } else {
     out << "none";
@@ -549,7 +561,9 @@ void SurfaceStage::run(StageContext& ctx) const {
 
   write_mesh(surface_mesh_path(ws), r.mesh, MeshWriteOptions{true, true});
   write_merged_cloud(surface_cloud_path(ws), in.merged);
-  atomic_write_text(surface_report_path(ws), surface_report_text(options, r, in.missing));
+  std::vector<std::string> names;
+  for (const ScanEntry& scan : project.scans) names.push_back(scan.name);
+  atomic_write_text(surface_report_path(ws), surface_report_text(options, r, in.missing, names));
   progress.add();
 
   record_metrics(r, merge_seconds, ctx);

@@ -71,6 +71,8 @@ struct SurfaceOptions {
   // Per-vertex quality fields (quality.h) in mesh.ply: distance to the data, point density and
   // scan count within density_radius.
   bool vertex_quality = true;
+  // Divide out each scan's colour gain, estimated where the scans overlap, before blending.
+  bool balance_colors = true;
   // Vertex colours (colorize.h), last: from the merged points within this of each vertex (the
   // scans' colours, else their intensity as grey); 0 = none.
   Length color_radius = Length::Auto(2.0);

@@ -25,3 +25,9 @@ s2m_add_test(app_coordinate_offset_test SOURCES coordinate_offset_test.cpp LIBS 
 add_test(NAME app_lidar_sequences
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/lidar_sequences_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
           ${PROJECT_BINARY_DIR}/test-scratch/lidar_sequences)
+
+# Our meshes as Open3D reads them: colours from PLY and OBJ, quality fields through the tensor API.
+add_test(NAME app_open3d_readback
+  COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/open3d_readback_test.py $<TARGET_FILE:scan2mesh>
+          $<TARGET_FILE:scan2mesh-sim> ${PROJECT_BINARY_DIR}/test-scratch/open3d_readback)
+set_tests_properties(app_open3d_readback PROPERTIES SKIP_RETURN_CODE 77)

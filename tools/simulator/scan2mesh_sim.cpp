@@ -148,6 +148,11 @@ int run(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--yaw-jitter", rig.yaw_jitter_deg, "perturb each view's azimuth within +-this, degrees")
       ->capture_default_str();
+  app.add_option("--texture", rig.texture_period,
+                 "colour the points by sinusoidal RGB bands of this period (scan units; 0 = no colour)")
+      ->capture_default_str();
+  app.add_option("--gain-spread", rig.gain_spread, "each view's colours times a gain in 1 +- this")
+      ->capture_default_str();
   app.add_option("--seed", rig.seed, "random seed")->capture_default_str();
   app.add_option("-o,--output", out_dir, "project folder to write");
   app.add_option("--name", name, "project name (default: the shape or mesh file name)");

@@ -18,6 +18,7 @@ enum Stream : uint32_t {
   kOdometryStream = 4,  // odometry: per-increment pose noise
   kSceneStream = 5,     // scene layouts
   kPathStream = 6,      // trajectory wobble
+  kGainStream = 7,      // turntable scanner: per-view colour gain
 };
 
 inline std::mt19937_64 make_generator(uint64_t seed, uint64_t item, Stream stream) {

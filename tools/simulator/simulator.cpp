@@ -19,6 +19,7 @@ namespace s2m {
 namespace {
 
 using sim::kCellStream;
+using sim::kGainStream;
 using sim::kJitterStream;
 using sim::make_generator;
 using sim::standard_normal;
@@ -66,6 +67,8 @@ SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, cons
   const Eigen::Matrix3d rotation = pose.linear();
   const Eigen::Vector3d origin = pose.translation();
   std::mt19937_64 gen = make_generator(rig.seed, static_cast<uint64_t>(view_index), kCellStream);
+  const bool textured = rig.texture_period > 0;
+  const double gain = textured ? view_gain(rig, view_index) : 1.0;
 
   for (int r = 0; r < rig.rows; ++r) {
     for (int c = 0; c < rig.cols; ++c) {
@@ -86,6 +89,14 @@ SimulatedScan simulate_view(const RayCaster& caster, const ScannerRig& rig, cons
       grid.index[static_cast<size_t>(r) * rig.cols + c] = static_cast<int32_t>(cloud.points.size());
       cloud.points.push_back((measured * dir_scan).cast<float>());
       if (rig.store_normals) cloud.normals.push_back((rotation.transpose() * hit->normal).cast<float>());
+      if (textured) {
+        const Eigen::Vector3d c = (gain * texture_color(origin + hit->range * dir, rig.texture_period))
+                                      .array()
+                                      .round()
+                                      .max(0.0)
+                                      .min(255.0);
+        cloud.colors.push_back(c.cast<uint8_t>());
+      }
     }
   }
   cloud.grid = std::move(grid);
@@ -119,6 +130,21 @@ void ScannerRig::check() const {
   }
   if (!(yaw_jitter_deg >= 0 && yaw_jitter_deg <= 180))
     fail("yaw_jitter_deg", "must lie in [0, 180]", yaw_jitter_deg);
+  if (!(texture_period >= 0) || !std::isfinite(texture_period))
+    fail("texture_period", "must be >= 0 (0 = no colour)", texture_period);
+  if (!(gain_spread >= 0 && gain_spread < 1)) fail("gain_spread", "must lie in [0, 1)", gain_spread);
+}
+
+Eigen::Vector3d texture_color(const Eigen::Vector3d& world, double period) {
+  const double k = 2.0 * kPi / period;
+  return Eigen::Vector3d(127.5 + 100.0 * std::sin(k * world.x()),
+                         127.5 + 100.0 * std::sin(k * world.y() + 1.0),
+                         127.5 + 100.0 * std::sin(k * world.z() + 2.0));
+}
+
+double view_gain(const ScannerRig& rig, int view_index) {
+  std::mt19937_64 gen = make_generator(rig.seed, static_cast<uint64_t>(view_index), kGainStream);
+  return 1.0 + rig.gain_spread * sim::uniform(gen, -1.0, 1.0);
 }
 
 std::vector<Eigen::Isometry3d> rig_view_poses(const TriangleMesh& mesh, const ScannerRig& rig) {

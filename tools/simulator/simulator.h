@@ -27,6 +27,8 @@ struct ScannerRig {
   double max_incidence_deg = 80;  // returns hitting the surface more obliquely are dropped (0..90]
   double yaw_jitter_deg = 0;      // each view's azimuth is perturbed uniformly within +-this, degrees
   bool store_normals = false;     // also store the hit triangle's unit normal (facing the scanner)
+  double texture_period = 0;      // > 0: points carry texture_color() of their true hit (mesh units)
+  double gain_spread = 0;         // each view's colours times a gain uniform in 1 +- this, [0, 1)
   uint64_t seed = 1;              // every random draw derives from it (and the view index)
 
   // Throws std::invalid_argument naming the first field out of range.
@@ -43,6 +45,14 @@ struct SimulatedScan {
   PointCloud cloud;  // points in row-major grid order, grid rows x cols, sensor origin/direction set
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
 };
+
+// The object's texture, as 0-255 RGB of a world point before any view's gain: three sinusoidal
+// bands of period `period`, one per channel along x, y and z (mean 127.5, amplitude 100), so each
+// colour is known everywhere and no two nearby points differ by much.
+Eigen::Vector3d texture_color(const Eigen::Vector3d& world, double period);
+
+// View `view_index`'s colour gain: 1 + gain_spread * u, u uniform in [-1, 1) from (seed, view).
+double view_gain(const ScannerRig& rig, int view_index);
 
 // The views' poses (scan -> world) in order: ring views by increasing azimuth starting on the +x
 // side of the object, then top, then bottom. They look at the centre of the mesh's bounding box.

@@ -7,6 +7,8 @@ s2m_add_test(surface_mesh_finish_test SOURCES mesh_finish_test.cpp LIBS s2m_surf
 s2m_add_test(surface_decimate_test SOURCES decimate_test.cpp LIBS s2m_surface s2m_mesh)
 s2m_add_test(surface_holes_test SOURCES holes_test.cpp LIBS s2m_surface s2m_mesh)
 s2m_add_test(surface_colorize_test SOURCES colorize_test.cpp LIBS s2m_surface)
+s2m_add_test(surface_color_pipeline_test SOURCES color_pipeline_test.cpp sim_scans.cpp
+             LIBS s2m_surface s2m_export s2m_preprocess s2m_sim)
 s2m_add_test(surface_quality_test SOURCES quality_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_advancing_front_test SOURCES advancing_front_test.cpp LIBS s2m_surface)
 s2m_add_test(surface_stage_test SOURCES surface_stage_test.cpp sim_scans.cpp LIBS s2m_surface s2m_sim)

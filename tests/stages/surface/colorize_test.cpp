@@ -1,5 +1,6 @@
 // Vertex colours from the merged points, with known answers: a linear colour ramp is reproduced at
-// the vertices, two scans of different exposure meet in their mean where they overlap, intensity
+// the vertices; scans of different exposure are balanced to one (the gains found exactly, a
+// textured overlap included) or, unbalanced, meet in their mean where they overlap; intensity
 // becomes grey levels over its 1-99 % range, and the merge keeps colours only when every scan has
 // them.
 #include "stages/surface/colorize.h"
@@ -48,12 +49,13 @@ TEST(ColorVertices, ALinearRampIsReproducedAtTheVertices) {
   }
 }
 
-TEST(ColorVertices, TwoExposuresMeetInTheirMeanWhereTheScansOverlap) {
+TEST(ColorVertices, UnbalancedTwoExposuresMeetInTheirMeanWhereTheScansOverlap) {
   MergedCloud c;
   add_points(&c, 0, 6, 0, [](double) { return Color(100, 100, 100); });
   add_points(&c, 4, 10, 1, [](double) { return Color(140, 140, 140); });
   TriangleMesh m = test::grid_sheet(10);
-  color_vertices(m, c, 0.5, 1);
+  const ColorReport r = color_vertices(m, c, 0.5, 1, nullptr, /*balance=*/false);
+  EXPECT_TRUE(r.gains.empty());
   for (size_t v = 0; v < m.vertex_count(); ++v) {
     const double x = m.vertices[v].x();
     const int g = m.colors[v][0];
@@ -65,9 +67,65 @@ TEST(ColorVertices, TwoExposuresMeetInTheirMeanWhereTheScansOverlap) {
   TriangleMesh far;
   far.vertices = {{20, 5, 0}, {21, 5, 0}, {20, 6, 0}};
   far.faces = {{0, 1, 2}};
-  const ColorReport r = color_vertices(far, c, 0.5, 1);
-  EXPECT_EQ(r.unsupported, 3u);
+  const ColorReport f = color_vertices(far, c, 0.5, 1, nullptr, false);
+  EXPECT_EQ(f.unsupported, 3u);
   EXPECT_EQ(far.colors[0], Color(140, 140, 140));
+}
+
+// Balanced, the same two exposures become one: gains 100 / sqrt(100 * 140) and 140 / sqrt(...),
+// so the whole sheet is their geometric mean, 118.3, with no step where one scan ends.
+TEST(ColorVertices, BalancedExposuresLeaveNoStep) {
+  MergedCloud c;
+  add_points(&c, 0, 6, 0, [](double) { return Color(100, 100, 100); });
+  add_points(&c, 4, 10, 1, [](double) { return Color(140, 140, 140); });
+  TriangleMesh m = test::grid_sheet(10);
+  const ColorReport r = color_vertices(m, c, 0.5, 1);
+  ASSERT_EQ(r.gains.size(), 2u);
+  EXPECT_EQ(r.balanced_pairs, 1u);
+  const double mean = std::sqrt(100.0 * 140.0);
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_NEAR(r.gains[0][k], 100.0 / mean, 1e-5);
+    EXPECT_NEAR(r.gains[1][k], 140.0 / mean, 1e-5);
+  }
+  for (size_t v = 0; v < m.vertex_count(); ++v) EXPECT_NEAR(m.colors[v][1], mean, 0.51) << v;
+}
+
+// Three scans of a textured sheet (colour varying across it) with per-channel gains: the fitted
+// gains are the true ones up to their common geometric mean, and the colours come back to the
+// texture times that mean, in the regions only one scan saw as in the overlaps.
+TEST(ColorVertices, GainsOfTexturedOverlapsAreRecovered) {
+  const auto texture = [](double x) {
+    return Eigen::Vector3d(120 + 60 * std::sin(x), 110 + 50 * std::cos(0.7 * x),
+                           90 + 40 * std::sin(1.3 * x + 1));
+  };
+  const Eigen::Vector3d gain[3] = {{0.85, 0.9, 1.1}, {1.15, 1.0, 0.82}, {1.0, 1.2, 0.95}};
+  const double range[3][2] = {{0, 4.5}, {3, 7.5}, {6, 10}};
+  MergedCloud c;
+  for (uint16_t s = 0; s < 3; ++s) {
+    add_points(&c, range[s][0], range[s][1], s, [&](double x) {
+      const Eigen::Vector3d v = (gain[s].array() * texture(x).array()).round();
+      return Color(static_cast<uint8_t>(v[0]), static_cast<uint8_t>(v[1]), static_cast<uint8_t>(v[2]));
+    });
+  }
+  // Scan 1's points sit 0.1 off the others' in x, so ratios compare neighbours, not twins.
+  for (size_t i = 0; i < c.size(); ++i)
+    if (c.scan[i] == 1) c.points[i].x() += 0.1f;
+  TriangleMesh m = test::grid_sheet(10);
+  const ColorReport r = color_vertices(m, c, 0.5, 2);
+  ASSERT_EQ(r.gains.size(), 3u);
+  EXPECT_EQ(r.balanced_pairs, 2u);  // 0-1 and 1-2 overlap; 0 and 2 do not
+  for (int k = 0; k < 3; ++k) {
+    const double geometric_mean = std::cbrt(gain[0][k] * gain[1][k] * gain[2][k]);
+    for (int s = 0; s < 3; ++s)
+      EXPECT_NEAR(r.gains[s][k], gain[s][k] / geometric_mean, 0.01) << s << " " << k;
+    double worst = 0;
+    for (size_t v = 0; v < m.vertex_count(); ++v) {
+      const double x = m.vertices[v].x(), y = m.vertices[v].y();
+      if (x < 1 || x > 9 || y < 1 || y > 9) continue;
+      worst = std::max(worst, std::abs(m.colors[v][k] - geometric_mean * texture(x)[k]));
+    }
+    EXPECT_LT(worst, 4.0) << "channel " << k;  // the blur of a 0.5 radius on the texture, and rounding
+  }
 }
 
 TEST(ColorVertices, IntensityBecomesGreyOverItsRobustRange) {

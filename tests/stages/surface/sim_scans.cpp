@@ -28,6 +28,8 @@ void write_shape_project(const std::string& dir, const std::string& shape, const
   scanner.rows = rig.rows;
   scanner.cols = rig.cols;
   scanner.noise_sigma = rig.noise_sigma;
+  scanner.texture_period = rig.texture_period;
+  scanner.gain_spread = rig.gain_spread;
   scanner.seed = rig.seed;
   scanner.check();
   write_simulated_project(dir, shape, simulate_scans(make_shape(kind, params), scanner));
@@ -36,7 +38,8 @@ void write_shape_project(const std::string& dir, const std::string& shape, const
 SimulatedSet simulate_shape(const std::string& shape, const SimulatedRig& rig) {
   std::ostringstream name;
   name << "surface_sim_" << shape << "_" << rig.ring_views << "_" << rig.elevation_deg << "_" << rig.top_view
-       << rig.bottom_view << "_" << rig.rows << "x" << rig.cols << "_" << rig.noise_sigma << "_" << rig.seed;
+       << rig.bottom_view << "_" << rig.rows << "x" << rig.cols << "_" << rig.noise_sigma << "_"
+       << rig.texture_period << "_" << rig.gain_spread << "_" << rig.seed;
   const std::string dir = scratch_dir(name.str());
   write_shape_project(dir, shape, rig);
   const ConfFile conf = read_conf(dir + "/ground_truth.conf");

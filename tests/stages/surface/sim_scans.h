@@ -25,6 +25,8 @@ struct SimulatedRig {
   int rows = 120;
   int cols = 160;
   double noise_sigma = 0;  // along the ray, shape units
+  double texture_period = 0;  // > 0: coloured by the simulator's texture_color()
+  double gain_spread = 0;     // each view's colour gain in 1 +- this
   uint64_t seed = 1;
 };
 
