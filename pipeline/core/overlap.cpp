@@ -54,27 +54,34 @@ double self_plane_noise(const PointCloud& cloud, const KdTree& tree, const std::
   const int k = kNoiseNeighbors + 1;  // the first hit is the query itself
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(queries.data(), queries.size(), k, &idx, &d2, threads);
   constexpr double kCos45 = 0.7071067811865476;
   std::vector<double> residual;
   residual.reserve(queries.size());
-  for (size_t q = 0; q < queries.size(); ++q) {
-    const int* id = &idx[q * k];
-    if (id[0] < 0) continue;
-    // Directions are compared in the query's tangent plane (hit 0 is the query itself), so the
-    // noise along the normal does not sway which neighbour counts as off the line.
-    const Eigen::Vector3d n0 = cloud.normals[id[0]].cast<double>();
-    Eigen::Vector3d line = Eigen::Vector3d::Zero();
-    for (int j = 1; j < k && id[j] >= 0; ++j) {
-      const Eigen::Vector3d v = (queries[q] - cloud.points[id[j]]).cast<double>();
-      const Eigen::Vector3d tangent = v - v.dot(n0) * n0;
-      const double len = tangent.norm();
-      if (len <= 0) continue;
-      if (line.isZero()) {
-        line = tangent / len;
-      } else if (std::fabs(line.dot(tangent) / len) < kCos45) {
-        residual.push_back(std::fabs(cloud.normals[id[j]].cast<double>().dot(v)));
-        break;
+  // Neighbour lists in batches of queries, so a scan of tens of millions of points does not hold
+  // them all at once.
+  constexpr size_t kBatch = size_t{1} << 20;
+  for (size_t first = 0; first < queries.size(); first += kBatch) {
+    const size_t count = std::min(kBatch, queries.size() - first);
+    tree.knn(queries.data() + first, count, k, &idx, &d2, threads);
+    for (size_t b = 0; b < count; ++b) {
+      const size_t q = first + b;
+      const int* id = &idx[b * k];
+      if (id[0] < 0) continue;
+      // Directions are compared in the query's tangent plane (hit 0 is the query itself), so the
+      // noise along the normal does not sway which neighbour counts as off the line.
+      const Eigen::Vector3d n0 = cloud.normals[id[0]].cast<double>();
+      Eigen::Vector3d line = Eigen::Vector3d::Zero();
+      for (int j = 1; j < k && id[j] >= 0; ++j) {
+        const Eigen::Vector3d v = (queries[q] - cloud.points[id[j]]).cast<double>();
+        const Eigen::Vector3d tangent = v - v.dot(n0) * n0;
+        const double len = tangent.norm();
+        if (len <= 0) continue;
+        if (line.isZero()) {
+          line = tangent / len;
+        } else if (std::fabs(line.dot(tangent) / len) < kCos45) {
+          residual.push_back(std::fabs(cloud.normals[id[j]].cast<double>().dot(v)));
+          break;
+        }
       }
     }
   }

@@ -1,11 +1,15 @@
-// PLY reader and writer over an in-memory buffer: the header is parsed line by line, ascii data
-// with std::from_chars, binary data with memcpy plus a byte swap for big-endian files.
+// PLY reader and writer. The reader takes the file in blocks: the header is parsed line by line,
+// ascii data with std::from_chars, binary data with memcpy plus a byte swap for big-endian files,
+// handed on in chunks of rows. The writer encodes into one buffer, written atomically.
 #include "pipeline/core/ply.h"
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
 #include <limits>
 #include <ostream>
 #include <string_view>
@@ -105,7 +109,7 @@ double type_max(PlyType t) {
   return 0.0;
 }
 
-std::string quoted(std::string_view s) { return "'" + std::string(s) + "'"; }
+std::string in_quotes(std::string_view s) { return "'" + std::string(s) + "'"; }
 
 // ---------------------------------------------------------------------------------------------
 // Header
@@ -117,6 +121,9 @@ std::string text_after_keyword(std::string_view line, size_t keyword_length) {
   if (line.size() <= keyword_length) return "";
   return std::string(line.substr(keyword_length + 1));
 }
+
+// A header longer than this is not a PLY header (a binary file that happens to start "ply").
+constexpr size_t kMaxHeaderBytes = size_t{64} << 20;
 
 struct Header {
   PlyData data;
@@ -162,10 +169,10 @@ Header parse_header(const std::string& path, std::string_view buf) {
       } else if (w[1] == "binary_big_endian") {
         h.data.format = PlyFormat::kBinaryBigEndian;
       } else {
-        throw IoError(path, "unsupported format " + quoted(w[1]), line_no);
+        throw IoError(path, "unsupported format " + in_quotes(w[1]), line_no);
       }
       if (w[2] != "1.0" && w[2] != "1")
-        throw IoError(path, "unsupported PLY version " + quoted(w[2]), line_no);
+        throw IoError(path, "unsupported PLY version " + in_quotes(w[2]), line_no);
       have_format = true;
     } else if (key == "comment") {
       h.data.comments.push_back(text_after_keyword(line, key.size()));
@@ -176,11 +183,12 @@ Header parse_header(const std::string& path, std::string_view buf) {
       if (w.size() != 3) throw IoError(path, "bad element line (expected \"element NAME COUNT\")", line_no);
       PlyElement e;
       e.name = std::string(w[1]);
-      if (h.data.find(e.name)) throw IoError(path, "element " + quoted(e.name) + " declared twice", line_no);
+      if (h.data.find(e.name))
+        throw IoError(path, "element " + in_quotes(e.name) + " declared twice", line_no);
       unsigned long long count = 0;
       const auto r = std::from_chars(w[2].data(), w[2].data() + w[2].size(), count);
       if (r.ec != std::errc() || r.ptr != w[2].data() + w[2].size()) {
-        throw IoError(path, "bad element count " + quoted(w[2]), line_no);
+        throw IoError(path, "bad element count " + in_quotes(w[2]), line_no);
       }
       e.count = static_cast<size_t>(count);
       h.data.elements.push_back(std::move(e));
@@ -193,22 +201,24 @@ Header parse_header(const std::string& path, std::string_view buf) {
           throw IoError(path, "bad list property line (expected \"property list COUNT_TYPE TYPE NAME\")",
                         line_no);
         if (!parse_type(w[2], &p.count_type))
-          throw IoError(path, "unknown property type " + quoted(w[2]), line_no);
+          throw IoError(path, "unknown property type " + in_quotes(w[2]), line_no);
         if (!is_integer(p.count_type))
-          throw IoError(path, "list count type " + quoted(w[2]) + " is not an integer type", line_no);
-        if (!parse_type(w[3], &p.type)) throw IoError(path, "unknown property type " + quoted(w[3]), line_no);
+          throw IoError(path, "list count type " + in_quotes(w[2]) + " is not an integer type", line_no);
+        if (!parse_type(w[3], &p.type))
+          throw IoError(path, "unknown property type " + in_quotes(w[3]), line_no);
         p.is_list = true;
         p.name = std::string(w[4]);
       } else {
         if (w.size() != 3)
           throw IoError(path, "bad property line (expected \"property TYPE NAME\")", line_no);
-        if (!parse_type(w[1], &p.type)) throw IoError(path, "unknown property type " + quoted(w[1]), line_no);
+        if (!parse_type(w[1], &p.type))
+          throw IoError(path, "unknown property type " + in_quotes(w[1]), line_no);
         p.name = std::string(w[2]);
       }
       if (current->find(p.name)) {
-        throw IoError(path,
-                      "property " + quoted(p.name) + " declared twice in element " + quoted(current->name),
-                      line_no);
+        throw IoError(
+            path, "property " + in_quotes(p.name) + " declared twice in element " + in_quotes(current->name),
+            line_no);
       }
       current->properties.push_back(std::move(p));
     } else if (key == "end_header") {
@@ -216,7 +226,7 @@ Header parse_header(const std::string& path, std::string_view buf) {
       if (!have_format) throw IoError(path, "header has no format line", line_no);
       done = true;
     } else {
-      throw IoError(path, "unknown header keyword " + quoted(key), line_no);
+      throw IoError(path, "unknown header keyword " + in_quotes(key), line_no);
     }
   }
   h.data_offset = pos;
@@ -225,19 +235,99 @@ Header parse_header(const std::string& path, std::string_view buf) {
 }
 
 // ---------------------------------------------------------------------------------------------
+// Input: the file read in blocks, so only a block (and one chunk of decoded rows) is in memory.
+
+class ByteSource {
+ public:
+  explicit ByteSource(const std::string& path) : path_(path), in_(path, std::ios::binary) {
+    if (!in_) throw IoError(path, file_exists(path) ? "cannot open for reading" : "no such file");
+    std::error_code ec;
+    const auto size = std::filesystem::file_size(path, ec);
+    file_size_ = ec ? std::numeric_limits<size_t>::max() : static_cast<size_t>(size);
+  }
+
+  // Makes at least n bytes available at data() unless the file ends first; returns how many are.
+  size_t fill(size_t n) {
+    if (end_ - pos_ >= n) return end_ - pos_;
+    if (pos_ > 0) {
+      std::memmove(buf_.data(), buf_.data() + pos_, end_ - pos_);
+      end_ -= pos_;
+      pos_ = 0;
+    }
+    if (buf_.size() < std::max(n, kBlock)) buf_.resize(std::max(n, kBlock));
+    while (end_ < n && !eof_) {
+      in_.read(buf_.data() + end_, static_cast<std::streamsize>(buf_.size() - end_));
+      const size_t got = static_cast<size_t>(in_.gcount());
+      end_ += got;
+      read_ += got;
+      if (got == 0 || !in_) eof_ = true;
+    }
+    return end_ - pos_;
+  }
+  const char* data() const { return buf_.data() + pos_; }
+  size_t available() const { return end_ - pos_; }
+  void consume(size_t n) { pos_ += n; }
+  // True when every byte of the file has been consumed.
+  bool exhausted() { return fill(1) == 0; }
+  // Bytes not yet consumed, counting those still in the file (by its size: nothing is read).
+  size_t remaining() const {
+    const size_t consumed = read_ - available();
+    return file_size_ >= consumed ? file_size_ - consumed : 0;
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  static constexpr size_t kBlock = size_t{1} << 20;
+  const std::string& path_;
+  std::ifstream in_;
+  std::vector<char> buf_;
+  size_t pos_ = 0, end_ = 0;
+  size_t read_ = 0;  // bytes read from the file so far
+  size_t file_size_ = 0;
+  bool eof_ = false;
+};
+
+// Rows decoded per chunk handed to the sink: a few MB of doubles for common elements.
+constexpr size_t kChunkRows = kPlyChunkRows;
+
+using ChunkSink = std::function<void(size_t element, size_t first_row, const PlyElement& chunk)>;
+
+// An element's header with its columns emptied, ready to take a chunk's values.
+PlyElement empty_chunk(const PlyElement& e) {
+  PlyElement c;
+  c.name = e.name;
+  c.count = 0;
+  c.properties = e.properties;
+  for (PlyProperty& p : c.properties) {
+    p.values.clear();
+    p.list_offsets.clear();
+    if (p.is_list) p.list_offsets.push_back(0);
+  }
+  return c;
+}
+
+void reset_chunk(PlyElement* c) {
+  c->count = 0;
+  for (PlyProperty& p : c->properties) {
+    p.values.clear();
+    p.list_offsets.clear();
+    if (p.is_list) p.list_offsets.push_back(0);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
 // ASCII data
 
 class AsciiParser {
  public:
-  AsciiParser(const std::string& path, std::string_view buf, size_t offset, long first_line)
-      : path_(path), p_(buf.data() + offset), end_(buf.data() + buf.size()), line_(first_line) {}
+  AsciiParser(ByteSource* src, long first_line) : src_(*src), path_(src->path()), line_(first_line) {}
 
-  void parse(PlyData* data) {
-    for (PlyElement& e : data->elements) parse_element(&e);
+  void parse(const PlyData& data, const ChunkSink& sink) {
+    for (size_t k = 0; k < data.elements.size(); ++k) parse_element(data.elements[k], k, sink);
     skip_blank_lines();
-    if (p_ < end_) {
+    if (!src_.exhausted()) {
       const std::string last =
-          data->elements.empty() ? std::string("header") : "element " + quoted(data->elements.back().name);
+          data.elements.empty() ? std::string("header") : "element " + in_quotes(data.elements.back().name);
       throw IoError(path_,
                     "data after the last element (" + last +
                         " ends before this line; do the header's counts match the data?)",
@@ -246,81 +336,107 @@ class AsciiParser {
   }
 
  private:
-  void parse_element(PlyElement* e) {
-    if (e->properties.empty()) return;  // such an element has nothing on its lines
-    const size_t guess = std::min(e->count, static_cast<size_t>(end_ - p_) / 2 + 1);
-    for (PlyProperty& prop : e->properties) {
-      if (prop.is_list) {
-        prop.list_offsets.reserve(guess + 1);
-        prop.list_offsets.push_back(0);
-        prop.values.reserve(guess);
-      } else {
-        prop.values.reserve(guess);
+  // The next line (without its '\n') from the current position; `last` says the file ended
+  // without a newline after it. Does not consume.
+  std::string_view peek_line(bool* last) {
+    size_t searched = 0;
+    for (;;) {
+      const size_t n = src_.available();
+      const char* d = src_.data();
+      const void* nl = std::memchr(d + searched, '\n', n - searched);
+      if (nl) {
+        *last = false;
+        return std::string_view(d, static_cast<const char*>(nl) - d);
+      }
+      searched = n;
+      if (src_.fill(n + 1) == n) {
+        *last = true;
+        return std::string_view(src_.data(), n);
       }
     }
-    for (size_t i = 0; i < e->count; ++i) {
+  }
+
+  void parse_element(const PlyElement& e, size_t index, const ChunkSink& sink) {
+    if (e.properties.empty()) return;  // such an element has nothing on its lines
+    PlyElement chunk = empty_chunk(e);
+    size_t first = 0;
+    for (size_t i = 0; i < e.count; ++i) {
       skip_blank_lines();
-      if (p_ >= end_) throw truncated(*e, i);
-      const char* eol = static_cast<const char*>(std::memchr(p_, '\n', static_cast<size_t>(end_ - p_)));
-      if (!eol) eol = end_;
-      const char* q = p_;
-      for (PlyProperty& prop : e->properties) {
+      if (src_.exhausted()) throw truncated(e, i);
+      bool last = false;
+      const std::string_view line = peek_line(&last);
+      const char* q = line.data();
+      const char* eol = line.data() + line.size();
+      for (PlyProperty& prop : chunk.properties) {
         if (prop.is_list) {
           double n = 0;
-          q = value(q, eol, prop.count_type, &n, *e, i, prop);
-          if (n < 0) fail(*e, i, "negative list length for property " + quoted(prop.name));
+          q = value(q, eol, last, prop.count_type, &n, e, i, prop);
+          if (n < 0) fail(e, i, "negative list length for property " + in_quotes(prop.name));
           const size_t count = static_cast<size_t>(n);
           for (size_t k = 0; k < count; ++k) {
             double v = 0;
-            q = value(q, eol, prop.type, &v, *e, i, prop);
+            q = value(q, eol, last, prop.type, &v, e, i, prop);
             prop.values.push_back(v);
           }
           prop.list_offsets.push_back(static_cast<uint32_t>(prop.values.size()));
         } else {
           double v = 0;
-          q = value(q, eol, prop.type, &v, *e, i, prop);
+          q = value(q, eol, last, prop.type, &v, e, i, prop);
           prop.values.push_back(v);
         }
       }
       while (q < eol && is_space(*q)) ++q;
       if (q < eol)
-        fail(*e, i, "more values than the header declares (do the header's counts match the data?)");
-      p_ = eol < end_ ? eol + 1 : end_;
+        fail(e, i, "more values than the header declares (do the header's counts match the data?)");
+      src_.consume(line.size() + (last ? 0 : 1));
+      ++line_;
+      if (++chunk.count == kChunkRows) {
+        sink(index, first, chunk);
+        first = i + 1;
+        reset_chunk(&chunk);
+      }
+    }
+    if (chunk.count > 0 || e.count == 0) sink(index, first, chunk);
+  }
+
+  void skip_blank_lines() {
+    while (!src_.exhausted()) {
+      bool last = false;
+      const std::string_view line = peek_line(&last);
+      for (char c : line)
+        if (!is_space(c)) return;
+      if (last) {
+        src_.consume(line.size());  // trailing white space at the end of the file
+        return;
+      }
+      src_.consume(line.size() + 1);
       ++line_;
     }
   }
 
-  void skip_blank_lines() {
-    while (p_ < end_) {
-      const char* q = p_;
-      while (q < end_ && is_space(*q)) ++q;
-      if (q < end_ && *q != '\n') return;
-      p_ = q < end_ ? q + 1 : end_;
-      if (q < end_) ++line_;
-    }
-  }
-
   IoError truncated(const PlyElement& e, size_t i) const {
-    return IoError(path_, "truncated data: element " + quoted(e.name) + " has " + std::to_string(i) + " of " +
-                              std::to_string(e.count) + " entries");
+    return IoError(path_, "truncated data: element " + in_quotes(e.name) + " has " + std::to_string(i) +
+                              " of " + std::to_string(e.count) + " entries");
   }
 
   [[noreturn]] void fail(const PlyElement& e, size_t i, const std::string& what) const {
     throw IoError(path_,
-                  "element " + quoted(e.name) + " entry " + std::to_string(i + 1) + " of " +
+                  "element " + in_quotes(e.name) + " entry " + std::to_string(i + 1) + " of " +
                       std::to_string(e.count) + ": " + what,
                   line_);
   }
 
-  // Parses one number of `type` starting at q; returns the position after it.
-  const char* value(const char* q, const char* eol, PlyType type, double* out, const PlyElement& e, size_t i,
-                    const PlyProperty& prop) const {
+  // Parses one number of `type` starting at q; returns the position after it. `last`: this line
+  // is the file's last and has no newline.
+  const char* value(const char* q, const char* eol, bool last, PlyType type, double* out, const PlyElement& e,
+                    size_t i, const PlyProperty& prop) const {
     while (q < eol && is_space(*q)) ++q;
     if (q >= eol) {
       // A short last line without its newline is a file cut off mid-write, not a count mismatch.
-      if (eol == end_) throw truncated(e, i);
-      fail(e, i,
-           "missing value for property " + quoted(prop.name) + " (do the header's counts match the data?)");
+      if (last) throw truncated(e, i);
+      fail(
+          e, i,
+          "missing value for property " + in_quotes(prop.name) + " (do the header's counts match the data?)");
     }
     const char* start = q;
     if (*q == '+') ++q;  // from_chars does not take a leading '+'
@@ -364,7 +480,7 @@ class AsciiParser {
       if (ok && (*out < type_min(type) || *out > type_max(type))) {
         fail(e, i,
              "value " + std::string(start, stop) + " out of range for " + ply_type_name(type) + " property " +
-                 quoted(prop.name));
+                 in_quotes(prop.name));
       }
     }
     if (!ok || (stop < eol && !is_space(*stop))) {
@@ -372,14 +488,13 @@ class AsciiParser {
       while (tok_end < eol && !is_space(*tok_end)) ++tok_end;
       fail(e, i,
            "bad " + std::string(ply_type_name(type)) + " value " +
-               quoted(std::string_view(start, tok_end - start)) + " for property " + quoted(prop.name));
+               in_quotes(std::string_view(start, tok_end - start)) + " for property " + in_quotes(prop.name));
     }
     return stop;
   }
 
+  ByteSource& src_;
   const std::string& path_;
-  const char* p_;
-  const char* end_;
   long line_;
 };
 
@@ -389,7 +504,7 @@ class AsciiParser {
 constexpr bool kHostLittleEndian = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
 
 template <typename T>
-T load(const unsigned char* p, bool swap) {
+T load(const char* p, bool swap) {
   unsigned char b[sizeof(T)];
   std::memcpy(b, p, sizeof(T));
   if (swap) std::reverse(b, b + sizeof(T));
@@ -398,7 +513,7 @@ T load(const unsigned char* p, bool swap) {
   return v;
 }
 
-double load_value(const unsigned char* p, PlyType t, bool swap) {
+double load_value(const char* p, PlyType t, bool swap) {
   switch (t) {
     case PlyType::kInt8:
       return load<int8_t>(p, false);
@@ -420,55 +535,72 @@ double load_value(const unsigned char* p, PlyType t, bool swap) {
   return 0.0;
 }
 
-void parse_binary(const std::string& path, std::string_view buf, size_t offset, PlyData* data) {
-  const bool swap = (data->format == PlyFormat::kBinaryBigEndian) == kHostLittleEndian;
-  const unsigned char* p = reinterpret_cast<const unsigned char*>(buf.data()) + offset;
-  const unsigned char* end = reinterpret_cast<const unsigned char*>(buf.data()) + buf.size();
-  for (PlyElement& e : data->elements) {
+void parse_binary(ByteSource* source, const PlyData& data, const ChunkSink& sink) {
+  ByteSource& src = *source;
+  const std::string& path = src.path();
+  const bool swap = (data.format == PlyFormat::kBinaryBigEndian) == kHostLittleEndian;
+  for (size_t index = 0; index < data.elements.size(); ++index) {
+    const PlyElement& e = data.elements[index];
     if (e.properties.empty()) continue;
-    size_t min_size = 0;
-    for (const PlyProperty& prop : e.properties)
-      min_size += type_size(prop.is_list ? prop.count_type : prop.type);
-    // Do not trust a corrupt count for the allocation: the bytes left bound what can be read.
-    const size_t guess = std::min(e.count, static_cast<size_t>(end - p) / min_size + 1);
-    for (PlyProperty& prop : e.properties) {
-      prop.values.reserve(guess);
-      if (prop.is_list) {
-        prop.list_offsets.reserve(guess + 1);
-        prop.list_offsets.push_back(0);
-      }
+    // Rows of scalars only have one size: one fill per row.
+    size_t row_size = 0;
+    bool fixed = true;
+    for (const PlyProperty& prop : e.properties) {
+      row_size += type_size(prop.is_list ? prop.count_type : prop.type);
+      fixed = fixed && !prop.is_list;
     }
     auto truncated = [&](size_t i) {
-      return IoError(path, "truncated data: element " + quoted(e.name) + " has " + std::to_string(i) +
+      return IoError(path, "truncated data: element " + in_quotes(e.name) + " has " + std::to_string(i) +
                                " of " + std::to_string(e.count) + " entries");
     };
+    PlyElement chunk = empty_chunk(e);
+    size_t first = 0;
     for (size_t i = 0; i < e.count; ++i) {
-      for (PlyProperty& prop : e.properties) {
-        if (prop.is_list) {
-          const size_t cs = type_size(prop.count_type);
-          if (static_cast<size_t>(end - p) < cs) throw truncated(i);
-          const double n = load_value(p, prop.count_type, swap);
-          p += cs;
-          if (n < 0) {
-            throw IoError(path, "element " + quoted(e.name) + " entry " + std::to_string(i + 1) +
-                                    ": negative list length for property " + quoted(prop.name));
-          }
-          const size_t count = static_cast<size_t>(n);
-          const size_t is = type_size(prop.type);
-          if (static_cast<size_t>(end - p) / is < count) throw truncated(i);
-          for (size_t k = 0; k < count; ++k, p += is) prop.values.push_back(load_value(p, prop.type, swap));
-          prop.list_offsets.push_back(static_cast<uint32_t>(prop.values.size()));
-        } else {
-          const size_t s = type_size(prop.type);
-          if (static_cast<size_t>(end - p) < s) throw truncated(i);
+      if (fixed) {
+        if (src.fill(row_size) < row_size) throw truncated(i);
+        const char* p = src.data();
+        for (PlyProperty& prop : chunk.properties) {
           prop.values.push_back(load_value(p, prop.type, swap));
-          p += s;
+          p += type_size(prop.type);
+        }
+        src.consume(row_size);
+      } else {
+        for (PlyProperty& prop : chunk.properties) {
+          if (prop.is_list) {
+            const size_t cs = type_size(prop.count_type);
+            if (src.fill(cs) < cs) throw truncated(i);
+            const double n = load_value(src.data(), prop.count_type, swap);
+            src.consume(cs);
+            if (n < 0) {
+              throw IoError(path, "element " + in_quotes(e.name) + " entry " + std::to_string(i + 1) +
+                                      ": negative list length for property " + in_quotes(prop.name));
+            }
+            const size_t count = static_cast<size_t>(n);
+            const size_t is = type_size(prop.type);
+            // A corrupt count must not size the buffer: the file's length bounds what can follow.
+            if (count * is > src.remaining() || src.fill(count * is) < count * is) throw truncated(i);
+            const char* p = src.data();
+            for (size_t k = 0; k < count; ++k, p += is) prop.values.push_back(load_value(p, prop.type, swap));
+            src.consume(count * is);
+            prop.list_offsets.push_back(static_cast<uint32_t>(prop.values.size()));
+          } else {
+            const size_t s = type_size(prop.type);
+            if (src.fill(s) < s) throw truncated(i);
+            prop.values.push_back(load_value(src.data(), prop.type, swap));
+            src.consume(s);
+          }
         }
       }
+      if (++chunk.count == kChunkRows) {
+        sink(index, first, chunk);
+        first = i + 1;
+        reset_chunk(&chunk);
+      }
     }
+    if (chunk.count > 0 || e.count == 0) sink(index, first, chunk);
   }
-  if (p < end) {
-    throw IoError(path, "data after the last element: " + std::to_string(end - p) +
+  if (!src.exhausted()) {
+    throw IoError(path, "data after the last element: " + std::to_string(src.remaining()) +
                             " bytes more than the header declares (do the header's counts match the data?)");
   }
 }
@@ -482,16 +614,16 @@ void check_writable(const std::string& path, const PlyData& data) {
     return s.empty() || std::any_of(s.begin(), s.end(), [](char c) { return is_space(c) || c == '\n'; });
   };
   for (const std::string& c : data.comments) {
-    if (has_break(c)) throw IoError(path, "comment contains a line break: " + quoted(c));
+    if (has_break(c)) throw IoError(path, "comment contains a line break: " + in_quotes(c));
   }
   for (const std::string& c : data.obj_info) {
-    if (has_break(c)) throw IoError(path, "obj_info contains a line break: " + quoted(c));
+    if (has_break(c)) throw IoError(path, "obj_info contains a line break: " + in_quotes(c));
   }
   for (const PlyElement& e : data.elements) {
     if (has_space(e.name))
-      throw IoError(path, "element name " + quoted(e.name) + " is empty or has white space");
+      throw IoError(path, "element name " + in_quotes(e.name) + " is empty or has white space");
     for (const PlyProperty& p : e.properties) {
-      const std::string where = "property " + quoted(p.name) + " of element " + quoted(e.name);
+      const std::string where = "property " + in_quotes(p.name) + " of element " + in_quotes(e.name);
       if (has_space(p.name)) throw IoError(path, where + ": name is empty or has white space");
       if (p.is_list) {
         if (!is_integer(p.count_type))
@@ -654,15 +786,80 @@ PlyElement* PlyData::find(const std::string& element) {
   return const_cast<PlyElement*>(static_cast<const PlyData*>(this)->find(element));
 }
 
-PlyData read_ply(const std::string& path) {
-  const std::string buf = read_text_file(path);
-  Header h = parse_header(path, buf);
+PlyData read_ply_stream(const std::string& path,
+                        const std::function<void(const PlyData& header, size_t element, size_t first_row,
+                                                 const PlyElement& chunk)>& sink) {
+  ByteSource src(path);
+  // The header: read until a line starting "end_header" has its newline (or the file ends). A
+  // file without the "ply" magic stops at its first block, where parse_header says so.
+  size_t have = src.fill(4096);
+  size_t length = have;
+  if (have >= 3 && std::string_view(src.data(), 3) == "ply") {
+    for (;;) {
+      const std::string_view head(src.data(), have);
+      const size_t at = head.find("\nend_header");
+      const size_t eol = at == std::string_view::npos ? at : head.find('\n', at + 1);
+      if (eol != std::string_view::npos) {
+        length = eol + 1;
+        break;
+      }
+      const size_t more = have > kMaxHeaderBytes ? have : src.fill(2 * have);
+      if (more == have) {  // the file ended, or the header is absurdly long
+        length = have;
+        break;
+      }
+      have = more;
+    }
+  }
+  const std::string_view head(src.data(), length);
+  Header h = parse_header(path, head);
+  src.consume(h.data_offset);
+  const auto forward = [&](size_t element, size_t first_row, const PlyElement& chunk) {
+    sink(h.data, element, first_row, chunk);
+  };
   if (h.data.format == PlyFormat::kAscii) {
-    AsciiParser(path, buf, h.data_offset, h.lines + 1).parse(&h.data);
+    AsciiParser(&src, h.lines + 1).parse(h.data, forward);
   } else {
-    parse_binary(path, buf, h.data_offset, &h.data);
+    parse_binary(&src, h.data, forward);
   }
   return std::move(h.data);
+}
+
+PlyData read_ply(const std::string& path) {
+  PlyData out;
+  bool started = false;
+  const PlyData header =
+      read_ply_stream(path, [&](const PlyData& h, size_t element, size_t, const PlyElement& chunk) {
+        if (!started) {
+          out = h;
+          for (PlyElement& e : out.elements) {
+            for (PlyProperty& p : e.properties) {
+              p.values.clear();
+              p.list_offsets.clear();
+              if (p.is_list) p.list_offsets.push_back(0);
+              if (!p.is_list) p.values.reserve(e.count);
+            }
+          }
+          started = true;
+        }
+        PlyElement& e = out.elements[element];
+        for (size_t k = 0; k < e.properties.size(); ++k) {
+          PlyProperty& to = e.properties[k];
+          const PlyProperty& from = chunk.properties[k];
+          const uint32_t base = static_cast<uint32_t>(to.values.size());
+          to.values.insert(to.values.end(), from.values.begin(), from.values.end());
+          if (to.is_list)
+            for (size_t r = 1; r < from.list_offsets.size(); ++r)
+              to.list_offsets.push_back(base + from.list_offsets[r]);
+        }
+      });
+  if (!started) {  // no element had data to hand over
+    out = header;
+    for (PlyElement& e : out.elements)
+      for (PlyProperty& p : e.properties)
+        if (p.is_list && p.list_offsets.empty()) p.list_offsets.push_back(0);
+  }
+  return out;
 }
 
 void write_ply(const std::string& path, const PlyData& data, PlyFormat format) {

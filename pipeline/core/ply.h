@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,16 @@ struct PlyData {
 // Throws IoError naming the file (and header line where it applies): missing, empty, not PLY,
 // unsupported format or type, truncated data, counts that do not match the header.
 PlyData read_ply(const std::string& path);
+
+// The same reading without holding the values: the file is read in blocks and each element's
+// rows are handed to `sink` in file order, in chunks of at most kPlyChunkRows rows (`chunk` is the
+// element with just those rows' values; list offsets start at 0 in each chunk; an element with no
+// rows comes as one empty chunk; elements without properties do not come). Returns the header
+// (elements and properties without values). Same errors as read_ply, thrown when reached.
+inline constexpr size_t kPlyChunkRows = 65536;
+PlyData read_ply_stream(const std::string& path,
+                        const std::function<void(const PlyData& header, size_t element, size_t first_row,
+                                                 const PlyElement& chunk)>& sink);
 
 // Writes atomically (temporary name, then rename). Output is byte-identical for equal input.
 void write_ply(const std::string& path, const PlyData& data, PlyFormat format);

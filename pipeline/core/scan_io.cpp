@@ -9,6 +9,7 @@
 #include <cstring>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <ostream>
 #include <string_view>
 
@@ -93,8 +94,9 @@ bool obj_info_values(const PlyData& ply, std::string_view key, size_t n, std::ve
   return false;
 }
 
-RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vertex_count,
-                        const std::string& path) {
+// The grid's size from obj_info num_cols / num_rows, checked against the range_grid element's
+// cell count; every cell empty (-1).
+RangeGrid grid_shape(const PlyData& ply, const PlyElement& cells, const std::string& path) {
   std::vector<double> cols, rows;
   if (!obj_info_values(ply, "num_cols", 1, &cols, path) ||
       !obj_info_values(ply, "num_rows", 1, &rows, path)) {
@@ -115,17 +117,28 @@ RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vert
                             " cells, but num_rows x num_cols = " + std::to_string(g.rows) + " x " +
                             std::to_string(g.cols) + " = " + std::to_string(n_cells));
   }
+  bool has_list = false;
+  for (const PlyProperty& p : cells.properties) has_list = has_list || p.is_list;
+  if (!has_list) throw IoError(path, "element range_grid has no list property of vertex indices");
+  g.index.assign(n_cells, -1);
+  return g;
+}
+
+// Cells first_cell.. of the grid from `rows` (the range_grid element or a chunk of it): each lists
+// 0 or 1 vertex index below vertex_count.
+void fill_grid_cells(const PlyElement& rows, size_t first_cell, size_t vertex_count, const std::string& path,
+                     RangeGrid* g) {
   const PlyProperty* list = nullptr;
-  for (const PlyProperty& p : cells.properties) {
+  for (const PlyProperty& p : rows.properties) {
     if (p.is_list) {
       list = &p;
       break;
     }
   }
-  if (!list) throw IoError(path, "element range_grid has no list property of vertex indices");
-  g.index.assign(n_cells, -1);
-  for (size_t c = 0; c < n_cells; ++c) {
-    const uint32_t b = list->list_offsets[c], f = list->list_offsets[c + 1];
+  const size_t n = list->list_offsets.size() - 1;
+  for (size_t k = 0; k < n; ++k) {
+    const size_t c = first_cell + k;
+    const uint32_t b = list->list_offsets[k], f = list->list_offsets[k + 1];
     if (f - b > 1) {
       throw IoError(path, "range_grid cell " + std::to_string(c) + " lists " + std::to_string(f - b) +
                               " vertices (expected 0 or 1)");
@@ -137,8 +150,14 @@ RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vert
                               std::to_string(static_cast<long long>(v)) + ", but there are " +
                               std::to_string(vertex_count) + " vertices");
     }
-    g.index[c] = static_cast<int32_t>(v);
+    g->index[c] = static_cast<int32_t>(v);
   }
+}
+
+RangeGrid grid_from_ply(const PlyData& ply, const PlyElement& cells, size_t vertex_count,
+                        const std::string& path) {
+  RangeGrid g = grid_shape(ply, cells, path);
+  fill_grid_cells(cells, 0, vertex_count, path, &g);
   return g;
 }
 
@@ -683,62 +702,164 @@ bool is_point_cloud_file(const std::string& path) {
   return is_point_format_file(path) || ext == ".obj" || ext == ".stl";
 }
 
-PointCloud cloud_from_ply(const PlyData& ply, const std::string& path, const Eigen::Vector3d& offset) {
-  const PlyElement* v = ply.find("vertex");
-  if (!v) throw IoError(path, "PLY has no vertex element");
-  const PlyProperty* x = scalar(*v, "x", path);
-  const PlyProperty* y = scalar(*v, "y", path);
-  const PlyProperty* z = scalar(*v, "z", path);
+namespace {
+
+// The vertex properties a cloud takes, by position in the vertex element (-1 = absent), checked
+// once from the header.
+struct VertexColumns {
+  int x = -1, y = -1, z = -1, nx = -1, ny = -1, nz = -1, r = -1, g = -1, b = -1, intensity = -1;
+  PlyType r_type = PlyType::kUInt8, g_type = PlyType::kUInt8, b_type = PlyType::kUInt8;
+};
+
+int column_of(const PlyElement& v, const PlyProperty* p) {
+  return p ? static_cast<int>(p - v.properties.data()) : -1;
+}
+
+VertexColumns vertex_columns(const PlyElement& v, const std::string& path) {
+  VertexColumns c;
+  const PlyProperty* x = scalar(v, "x", path);
+  const PlyProperty* y = scalar(v, "y", path);
+  const PlyProperty* z = scalar(v, "z", path);
   if (!x || !y || !z)
     throw IoError(path, "vertex element lacks property " + std::string(!x ? "x" : !y ? "y" : "z"));
-  const size_t n = v->count;
-  PointCloud cloud;
-  cloud.points.resize(n);
-  for (size_t i = 0; i < n; ++i) {
-    cloud.points[i] = local_point(x->values[i], y->values[i], z->values[i], offset);
-  }
-  const PlyProperty* nx = scalar(*v, "nx", path);
-  const PlyProperty* ny = scalar(*v, "ny", path);
-  const PlyProperty* nz = scalar(*v, "nz", path);
+  c.x = column_of(v, x), c.y = column_of(v, y), c.z = column_of(v, z);
+  const PlyProperty* nx = scalar(v, "nx", path);
+  const PlyProperty* ny = scalar(v, "ny", path);
+  const PlyProperty* nz = scalar(v, "nz", path);
   if ((nx || ny || nz) && !(nx && ny && nz))
     throw IoError(path, "vertex element has some but not all of nx ny nz");
-  if (nx) {
-    cloud.normals.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-      cloud.normals[i] = Eigen::Vector3f(static_cast<float>(nx->values[i]), static_cast<float>(ny->values[i]),
-                                         static_cast<float>(nz->values[i]));
-    }
-  }
-  const PlyProperty* r = scalar(*v, "red", path);
-  const PlyProperty* g = scalar(*v, "green", path);
-  const PlyProperty* b = scalar(*v, "blue", path);
+  c.nx = column_of(v, nx), c.ny = column_of(v, ny), c.nz = column_of(v, nz);
+  const PlyProperty* r = scalar(v, "red", path);
+  const PlyProperty* g = scalar(v, "green", path);
+  const PlyProperty* b = scalar(v, "blue", path);
   if (r && g && b) {
-    cloud.colors.resize(n);
-    for (size_t i = 0; i < n; ++i) {
-      cloud.colors[i] << color_channel(r->values[i], r->type), color_channel(g->values[i], g->type),
-          color_channel(b->values[i], b->type);
-    }
+    c.r = column_of(v, r), c.g = column_of(v, g), c.b = column_of(v, b);
+    c.r_type = r->type, c.g_type = g->type, c.b_type = b->type;
   }
-  const PlyProperty* s = scalar(*v, "intensity", path);
-  if (!s) s = scalar(*v, "scalar_intensity", path);  // CloudCompare's name for a scalar field "intensity"
-  if (!s) s = scalar(*v, "confidence", path);
-  if (s) {
-    cloud.intensity.resize(n);
-    for (size_t i = 0; i < n; ++i) cloud.intensity[i] = static_cast<float>(s->values[i]);
+  const PlyProperty* s = scalar(v, "intensity", path);
+  if (!s) s = scalar(v, "scalar_intensity", path);  // CloudCompare's name for a scalar field "intensity"
+  if (!s) s = scalar(v, "confidence", path);
+  c.intensity = column_of(v, s);
+  return c;
+}
+
+// Appends the rows of `rows` (the vertex element, or a chunk of it) to the cloud's columns.
+void append_vertex_rows(const PlyElement& rows, const VertexColumns& c, const Eigen::Vector3d& offset,
+                        PointCloud* cloud) {
+  const auto column = [&](int k) -> const std::vector<double>& { return rows.properties[k].values; };
+  const size_t n = column(c.x).size();
+  const std::vector<double>&x = column(c.x), &y = column(c.y), &z = column(c.z);
+  for (size_t i = 0; i < n; ++i) cloud->points.push_back(local_point(x[i], y[i], z[i], offset));
+  if (c.nx >= 0) {
+    const std::vector<double>&nx = column(c.nx), &ny = column(c.ny), &nz = column(c.nz);
+    for (size_t i = 0; i < n; ++i)
+      cloud->normals.emplace_back(static_cast<float>(nx[i]), static_cast<float>(ny[i]),
+                                  static_cast<float>(nz[i]));
   }
+  if (c.r >= 0) {
+    const std::vector<double>&r = column(c.r), &g = column(c.g), &b = column(c.b);
+    for (size_t i = 0; i < n; ++i)
+      cloud->colors.emplace_back(color_channel(r[i], c.r_type), color_channel(g[i], c.g_type),
+                                 color_channel(b[i], c.b_type));
+  }
+  if (c.intensity >= 0) {
+    const std::vector<double>& s = column(c.intensity);
+    for (size_t i = 0; i < n; ++i) cloud->intensity.push_back(static_cast<float>(s[i]));
+  }
+}
+
+// What the other elements and the header add: normals from faces (unless the file has its own),
+// the range grid, the sensor's origin and view direction.
+void finish_cloud(const PlyData& ply, const VertexColumns& c, size_t n, const std::string& path,
+                  const Eigen::Vector3d& offset, PointCloud* cloud) {
   // A mesh's winding gives its vertices a reference orientation, unless the file has normals.
   const PlyElement* faces = ply.find("face");
   if (faces && faces->count > 0) {
-    if (!nx) cloud.normals = ply_face_normals(*faces, cloud.points, path);
-    cloud.mesh_normals = cloud.has_normals();
+    if (c.nx < 0) cloud->normals = ply_face_normals(*faces, cloud->points, path);
+    cloud->mesh_normals = cloud->has_normals();
   }
-  if (const PlyElement* cells = ply.find("range_grid")) cloud.grid = grid_from_ply(ply, *cells, n, path);
+  if (const PlyElement* cells = ply.find("range_grid")) cloud->grid = grid_from_ply(ply, *cells, n, path);
   std::vector<double> vals;
   if (obj_info_values(ply, "sensor_origin", 3, &vals, path))
-    cloud.sensor.origin = Eigen::Vector3d(vals[0], vals[1], vals[2]) - offset;
+    cloud->sensor.origin = Eigen::Vector3d(vals[0], vals[1], vals[2]) - offset;
   if (obj_info_values(ply, "view_direction", 3, &vals, path)) {
-    cloud.sensor.view_direction = Eigen::Vector3d(vals[0], vals[1], vals[2]);
+    cloud->sensor.view_direction = Eigen::Vector3d(vals[0], vals[1], vals[2]);
   }
+}
+
+void reserve_columns(const VertexColumns& c, size_t n, PointCloud* cloud) {
+  cloud->points.reserve(n);
+  if (c.nx >= 0) cloud->normals.reserve(n);
+  if (c.r >= 0) cloud->colors.reserve(n);
+  if (c.intensity >= 0) cloud->intensity.reserve(n);
+}
+
+// The PLY read in chunks straight into the cloud's float columns and grid: the vertex values are
+// never all held as doubles. Faces (needed whole for the normals) are gathered as read_ply would.
+PointCloud read_ply_cloud(const std::string& path, const Eigen::Vector3d& offset) {
+  PointCloud cloud;
+  VertexColumns columns;
+  bool have_vertex = false;
+  PlyData kept;  // the face element, whole
+  std::optional<RangeGrid> grid;
+  const PlyData header =
+      read_ply_stream(path, [&](const PlyData& h, size_t element, size_t first_row, const PlyElement& chunk) {
+        const PlyElement& e = h.elements[element];
+        if (e.name == "vertex") {
+          if (first_row == 0) {
+            columns = vertex_columns(e, path);
+            have_vertex = true;
+            reserve_columns(columns, e.count, &cloud);
+          }
+          append_vertex_rows(chunk, columns, offset, &cloud);
+        } else if (e.name == "range_grid") {
+          if (first_row == 0) grid.emplace(grid_shape(h, e, path));
+          const PlyElement* v = h.find("vertex");
+          fill_grid_cells(chunk, first_row, v ? v->count : 0, path, &*grid);
+        } else if (e.name == "face") {
+          PlyElement* to = kept.find(e.name);
+          if (!to) {
+            kept.elements.push_back(chunk);
+            kept.elements.back().count = e.count;
+            return;
+          }
+          for (size_t k = 0; k < to->properties.size(); ++k) {
+            PlyProperty& dst = to->properties[k];
+            const PlyProperty& src = chunk.properties[k];
+            const uint32_t base = static_cast<uint32_t>(dst.values.size());
+            dst.values.insert(dst.values.end(), src.values.begin(), src.values.end());
+            if (dst.is_list)
+              for (size_t r = 1; r < src.list_offsets.size(); ++r)
+                dst.list_offsets.push_back(base + src.list_offsets[r]);
+          }
+        }
+      });
+  if (!have_vertex) {
+    const PlyElement* v = header.find("vertex");
+    if (!v) throw IoError(path, "PLY has no vertex element");
+    columns = vertex_columns(*v, path);  // no properties, or no rows: the same checks
+  }
+  kept.obj_info = header.obj_info;
+  kept.comments = header.comments;
+  if (const PlyElement* e = header.find("face"); e && !kept.find("face")) kept.elements.push_back(*e);
+  // A range_grid declared without properties never came as chunks: the checks say what is wrong.
+  if (const PlyElement* cells = header.find("range_grid"); cells && !grid)
+    grid.emplace(grid_shape(header, *cells, path));
+  finish_cloud(kept, columns, cloud.points.size(), path, offset, &cloud);
+  if (grid) cloud.grid = std::move(grid);
+  return cloud;
+}
+
+}  // namespace
+
+PointCloud cloud_from_ply(const PlyData& ply, const std::string& path, const Eigen::Vector3d& offset) {
+  const PlyElement* v = ply.find("vertex");
+  if (!v) throw IoError(path, "PLY has no vertex element");
+  const VertexColumns columns = vertex_columns(*v, path);
+  PointCloud cloud;
+  reserve_columns(columns, v->count, &cloud);
+  append_vertex_rows(*v, columns, offset, &cloud);
+  finish_cloud(ply, columns, v->count, path, offset, &cloud);
   return cloud;
 }
 
@@ -803,7 +924,7 @@ PlyData cloud_to_ply(const PointCloud& cloud) {
 
 PointCloud read_point_cloud(const std::string& path, const Eigen::Vector3d& offset) {
   const std::string ext = lower_extension(path);
-  if (ext == ".ply") return cloud_from_ply(read_ply(path), path, offset);
+  if (ext == ".ply") return read_ply_cloud(path, offset);
   if (ext == ".xyz") return read_xyz(path, offset);
   if (ext == ".pcd") return read_pcd(path, offset);
   if (ext == ".bin") return read_kitti_bin(path, offset);

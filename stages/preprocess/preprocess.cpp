@@ -98,6 +98,9 @@ size_t drop_outside_box(PointCloud& cloud, const AxisBox& box) {
   return remove_points(cloud, keep);
 }
 
+// Points whose neighbours are looked up at once by the outlier filter.
+constexpr size_t kOutlierBatch = size_t{1} << 20;
+
 OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, double std_ratio,
                                           double min_ratio, int threads) {
   threads = omp_threads(threads);
@@ -110,14 +113,18 @@ OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, doub
   KdTree tree(cloud.points);
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(cloud.points.data(), n, k, &idx, &d2, threads);
-
   std::vector<double> mean_distance(n);
+  // Queries in batches: the neighbour lists of every point at once would take k x 8 bytes per
+  // point (5 GB for a 36 M-point scan), the batch's only a bounded share of that.
+  for (size_t first = 0; first < n; first += kOutlierBatch) {
+    const size_t count = std::min(kOutlierBatch, n - first);
+    tree.knn(cloud.points.data() + first, count, k, &idx, &d2, threads);
 #pragma omp parallel for num_threads(threads) schedule(static)
-  for (long long i = 0; i < static_cast<long long>(n); ++i) {
-    double sum = 0;
-    for (int j = 1; j < k; ++j) sum += std::sqrt(static_cast<double>(d2[static_cast<size_t>(i) * k + j]));
-    mean_distance[i] = sum / neighbors;
+    for (long long q = 0; q < static_cast<long long>(count); ++q) {
+      double sum = 0;
+      for (int j = 1; j < k; ++j) sum += std::sqrt(static_cast<double>(d2[static_cast<size_t>(q) * k + j]));
+      mean_distance[first + static_cast<size_t>(q)] = sum / neighbors;
+    }
   }
   // Serial sums: their order must not depend on the thread count.
   double sum = 0;
@@ -316,6 +323,9 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
   return r;
 }
 
+// Points whose neighbour lists estimate_normals looks up at once.
+constexpr size_t kNormalBatch = size_t{1} << 20;
+
 NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, int threads) {
   threads = omp_threads(threads);
   NormalResult r;
@@ -332,58 +342,63 @@ NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, i
   KdTree tree(cloud.points);
   std::vector<int> idx;
   std::vector<float> d2;
-  tree.knn(cloud.points.data(), n, k, &idx, &d2, threads);
 
   // Per point: 0 = PCA normal, 1 = kept reference, 2 = drop; and how it was oriented
   // (0 reference, 1 sensor, 2 view) and whether the reference went against the scanner.
   std::vector<Eigen::Vector3f> normals(n, Eigen::Vector3f::Zero());
   std::vector<uint8_t> outcome(n, 2), rule(n, 0), against(n, 0);
 
+  // Neighbour lists in batches of points (all at once: k x 8 bytes per point).
+  for (size_t first = 0; first < n; first += kNormalBatch) {
+    const size_t count = std::min(kNormalBatch, n - first);
+    tree.knn(cloud.points.data() + first, count, k, &idx, &d2, threads);
 #pragma omp parallel for num_threads(threads) schedule(static)
-  for (long long li = 0; li < static_cast<long long>(n); ++li) {
-    const size_t i = static_cast<size_t>(li);
-    const Eigen::Vector3f reference = has_reference ? cloud.normals[i] : Eigen::Vector3f::Zero();
-    const bool ref_ok = reference.squaredNorm() > 0.5f;  // unit, or zero for none
-    int used = 0;
-    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-    for (int j = 0; j < k; ++j) {
-      const int q = idx[i * k + j];
-      if (q < 0 || !(static_cast<double>(d2[i * k + j]) <= radius2)) break;  // nearest first
-      mean += cloud.points[q].cast<double>();
-      ++used;
-    }
-    Eigen::Vector3d nrm = Eigen::Vector3d::Zero();
-    bool have = false;
-    if (used >= options.min_neighbors) {
-      mean /= used;
-      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-      for (int j = 0; j < used; ++j) {
-        const Eigen::Vector3d d = cloud.points[idx[i * k + j]].cast<double>() - mean;
-        cov.noalias() += d * d.transpose();
+    for (long long lq = 0; lq < static_cast<long long>(count); ++lq) {
+      const size_t q0 = static_cast<size_t>(lq);  // row in this batch's lists
+      const size_t i = first + q0;
+      const Eigen::Vector3f reference = has_reference ? cloud.normals[i] : Eigen::Vector3f::Zero();
+      const bool ref_ok = reference.squaredNorm() > 0.5f;  // unit, or zero for none
+      int used = 0;
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      for (int j = 0; j < k; ++j) {
+        const int q = idx[q0 * k + j];
+        if (q < 0 || !(static_cast<double>(d2[q0 * k + j]) <= radius2)) break;  // nearest first
+        mean += cloud.points[q].cast<double>();
+        ++used;
       }
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov);
-      if (solver.info() == Eigen::Success) {
-        nrm = solver.eigenvectors().col(0);  // eigenvalues ascending
-        have = nrm.allFinite() && nrm.norm() > 0.5;
+      Eigen::Vector3d nrm = Eigen::Vector3d::Zero();
+      bool have = false;
+      if (used >= options.min_neighbors) {
+        mean /= used;
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        for (int j = 0; j < used; ++j) {
+          const Eigen::Vector3d d = cloud.points[idx[q0 * k + j]].cast<double>() - mean;
+          cov.noalias() += d * d.transpose();
+        }
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(cov);
+        if (solver.info() == Eigen::Success) {
+          nrm = solver.eigenvectors().col(0);  // eigenvalues ascending
+          have = nrm.allFinite() && nrm.norm() > 0.5;
+        }
       }
+      if (!have) {
+        if (!ref_ok) continue;  // outcome stays "drop"
+        nrm = reference.cast<double>();
+        outcome[i] = 1;
+      } else {
+        outcome[i] = 0;
+      }
+      const Eigen::Vector3d scanner = toward_scanner(cloud.points[i], origin, view);
+      if (ref_ok) {
+        if (nrm.dot(reference.cast<double>()) < 0) nrm = -nrm;
+        rule[i] = 0;
+        against[i] = nrm.dot(scanner) < 0 ? 1 : 0;
+      } else {
+        if (nrm.dot(scanner) < 0) nrm = -nrm;
+        rule[i] = origin ? 1 : 2;
+      }
+      normals[i] = nrm.normalized().cast<float>();
     }
-    if (!have) {
-      if (!ref_ok) continue;  // outcome stays "drop"
-      nrm = reference.cast<double>();
-      outcome[i] = 1;
-    } else {
-      outcome[i] = 0;
-    }
-    const Eigen::Vector3d scanner = toward_scanner(cloud.points[i], origin, view);
-    if (ref_ok) {
-      if (nrm.dot(reference.cast<double>()) < 0) nrm = -nrm;
-      rule[i] = 0;
-      against[i] = nrm.dot(scanner) < 0 ? 1 : 0;
-    } else {
-      if (nrm.dot(scanner) < 0) nrm = -nrm;
-      rule[i] = origin ? 1 : 2;
-    }
-    normals[i] = nrm.normalized().cast<float>();
   }
 
   std::vector<bool> keep(n);

@@ -116,9 +116,17 @@ void PreprocessStage::run(StageContext& context) const {
     clouds[i] = read_point_cloud(project.scans[i].path, offset);
     // The resolution of what the range limits and the crop box keep (preprocess_scan applies them
     // again: no-op).
-    PointCloud kept = clouds[i];
-    drop_out_of_range(kept, options.min_range.value, options.max_range.value);
-    drop_outside_box(kept, options.crop_box);
+    // A copy only when something would be dropped: a scan of tens of millions of points is
+    // large enough without a second one.
+    const bool limited =
+        options.min_range.value > 0 || options.max_range.value > 0 || options.crop_box.enabled;
+    std::optional<PointCloud> limited_copy;
+    if (limited) {
+      limited_copy.emplace(clouds[i]);
+      drop_out_of_range(*limited_copy, options.min_range.value, options.max_range.value);
+      drop_outside_box(*limited_copy, options.crop_box);
+    }
+    const PointCloud& kept = limited ? *limited_copy : clouds[i];
     usable[i] = static_cast<size_t>(
         std::count_if(kept.points.begin(), kept.points.end(), [](const Eigen::Vector3f& p) { return is_valid_point(p); }));
     resolutions[i] = scan_resolution(kept, 1);
@@ -163,7 +171,7 @@ void PreprocessStage::run(StageContext& context) const {
   // One resolution for the project, so an `auto` length means the same in every scan: the
   // sampling's, unless the scans' noise is coarser (see working_resolution).
   const double spacing = median_of(measured);
-  std::vector<PointCloud> raw = clouds;  // kept until the resolution is settled
+  const std::vector<PointCloud>& raw = clouds;  // kept until the resolution is settled
   std::vector<PreprocessResult> results(n);
   auto preprocess_all = [&](double resolution, const char* what) {
     ProgressCounter processing(context.progress, kName, what, n);
@@ -195,7 +203,6 @@ void PreprocessStage::run(StageContext& context) const {
   const double project_noise = noisy.empty() ? 0.0 : median_of(noisy);
   const double resolution = working_resolution(spacing, project_noise);
   if (resolution > spacing) preprocess_all(resolution, "scans at the noise's scale");
-  raw.clear();
   clouds.clear();
 
   YAML::Emitter summary;

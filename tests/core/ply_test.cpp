@@ -457,6 +457,75 @@ TEST(PlyErrors, BadAsciiValues) {
 
 // --- real data ------------------------------------------------------------------------------
 
+// More rows than one chunk, in every encoding, with a list element after them: the stream hands
+// the rows over in order in chunks of kPlyChunkRows (list offsets from 0 in each), and gathering
+// the chunks gives read_ply's table.
+TEST(PlyStream, ChunksInFileOrderMakeTheWholeTable) {
+  const std::string dir = test::scratch_dir("ply_stream");
+  PlyData d;
+  PlyElement v;
+  v.name = "vertex";
+  v.count = 2 * kPlyChunkRows + 7;
+  PlyProperty x = scalar("x", PlyType::kFloat32, {});
+  PlyProperty k = scalar("k", PlyType::kUInt16, {});
+  for (size_t i = 0; i < v.count; ++i) {
+    x.values.push_back(static_cast<float>(i) * 0.5f);
+    k.values.push_back(static_cast<double>(i % 65536));
+  }
+  v.properties = {x, k};
+  d.elements.push_back(v);
+  PlyElement f;
+  f.name = "face";
+  f.count = kPlyChunkRows + 3;
+  PlyProperty l;
+  l.name = "vertex_indices";
+  l.type = PlyType::kInt32;
+  l.is_list = true;
+  l.list_offsets.push_back(0);
+  for (size_t i = 0; i < f.count; ++i) {
+    for (size_t j = 0; j < i % 4; ++j) l.values.push_back(static_cast<double>(i + j));
+    l.list_offsets.push_back(static_cast<uint32_t>(l.values.size()));
+  }
+  f.properties = {l};
+  d.elements.push_back(f);
+  for (PlyFormat format : {PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian, PlyFormat::kBinaryBigEndian}) {
+    const std::string path = dir + "/s" + std::to_string(static_cast<int>(format)) + ".ply";
+    write_ply(path, d, format);
+    std::vector<std::pair<size_t, size_t>> chunks;  // (element, first row)
+    size_t vertex_rows = 0, face_rows = 0;
+    bool in_order = true;
+    const PlyData header =
+        read_ply_stream(path, [&](const PlyData&, size_t element, size_t first, const PlyElement& c) {
+          chunks.emplace_back(element, first);
+          EXPECT_LE(c.count, kPlyChunkRows);
+          if (element == 0) {
+            in_order = in_order && first == vertex_rows;
+            for (size_t i = 0; i < c.count; ++i)
+              in_order =
+                  in_order && c.properties[0].values[i] == d.elements[0].properties[0].values[first + i];
+            vertex_rows += c.count;
+          } else {
+            in_order = in_order && first == face_rows;
+            const PlyProperty& cl = c.properties[0];
+            EXPECT_EQ(cl.list_offsets.front(), 0u);
+            EXPECT_EQ(cl.list_offsets.size(), c.count + 1);
+            for (size_t i = 0; i < c.count; ++i)
+              in_order = in_order && cl.list_offsets[i + 1] - cl.list_offsets[i] == (first + i) % 4;
+            face_rows += c.count;
+          }
+        });
+    EXPECT_TRUE(in_order);
+    EXPECT_EQ(vertex_rows, v.count);
+    EXPECT_EQ(face_rows, f.count);
+    const std::vector<std::pair<size_t, size_t>> expected = {
+        {0, 0}, {0, kPlyChunkRows}, {0, 2 * kPlyChunkRows}, {1, 0}, {1, kPlyChunkRows}};
+    EXPECT_EQ(chunks, expected);
+    ASSERT_EQ(header.elements.size(), 2u);
+    EXPECT_TRUE(header.elements[0].properties[0].values.empty());  // the header holds no values
+    expect_same(d, read_ply(path));
+  }
+}
+
 TEST(PlyBunny, Bun000HasVerticesAndRangeGrid) {
   const std::string bunny = test::bunny_dir();
   if (bunny.empty()) GTEST_SKIP() << "Stanford bunny data not found";

@@ -209,6 +209,39 @@ INSTANTIATE_TEST_SUITE_P(AllEncodings, CloudRoundTrip,
                          ::testing::Values(PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian,
                                            PlyFormat::kBinaryBigEndian));
 
+// Larger than the reader's chunks, organised with holes, every attribute: the streaming path of
+// read_point_cloud gives what the whole table read by read_ply gives, in every encoding.
+TEST(ScanIo, StreamedPlyEqualsTheWholeTable) {
+  const std::string dir = test::scratch_dir("scan_io_stream");
+  PointCloud c;
+  RangeGrid g;
+  g.rows = 300;
+  g.cols = 500;  // 150,000 cells, more than two chunks
+  for (int r = 0; r < g.rows; ++r) {
+    for (int col = 0; col < g.cols; ++col) {
+      if ((r * 7 + col * 3) % 11 == 0) {
+        g.index.push_back(-1);
+        continue;
+      }
+      g.index.push_back(static_cast<int32_t>(c.points.size()));
+      c.points.emplace_back(0.01f * col, 0.01f * r, -1.0f - 0.001f * ((r + col) % 13));
+      c.normals.emplace_back(0, 0, 1);
+      c.colors.emplace_back(r % 256, col % 256, (r + col) % 256);
+      c.intensity.push_back(0.5f * static_cast<float>(col % 9));
+    }
+  }
+  c.grid = g;
+  c.sensor.origin = Eigen::Vector3d(0, 0, 0);
+  c.sensor.view_direction = Eigen::Vector3d(0, 0, 1);
+  for (PlyFormat format : {PlyFormat::kAscii, PlyFormat::kBinaryLittleEndian, PlyFormat::kBinaryBigEndian}) {
+    const std::string path = dir + "/c" + std::to_string(static_cast<int>(format)) + ".ply";
+    write_point_cloud(path, c, format);
+    const PointCloud streamed = read_point_cloud(path);
+    expect_same(c, streamed);
+    expect_same(cloud_from_ply(read_ply(path), path, Eigen::Vector3d::Zero()), streamed);
+  }
+}
+
 TEST(ScanIo, WriteRejectsInconsistentCloud) {
   const std::string dir = test::scratch_dir("scan_io_bad_cloud");
   PointCloud c = full_cloud();
