@@ -825,6 +825,18 @@ PlyData read_ply_stream(const std::string& path,
   return std::move(h.data);
 }
 
+void append_rows(PlyElement* to, const PlyElement& chunk) {
+  for (size_t k = 0; k < to->properties.size(); ++k) {
+    PlyProperty& dst = to->properties[k];
+    const PlyProperty& src = chunk.properties[k];
+    const uint32_t base = static_cast<uint32_t>(dst.values.size());
+    dst.values.insert(dst.values.end(), src.values.begin(), src.values.end());
+    if (dst.is_list)
+      for (size_t r = 1; r < src.list_offsets.size(); ++r)
+        dst.list_offsets.push_back(base + src.list_offsets[r]);
+  }
+}
+
 PlyData read_ply(const std::string& path) {
   PlyData out;
   bool started = false;
@@ -842,16 +854,7 @@ PlyData read_ply(const std::string& path) {
           }
           started = true;
         }
-        PlyElement& e = out.elements[element];
-        for (size_t k = 0; k < e.properties.size(); ++k) {
-          PlyProperty& to = e.properties[k];
-          const PlyProperty& from = chunk.properties[k];
-          const uint32_t base = static_cast<uint32_t>(to.values.size());
-          to.values.insert(to.values.end(), from.values.begin(), from.values.end());
-          if (to.is_list)
-            for (size_t r = 1; r < from.list_offsets.size(); ++r)
-              to.list_offsets.push_back(base + from.list_offsets[r]);
-        }
+        append_rows(&out.elements[element], chunk);
       });
   if (!started) {  // no element had data to hand over
     out = header;

@@ -55,6 +55,9 @@ PlyData read_ply(const std::string& path);
 // rows comes as one empty chunk; elements without properties do not come). Returns the header
 // (elements and properties without values). Same errors as read_ply, thrown when reached.
 inline constexpr size_t kPlyChunkRows = 65536;
+
+// Appends a chunk's rows to an element of the same properties (list offsets shifted on).
+void append_rows(PlyElement* to, const PlyElement& chunk);
 PlyData read_ply_stream(const std::string& path,
                         const std::function<void(const PlyData& header, size_t element, size_t first_row,
                                                  const PlyElement& chunk)>& sink);

@@ -823,15 +823,7 @@ PointCloud read_ply_cloud(const std::string& path, const Eigen::Vector3d& offset
             kept.elements.back().count = e.count;
             return;
           }
-          for (size_t k = 0; k < to->properties.size(); ++k) {
-            PlyProperty& dst = to->properties[k];
-            const PlyProperty& src = chunk.properties[k];
-            const uint32_t base = static_cast<uint32_t>(dst.values.size());
-            dst.values.insert(dst.values.end(), src.values.begin(), src.values.end());
-            if (dst.is_list)
-              for (size_t r = 1; r < src.list_offsets.size(); ++r)
-                dst.list_offsets.push_back(base + src.list_offsets[r]);
-          }
+          append_rows(to, chunk);
         }
       });
   if (!have_vertex) {
