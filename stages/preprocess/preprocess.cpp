@@ -428,6 +428,9 @@ double resolution_of(const SurfaceSpacing& spacing) {
 }
 
 double scan_resolution(const PointCloud& cloud, int threads) {
+  // The valid points; copied only when some are not (a large scan is large enough once).
+  if (std::all_of(cloud.points.begin(), cloud.points.end(), is_valid_point))
+    return resolution_of(surface_spacing(cloud.points, 20000, omp_threads(threads)));
   std::vector<Eigen::Vector3f> valid;
   valid.reserve(cloud.size());
   for (const auto& p : cloud.points)
