@@ -64,9 +64,7 @@ ColourFigures run_coloured(const std::string& dir, bool balance) {
   ctx.project = &project;
   ctx.workspace = &ws;
   ctx.threads = 2;
-  preprocess::make_preprocess_stage()->run(ctx);
-  std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
-  write_conf(ws.file("global_relaxation", "poses.conf"), read_conf(dir + "/ground_truth.conf"));
+  test::preprocess_under_truth(ctx, dir);
   make_surface_stage()->run(ctx);
   exporter::make_export_stage()->run(ctx);
 

@@ -9,6 +9,7 @@
 #include "pipeline/core/conf.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/preprocess/preprocess.h"
+#include "stages/preprocess/preprocess_stage.h"
 #include "tests/test_support.h"
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
@@ -75,6 +76,14 @@ MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig
   }
   d.merged = surface::merge_clouds(clouds, poses);
   return d;
+}
+
+void preprocess_under_truth(const StageContext& ctx, const std::string& dir) {
+  StageContext copy = ctx;
+  preprocess::make_preprocess_stage()->run(copy);
+  const Workspace& ws = *ctx.workspace;
+  std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
+  write_conf(ws.file("global_relaxation", "poses.conf"), read_conf(dir + "/ground_truth.conf"));
 }
 
 const MergedScans& noisy_sphere_scans() {

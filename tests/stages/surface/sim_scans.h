@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "pipeline/core/point_cloud.h"
+#include "pipeline/stage/stage.h"
 #include "stages/surface/merge.h"
 
 namespace s2m::test {
@@ -45,6 +46,10 @@ struct MergedScans {
   double resolution = 0;
 };
 MergedScans merged_shape_scans(const std::string& shape, const SimulatedRig& rig);
+
+// Runs the preprocess stage on ctx's project (a simulated one in `dir`) and writes its
+// ground_truth.conf as the global poses, so the surface stage can run under the true poses.
+void preprocess_under_truth(const StageContext& ctx, const std::string& dir);
 
 // The unit sphere's scans with noise 0.002 (90 x 120 images), merged once per test program.
 const MergedScans& noisy_sphere_scans();

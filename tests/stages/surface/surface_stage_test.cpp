@@ -279,9 +279,7 @@ TEST(SurfaceStage, FullResolutionAdvancingFrontInterpolatesTheScans) {
   ctx.project = &project;
   ctx.workspace = &ws;
   ctx.threads = 2;
-  preprocess::make_preprocess_stage()->run(ctx);
-  std::filesystem::create_directories(ws.stage_dir("global_relaxation"));
-  write_conf(ws.file("global_relaxation", "poses.conf"), read_conf(dir + "/ground_truth.conf"));
+  test::preprocess_under_truth(ctx, dir);
 
   const auto stage = make_surface_stage();
   const auto inputs = stage->inputs(project, ws);
