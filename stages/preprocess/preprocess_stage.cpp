@@ -171,27 +171,30 @@ void PreprocessStage::run(StageContext& context) const {
   // One resolution for the project, so an `auto` length means the same in every scan: the
   // sampling's, unless the scans' noise is coarser (see working_resolution).
   const double spacing = median_of(measured);
-  const std::vector<PointCloud>& raw = clouds;  // kept until the resolution is settled
+  // The raw clouds are kept until the resolution is settled; the last pass takes them over.
   std::vector<PreprocessResult> results(n);
-  auto preprocess_all = [&](double resolution, const char* what) {
+  auto preprocess_all = [&](double resolution, const char* what, bool last) {
     ProgressCounter processing(context.progress, kName, what, n);
     for (size_t i = 0; i < n; ++i) {
       checkpoint();
       if (!skipped[i].empty()) {  // written empty, so every later stage sees one file per scan
         results[i] = PreprocessResult();
-        results[i].summary.points_in = raw[i].size();
+        results[i].summary.points_in = clouds[i].size();
         processing.add();
         continue;
       }
       try {
-        results[i] = preprocess_scan(raw[i], options, resolution, threads, context.cancel);
+        results[i] = PreprocessResult();  // the earlier pass's result goes before the new one is made
+        results[i] = last
+                         ? preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel)
+                         : preprocess_scan(clouds[i], options, resolution, threads, context.cancel);
       } catch (const StageError& e) {
         throw StageError(kName, project.scans[i].path + ": " + bare_message(e));
       }
       processing.add();
     }
   };
-  preprocess_all(spacing, "scans");
+  preprocess_all(spacing, "scans", false);
   std::vector<double> noise(n, 0.0);
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     const PointCloud& c = results[i].cloud;
@@ -202,7 +205,7 @@ void PreprocessStage::run(StageContext& context) const {
     if (v > 0) noisy.push_back(v);
   const double project_noise = noisy.empty() ? 0.0 : median_of(noisy);
   const double resolution = working_resolution(spacing, project_noise);
-  if (resolution > spacing) preprocess_all(resolution, "scans at the noise's scale");
+  if (resolution > spacing) preprocess_all(resolution, "scans at the noise's scale", true);
   clouds.clear();
 
   YAML::Emitter summary;
