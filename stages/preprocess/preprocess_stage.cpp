@@ -171,7 +171,8 @@ void PreprocessStage::run(StageContext& context) const {
   // One resolution for the project, so an `auto` length means the same in every scan: the
   // sampling's, unless the scans' noise is coarser (see working_resolution).
   const double spacing = median_of(measured);
-  // The raw clouds are kept until the resolution is settled; the last pass takes them over.
+  // The raw clouds are kept until the resolution is settled; the pass at the noise's scale, the
+  // last when it runs, takes them over.
   std::vector<PreprocessResult> results(n);
   auto preprocess_all = [&](double resolution, const char* what, bool last) {
     ProgressCounter processing(context.progress, kName, what, n);
