@@ -246,27 +246,32 @@ std::string evaluation_to_yaml(const RegistrationEvaluation& ev) {
 
 namespace {
 
-// Every finite point of the scans that have a pose, mapped by it.
-std::vector<Eigen::Vector3f> posed_points(const Project& project,
-                                          const std::vector<std::optional<Eigen::Isometry3d>>& poses) {
+// Every scan file as read (before any preprocessing), in the workspace's local frame.
+std::vector<PointCloud> read_raw_scans(const Project& project) {
   const Eigen::Vector3d offset = project.coordinate_offset.given
                                      ? preprocess::read_preprocess_offset(Workspace(project.workspace))
                                      : Eigen::Vector3d::Zero();
+  std::vector<PointCloud> clouds;
+  for (const ScanEntry& scan : project.scans) clouds.push_back(read_point_cloud(scan.path, offset));
+  return clouds;
+}
+
+// Every finite point of the scans that have a pose, mapped by it.
+std::vector<Eigen::Vector3f> posed_points(const std::vector<PointCloud>& clouds,
+                                          const std::vector<std::optional<Eigen::Isometry3d>>& poses) {
   std::vector<Eigen::Vector3f> points;
-  for (size_t i = 0; i < project.scans.size(); ++i) {
+  for (size_t i = 0; i < clouds.size(); ++i) {
     if (!poses[i]) continue;
-    const PointCloud cloud = read_point_cloud(project.scans[i].path, offset);
     const Eigen::Isometry3f pose = poses[i]->cast<float>();
-    for (const Eigen::Vector3f& p : cloud.points) {
+    for (const Eigen::Vector3f& p : clouds[i].points) {
       if (p.allFinite()) points.push_back(pose * p);
     }
   }
   return points;
 }
 
-}  // namespace
-
-std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
+// The ground-truth poses, every scan having one (StageError otherwise).
+std::vector<std::optional<Eigen::Isometry3d>> complete_ground_truth(const Project& project) {
   if (project.ground_truth_file.empty())
     throw StageError("evaluate", "the project names no ground_truth .conf");
   const auto truth = ground_truth(project);
@@ -276,19 +281,34 @@ std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
                                        project.scans[i].name);
     }
   }
-  return posed_points(project, truth);
+  return truth;
+}
+
+// The global poses matched to the scans (StageError without them).
+std::vector<std::optional<Eigen::Isometry3d>> global_poses(const Project& project, const Workspace& ws) {
+  const std::string global = relax::global_poses_path(ws);
+  if (!file_exists(global))
+    throw StageError("evaluate", "no global poses in the workspace: run global_relaxation first");
+  return match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
+}
+
+size_t posed_count(const std::vector<std::optional<Eigen::Isometry3d>>& poses) {
+  return static_cast<size_t>(
+      std::count_if(poses.begin(), poses.end(), [](const auto& e) { return e.has_value(); }));
+}
+
+}  // namespace
+
+std::vector<Eigen::Vector3f> ground_truth_points(const Project& project) {
+  const auto truth = complete_ground_truth(project);
+  return posed_points(read_raw_scans(project), truth);
 }
 
 std::vector<Eigen::Vector3f> registered_points(const Project& project, const Workspace& ws,
                                                size_t* scans_used) {
-  const std::string global = relax::global_poses_path(ws);
-  if (!file_exists(global))
-    throw StageError("evaluate", "no global poses in the workspace: run global_relaxation first");
-  const auto estimate = match_conf_poses(read_conf(global), scan_paths(project), scan_names(project));
-  if (scans_used != nullptr)
-    *scans_used = static_cast<size_t>(
-        std::count_if(estimate.begin(), estimate.end(), [](const auto& e) { return e.has_value(); }));
-  return posed_points(project, estimate);
+  const auto estimate = global_poses(project, ws);
+  if (scans_used != nullptr) *scans_used = posed_count(estimate);
+  return posed_points(read_raw_scans(project), estimate);
 }
 
 // The default tolerance is at least this many times the scans' measured noise.
@@ -366,13 +386,17 @@ MeshEvaluation evaluate_mesh(const Project& project, const Workspace& ws, const 
   // truth's: map one onto the other through the first scan that has both poses, as the
   // registration errors are taken relative to the first scan.
   const TriangleMesh mesh = in_ground_truth_frame(project, ws, estimated_mesh);
-  const std::vector<Eigen::Vector3f> reference = ground_truth_points(project);
+  // The scan files are read once for both comparisons.
+  const auto truth = complete_ground_truth(project);
+  const auto estimate = global_poses(project, ws);
+  const std::vector<PointCloud> raw = read_raw_scans(project);
+  const std::vector<Eigen::Vector3f> reference = posed_points(raw, truth);
   ev.scans.against = std::to_string(project.scans.size()) + " scans under the ground-truth poses (" +
                      project.ground_truth_file + ")";
   ev.scans.reference_points = reference.size();
   ev.scans.metrics = mesh_metrics(mesh, reference, metrics_options, options.threads);
-  size_t registered = 0;
-  const std::vector<Eigen::Vector3f> own = registered_points(project, ws, &registered);
+  const size_t registered = posed_count(estimate);
+  const std::vector<Eigen::Vector3f> own = posed_points(raw, estimate);
   ev.registered_scans.against =
       std::to_string(registered) + " scans under the global poses (" + relax::global_poses_path(ws) + ")";
   ev.registered_scans.reference_points = own.size();
