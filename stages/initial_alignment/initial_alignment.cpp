@@ -28,6 +28,10 @@ const char* const kStage = kInitialAlignmentStageName;
 constexpr size_t kScreenKeypoints = 500;
 constexpr size_t kScreenVerifyPoints = 2000;
 constexpr int kScreenIterations = 10;
+// The full polish of the best hypotheses runs on at most this many keypoints: enough to settle
+// each one in its basin (the dense verification then ranks them); on the bunny the decisions
+// and poses are those of the polish on all ~20 k keypoints, at a fifth of its cost.
+constexpr size_t kPolishKeypoints = 2000;
 // A runner-up turned beyond this from the winner counts for the ambiguity: a symmetry of the scene
 // (a corridor's half turn), not a plane-dominated view's small turn about its planes' normals.
 constexpr double kDistinctAngleDeg = 45.0;
@@ -132,6 +136,7 @@ void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOption
     f.feature_normals.push_back(f.keypoint_normals[k]);
     f.descriptors.push_back(d[k]);
   }
+  f.descriptor_index = std::make_shared<const DescriptorIndex>(f.descriptors);
   f.has_descriptors = true;
   f.seconds += seconds_since(t0);
 }
@@ -197,8 +202,11 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     require(source.descriptors.size() == source.feature_points.size() &&
                 target.descriptors.size() == target.feature_points.size(),
             "features were computed for another method (no descriptors)");
-    matches = match_features(source.descriptors, target.descriptors,
-                             MatchOptions{options.mutual_filter, options.ratio_test}, threads);
+    const MatchOptions match_options{options.mutual_filter, options.ratio_test};
+    matches = source.descriptor_index && target.descriptor_index
+                  ? match_features(source.descriptors, *source.descriptor_index, target.descriptors,
+                                   *target.descriptor_index, match_options, threads)
+                  : match_features(source.descriptors, target.descriptors, match_options, threads);
     out.correspondences = static_cast<int>(matches.size());
     if (matches.size() < 3)
       return finish("too few correspondences (" + std::to_string(matches.size()) + " < 3)");
@@ -242,13 +250,13 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     polish.initial_distance = std::max(search_distance, prior_distance(source.keypoints, options, resolution));
   polish.normal_angle_deg = options.normal_angle_deg;
   polish.convergence_distance = 1e-3 * len.overlap_distance;
-  auto polished = [&](const Eigen::Isometry3d& start) {
+  auto polished = [&](const std::vector<Eigen::Vector3f>& points, const std::vector<Eigen::Vector3f>& normals,
+                      const Eigen::Isometry3d& start) {
     return polish.iterations > 0
-               ? refine_icp(source.keypoints, source.keypoint_normals, target_cloud.points, target_cloud.normals,
-                            target_tree, start, polish, threads)
-               : evaluate_alignment(source.keypoints, source.keypoint_normals, target_cloud.points,
-                                    target_cloud.normals, target_tree, start, len.overlap_distance,
-                                    options.normal_angle_deg, threads);
+               ? refine_icp(points, normals, target_cloud.points, target_cloud.normals, target_tree, start,
+                            polish, threads)
+               : evaluate_alignment(points, normals, target_cloud.points, target_cloud.normals, target_tree,
+                                    start, len.overlap_distance, options.normal_angle_deg, threads);
   };
   // The residual a right alignment leaves: both scans' own noise (see ScanFeatures::plane_noise).
   const double pair_noise = std::sqrt(0.5 * (source.plane_noise * source.plane_noise +
@@ -297,8 +305,11 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
       std::sort(candidates.begin(), candidates.end());
     }
     std::vector<std::pair<Eigen::Isometry3d, int>> verified;  // polished transform, tight residuals
+    const std::vector<Eigen::Vector3f> polish_points = evenly_spaced(source.keypoints, kPolishKeypoints);
+    const std::vector<Eigen::Vector3f> polish_normals =
+        evenly_spaced(source.keypoint_normals, kPolishKeypoints);
     for (const size_t h : candidates) {
-      const RefineResult r = polished(hypotheses[h]);
+      const RefineResult r = polished(polish_points, polish_normals, hypotheses[h]);
       const Verification v = verify_transform(source.verify_points, source.verify_normals, target_cloud,
                                               target_tree, r.transform, select_distance,
                                               options.normal_angle_deg, tight, threads);
@@ -341,7 +352,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     out.plane_sigma = v.plane_sigma;
     out.hypothesis = chosen;
   } else {
-    const RefineResult best = polished(hypotheses.front());
+    const RefineResult best = polished(source.keypoints, source.keypoint_normals, hypotheses.front());
     out.transform = best.transform;
     out.overlap = best.fitness;
     out.overlap_points = best.pairs;

@@ -5,6 +5,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -13,6 +14,7 @@
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "stages/initial_alignment/fpfh.h"
+#include "stages/initial_alignment/matching.h"
 
 namespace s2m::align {
 
@@ -125,7 +127,9 @@ struct ScanFeatures {
   std::vector<Eigen::Vector3f> feature_points;
   std::vector<Eigen::Vector3f> feature_normals;
   std::vector<FpfhDescriptor> descriptors;
-  bool has_descriptors = false;  // the three arrays above were filled (add_descriptors)
+  // The search index over `descriptors`, built once with them and shared by every pair.
+  std::shared_ptr<const DescriptorIndex> descriptor_index;
+  bool has_descriptors = false;  // the arrays above were filled (add_descriptors)
   // The verification sample: points on an intrinsic grid of edge `resolution` (about every
   // preprocessed point), with normals. A pair's transform is checked on these, not on the
   // sparser keypoints, so the decision rests on many residuals.

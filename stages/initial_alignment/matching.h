@@ -2,6 +2,8 @@
 // descriptor space (exact FLANN KD-tree), filtered by mutual agreement and/or Lowe's ratio test.
 #pragma once
 
+#include <Eigen/Core>
+#include <memory>
 #include <vector>
 
 #include "stages/initial_alignment/fpfh.h"
@@ -21,8 +23,48 @@ struct MatchOptions {
   double ratio = 1.0;
 };
 
+// One scan's descriptors with an exact nearest-neighbour index over them, built once and searched
+// for every pair the scan is part of. The index holds the descriptors turned to their principal
+// axes (centred, then rotated: distances are unchanged), where the tree's axis-aligned splits cut
+// the 33-D cloud far better than in histogram bins. A few more neighbours than asked are found
+// there and re-ranked by their distance in the descriptors' own coordinates, so that rounding in
+// the rotation does not reorder near-equal neighbours: the result is the plain exact search's
+// (docs/stages/initial_alignment.md). Searches are const and thread-safe.
+class DescriptorIndex {
+ public:
+  explicit DescriptorIndex(const std::vector<FpfhDescriptor>& descriptors);
+  ~DescriptorIndex();
+  DescriptorIndex(const DescriptorIndex&) = delete;
+  DescriptorIndex& operator=(const DescriptorIndex&) = delete;
+
+  size_t size() const { return original_.size(); }
+  // For each query descriptor (unrotated), the k nearest indexed descriptors: indices (-1 when
+  // fewer exist) and squared distances, row-major, k per query. Exact; `threads` 0 = all.
+  void knn(const std::vector<FpfhDescriptor>& queries, int k, int threads, std::vector<int>* indices,
+           std::vector<float>* squared_distances) const;
+
+ private:
+  using Basis = Eigen::Matrix<float, kFpfhDims, kFpfhDims>;
+  using Vector = Eigen::Matrix<float, kFpfhDims, 1>;
+  std::vector<FpfhDescriptor> rotate(const std::vector<FpfhDescriptor>& in) const;
+
+  std::vector<FpfhDescriptor> original_;  // as given: the re-ranking's distances
+  Vector mean_ = Vector::Zero();
+  Basis basis_ = Basis::Identity();  // rows: principal axes, largest spread first
+  struct Tree;
+  std::unique_ptr<Tree> tree_;
+};
+
 // For each source descriptor, its nearest target descriptor, then the filters. Exact search, so
-// the result (ordered by source index) does not depend on `threads` (0 = all).
+// the result (ordered by source index) does not depend on `threads` (0 = all). `source_descriptors`
+// are the ones `source` indexes (the mutual check queries them against `source`).
+std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source_descriptors,
+                                           const DescriptorIndex& source,
+                                           const std::vector<FpfhDescriptor>& target_descriptors,
+                                           const DescriptorIndex& target, const MatchOptions& options,
+                                           int threads);
+
+// The same, building both indices for this one call.
 std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source,
                                            const std::vector<FpfhDescriptor>& target,
                                            const MatchOptions& options, int threads);

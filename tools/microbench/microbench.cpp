@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "stages/global_relaxation/pose_graph.h"
 #include "stages/initial_alignment/fpfh.h"
 #include "stages/initial_alignment/keypoints.h"
+#include "stages/initial_alignment/matching.h"
 #include "stages/pairwise_icp/icp.h"
 #include "stages/preprocess/preprocess.h"
 #include "stages/surface/poisson.h"
@@ -154,6 +156,31 @@ void BM_Fpfh(benchmark::State& state) {
   state.counters["keypoints"] = static_cast<double>(keys.size());
 }
 BENCHMARK(BM_Fpfh)->Unit(benchmark::kMillisecond);
+
+// Mutual nearest-neighbour matching of the FPFH descriptors of the preprocessed pair bun045 ->
+// bun000, with the initial_alignment defaults (exact search, mutual filter). Items = source
+// descriptors.
+void BM_MatchFeatures(benchmark::State& state) {
+  REQUIRE_BUNNY(state, b);
+  const auto descriptors = [&](const s2m::PointCloud& cloud) {
+    const std::vector<int> keys = s2m::align::intrinsic_voxel_keypoints(cloud.points, 2.0 * b->resolution);
+    std::vector<s2m::align::FpfhDescriptor> d =
+        s2m::align::compute_fpfh(cloud.points, cloud.normals, keys, 10.0 * b->resolution, kThreads, 8);
+    d.erase(std::remove_if(d.begin(), d.end(), [](const auto& x) { return !s2m::align::fpfh_valid(x); }),
+            d.end());
+    return d;
+  };
+  const auto source = descriptors(b->source);
+  const auto target = descriptors(b->target);
+  for (auto _ : state) {
+    const auto m = s2m::align::match_features(source, target, s2m::align::MatchOptions{}, kThreads);
+    benchmark::DoNotOptimize(m.data());
+    state.counters["matches"] = static_cast<double>(m.size());
+  }
+  state.SetItemsProcessed(state.iterations() * source.size());
+  state.counters["descriptors"] = static_cast<double>(source.size());
+}
+BENCHMARK(BM_MatchFeatures)->Unit(benchmark::kMillisecond);
 
 // ---- ICP -----------------------------------------------------------------------------------------
 

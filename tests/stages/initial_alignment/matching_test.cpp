@@ -3,6 +3,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
+#include <utility>
+
 namespace s2m::align {
 namespace {
 
@@ -53,6 +57,86 @@ TEST(MatchFeatures, RatioTestDropsAmbiguousMatches) {
   ASSERT_EQ(m.size(), 1u);
   EXPECT_EQ(m[0].source, 1);
   EXPECT_EQ(m[0].target, 2);
+}
+
+// Histogram-like descriptors: three 11-bin histograms, each summing to 100, drawn around a few
+// shared shapes (so many are near each other, as FPFH of flat and of repeated surface are).
+std::vector<FpfhDescriptor> histograms(int n, uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  std::vector<FpfhDescriptor> shapes(8);
+  for (auto& s : shapes)
+    for (float& v : s) v = u(rng);
+  std::vector<FpfhDescriptor> out(n);
+  for (auto& d : out) {
+    const FpfhDescriptor& s = shapes[rng() % shapes.size()];
+    for (int a = 0; a < 3; ++a) {
+      float sum = 0;
+      for (int b = 0; b < kFpfhBins; ++b) sum += d[a * kFpfhBins + b] = s[a * kFpfhBins + b] + 0.2f * u(rng);
+      for (int b = 0; b < kFpfhBins; ++b) d[a * kFpfhBins + b] *= 100.0f / sum;
+    }
+  }
+  return out;
+}
+
+// The nearest descriptor by brute force: smallest squared distance, then lowest index.
+int brute_nearest(const FpfhDescriptor& q, const std::vector<FpfhDescriptor>& data) {
+  std::pair<float, int> best{INFINITY, -1};
+  for (size_t j = 0; j < data.size(); ++j) {
+    float d2 = 0;
+    for (int b = 0; b < kFpfhDims; ++b) d2 += (q[b] - data[j][b]) * (q[b] - data[j][b]);
+    best = std::min(best, std::make_pair(d2, static_cast<int>(j)));
+  }
+  return best.second;
+}
+
+// The index searches in rotated coordinates; the matches must be those of the plain exact search.
+TEST(MatchFeatures, EqualsBruteForceMutualNearestNeighbours) {
+  // The target: a shuffled, slightly perturbed copy of 1000 source descriptors (the overlap), near
+  // twins of 200 of them, and 300 others.
+  const std::vector<FpfhDescriptor> source = histograms(1500, 1);
+  std::vector<FpfhDescriptor> target = histograms(300, 2);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 0.3f);
+  for (int i = 0; i < 1000; ++i) {
+    FpfhDescriptor d = source[i];
+    for (float& v : d) v += noise(rng);
+    target.push_back(d);
+    // A near twin for a fifth of them: which of the two is nearer rests on the last digits.
+    if (i % 5 == 0) {
+      d[i % kFpfhDims] += 2e-4f;
+      target.push_back(d);
+    }
+  }
+  std::shuffle(target.begin(), target.end(), rng);
+  std::vector<std::pair<int, int>> expected;
+  for (size_t i = 0; i < source.size(); ++i) {
+    const int j = brute_nearest(source[i], target);
+    if (brute_nearest(target[j], source) == static_cast<int>(i))
+      expected.emplace_back(static_cast<int>(i), j);
+  }
+  ASSERT_GT(expected.size(), 300u);
+  for (const int threads : {1, 2}) {
+    const auto m = match_features(source, target, MatchOptions{true, 1.0}, threads);
+    std::vector<std::pair<int, int>> got;
+    for (const Correspondence& c : m) got.emplace_back(c.source, c.target);
+    EXPECT_EQ(got, expected) << threads << " thread(s)";
+  }
+}
+
+// One index per scan serves every pair: matching through prebuilt indices equals building them.
+TEST(MatchFeatures, PrebuiltIndicesGiveTheSameMatches) {
+  const std::vector<FpfhDescriptor> a = histograms(800, 3);
+  const std::vector<FpfhDescriptor> b = histograms(900, 4);
+  const DescriptorIndex ia(a), ib(b);
+  EXPECT_EQ(ia.size(), a.size());
+  const auto direct = match_features(a, b, MatchOptions{true, 1.0}, 1);
+  const auto indexed = match_features(a, ia, b, ib, MatchOptions{true, 1.0}, 1);
+  ASSERT_EQ(direct.size(), indexed.size());
+  for (size_t i = 0; i < direct.size(); ++i) {
+    EXPECT_EQ(direct[i].source, indexed[i].source);
+    EXPECT_EQ(direct[i].target, indexed[i].target);
+  }
 }
 
 }  // namespace
