@@ -448,7 +448,7 @@ std::string PreprocessSummary::brief() const {
 }
 
 PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& options, double resolution,
-                                 int threads, const CancelToken* cancel) {
+                                 int threads, const CancelToken* cancel, double own_resolution) {
   const auto start = std::chrono::steady_clock::now();
   check_options(options);
   threads = omp_threads(threads);
@@ -506,7 +506,7 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
                   : use_mesh ? "mesh"
                              : (normal_options.use_sensor && cloud.sensor.origin ? "sensor" : "view_direction");
 
-  s.resolution = scan_resolution(cloud, threads);
+  s.resolution = own_resolution > 0 ? own_resolution : scan_resolution(cloud, threads);
   s.resolution_used = resolution > 0 ? resolution : s.resolution;
   if (!(s.resolution_used > 0)) {
     throw StageError(kStage,

@@ -196,9 +196,11 @@ struct PreprocessResult {
 // oriented per options.orientation. `resolution` resolves `auto` lengths; <= 0 uses the scan's own.
 // Throws StageError when the scan has no valid point, or when the orientation asks for a grid or
 // sensor origin the scan lacks; Cancelled between steps when `cancel` says so. Output identical
-// for any thread count.
+// for any thread count. `own_resolution` > 0 is the scan's own resolution as the caller measured
+// it (scan_resolution of the input after the range limits and the crop box), saving the
+// measurement; 0 measures it here.
 PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& options, double resolution,
-                                 int threads, const CancelToken* cancel = nullptr);
+                                 int threads, const CancelToken* cancel = nullptr, double own_resolution = 0);
 
 // The unit of a scan's `auto` lengths: its median nearest-neighbour spacing, or, where the scan
 // samples along lines far apart (scan lines, LiDAR rings), kAcrossShare of the spacing between the

@@ -186,9 +186,10 @@ void PreprocessStage::run(StageContext& context) const {
       }
       try {
         results[i] = PreprocessResult();  // the earlier pass's result goes before the new one is made
-        results[i] = last
-                         ? preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel)
-                         : preprocess_scan(clouds[i], options, resolution, threads, context.cancel);
+        results[i] =
+            last ? preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel,
+                                   resolutions[i])
+                 : preprocess_scan(clouds[i], options, resolution, threads, context.cancel, resolutions[i]);
       } catch (const StageError& e) {
         throw StageError(kName, project.scans[i].path + ": " + bare_message(e));
       }
