@@ -123,13 +123,17 @@ double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, cons
          options.prior_rotation_deg * kPi / 180.0 * median_range;
 }
 
-void add_descriptors(ScanFeatures& f, const PointCloud& cloud, const AlignOptions& options, double resolution,
-                     int threads) {
+void add_descriptors(ScanFeatures& f, const AlignOptions& options, double resolution, int threads) {
   if (f.has_descriptors) return;
   const auto t0 = std::chrono::steady_clock::now();
   const ResolvedAlignLengths len = resolve_lengths(options, resolution);
-  const std::vector<FpfhDescriptor> d = compute_fpfh(cloud.points, cloud.normals, f.keypoint_indices,
-                                                     len.feature_radius, threads, options.min_feature_neighbors);
+  // Every keypoint's FPFH over the keypoints themselves: the cost follows the keypoints, not the
+  // density the scan was kept at (bunny: the same pairs and poses as over all points, FPFH ~3 x
+  // cheaper; docs/stages/initial_alignment.md).
+  std::vector<int> all(f.keypoints.size());
+  std::iota(all.begin(), all.end(), 0);
+  const std::vector<FpfhDescriptor> d = compute_fpfh(f.keypoints, f.keypoint_normals, all, len.feature_radius,
+                                                     threads, options.min_feature_neighbors);
   for (size_t k = 0; k < d.size(); ++k) {
     if (!fpfh_valid(d[k])) continue;
     f.feature_points.push_back(f.keypoints[k]);
@@ -152,7 +156,7 @@ ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& 
     f.keypoints.push_back(cloud.points[i]);
     f.keypoint_normals.push_back(cloud.normals[i]);
   }
-  if (matches_features(options.method)) add_descriptors(f, cloud, options, resolution, threads);
+  if (matches_features(options.method)) add_descriptors(f, options, resolution, threads);
   const std::vector<int> verify = intrinsic_voxel_keypoints(cloud.points, resolution > 0 ? resolution : 0.0);
   for (int i : verify) {
     f.verify_points.push_back(cloud.points[i]);

@@ -33,7 +33,7 @@ struct AlignOptions {
   // Keypoints: one point per voxel of this edge (the point nearest the centre); descriptors,
   // multistart ICP and the overlap estimate use them.
   Length keypoint_voxel = Length::Auto(2.0);
-  Length feature_radius = Length::Auto(10.0);  // FPFH support radius (neighbours of the full cloud)
+  Length feature_radius = Length::Auto(10.0);  // FPFH support radius (neighbours among the keypoints)
   int min_feature_neighbors = 8;  // keypoints with fewer neighbours within feature_radius get no descriptor
   bool mutual_filter = true;      // keep a descriptor match only if it is mutual
   double ratio_test = 1.0;        // Lowe's ratio: nearest / second-nearest < this; 1 = off
@@ -144,15 +144,14 @@ struct ScanFeatures {
 };
 
 // Keypoints on a grid attached to the cloud (so the same points whatever frame the scan comes
-// in), for method fpfh their FPFH over the whole cloud, the verification points and the scan's
+// in), for method fpfh their FPFH over the keypoints, the verification points and the scan's
 // own plane noise. Throws StageError when the cloud lacks normals.
 ScanFeatures compute_scan_features(const PointCloud& cloud, const AlignOptions& options, double resolution,
                                    int threads);
 
 // Adds the FPFH descriptors to features computed without them (method auto computes them only
 // for the scans of pairs that need feature matching). No-op when they are there.
-void add_descriptors(ScanFeatures& features, const PointCloud& cloud, const AlignOptions& options,
-                     double resolution, int threads);
+void add_descriptors(ScanFeatures& features, const AlignOptions& options, double resolution, int threads);
 
 struct PairAlignment {
   bool accepted = false;

@@ -49,7 +49,7 @@ const Schema<AlignOptions>& align_schema() {
     s.option("keypoint_voxel", &O::keypoint_voxel, Range::Positive(),
              "keypoints: one point per voxel of this edge (the one nearest the voxel centre)");
     s.option("feature_radius", &O::feature_radius, Range::Positive(),
-             "FPFH support radius around each keypoint (neighbours from the whole scan)");
+             "FPFH support radius around each keypoint (neighbours among the keypoints)");
     s.option("min_feature_neighbors", &O::min_feature_neighbors, "", Range::Closed(1, 10000),
              "keypoints with fewer neighbours within feature_radius get no descriptor");
     s.option("mutual_filter", &O::mutual_filter, "keep a descriptor match only when it is mutual");

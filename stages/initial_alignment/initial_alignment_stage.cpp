@@ -372,7 +372,7 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     ProgressCounter feature_progress(progress, kName, "features", n);
     parallel_each(n, nt, cancel, [&](size_t i) {
       features[i] = compute_scan_features(clouds[i], feature_options, resolution, 1);
-      if (use_priors && !all_prior) add_descriptors(features[i], clouds[i], options, resolution, 1);
+      if (use_priors && !all_prior) add_descriptors(features[i], options, resolution, 1);
       trees[i] = std::make_unique<KdTree>(clouds[i].points);
       feature_progress.add();
     });
@@ -408,7 +408,7 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
       needs[candidates[k].first] = needs[candidates[k].second] = 1;
     }
     parallel_each(n, nt, cancel, [&](size_t i) {
-      if (needs[i]) add_descriptors(features[i], clouds[i], options, resolution, 1);
+      if (needs[i]) add_descriptors(features[i], options, resolution, 1);
     });
     AlignOptions fpfh = options;
     fpfh.method = AlignMethod::kFpfh;

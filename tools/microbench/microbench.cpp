@@ -142,14 +142,24 @@ void BM_EstimateNormals(benchmark::State& state) {
 }
 BENCHMARK(BM_EstimateNormals)->Unit(benchmark::kMillisecond);
 
-// FPFH of the preprocessed bun000's keypoints with the initial_alignment defaults (keypoint voxel
-// 2 x resolution, feature radius 10 x resolution, 8 neighbours at least).
+// FPFH of the preprocessed bun000's keypoints over the keypoints, as initial_alignment computes
+// them with its defaults (keypoint voxel 2 x resolution, feature radius 10 x resolution, 8
+// neighbours at least).
+std::vector<Eigen::Vector3f> pick(const std::vector<Eigen::Vector3f>& v, const std::vector<int>& indices) {
+  std::vector<Eigen::Vector3f> out;
+  for (int i : indices) out.push_back(v[i]);
+  return out;
+}
+
 void BM_Fpfh(benchmark::State& state) {
   REQUIRE_BUNNY(state, b);
   const std::vector<int> keys = s2m::align::intrinsic_voxel_keypoints(b->target.points, 2.0 * b->resolution);
+  const std::vector<Eigen::Vector3f> points = pick(b->target.points, keys);
+  const std::vector<Eigen::Vector3f> normals = pick(b->target.normals, keys);
+  std::vector<int> all(keys.size());
+  for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
   for (auto _ : state) {
-    const auto d = s2m::align::compute_fpfh(b->target.points, b->target.normals, keys, 10.0 * b->resolution,
-                                            kThreads, 8);
+    const auto d = s2m::align::compute_fpfh(points, normals, all, 10.0 * b->resolution, kThreads, 8);
     benchmark::DoNotOptimize(d.data());
   }
   state.SetItemsProcessed(state.iterations() * keys.size());
@@ -164,8 +174,10 @@ void BM_MatchFeatures(benchmark::State& state) {
   REQUIRE_BUNNY(state, b);
   const auto descriptors = [&](const s2m::PointCloud& cloud) {
     const std::vector<int> keys = s2m::align::intrinsic_voxel_keypoints(cloud.points, 2.0 * b->resolution);
-    std::vector<s2m::align::FpfhDescriptor> d =
-        s2m::align::compute_fpfh(cloud.points, cloud.normals, keys, 10.0 * b->resolution, kThreads, 8);
+    std::vector<int> all(keys.size());
+    for (size_t i = 0; i < all.size(); ++i) all[i] = static_cast<int>(i);
+    std::vector<s2m::align::FpfhDescriptor> d = s2m::align::compute_fpfh(
+        pick(cloud.points, keys), pick(cloud.normals, keys), all, 10.0 * b->resolution, kThreads, 8);
     d.erase(std::remove_if(d.begin(), d.end(), [](const auto& x) { return !s2m::align::fpfh_valid(x); }),
             d.end());
     return d;
