@@ -202,33 +202,50 @@ SurfaceSpacing surface_spacing(const std::vector<Eigen::Vector3f>& points, size_
   std::vector<Eigen::Vector3f> queries(m);
   for (size_t i = 0; i < m; ++i) queries[i] = points[(i * n) / m];
   KdTree tree(points);
-  const int k = kSpacingNeighbors + 1;  // the first hit is the query itself
-  std::vector<int> idx;
-  std::vector<float> d2;
-  tree.knn(queries.data(), m, k, &idx, &d2, threads);
   constexpr double kCos45 = 0.7071067811865476;
-  std::vector<double> along, across;
-  along.reserve(m);
-  across.reserve(m);
-  for (size_t q = 0; q < m; ++q) {
-    const int* id = &idx[q * k];
-    const float* dd = &d2[q * k];
-    if (id[1] < 0 || !std::isfinite(dd[1])) continue;
-    along.push_back(std::sqrt(static_cast<double>(dd[1])));
-    // The line is set by the first neighbour at a positive distance (duplicates say nothing).
+  // The first neighbour at a positive distance sets the line; the first one after it more than 45
+  // degrees off that line is the across neighbour. -1: none among the k listed; 0: none at all.
+  const auto across_of = [&](const Eigen::Vector3f& query, const int* id, int k) -> double {
     Eigen::Vector3d u = Eigen::Vector3d::Zero();
-    for (int j = 1; j < k && id[j] >= 0; ++j) {
-      const Eigen::Vector3d v = (points[id[j]] - queries[q]).cast<double>();
+    for (int j = 1; j < k; ++j) {
+      if (id[j] < 0) return 0;  // the cloud has no more points
+      const Eigen::Vector3d v = (points[id[j]] - query).cast<double>();
       const double len = v.norm();
-      if (len <= 0) continue;
+      if (len <= 0) continue;  // duplicates say nothing about the line
       if (u.isZero()) {
         u = v / len;
         continue;
       }
-      if (std::fabs(u.dot(v) / len) < kCos45) {
-        across.push_back(len);
-        break;
-      }
+      if (std::fabs(u.dot(v) / len) < kCos45) return len;
+    }
+    return -1;
+  };
+  // A few neighbours settle most points of a dense scan; only the rest (scan lines, LiDAR rings)
+  // are searched again with kSpacingNeighbors. The nearest few come out the same, in the same
+  // order, either way (ties keep the order the tree meets them), so this is the full search's result.
+  constexpr int kFirst = 9;                 // the query itself and 8 neighbours
+  const int k_all = kSpacingNeighbors + 1;  // the first hit is the query itself
+  std::vector<int> idx;
+  std::vector<float> d2;
+  tree.knn(queries.data(), m, kFirst, &idx, &d2, threads);
+  std::vector<double> along, across;
+  along.reserve(m);
+  across.reserve(m);
+  std::vector<Eigen::Vector3f> again;
+  for (size_t q = 0; q < m; ++q) {
+    const int* id = &idx[q * kFirst];
+    const float* dd = &d2[q * kFirst];
+    if (id[1] < 0 || !std::isfinite(dd[1])) continue;
+    along.push_back(std::sqrt(static_cast<double>(dd[1])));
+    const double a = across_of(queries[q], id, kFirst);
+    if (a > 0) across.push_back(a);
+    if (a < 0) again.push_back(queries[q]);
+  }
+  if (!again.empty()) {
+    tree.knn(again.data(), again.size(), k_all, &idx, &d2, threads);
+    for (size_t q = 0; q < again.size(); ++q) {
+      const double a = across_of(again[q], &idx[q * k_all], k_all);
+      if (a > 0) across.push_back(a);
     }
   }
   out.along = upper_median(along);

@@ -1,5 +1,5 @@
-// Tests of the KD-tree and median_spacing against brute force on random points, and that results
-// do not depend on the thread count.
+// Tests of the KD-tree, median_spacing and surface_spacing against brute force on random points, and that
+// results do not depend on the thread count.
 #include "pipeline/core/kdtree.h"
 
 #include <gtest/gtest.h>
@@ -179,6 +179,55 @@ TEST(MedianSpacing, RegularGridAndDegenerateInput) {
   EXPECT_NEAR(median_spacing(grid), 0.002, 1e-7);
   EXPECT_EQ(median_spacing({}), 0.0);
   EXPECT_EQ(median_spacing({Eigen::Vector3f(1, 2, 3)}), 0.0);
+}
+
+// surface_spacing's rule applied to every point's full neighbour order (brute force): the first
+// neighbour gives `along` and the line; the first of the next kSpacingNeighbors - 1 that lies more
+// than 45 degrees off it gives `across`.
+SurfaceSpacing brute_surface_spacing(const std::vector<Eigen::Vector3f>& pts) {
+  std::vector<double> along, across;
+  for (size_t i = 0; i < pts.size(); ++i) {
+    const std::vector<int> order = brute_order(pts, pts[i]);  // order[0] is the point itself
+    along.push_back((pts[order[1]] - pts[i]).cast<double>().norm());
+    Eigen::Vector3d u = Eigen::Vector3d::Zero();
+    for (int j = 1; j <= kSpacingNeighbors && j < static_cast<int>(order.size()); ++j) {
+      const Eigen::Vector3d v = (pts[order[j]] - pts[i]).cast<double>();
+      if (u.isZero()) {
+        u = v.normalized();
+      } else if (std::fabs(u.dot(v) / v.norm()) < 0.7071067811865476) {
+        across.push_back(v.norm());
+        break;
+      }
+    }
+  }
+  const auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  return SurfaceSpacing{median(along), median(across)};
+}
+
+// Isotropic points (the across neighbour is among the first few) and scan lines 20 x their point
+// spacing apart (it lies beyond the first 40 neighbours, so the wide search decides it).
+TEST(SurfaceSpacing, MatchesBruteForceOnIsotropicPointsAndScanLines) {
+  const auto random = random_points(1500, 11, 0.05f);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> jitter(-1e-5f, 1e-5f);
+  std::vector<Eigen::Vector3f> lines;
+  for (int l = 0; l < 12; ++l)
+    for (int k = 0; k < 120; ++k)
+      lines.emplace_back(0.001f * k + jitter(rng), 0.02f * l + jitter(rng), jitter(rng));
+  const std::vector<const std::vector<Eigen::Vector3f>*> sets = {&random, &lines};
+  for (const auto* pts : sets) {
+    const SurfaceSpacing expected = brute_surface_spacing(*pts);
+    for (const int threads : {1, 2}) {
+      const SurfaceSpacing got = surface_spacing(*pts, 0, threads);
+      EXPECT_NEAR(got.along, expected.along, 1e-9);
+      EXPECT_NEAR(got.across, expected.across, 1e-9);
+    }
+  }
+  EXPECT_GT(brute_surface_spacing(lines).across, 15 * brute_surface_spacing(lines).along);
 }
 
 }  // namespace
