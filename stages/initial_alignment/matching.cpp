@@ -17,7 +17,7 @@ constexpr int kExtraCandidates = 3;
 }  // namespace
 
 struct DescriptorIndex::Tree {
-  flann::Index<flann::L2<float>> index;
+  flann::KDTreeSingleIndex<flann::L2<float>> index;
   explicit Tree(const std::vector<FpfhDescriptor>& data)
       // FLANN's matrix wants mutable pointers; neither build nor search writes through them.
       : index(flann::Matrix<float>(const_cast<float*>(data.front().data()), data.size(), kFpfhDims),
@@ -58,39 +58,67 @@ std::vector<FpfhDescriptor> DescriptorIndex::rotate(const std::vector<FpfhDescri
   return out;
 }
 
-void DescriptorIndex::knn(const std::vector<FpfhDescriptor>& queries, int k, int threads,
-                          std::vector<int>* indices, std::vector<float>* squared_distances) const {
+template <class MakeSet>
+void DescriptorIndex::search(const std::vector<FpfhDescriptor>& queries, int k, int threads, MakeSet make_set,
+                             std::vector<int>* indices, std::vector<float>* squared_distances) const {
   indices->assign(queries.size() * k, -1);
   squared_distances->assign(queries.size() * k, INFINITY);
   if (!tree_ || queries.empty()) return;
-  std::vector<FpfhDescriptor> rotated = rotate(queries);
+  const std::vector<FpfhDescriptor> rotated = rotate(queries);
   // Candidates in the rotated space, then the k nearest of them by the distance in the
   // descriptors' own coordinates (ties to the lower index): rounding in the rotation can reorder
   // near-equal neighbours, and the matches should not depend on how the search is accelerated.
   const int kc = std::min<int>(k + kExtraCandidates, static_cast<int>(original_.size()));
-  std::vector<int> ci(queries.size() * kc, -1);
-  std::vector<float> cd(queries.size() * kc, INFINITY);
-  flann::Matrix<float> q(rotated.front().data(), rotated.size(), kFpfhDims);
-  flann::Matrix<int> mi(ci.data(), queries.size(), kc);
-  flann::Matrix<float> md(cd.data(), queries.size(), kc);
-  flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
-  params.cores = omp_threads(threads);
-  // FLANN's search only reads the tree; its API is not const.
-  const_cast<flann::Index<flann::L2<float>>&>(tree_->index).knnSearch(q, mi, md, kc, params);
+  const flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, 0.0f, true);
   const flann::L2<float> l2;
-  std::vector<std::pair<float, int>> ranked;
-  for (size_t i = 0; i < queries.size(); ++i) {
-    ranked.clear();
-    for (int c = 0; c < kc; ++c) {
-      const int j = ci[i * kc + c];
-      if (j >= 0) ranked.emplace_back(l2(queries[i].data(), original_[j].data(), kFpfhDims), j);
-    }
-    std::sort(ranked.begin(), ranked.end());
-    for (int c = 0; c < k && c < static_cast<int>(ranked.size()); ++c) {
-      (*indices)[i * k + c] = ranked[c].second;
-      (*squared_distances)[i * k + c] = ranked[c].first;
+  const long n = static_cast<long>(queries.size());
+#pragma omp parallel num_threads(omp_threads(threads))
+  {
+    std::vector<size_t> ci(static_cast<size_t>(kc));
+    std::vector<float> cd(static_cast<size_t>(kc));
+    std::vector<std::pair<float, int>> ranked;
+#pragma omp for schedule(dynamic, 64)
+    for (long i = 0; i < n; ++i) {
+      auto set = make_set(static_cast<size_t>(i), kc);
+      tree_->index.findNeighbors(set, rotated[i].data(), params);
+      const size_t found = std::min(set.size(), static_cast<size_t>(kc));
+      if (found > 0) set.copy(ci.data(), cd.data(), found, true);
+      ranked.clear();
+      for (size_t c = 0; c < found; ++c) {
+        const int j = static_cast<int>(ci[c]);
+        ranked.emplace_back(l2(queries[i].data(), original_[j].data(), kFpfhDims), j);
+      }
+      std::sort(ranked.begin(), ranked.end());
+      for (int c = 0; c < k && c < static_cast<int>(ranked.size()); ++c) {
+        (*indices)[i * k + c] = ranked[c].second;
+        (*squared_distances)[i * k + c] = ranked[c].first;
+      }
     }
   }
+}
+
+void DescriptorIndex::knn(const std::vector<FpfhDescriptor>& queries, int k, int threads,
+                          std::vector<int>* indices, std::vector<float>* squared_distances) const {
+  search(
+      queries, k, threads,
+      [](size_t, int kc) { return flann::KNNSimpleResultSet<float>(static_cast<size_t>(kc)); }, indices,
+      squared_distances);
+}
+
+void DescriptorIndex::nearest_within(const std::vector<FpfhDescriptor>& queries,
+                                     const std::vector<float>& squared_bounds, int threads,
+                                     std::vector<int>* indices) const {
+  std::vector<float> d2;
+  // The bound widened a little for the rounding of the rotated coordinates (which moves squared
+  // distances by ~1e-5 relative at most); the re-ranking then measures in the own coordinates.
+  search(
+      queries, 1, threads,
+      [&](size_t i, int kc) {
+        return flann::KNNRadiusResultSet<float>(squared_bounds[i] * 1.001f + 1e-3f, static_cast<size_t>(kc));
+      },
+      indices, &d2);
+  for (size_t i = 0; i < queries.size(); ++i)
+    if ((*indices)[i] >= 0 && !(d2[i] <= squared_bounds[i])) (*indices)[i] = -1;
 }
 
 std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source_descriptors,
@@ -109,19 +137,25 @@ std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& so
   // those (about half of them on bunny scans), not every target descriptor.
   std::vector<int> t2s(target_descriptors.size(), -1);
   if (options.mutual_filter) {
-    std::vector<char> matched(target_descriptors.size(), 0);
-    for (size_t i = 0; i < source_descriptors.size(); ++i)
-      if (s2t[i * k] >= 0) matched[s2t[i * k]] = 1;
+    // Only the source nearest to a target descriptor j among those matched to it can be j's
+    // nearest source, and then no source lies closer to j: the search back is bounded by that
+    // distance, which prunes most of the tree.
+    std::vector<float> closest(target_descriptors.size(), INFINITY);
+    for (size_t i = 0; i < source_descriptors.size(); ++i) {
+      const int j = s2t[i * k];
+      if (j >= 0) closest[j] = std::min(closest[j], s2t_d2[i * k]);
+    }
     std::vector<int> which;
     std::vector<FpfhDescriptor> queries;
+    std::vector<float> bounds;
     for (size_t j = 0; j < target_descriptors.size(); ++j) {
-      if (!matched[j]) continue;
+      if (!std::isfinite(closest[j])) continue;
       which.push_back(static_cast<int>(j));
       queries.push_back(target_descriptors[j]);
+      bounds.push_back(closest[j]);
     }
     std::vector<int> nearest;
-    std::vector<float> nearest_d2;
-    source.knn(queries, 1, threads, &nearest, &nearest_d2);
+    source.nearest_within(queries, bounds, threads, &nearest);
     for (size_t q = 0; q < which.size(); ++q) t2s[which[q]] = nearest[q];
   }
 

@@ -42,11 +42,19 @@ class DescriptorIndex {
   // fewer exist) and squared distances, row-major, k per query. Exact; `threads` 0 = all.
   void knn(const std::vector<FpfhDescriptor>& queries, int k, int threads, std::vector<int>* indices,
            std::vector<float>* squared_distances) const;
+  // For each query, its nearest indexed descriptor if that lies within the query's squared bound
+  // (inclusive), else -1. A tight bound makes the search far cheaper than knn.
+  void nearest_within(const std::vector<FpfhDescriptor>& queries, const std::vector<float>& squared_bounds,
+                      int threads, std::vector<int>* indices) const;
 
  private:
   using Basis = Eigen::Matrix<float, kFpfhDims, kFpfhDims>;
   using Vector = Eigen::Matrix<float, kFpfhDims, 1>;
   std::vector<FpfhDescriptor> rotate(const std::vector<FpfhDescriptor>& in) const;
+  // The search both use: candidates from make_set(query index, candidate count), re-ranked.
+  template <class MakeSet>
+  void search(const std::vector<FpfhDescriptor>& queries, int k, int threads, MakeSet make_set,
+              std::vector<int>* indices, std::vector<float>* squared_distances) const;
 
   std::vector<FpfhDescriptor> original_;  // as given: the re-ranking's distances
   Vector mean_ = Vector::Zero();

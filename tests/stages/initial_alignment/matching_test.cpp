@@ -139,5 +139,28 @@ TEST(MatchFeatures, PrebuiltIndicesGiveTheSameMatches) {
   }
 }
 
+
+// The bounded search: the nearest descriptor when it lies within the bound, -1 when it does not.
+TEST(DescriptorIndex, NearestWithinMatchesBruteForce) {
+  const std::vector<FpfhDescriptor> data = histograms(700, 6);
+  const std::vector<FpfhDescriptor> queries = histograms(300, 7);
+  const DescriptorIndex index(data);
+  std::vector<float> bounds;
+  std::vector<int> expected;
+  for (size_t q = 0; q < queries.size(); ++q) {
+    const int j = brute_nearest(queries[q], data);
+    float d2 = 0;
+    for (int b = 0; b < kFpfhDims; ++b) d2 += (queries[q][b] - data[j][b]) * (queries[q][b] - data[j][b]);
+    // Alternately just above (by more than the summation order can move it) and clearly below the
+    // nearest distance.
+    const bool reach = q % 2 == 0;
+    bounds.push_back(reach ? d2 * (1 + 1e-5f) : 0.9f * d2);
+    expected.push_back(reach ? j : -1);
+  }
+  std::vector<int> got;
+  index.nearest_within(queries, bounds, 2, &got);
+  EXPECT_EQ(got, expected);
+}
+
 }  // namespace
 }  // namespace s2m::align
