@@ -124,7 +124,7 @@ double prior_distance(const std::vector<Eigen::Vector3f>& source_keypoints, cons
 }
 
 void add_descriptors(ScanFeatures& f, const AlignOptions& options, double resolution, int threads) {
-  if (f.has_descriptors) return;
+  if (f.descriptors) return;
   const auto t0 = std::chrono::steady_clock::now();
   const ResolvedAlignLengths len = resolve_lengths(options, resolution);
   // Every keypoint's FPFH over the keypoints themselves: the cost follows the keypoints, not the
@@ -134,14 +134,14 @@ void add_descriptors(ScanFeatures& f, const AlignOptions& options, double resolu
   std::iota(all.begin(), all.end(), 0);
   const std::vector<FpfhDescriptor> d = compute_fpfh(f.keypoints, f.keypoint_normals, all, len.feature_radius,
                                                      threads, options.min_feature_neighbors);
+  std::vector<FpfhDescriptor> valid;
   for (size_t k = 0; k < d.size(); ++k) {
     if (!fpfh_valid(d[k])) continue;
     f.feature_points.push_back(f.keypoints[k]);
     f.feature_normals.push_back(f.keypoint_normals[k]);
-    f.descriptors.push_back(d[k]);
+    valid.push_back(d[k]);
   }
-  f.descriptor_index = std::make_shared<const DescriptorIndex>(f.descriptors);
-  f.has_descriptors = true;
+  f.descriptors = std::make_shared<const DescriptorIndex>(std::move(valid));
   f.seconds += seconds_since(t0);
 }
 
@@ -203,14 +203,12 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   std::vector<Correspondence> matches;
   RansacResult ransac;
   if (matches_features(options.method)) {
-    require(source.descriptors.size() == source.feature_points.size() &&
-                target.descriptors.size() == target.feature_points.size(),
+    require(source.descriptors && target.descriptors &&
+                source.descriptors->size() == source.feature_points.size() &&
+                target.descriptors->size() == target.feature_points.size(),
             "features were computed for another method (no descriptors)");
-    const MatchOptions match_options{options.mutual_filter, options.ratio_test};
-    matches = source.descriptor_index && target.descriptor_index
-                  ? match_features(source.descriptors, *source.descriptor_index, target.descriptors,
-                                   *target.descriptor_index, match_options, threads)
-                  : match_features(source.descriptors, target.descriptors, match_options, threads);
+    matches = match_features(*source.descriptors, *target.descriptors,
+                             MatchOptions{options.mutual_filter, options.ratio_test}, threads);
     out.correspondences = static_cast<int>(matches.size());
     if (matches.size() < 3)
       return finish("too few correspondences (" + std::to_string(matches.size()) + " < 3)");

@@ -123,13 +123,12 @@ struct ScanFeatures {
   std::vector<int> keypoint_indices;       // into the cloud, ascending
   std::vector<Eigen::Vector3f> keypoints;  // their positions
   std::vector<Eigen::Vector3f> keypoint_normals;
-  // The keypoints with a valid descriptor (fpfh only; empty otherwise), parallel arrays.
+  // The keypoints with a valid descriptor (fpfh only; empty otherwise), parallel to the
+  // descriptors, which their search index holds (built once, shared by every pair; null until
+  // add_descriptors).
   std::vector<Eigen::Vector3f> feature_points;
   std::vector<Eigen::Vector3f> feature_normals;
-  std::vector<FpfhDescriptor> descriptors;
-  // The search index over `descriptors`, built once with them and shared by every pair.
-  std::shared_ptr<const DescriptorIndex> descriptor_index;
-  bool has_descriptors = false;  // the arrays above were filled (add_descriptors)
+  std::shared_ptr<const DescriptorIndex> descriptors;
   // The verification sample: points on an intrinsic grid of edge `resolution` (about every
   // preprocessed point), with normals. A pair's transform is checked on these, not on the
   // sparser keypoints, so the decision rests on many residuals.

@@ -31,10 +31,12 @@ constexpr const char* kName = kInitialAlignmentStageName;
 constexpr size_t kRetrievalDescriptors = 600;
 
 std::vector<FpfhDescriptor> retrieval_sample(const ScanFeatures& f) {
-  const size_t n = f.descriptors.size();
+  if (!f.descriptors) return {};
+  const std::vector<FpfhDescriptor>& all = f.descriptors->descriptors();
+  const size_t n = all.size();
   const size_t step = std::max<size_t>(1, (n + kRetrievalDescriptors - 1) / kRetrievalDescriptors);
   std::vector<FpfhDescriptor> out;
-  for (size_t i = 0; i < n; i += step) out.push_back(f.descriptors[i]);
+  for (size_t i = 0; i < n; i += step) out.push_back(all[i]);
   return out;
 }
 

@@ -26,15 +26,17 @@ struct DescriptorIndex::Tree {
   }
 };
 
-DescriptorIndex::DescriptorIndex(const std::vector<FpfhDescriptor>& descriptors) : original_(descriptors) {
-  if (descriptors.empty()) return;
+DescriptorIndex::DescriptorIndex(std::vector<FpfhDescriptor> descriptors)
+    : original_(std::move(descriptors)) {
+  const std::vector<FpfhDescriptor>& all = original_;
+  if (all.empty()) return;
   // Principal axes from the covariance in double: a fixed order of sums, so the same basis for
   // any thread count.
   Eigen::Matrix<double, kFpfhDims, 1> mean = Eigen::Matrix<double, kFpfhDims, 1>::Zero();
-  for (const FpfhDescriptor& d : descriptors) mean += Eigen::Map<const Vector>(d.data()).cast<double>();
-  mean /= static_cast<double>(descriptors.size());
+  for (const FpfhDescriptor& d : all) mean += Eigen::Map<const Vector>(d.data()).cast<double>();
+  mean /= static_cast<double>(all.size());
   Eigen::Matrix<double, kFpfhDims, kFpfhDims> cov = Eigen::Matrix<double, kFpfhDims, kFpfhDims>::Zero();
-  for (const FpfhDescriptor& d : descriptors) {
+  for (const FpfhDescriptor& d : all) {
     const Eigen::Matrix<double, kFpfhDims, 1> x = Eigen::Map<const Vector>(d.data()).cast<double>() - mean;
     cov.selfadjointView<Eigen::Lower>().rankUpdate(x);
   }
@@ -45,7 +47,7 @@ DescriptorIndex::DescriptorIndex(const std::vector<FpfhDescriptor>& descriptors)
   basis_ = eigen.eigenvectors().rowwise().reverse().transpose().cast<float>();
   // The tree reorders a copy of the points it indexes (KDTreeSingleIndexParams' reorder, on by
   // default) and searches only that copy, so the rotated points need not outlive the build.
-  const std::vector<FpfhDescriptor> rotated = rotate(descriptors);
+  const std::vector<FpfhDescriptor> rotated = rotate(all);
   tree_ = std::make_unique<Tree>(rotated);
 }
 
@@ -121,11 +123,10 @@ void DescriptorIndex::nearest_within(const std::vector<FpfhDescriptor>& queries,
     if ((*indices)[i] >= 0 && !(d2[i] <= squared_bounds[i])) (*indices)[i] = -1;
 }
 
-std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source_descriptors,
-                                           const DescriptorIndex& source,
-                                           const std::vector<FpfhDescriptor>& target_descriptors,
-                                           const DescriptorIndex& target, const MatchOptions& options,
-                                           int threads) {
+std::vector<Correspondence> match_features(const DescriptorIndex& source, const DescriptorIndex& target,
+                                           const MatchOptions& options, int threads) {
+  const std::vector<FpfhDescriptor>& source_descriptors = source.descriptors();
+  const std::vector<FpfhDescriptor>& target_descriptors = target.descriptors();
   std::vector<Correspondence> out;
   if (source_descriptors.empty() || target_descriptors.empty()) return out;
   const bool use_ratio = options.ratio < 1.0 && target_descriptors.size() >= 2;
@@ -177,14 +178,7 @@ std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& so
                                            const std::vector<FpfhDescriptor>& target,
                                            const MatchOptions& options, int threads) {
   if (source.empty() || target.empty()) return {};
-  const DescriptorIndex target_index(target);
-  if (!options.mutual_filter) {
-    // The source index is only searched by the mutual check.
-    const DescriptorIndex none(std::vector<FpfhDescriptor>{});
-    return match_features(source, none, target, target_index, options, threads);
-  }
-  const DescriptorIndex source_index(source);
-  return match_features(source, source_index, target, target_index, options, threads);
+  return match_features(DescriptorIndex(source), DescriptorIndex(target), options, threads);
 }
 
 }  // namespace s2m::align

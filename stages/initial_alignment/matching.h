@@ -32,12 +32,13 @@ struct MatchOptions {
 // (docs/stages/initial_alignment.md). Searches are const and thread-safe.
 class DescriptorIndex {
  public:
-  explicit DescriptorIndex(const std::vector<FpfhDescriptor>& descriptors);
+  explicit DescriptorIndex(std::vector<FpfhDescriptor> descriptors);
   ~DescriptorIndex();
   DescriptorIndex(const DescriptorIndex&) = delete;
   DescriptorIndex& operator=(const DescriptorIndex&) = delete;
 
   size_t size() const { return original_.size(); }
+  const std::vector<FpfhDescriptor>& descriptors() const { return original_; }  // as given
   // For each query descriptor (unrotated), the k nearest indexed descriptors: indices (-1 when
   // fewer exist) and squared distances, row-major, k per query. Exact; `threads` 0 = all.
   void knn(const std::vector<FpfhDescriptor>& queries, int k, int threads, std::vector<int>* indices,
@@ -56,7 +57,7 @@ class DescriptorIndex {
   void search(const std::vector<FpfhDescriptor>& queries, int k, int threads, MakeSet make_set,
               std::vector<int>* indices, std::vector<float>* squared_distances) const;
 
-  std::vector<FpfhDescriptor> original_;  // as given: the re-ranking's distances
+  std::vector<FpfhDescriptor> original_;  // as given: what the re-ranking measures
   Vector mean_ = Vector::Zero();
   Basis basis_ = Basis::Identity();  // rows: principal axes, largest spread first
   struct Tree;
@@ -64,13 +65,9 @@ class DescriptorIndex {
 };
 
 // For each source descriptor, its nearest target descriptor, then the filters. Exact search, so
-// the result (ordered by source index) does not depend on `threads` (0 = all). `source_descriptors`
-// are the ones `source` indexes (the mutual check queries them against `source`).
-std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source_descriptors,
-                                           const DescriptorIndex& source,
-                                           const std::vector<FpfhDescriptor>& target_descriptors,
-                                           const DescriptorIndex& target, const MatchOptions& options,
-                                           int threads);
+// the result (ordered by source index) does not depend on `threads` (0 = all).
+std::vector<Correspondence> match_features(const DescriptorIndex& source, const DescriptorIndex& target,
+                                           const MatchOptions& options, int threads);
 
 // The same, building both indices for this one call.
 std::vector<Correspondence> match_features(const std::vector<FpfhDescriptor>& source,

@@ -166,7 +166,7 @@ TEST(AlignFeatures, TimingsOfFeaturesAndRansac) {
   const double pair_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::printf(
       "[ info ] features: %zu points, %zu keypoints, %zu descriptors in %.3f s (%.3f s per 10k points)\n",
-      p.source.size(), fs.keypoints.size(), fs.descriptors.size(), fs.seconds,
+      p.source.size(), fs.keypoints.size(), fs.descriptors ? fs.descriptors->size() : size_t{0}, fs.seconds,
       fs.seconds * 1e4 / p.source.size());
   std::printf("[ info ] pair (1 thread): %.3f s, %d RANSAC samples; %s\n", pair_s, a.iterations,
               a.brief().c_str());

@@ -131,7 +131,7 @@ TEST(MatchFeatures, PrebuiltIndicesGiveTheSameMatches) {
   const DescriptorIndex ia(a), ib(b);
   EXPECT_EQ(ia.size(), a.size());
   const auto direct = match_features(a, b, MatchOptions{true, 1.0}, 1);
-  const auto indexed = match_features(a, ia, b, ib, MatchOptions{true, 1.0}, 1);
+  const auto indexed = match_features(ia, ib, MatchOptions{true, 1.0}, 1);
   ASSERT_EQ(direct.size(), indexed.size());
   for (size_t i = 0; i < direct.size(); ++i) {
     EXPECT_EQ(direct[i].source, indexed[i].source);
