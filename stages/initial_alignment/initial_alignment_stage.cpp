@@ -1,6 +1,7 @@
 #include "stages/initial_alignment/initial_alignment_stage.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <map>
@@ -26,9 +27,14 @@ namespace {
 
 constexpr const char* kName = kInitialAlignmentStageName;
 
-// At most this many descriptors per scan take part in the retrieval score: every k-th one, so
-// scoring all pairs stays cheap with hundreds of scans.
+// At most this many descriptors per scan take part in the retrieval: every k-th one.
 constexpr size_t kRetrievalDescriptors = 600;
+// Each sampled descriptor's nearest neighbours among all scans' samples that the retrieval reads
+// (its own scan's included): a match that is not among them is not counted, which bounds the
+// work per descriptor however many scans there are.
+constexpr int kRetrievalNeighbours = 32;
+// Queries searched at once: bounds the neighbour lists held.
+constexpr size_t kRetrievalBatch = 1 << 16;
 
 std::vector<FpfhDescriptor> retrieval_sample(const ScanFeatures& f) {
   if (!f.descriptors) return {};
@@ -40,15 +46,79 @@ std::vector<FpfhDescriptor> retrieval_sample(const ScanFeatures& f) {
   return out;
 }
 
-// How alike two scans' local surfaces are: mutual nearest-neighbour descriptor matches between
-// their samples, as a share of the smaller sample. A shared surface patch gives many mutual
-// matches; a mean descriptor averages the overlap away. On the simulated blob ring with 4
-// neighbours per scan: 14 of 21 overlapping pairs found (mean descriptor: 13; a ratio test 0.8 or
-// every descriptor instead of 600: no better) -- smooth shapes have weakly distinctive FPFH.
-double retrieval_score(const std::vector<FpfhDescriptor>& a, const std::vector<FpfhDescriptor>& b) {
-  if (a.empty() || b.empty()) return 0;
-  const auto matches = match_features(a, b, MatchOptions{true, 1.0}, 1);
-  return static_cast<double>(matches.size()) / static_cast<double>(std::min(a.size(), b.size()));
+// How alike two scans' local surfaces are, for every pair of scans that shares any: the mutual
+// nearest-neighbour descriptor matches between their samples, as a share of the smaller sample.
+// A shared surface patch gives many mutual matches; a mean descriptor averages the overlap away.
+// One exact search over all scans' samples at once finds, for each descriptor, its nearest in
+// every scan among its kRetrievalNeighbours nearest overall; only matches found that way count,
+// so the cost grows with the number of scans times the search, not with the number of pairs.
+// Returns per scan its (other scan, score) with score > 0, ascending by scan.
+std::vector<std::vector<std::pair<int, double>>> retrieval_scores(const std::vector<ScanFeatures>& features,
+                                                                  int threads) {
+  const int n = static_cast<int>(features.size());
+  std::vector<FpfhDescriptor> all;
+  std::vector<int> owner;
+  std::vector<size_t> sample_size(n, 0);
+  for (int i = 0; i < n; ++i) {
+    std::vector<FpfhDescriptor> s = retrieval_sample(features[i]);
+    sample_size[i] = s.size();
+    all.insert(all.end(), s.begin(), s.end());
+    owner.insert(owner.end(), s.size(), i);
+  }
+  std::vector<std::vector<std::pair<int, double>>> out(n);
+  if (all.size() < 2) return out;
+  const DescriptorIndex index(std::move(all));
+  const std::vector<FpfhDescriptor>& d = index.descriptors();
+  const size_t total = d.size();
+  const int k = std::min<int>(kRetrievalNeighbours, static_cast<int>(total));
+  // nearest[g]: for each other scan among g's neighbours, the first (nearest) of its descriptors,
+  // as (scan, descriptor), in order of distance.
+  std::vector<std::vector<std::pair<int, int>>> nearest(total);
+  std::vector<int> nn;
+  std::vector<float> d2;
+  for (size_t begin = 0; begin < total; begin += kRetrievalBatch) {
+    const size_t end = std::min(total, begin + kRetrievalBatch);
+    const std::vector<FpfhDescriptor> queries(d.begin() + begin, d.begin() + end);
+    index.knn(queries, k, threads, &nn, &d2);
+    for (size_t q = 0; q < queries.size(); ++q) {
+      const size_t g = begin + q;
+      auto& list = nearest[g];
+      for (int c = 0; c < k; ++c) {
+        const int e = nn[q * k + c];
+        if (e < 0) break;
+        const int j = owner[e];
+        if (j == owner[g]) continue;
+        if (std::none_of(list.begin(), list.end(), [&](const auto& x) { return x.first == j; }))
+          list.emplace_back(j, e);
+      }
+    }
+  }
+  // A match (g, e) is mutual when e's nearest in g's scan is g; each is counted once, from the
+  // lower scan.
+  std::vector<std::pair<int, int>> mutual;
+  for (size_t g = 0; g < total; ++g) {
+    const int i = owner[g];
+    for (const auto& [j, e] : nearest[g]) {
+      if (j < i) continue;
+      const auto& back = nearest[e];
+      if (std::any_of(back.begin(), back.end(),
+                      [&](const auto& x) { return x.first == i && x.second == static_cast<int>(g); }))
+        mutual.emplace_back(i, j);
+    }
+  }
+  std::sort(mutual.begin(), mutual.end());
+  for (size_t a = 0; a < mutual.size();) {
+    size_t b = a;
+    while (b < mutual.size() && mutual[b] == mutual[a]) ++b;
+    const auto [i, j] = mutual[a];
+    const double score =
+        static_cast<double>(b - a) / static_cast<double>(std::min(sample_size[i], sample_size[j]));
+    out[i].emplace_back(j, score);
+    out[j].emplace_back(i, score);
+    a = b;
+  }
+  for (auto& row : out) std::sort(row.begin(), row.end());
+  return out;
 }
 
 int index_of(const std::vector<std::string>& names, const std::string& name) {
@@ -234,6 +304,7 @@ class InitialAlignmentStage : public Stage {
     ctx.metrics["accepted"] = accepted;
     ctx.metrics["feature_seconds"] = result.feature_seconds;
     ctx.metrics["pair_seconds"] = result.pair_seconds;
+    ctx.metrics["candidate_seconds"] = result.candidate_seconds;
     char line[200];
     std::snprintf(line, sizeof line, "%zu of %zu candidate pairs accepted (%s; %zu possible pairs)", accepted,
                   out.pairs.size(), align_method_name(options.method), n * (n - 1) / 2);
@@ -256,26 +327,20 @@ class InitialAlignmentStage : public Stage {
 
 std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
                                                  const std::vector<ScanFeatures>& features,
-                                                 const AlignOptions& options) {
+                                                 const AlignOptions& options, int threads) {
   const int n = static_cast<int>(names.size());
   std::set<std::pair<int, int>> chosen;
   if (n <= options.all_pairs_up_to) {
     for (int s = 1; s < n; ++s)
       for (int t = 0; t < s; ++t) chosen.insert({s, t});
   } else {
-    std::vector<std::vector<FpfhDescriptor>> sample(n);
-    for (int i = 0; i < n; ++i) sample[i] = retrieval_sample(features[i]);
-    // The score is symmetric: one matching per unordered pair, into a pre-sized slot.
-    std::vector<double> score(static_cast<size_t>(n) * n, 0.0);
-    for (int i = 0; i < n; ++i)
-      for (int j = 0; j < i; ++j) score[i * n + j] = score[j * n + i] = retrieval_score(sample[i], sample[j]);
+    const auto scores = retrieval_scores(features, threads);
     for (int i = 0; i < n; ++i) {
-      std::vector<std::pair<double, int>> by_distance;  // (-score, scan): best first, lower index on ties
-      for (int j = 0; j < n; ++j)
-        if (j != i) by_distance.emplace_back(-score[i * n + j], j);
-      std::sort(by_distance.begin(), by_distance.end());
-      const int k = std::min<int>(options.neighbors_per_scan, static_cast<int>(by_distance.size()));
-      for (int m = 0; m < k; ++m) chosen.insert(ordered(i, by_distance[m].second));
+      std::vector<std::pair<double, int>> best;  // (-score, scan): best first, lower index on ties
+      for (const auto& [j, score] : scores[i]) best.emplace_back(-score, j);
+      std::sort(best.begin(), best.end());
+      const int k = std::min<int>(options.neighbors_per_scan, static_cast<int>(best.size()));
+      for (int m = 0; m < k; ++m) chosen.insert(ordered(i, best[m].second));
     }
   }
   return with_listed_pairs(std::move(chosen), names, options);
@@ -293,7 +358,7 @@ std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::st
   bool all_prior = true;
   for (int i = 0; i < n; ++i) all_prior = all_prior && has_prior(i);
   if (!all_prior)
-    for (const auto& st : candidate_pairs(names, features, options))
+    for (const auto& st : candidate_pairs(names, features, options, threads))
       if (!(has_prior(st.first) && has_prior(st.second))) chosen.insert(st);
   // Pairs with priors: neighbours in the scan order (a sequence's temporal neighbours), and every
   // pair the priors make overlap (loop closures). Each scan's keypoints are bounded by a sphere in
@@ -379,8 +444,12 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
       feature_progress.add();
     });
   }
-  const auto candidates = use_priors ? prior_candidate_pairs(names, features, trees, initial_poses, options, resolution, nt)
-                                     : candidate_pairs(names, features, options);
+  const auto candidates_start = std::chrono::steady_clock::now();
+  const auto candidates =
+      use_priors ? prior_candidate_pairs(names, features, trees, initial_poses, options, resolution, nt)
+                 : candidate_pairs(names, features, options, nt);
+  result.candidate_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - candidates_start).count();
   std::vector<PairAlignment> aligned(candidates.size());
   std::vector<char> from_prior(candidates.size(), 0);
   {

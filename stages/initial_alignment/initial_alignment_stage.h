@@ -29,6 +29,7 @@ struct PairSetAlignment {
   // exceed the stage's wall time.
   double feature_seconds = 0;
   double pair_seconds = 0;
+  double candidate_seconds = 0;  // wall time of choosing the candidate pairs
 };
 
 // Aligns every candidate pair of the preprocessed `clouds` (oriented normals required). For
@@ -44,11 +45,13 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
 
 // Candidate pairs (source index, target index), source > target, in a fixed order: every pair
 // when the scans are few, else each scan with the `neighbors_per_scan` scans sharing the most
-// mutual nearest-neighbour FPFH matches with it (between samples of <= 600 descriptors); then the options' `pairs` are added and `exclude_pairs`
-// removed. Throws StageError for a pair naming an unknown scan.
+// mutual nearest-neighbour FPFH matches with it (between samples of <= 600 descriptors, found by
+// one search over all scans' samples; scans sharing none are not paired); then the options'
+// `pairs` are added and `exclude_pairs` removed. The same for any `threads`. Throws StageError
+// for a pair naming an unknown scan.
 std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
                                                  const std::vector<ScanFeatures>& features,
-                                                 const AlignOptions& options);
+                                                 const AlignOptions& options, int threads);
 
 // Candidate pairs when some scans have prior poses (method auto): the pairs of two scans with a
 // prior that are neighbours in the scan order (a sequence's temporal neighbours) or whose

@@ -1,10 +1,12 @@
-// Tests of the stage-level pair choice with prior poses (prior_candidate_pairs): a sequence's
-// temporal neighbours always, loop closures where the priors make scans overlap, nothing else.
+// Tests of the stage-level pair choice: with prior poses (prior_candidate_pairs) a sequence's
+// temporal neighbours always, loop closures where the priors make scans overlap, nothing else;
+// without them (candidate_pairs) the scans whose descriptors match.
 #include "stages/initial_alignment/initial_alignment_stage.h"
 
 #include <gtest/gtest.h>
 
 #include <memory>
+#include <random>
 
 namespace s2m::align {
 namespace {
@@ -68,6 +70,45 @@ TEST(PriorCandidatePairs, ScansWithoutAPriorArePairedByTheFeatureRule) {
   // Scans 0 and 1 follow each other in the order: tried even when the priors keep them 5 m apart.
   poses[1] = Eigen::Isometry3d(Eigen::Translation3d(0, 0, 5));
   EXPECT_EQ(prior_candidate_pairs(names, features, trees, poses, AlignOptions{}, 0.05, 1), expected);
+}
+
+// `groups` pairs of scans: the two scans of a group see the same surface (the same 40 random
+// histograms, each with its own small noise), different groups see nothing in common.
+std::vector<ScanFeatures> twin_scans(int groups) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> bin(0.0f, 100.0f);
+  std::normal_distribution<float> noise(0.0f, 0.5f);
+  std::vector<ScanFeatures> features;
+  for (int g = 0; g < groups; ++g) {
+    std::vector<FpfhDescriptor> surface(40);
+    for (auto& d : surface)
+      for (float& v : d) v = bin(rng);
+    for (int twin = 0; twin < 2; ++twin) {
+      std::vector<FpfhDescriptor> seen = surface;
+      for (auto& d : seen)
+        for (float& v : d) v += noise(rng);
+      ScanFeatures f;
+      f.descriptors = std::make_shared<const DescriptorIndex>(std::move(seen));
+      features.push_back(std::move(f));
+    }
+  }
+  return features;
+}
+
+TEST(CandidatePairs, RetrievalPairsTheScansThatShareSurfaceHoweverManyOthersThereAre) {
+  AlignOptions options;
+  options.all_pairs_up_to = 2;
+  options.neighbors_per_scan = 1;
+  for (int groups : {3, 40}) {
+    const std::vector<ScanFeatures> features = twin_scans(groups);
+    std::vector<std::string> names;
+    for (size_t i = 0; i < features.size(); ++i) names.push_back("scan" + std::to_string(i));
+    std::vector<std::pair<int, int>> expected;
+    for (int g = 0; g < groups; ++g) expected.emplace_back(2 * g + 1, 2 * g);
+    const auto pairs = candidate_pairs(names, features, options, 2);
+    EXPECT_EQ(pairs, expected) << groups << " groups";
+    EXPECT_EQ(candidate_pairs(names, features, options, 1), pairs) << groups << " groups, one thread";
+  }
 }
 
 }  // namespace

@@ -410,7 +410,7 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
   align::AlignOptions options;
   options.all_pairs_up_to = 4;  // < 9 scans: neighbour retrieval
   options.neighbors_per_scan = 1;
-  const auto without = align::candidate_pairs(set.names, blob_features(), options);
+  const auto without = align::candidate_pairs(set.names, blob_features(), options, kThreads);
   EXPECT_LT(without.size(), 36u);
   // A pair the retrieval did not choose.
   std::pair<int, int> missing{-1, -1};
@@ -419,7 +419,7 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
       if (!contains(without, s, t)) missing = {s, t};
   ASSERT_GE(missing.first, 0);
   options.pairs = {{set.names[missing.second], set.names[missing.first]}};
-  const auto with = align::candidate_pairs(set.names, blob_features(), options);
+  const auto with = align::candidate_pairs(set.names, blob_features(), options, kThreads);
   EXPECT_EQ(with.size(), without.size() + 1);
   EXPECT_TRUE(contains(with, missing.first, missing.second));
   for (const auto& p : without) EXPECT_TRUE(contains(with, p.first, p.second));
@@ -434,7 +434,7 @@ TEST(RegistrationOptions, NeighbourRetrievalWithTreeCompletionFindsEveryOverlapp
   align::AlignOptions options;
   options.all_pairs_up_to = 8;  // 9 scans: retrieval
   options.neighbors_per_scan = 4;
-  const auto candidates = align::candidate_pairs(set.names, blob_features(), options);
+  const auto candidates = align::candidate_pairs(set.names, blob_features(), options, kThreads);
   ASSERT_LT(candidates.size(), 36u);
   options.complete_pairs = true;
   const align::PairSetAlignment r = align::align_all_pairs(
