@@ -29,6 +29,7 @@ struct SequenceArgs {
   int frames = 12;
   double spacing = 0;            // 0: the scene's default
   double height = 0;             // 0: the scene's default
+  double length = 0;             // corridor and street; 0: the scene's default
   std::vector<double> odometry;  // empty, or {translation sigma (m), rotation sigma (deg)}
   uint64_t seed = 1;
   std::string out_dir, name;
@@ -47,6 +48,10 @@ void add_sequence_options(CLI::App* cmd, SequenceArgs* a, const std::string& def
   cmd->add_option("--height", a->height,
                   "sensor height above the floor, metres (0 = the scene's: corridor 1, street 1.8, room 1.4)")
       ->capture_default_str();
+  cmd->add_option("--length", a->length,
+                  "corridor or street length, metres (0 = the scene's: corridor 48, street 120)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   cmd->add_option("--odometry", a->odometry,
                   "also write odometry.conf as initial poses: per-frame noise T,R (metres, degrees)")
       ->delimiter(',')
@@ -62,10 +67,12 @@ template <typename Simulate>
 int write_sequence(const char* sensor, const SequenceArgs& a, bool camera, Simulate simulate) {
   const s2m::Scene scene = s2m::parse_scene(a.scene);
   s2m::CorridorParams corridor;
+  if (a.length > 0) corridor.length = a.length;
   s2m::RoomParams room;
   room.seed = a.seed;
   s2m::StreetParams street;
   street.seed = a.seed;
+  if (a.length > 0) street.length = a.length;
   s2m::OdometryNoise noise;
   if (!a.odometry.empty()) {
     noise.translation_sigma = a.odometry[0];
