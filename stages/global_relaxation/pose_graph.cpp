@@ -515,7 +515,10 @@ std::vector<PrunedEdge> cycle_check(const PoseGraph& graph, const std::vector<in
     std::vector<std::pair<int, int>> open;  // the other two edges of each triangle that does not close
     PrunedEdge best;                        // the best-closing triangle's gaps
   };
-  const int n = static_cast<int>(graph.scans.size());
+  // Each scan's neighbours through those edges, ascending: a triangle's third scan is one of the
+  // source's, so the work follows the edges, not edges x scans.
+  std::vector<std::vector<int>> neighbours(graph.scans.size());
+  for (const auto& [ab, e] : between) neighbours[ab.first].push_back(ab.second);
   std::map<int, Verdict> verdicts;
   for (int e : active) {
     const RelaxEdge& edge = graph.edges[e];
@@ -523,9 +526,9 @@ std::vector<PrunedEdge> cycle_check(const PoseGraph& graph, const std::vector<in
     const Eigen::Vector3d at_source = edge.transform.inverse() * edge.centre;
     Verdict v;
     v.best = PrunedEdge{e, std::numeric_limits<double>::infinity(), 0, 0, true};
-    for (int k = 0; k < n; ++k) {
+    for (int k : neighbours[edge.source]) {
       Eigen::Isometry3d to_k, from_k;
-      if (k == edge.source || k == edge.target) continue;
+      if (k == edge.target) continue;
       const int first = motion(edge.source, k, &to_k);
       const int second = first < 0 ? -1 : motion(k, edge.target, &from_k);
       if (second < 0) continue;
