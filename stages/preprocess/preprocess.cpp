@@ -113,7 +113,8 @@ OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, doub
   KdTree tree(cloud.points);
   std::vector<int> idx;
   std::vector<float> d2;
-  std::vector<double> mean_distance(n);
+  // Float: on a 36 M-point scan each copy of these is 144 MB instead of 288 (sums stay double).
+  std::vector<float> mean_distance(n);
   // Queries in batches: the neighbour lists of every point at once would take k x 8 bytes per
   // point (5 GB for a 36 M-point scan), the batch's only a bounded share of that.
   for (size_t first = 0; first < n; first += kOutlierBatch) {
@@ -123,20 +124,24 @@ OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, doub
     for (long long q = 0; q < static_cast<long long>(count); ++q) {
       double sum = 0;
       for (int j = 1; j < k; ++j) sum += std::sqrt(static_cast<double>(d2[static_cast<size_t>(q) * k + j]));
-      mean_distance[first + static_cast<size_t>(q)] = sum / neighbors;
+      mean_distance[first + static_cast<size_t>(q)] = static_cast<float>(sum / neighbors);
     }
   }
   // Serial sums: their order must not depend on the thread count.
   double sum = 0;
-  for (double d : mean_distance) sum += d;
+  for (float d : mean_distance) sum += d;
   const double mean = sum / static_cast<double>(n);
   double sq = 0;
-  for (double d : mean_distance) sq += (d - mean) * (d - mean);
+  for (float d : mean_distance) sq += (d - mean) * (d - mean);
   const double stdev = std::sqrt(sq / static_cast<double>(n > 1 ? n - 1 : 1));
   r.mean_distance = mean;
   r.std_distance = stdev;
-  std::vector<double> sorted = mean_distance;
-  r.median_distance = upper_median(sorted);
+  {
+    std::vector<float> sorted = mean_distance;
+    const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(n / 2);  // the upper median
+    std::nth_element(sorted.begin(), mid, sorted.end());
+    r.median_distance = *mid;
+  }
   r.threshold = std::max(mean + std_ratio * stdev, min_ratio * r.median_distance);
 
   std::vector<bool> keep(n);
