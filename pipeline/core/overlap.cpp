@@ -59,7 +59,7 @@ double self_plane_noise(const PointCloud& cloud, const KdTree& tree, const std::
   residual.reserve(queries.size());
   // Neighbour lists in batches of queries, so a scan of tens of millions of points does not hold
   // them all at once.
-  constexpr size_t kBatch = size_t{1} << 20;
+  constexpr size_t kBatch = size_t{1} << 18;
   for (size_t first = 0; first < queries.size(); first += kBatch) {
     const size_t count = std::min(kBatch, queries.size() - first);
     tree.knn(queries.data() + first, count, k, &idx, &d2, threads);

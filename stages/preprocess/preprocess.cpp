@@ -99,7 +99,7 @@ size_t drop_outside_box(PointCloud& cloud, const AxisBox& box) {
 }
 
 // Points whose neighbours are looked up at once by the outlier filter.
-constexpr size_t kOutlierBatch = size_t{1} << 20;
+constexpr size_t kOutlierBatch = size_t{1} << 18;
 
 OutlierResult remove_statistical_outliers(PointCloud& cloud, int neighbors, double std_ratio,
                                           double min_ratio, int threads) {
@@ -329,7 +329,7 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
 }
 
 // Points whose neighbour lists estimate_normals looks up at once.
-constexpr size_t kNormalBatch = size_t{1} << 20;
+constexpr size_t kNormalBatch = size_t{1} << 18;
 
 NormalResult estimate_normals(PointCloud& cloud, const NormalOptions& options, int threads) {
   threads = omp_threads(threads);

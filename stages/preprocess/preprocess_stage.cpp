@@ -171,10 +171,12 @@ void PreprocessStage::run(StageContext& context) const {
   // One resolution for the project, so an `auto` length means the same in every scan: the
   // sampling's, unless the scans' noise is coarser (see working_resolution).
   const double spacing = median_of(measured);
-  // The raw clouds are kept until the resolution is settled; the pass at the noise's scale, the
-  // last when it runs, takes them over.
+  // The first pass takes the raw clouds over; the pass at the noise's scale, when the noise turns
+  // out to exceed the sampling, reads the scans again rather than keeping a raw copy of each
+  // through the first (reading is a small share of the stage; memory at tens of millions of
+  // points is not).
   std::vector<PreprocessResult> results(n);
-  auto preprocess_all = [&](double resolution, const char* what, bool last) {
+  auto preprocess_all = [&](double resolution, const char* what, bool again) {
     ProgressCounter processing(context.progress, kName, what, n);
     for (size_t i = 0; i < n; ++i) {
       checkpoint();
@@ -186,10 +188,10 @@ void PreprocessStage::run(StageContext& context) const {
       }
       try {
         results[i] = PreprocessResult();  // the earlier pass's result goes before the new one is made
+        PointCloud raw = again ? read_point_cloud(project.scans[i].path, offset) : std::move(clouds[i]);
+        clouds[i] = PointCloud();
         results[i] =
-            last ? preprocess_scan(std::move(clouds[i]), options, resolution, threads, context.cancel,
-                                   resolutions[i])
-                 : preprocess_scan(clouds[i], options, resolution, threads, context.cancel, resolutions[i]);
+            preprocess_scan(std::move(raw), options, resolution, threads, context.cancel, resolutions[i]);
       } catch (const StageError& e) {
         throw StageError(kName, project.scans[i].path + ": " + bare_message(e));
       }
