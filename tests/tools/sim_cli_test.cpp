@@ -106,6 +106,27 @@ TEST(SimCliTest, LidarSubcommandWritesASequenceWithOdometry) {
   EXPECT_NE(yaml.str().find("name: lidar_corridor"), std::string::npos) << yaml.str();
 }
 
+// A longer street holds a longer sequence, and its first frames do not depend on how many follow.
+TEST(SimCliTest, LengthMakesRoomForLongSequencesAndKeepsTheFirstFrames) {
+  const std::string dir = s2m::test::scratch_dir("sim_cli_length");
+  const std::string common = "lidar --scene street --length 160 --beams 4 --azimuth 60 --no-reference";
+  EXPECT_EQ(run_sim("lidar --scene street --frames 70 --beams 4 --azimuth 60 -o " + dir + "/short", dir).code,
+            2);
+  const Result longer = run_sim(common + " --frames 70 -o " + dir + "/long", dir);
+  ASSERT_EQ(longer.code, 0) << longer.err;
+  EXPECT_EQ(lines(longer.out), 70 + 1);
+  ASSERT_EQ(run_sim(common + " --frames 3 -o " + dir + "/three", dir).code, 0);
+  const auto bytes = [](const std::string& path) {
+    std::ifstream in(path, std::ios::binary);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  };
+  for (const char* f : {"scans/frame_000.ply", "scans/frame_002.ply"})
+    EXPECT_EQ(bytes(dir + "/three/" + f), bytes(dir + "/long/" + f)) << f;
+  EXPECT_EQ(run_sim("lidar --scene street --length -5 -o " + dir + "/neg", dir).code, 2);
+}
+
 TEST(SimCliTest, DepthSubcommandWritesASequence) {
   const std::string dir = s2m::test::scratch_dir("sim_cli_depth");
   const Result r =
