@@ -669,9 +669,26 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
   };
 
   // Priors toward the start poses when some pair leaves motions free (see relax() in the header).
+  // Only when the pairs leave some motion of some scan free: when the edges without free motions
+  // alone join every relaxed scan, they fix every pose, and priors toward given poses far off
+  // (odometry drifted along a long sequence) would pull the solution toward the drift.
   std::vector<Prior> priors;
   bool any_free = false;
   for (int e : active) any_free = any_free || !graph.edges[e].free_motions.empty();
+  if (any_free) {
+    std::vector<int> parent(n);
+    std::iota(parent.begin(), parent.end(), 0);
+    const auto find = [&](int x) {
+      while (parent[x] != x) x = parent[x] = parent[parent[x]];
+      return x;
+    };
+    for (int e : active)
+      if (graph.edges[e].free_motions.empty())
+        parent[find(graph.edges[e].source)] = find(graph.edges[e].target);
+    bool rigid = true;
+    for (int s = 0; s < n; ++s) rigid = rigid && (!relaxed[s] || find(s) == find(fixed));
+    any_free = !rigid;
+  }
   if (any_free) {
     constexpr double kPriorShare = 1e-6;
     std::vector<Matrix6d> prior_info(n, Matrix6d::Zero());

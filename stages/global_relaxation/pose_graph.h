@@ -205,15 +205,15 @@ struct RelaxResult {
   std::string brief() const;  // one line for logs and the manifest
 };
 
-// Relaxes the graph. When some edge has free motions, every relaxed scan but the fixed one also
-// gets a prior toward its start pose with 1e-6 x the reference information of its edges: along
-// the motions no pair constrains the scans stay at the start (the given poses, else the spanning
-// tree's); elsewhere the prior moves them by ~1e-6 of their correction. `initial` (scan -> world per node;
-// any frame, re-expressed relative to the fixed scan) is the start; empty = the maximum-weight spanning tree
-// of the edges. Every edge, spanning-tree edges included, gets the robust loss (a heavy false edge can sit in
-// the tree). Throws StageError on a bad fixed scan, a malformed graph, or a disconnected graph with
-// on_disconnected = fail. Identical results for any `threads`: Ceres' threaded evaluator sums
-// costs in scheduling order, so the solve currently uses at most one thread (threads_used).
+// Relaxes the graph. When some edge has free motions and the edges without any do not join every
+// relaxed scan, every relaxed scan but the fixed one also gets a prior toward its start pose with 1e-6 x the
+// reference information of its edges: along the motions no pair constrains the scans stay at the start (the
+// given poses, else the spanning tree's); elsewhere the prior moves them by ~1e-6 of their correction.
+// `initial` (scan -> world per node; any frame, re-expressed relative to the fixed scan) is the start; empty
+// = the maximum-weight spanning tree of the edges. Every edge, spanning-tree edges included, gets the robust
+// loss (a heavy false edge can sit in the tree). Throws StageError on a bad fixed scan, a malformed graph, or
+// a disconnected graph with on_disconnected = fail. Identical results for any `threads`: Ceres' threaded
+// evaluator sums costs in scheduling order, so the solve currently uses at most one thread (threads_used).
 RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
                   const std::vector<Eigen::Isometry3d>& initial = {}, int threads = 1);
 

@@ -207,5 +207,62 @@ TEST(Relax, WellConditionedLoopIsDetermined) {
   EXPECT_GT(r.uncertainty[3].translation_std, r.uncertainty[1].translation_std);
 }
 
+// A chain of 60 scans whose pairs (i+1 -> i and i+2 -> i) are exact, one of them also flagged
+// free along x, started from given poses that drifted far (odometry over a long sequence: 0.5 deg
+// and 1 cm more per scan). The fully constrained pairs alone join every scan, so no prior toward
+// the drifted poses is added, and the relaxed poses are the pairs' exactly.
+TEST(Relax, RedundantDegeneratePairAddsNoPriorTowardDriftedGivenPoses) {
+  const int n = 60;
+  std::vector<std::string> names;
+  std::vector<Eigen::Isometry3d> truth, given;
+  for (int i = 0; i < n; ++i) {
+    names.push_back("s" + std::to_string(i));
+    truth.push_back(Eigen::Translation3d(0.1 * i, 0.01 * std::sin(0.3 * i), 0) *
+                    Eigen::AngleAxisd(0.02 * std::sin(0.2 * i), Eigen::Vector3d::UnitZ()));
+    given.push_back(Eigen::Translation3d(0.01 * i, -0.01 * i, 0.005 * i) * truth.back() *
+                    Eigen::AngleAxisd(0.5 * i * M_PI / 180, Eigen::Vector3d(0.3, 0.4, 1).normalized()));
+  }
+  std::vector<PairResult> pairs;
+  for (int i = 0; i < n; ++i) {
+    for (int step : {1, 2}) {
+      if (i + step >= n) continue;
+      PairResult p;
+      p.source = names[i + step];
+      p.target = names[i];
+      p.accepted = true;
+      p.transform = truth[i].inverse() * truth[i + step];
+      p.fitness = 0.9;
+      p.inliers = 200;
+      p.has_information = true;
+      p.information = open3d_information(cube_points(100 + 2 * i + step));
+      if (i == 30 && step == 1) {
+        p.constraint.assessed = true;
+        p.constraint.degenerate = true;
+        WeakDirection w;
+        w.kind = "translation";
+        w.direction = Eigen::Vector3d::UnitX();
+        w.motion << 0, 0, 0, 1, 0, 0;
+        p.constraint.weak.push_back(w);
+      }
+      pairs.push_back(p);
+    }
+  }
+  const PoseGraph graph = graph_from_pairs(pairs, names, RelaxOptions{}, kResolution);
+  size_t free_edges = 0;
+  for (const RelaxEdge& e : graph.edges) free_edges += e.free_motions.empty() ? 0 : 1;
+  ASSERT_EQ(free_edges, 1u);
+  const RelaxResult r = relax(graph, RelaxOptions{}, given);
+  EXPECT_EQ(r.priors, 0);
+  double worst_deg = 0, worst_t = 0;
+  for (int i = 1; i < n; ++i) {
+    ASSERT_TRUE(r.poses[i].has_value());
+    const Eigen::Isometry3d e = truth[i].inverse() * *r.poses[i];
+    worst_deg = std::max(worst_deg, Eigen::AngleAxisd(e.rotation()).angle() * 180 / M_PI);
+    worst_t = std::max(worst_t, e.translation().norm());
+  }
+  EXPECT_LT(worst_deg, 1e-6);
+  EXPECT_LT(worst_t, 1e-8);
+}
+
 }  // namespace
 }  // namespace s2m::relax
