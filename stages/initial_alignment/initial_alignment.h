@@ -91,6 +91,10 @@ struct AlignOptions {
   int all_pairs_up_to = 40;     // with at most this many scans every pair is tried
   // beyond it: each scan is tried with the scans sharing the most mutual FPFH matches with it
   int neighbors_per_scan = 8;
+  // and with the next this many scans in the project's order: a sequence's frames follow each
+  // other, and on repetitive scenes (a street of similar facades) descriptors rank far frames
+  // above the next one.
+  int sequence_neighbors = 2;
   std::vector<std::pair<std::string, std::string>> pairs;          // always tried (scan names)
   std::vector<std::pair<std::string, std::string>> exclude_pairs;  // never tried
 };

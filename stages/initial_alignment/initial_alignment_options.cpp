@@ -110,6 +110,9 @@ const Schema<AlignOptions>& align_schema() {
              "neighbors_per_scan scans sharing the most mutual FPFH matches with it");
     s.option("neighbors_per_scan", &O::neighbors_per_scan, "scans", Range::AtLeast(1),
              "candidate partners per scan when there are more than all_pairs_up_to scans");
+    s.option("sequence_neighbors", &O::sequence_neighbors, "scans", Range::AtLeast(0),
+             "beyond all_pairs_up_to scans, each scan is also tried with the next this many in the "
+             "project's order (a sequence's following frames)");
     s.option("pairs", &O::pairs, "scan pairs always tried, e.g. [[bun000, chin]]");
     s.option("exclude_pairs", &O::exclude_pairs, "scan pairs never tried (in either order)");
     return s;

@@ -341,6 +341,7 @@ std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>&
       std::sort(best.begin(), best.end());
       const int k = std::min<int>(options.neighbors_per_scan, static_cast<int>(best.size()));
       for (int m = 0; m < k; ++m) chosen.insert(ordered(i, best[m].second));
+      for (int d = 1; d <= options.sequence_neighbors && i + d < n; ++d) chosen.insert(ordered(i, i + d));
     }
   }
   return with_listed_pairs(std::move(chosen), names, options);

@@ -46,8 +46,9 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
 // Candidate pairs (source index, target index), source > target, in a fixed order: every pair
 // when the scans are few, else each scan with the `neighbors_per_scan` scans sharing the most
 // mutual nearest-neighbour FPFH matches with it (between samples of <= 600 descriptors, found by
-// one search over all scans' samples; scans sharing none are not paired); then the options'
-// `pairs` are added and `exclude_pairs` removed. The same for any `threads`. Throws StageError
+// one search over all scans' samples; scans sharing none are not paired) and with the next
+// `sequence_neighbors` scans in order; then the options' `pairs` are added and `exclude_pairs`
+// removed. The same for any `threads`. Throws StageError
 // for a pair naming an unknown scan.
 std::vector<std::pair<int, int>> candidate_pairs(const std::vector<std::string>& names,
                                                  const std::vector<ScanFeatures>& features,

@@ -99,6 +99,7 @@ TEST(CandidatePairs, RetrievalPairsTheScansThatShareSurfaceHoweverManyOthersTher
   AlignOptions options;
   options.all_pairs_up_to = 2;
   options.neighbors_per_scan = 1;
+  options.sequence_neighbors = 0;
   for (int groups : {3, 40}) {
     const std::vector<ScanFeatures> features = twin_scans(groups);
     std::vector<std::string> names;
@@ -109,6 +110,21 @@ TEST(CandidatePairs, RetrievalPairsTheScansThatShareSurfaceHoweverManyOthersTher
     EXPECT_EQ(pairs, expected) << groups << " groups";
     EXPECT_EQ(candidate_pairs(names, features, options, 1), pairs) << groups << " groups, one thread";
   }
+}
+
+// Each scan is also paired with the next sequence_neighbors scans in order, whatever the
+// descriptors say.
+TEST(CandidatePairs, SequenceNeighboursAddTheFollowingScans) {
+  AlignOptions options;
+  options.all_pairs_up_to = 2;
+  options.neighbors_per_scan = 1;
+  options.sequence_neighbors = 1;
+  const std::vector<ScanFeatures> features = twin_scans(5);  // twins (1, 0), (3, 2), ...
+  std::vector<std::string> names;
+  for (size_t i = 0; i < features.size(); ++i) names.push_back("scan" + std::to_string(i));
+  std::vector<std::pair<int, int>> expected;
+  for (int i = 0; i + 1 < 10; ++i) expected.emplace_back(i + 1, i);
+  EXPECT_EQ(candidate_pairs(names, features, options, 2), expected);
 }
 
 }  // namespace

@@ -410,6 +410,7 @@ TEST(RegistrationOptions, PairsAddsAPairBeyondAllPairsUpTo) {
   align::AlignOptions options;
   options.all_pairs_up_to = 4;  // < 9 scans: neighbour retrieval
   options.neighbors_per_scan = 1;
+  options.sequence_neighbors = 0;
   const auto without = align::candidate_pairs(set.names, blob_features(), options, kThreads);
   EXPECT_LT(without.size(), 36u);
   // A pair the retrieval did not choose.
@@ -434,6 +435,7 @@ TEST(RegistrationOptions, NeighbourRetrievalWithTreeCompletionFindsEveryOverlapp
   align::AlignOptions options;
   options.all_pairs_up_to = 8;  // 9 scans: retrieval
   options.neighbors_per_scan = 4;
+  options.sequence_neighbors = 0;  // the retrieval alone
   const auto candidates = align::candidate_pairs(set.names, blob_features(), options, kThreads);
   ASSERT_LT(candidates.size(), 36u);
   options.complete_pairs = true;
