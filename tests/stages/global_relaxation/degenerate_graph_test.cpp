@@ -100,6 +100,17 @@ TEST(Covariance, TwoScansOneEdgeIsTheInverseInformationInThePoseFrame) {
   EXPECT_EQ(r.priors, 0);
 }
 
+// Marks the pair degenerate along x, as a corridor's pairs are.
+void flag_free_along_x(PairResult* p) {
+  p->constraint.assessed = true;
+  p->constraint.degenerate = true;
+  WeakDirection w;
+  w.kind = "translation";
+  w.direction = Eigen::Vector3d::UnitX();
+  w.motion << 0, 0, 0, 1, 0, 0;
+  p->constraint.weak.push_back(w);
+}
+
 // Scans 0..3 along x, 0.1 apart, each pair (i+1 -> i) measured with a slide of `slide` along x and
 // flagged degenerate along x (as a corridor's pairs are); the pairs roll about x, which keeps every
 // scan's x axis the world's.
@@ -116,13 +127,7 @@ std::vector<PairResult> corridor_pairs(const std::vector<std::string>& names, do
     p.inliers = 200;
     p.has_information = true;
     p.information = open3d_information(cube_points(7 + i));
-    p.constraint.assessed = true;
-    p.constraint.degenerate = true;
-    WeakDirection w;
-    w.kind = "translation";
-    w.direction = Eigen::Vector3d::UnitX();
-    w.motion << 0, 0, 0, 1, 0, 0;
-    p.constraint.weak.push_back(w);
+    flag_free_along_x(&p);
     pairs.push_back(p);
   }
   return pairs;
@@ -235,15 +240,7 @@ TEST(Relax, RedundantDegeneratePairAddsNoPriorTowardDriftedGivenPoses) {
       p.inliers = 200;
       p.has_information = true;
       p.information = open3d_information(cube_points(100 + 2 * i + step));
-      if (i == 30 && step == 1) {
-        p.constraint.assessed = true;
-        p.constraint.degenerate = true;
-        WeakDirection w;
-        w.kind = "translation";
-        w.direction = Eigen::Vector3d::UnitX();
-        w.motion << 0, 0, 0, 1, 0, 0;
-        p.constraint.weak.push_back(w);
-      }
+      if (i == 30 && step == 1) flag_free_along_x(&p);
       pairs.push_back(p);
     }
   }
