@@ -211,20 +211,31 @@ SolveSummary solve_once(const PoseGraph& graph, const std::vector<int>& active,
   return out;
 }
 
+// Union-find over scan indices; each group's root is its smallest node.
+class DisjointSets {
+ public:
+  explicit DisjointSets(int count) : parent_(count) { std::iota(parent_.begin(), parent_.end(), 0); }
+  int find(int x) {
+    while (parent_[x] != x) x = parent_[x] = parent_[parent_[x]];
+    return x;
+  }
+  void join(int a, int b) {
+    a = find(a);
+    b = find(b);
+    if (a != b) parent_[std::max(a, b)] = std::min(a, b);
+  }
+
+ private:
+  std::vector<int> parent_;
+};
+
 // Whether both ends of edge `removed` stay connected through the other active edges.
 bool is_connected_without(int node_count, const std::vector<RelaxEdge>& edges, const std::vector<int>& active,
                           int removed) {
-  std::vector<int> parent(node_count);
-  std::iota(parent.begin(), parent.end(), 0);
-  const auto find = [&](int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  for (int e : active) {
-    if (e == removed) continue;
-    parent[find(edges[e].source)] = find(edges[e].target);
-  }
-  return find(edges[removed].source) == find(edges[removed].target);
+  DisjointSets sets(node_count);
+  for (int e : active)
+    if (e != removed) sets.join(edges[e].source, edges[e].target);
+  return sets.find(edges[removed].source) == sets.find(edges[removed].target);
 }
 
 Eigen::Matrix3d cross(const Eigen::Vector3d& v) {
@@ -461,20 +472,13 @@ double whitened_residual(const RelaxEdge& edge, const Eigen::Isometry3d& source_
 }
 
 std::vector<std::vector<int>> connected_components(int node_count, const std::vector<RelaxEdge>& edges) {
-  std::vector<int> parent(node_count);
-  std::iota(parent.begin(), parent.end(), 0);
-  const auto find = [&](int x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
+  DisjointSets sets(node_count);
   for (const RelaxEdge& e : edges) {
     if (e.source < 0 || e.target < 0 || e.source >= node_count || e.target >= node_count) continue;
-    const int a = find(e.source);
-    const int b = find(e.target);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    sets.join(e.source, e.target);
   }
   std::vector<std::vector<int>> groups(node_count);
-  for (int n = 0; n < node_count; ++n) groups[find(n)].push_back(n);
+  for (int n = 0; n < node_count; ++n) groups[sets.find(n)].push_back(n);
   std::vector<std::vector<int>> out;
   for (auto& g : groups)
     if (!g.empty()) out.push_back(std::move(g));
@@ -668,27 +672,16 @@ RelaxResult relax(const PoseGraph& graph, const RelaxOptions& options,
     }
   };
 
-  // Priors toward the start poses when some pair leaves motions free (see relax() in the header).
-  // Only when the pairs leave some motion of some scan free: when the edges without free motions
-  // alone join every relaxed scan, they fix every pose, and priors toward given poses far off
-  // (odometry drifted along a long sequence) would pull the solution toward the drift.
+  // Priors toward the start poses when the pairs leave some motion of some scan free (see relax()
+  // in the header): not when the edges without free motions alone join every relaxed scan, as
+  // they then fix every pose, and priors toward given poses far off (odometry drifted along a
+  // long sequence) could only pull the solution toward the drift.
   std::vector<Prior> priors;
+  DisjointSets rigid(n);
+  for (int e : active)
+    if (graph.edges[e].free_motions.empty()) rigid.join(graph.edges[e].source, graph.edges[e].target);
   bool any_free = false;
-  for (int e : active) any_free = any_free || !graph.edges[e].free_motions.empty();
-  if (any_free) {
-    std::vector<int> parent(n);
-    std::iota(parent.begin(), parent.end(), 0);
-    const auto find = [&](int x) {
-      while (parent[x] != x) x = parent[x] = parent[parent[x]];
-      return x;
-    };
-    for (int e : active)
-      if (graph.edges[e].free_motions.empty())
-        parent[find(graph.edges[e].source)] = find(graph.edges[e].target);
-    bool rigid = true;
-    for (int s = 0; s < n; ++s) rigid = rigid && (!relaxed[s] || find(s) == find(fixed));
-    any_free = !rigid;
-  }
+  for (int s = 0; s < n; ++s) any_free = any_free || (relaxed[s] && rigid.find(s) != rigid.find(fixed));
   if (any_free) {
     constexpr double kPriorShare = 1e-6;
     std::vector<Matrix6d> prior_info(n, Matrix6d::Zero());
