@@ -11,6 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev libomp-dev libssl-dev
   python3-open3d  # the readback test: what Open3D reads from our meshes
+  snakemake  # the workflow test: the project as Snakemake jobs (docs/scale-out.md)
 )
 
 missing=()

@@ -10,6 +10,7 @@ add_library(s2m_app
   cli.cpp
   evaluate.cpp
   registry.cpp
+  workflow.cpp
 )
 target_link_libraries(s2m_app PUBLIC s2m_engine s2m_preprocess s2m_initial_alignment s2m_pairwise_icp s2m_global_relaxation
   s2m_surface s2m_mesh s2m_export CLI11::CLI11)

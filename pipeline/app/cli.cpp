@@ -15,6 +15,7 @@
 #include "pipeline/app/evaluate.h"
 #include "pipeline/app/registry.h"
 #include "pipeline/app/runner.h"
+#include "pipeline/app/workflow.h"
 #include "pipeline/app/workspace_lock.h"
 #include "pipeline/core/conf.h"
 #include "pipeline/core/coordinate_offset.h"
@@ -199,6 +200,75 @@ int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
   if (report.cancelled) return 128 + g_signal;
   if (report.failed) return kExitFailure;
   if (report.ran == 0) std::printf("nothing to do: every stage is up to date\n");
+  return kExitOk;
+}
+
+// "3/8" -> (3, 8).
+std::pair<int, int> parse_shard(const std::string& text) {
+  const size_t slash = text.find('/');
+  try {
+    if (slash != std::string::npos) {
+      size_t used_k = 0, used_n = 0;
+      const int k = std::stoi(text.substr(0, slash), &used_k);
+      const int n = std::stoi(text.substr(slash + 1), &used_n);
+      if (used_k == slash && used_n == text.size() - slash - 1) return {k, n};
+    }
+  } catch (const std::exception&) {
+  }
+  throw UsageError("--shard", "'" + text + "' is not K/N (shard K of N, 0 <= K < N)");
+}
+
+int cmd_job_shard(const std::string& path, const std::string& stage, const std::string& shard, int threads,
+                  bool quiet) {
+  const Project p = load(path);
+  const auto [k, n] = parse_shard(shard);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
+  run_shard_job(p, stages_in_order(), stage, k, n, threads, &sink, &g_cancel);
+  renderer.clear();
+  std::printf("%s: shard %d of %d written to %s\n", stage.c_str(), k, n,
+              shard_path(Workspace(p.workspace), *find_stage(stage), k, n).c_str());
+  return kExitOk;
+}
+
+int cmd_job_join(const std::string& path, const std::string& stage, int shards, int threads, bool quiet) {
+  const Project p = load(path);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  const auto events = [&](const RunnerEvent& e) {
+    renderer.clear();
+    if (e.kind == RunnerEvent::kFail)
+      std::fprintf(stderr, "scan2mesh: error: %s: %s\n", e.stage.c_str(), e.reason.c_str());
+    if (e.kind == RunnerEvent::kNote) std::printf("  %s\n", e.reason.c_str());
+    if (e.kind == RunnerEvent::kFinish) {
+      std::printf("  %-18s done in %s\n", e.stage.c_str(), format_seconds(e.record->wall_seconds).c_str());
+      for (const auto& line : e.record->summary) std::printf("  %-18s   %s\n", "", line.c_str());
+    }
+  };
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
+  const RunReport report =
+      run_join_job(p, stages_in_order(), stage, shards, threads, &sink, &g_cancel, events);
+  if (report.cancelled) return 128 + g_signal;
+  return report.failed ? kExitFailure : kExitOk;
+}
+
+int cmd_job_plan(const std::string& path, int shards, const std::string& stamps) {
+  const Project p = load(path);
+  std::fputs(workflow_plan(p, stages_in_order(), shards, stamps).c_str(), stdout);
+  return kExitOk;
+}
+
+int cmd_workflow(const std::string& path, WorkflowOptions options) {
+  const Project p = load(path);
+  options.project = fs::absolute(path).lexically_normal().string();
+  options.program = fs::read_symlink("/proc/self/exe").string();
+  for (const auto& f : write_workflow(p, stages_in_order(), options)) std::printf("wrote %s\n", f.c_str());
+  std::printf("run it here:      snakemake -s %s/Snakefile --profile %s/profiles/local\n",
+              options.dir.c_str(), options.dir.c_str());
+  std::printf(
+      "or on Slurm:      snakemake -s %s/Snakefile --profile %s/profiles/slurm (set its partition first)\n",
+      options.dir.c_str(), options.dir.c_str());
   return kExitOk;
 }
 
@@ -551,7 +621,48 @@ int run_cli(int argc, char** argv) {
   exp->add_flag("--allow-stale", export_request.allow_stale,
                 "Export the last files of a stage that is stale, failed or interrupted (with a warning)");
 
-  for (CLI::App* sub : {run, status, evaluate, exp}) {
+  WorkflowOptions workflow_options;
+  auto* workflow = app.add_subcommand(
+      "workflow",
+      "Write a Snakefile that runs the project as jobs (local cores or Slurm; docs/scale-out.md)");
+  workflow->add_option("project", project, "Project file (YAML)")->required();
+  workflow
+      ->add_option("-o,--output", workflow_options.dir, "Folder for the Snakefile, its config and profiles")
+      ->required();
+  workflow
+      ->add_option("--shards", workflow_options.shards,
+                   "Jobs per shardable stage (default: one per ten scans, 1 to 64)")
+      ->check(CLI::Range(1, 100000));
+  workflow->add_flag("--force", workflow_options.force, "Overwrite an existing Snakefile");
+
+  std::string job_stage, job_shard, job_stamps;
+  int job_shards = 0, job_threads = 0;
+  bool job_quiet = false;
+  auto* job = app.add_subcommand("job", "One job of a workflow (what the Snakefile's rules call)");
+  job->require_subcommand(1);
+  auto* job_shard_cmd = job->add_subcommand("shard", "Compute one shard of a stage's pairs");
+  job_shard_cmd->add_option("stage", job_stage, "The stage")->required();
+  job_shard_cmd->add_option("project", project, "Project file (YAML)")->required();
+  job_shard_cmd->add_option("--shard", job_shard, "K/N: shard K (from 0) of N")->required();
+  auto* job_join_cmd = job->add_subcommand("join", "Gather a stage's shards into its files and record it");
+  job_join_cmd->add_option("stage", job_stage, "The stage")->required();
+  job_join_cmd->add_option("project", project, "Project file (YAML)")->required();
+  job_join_cmd->add_option("--shards", job_shards, "N: how many shards were computed")
+      ->required()
+      ->check(CLI::PositiveNumber);
+  for (CLI::App* sub : {job_shard_cmd, job_join_cmd}) {
+    sub->add_option("-j,--threads", job_threads,
+                    "Worker threads (default: the project's threads, else all cores)")
+        ->check(CLI::Range(0, kMaxThreads));
+    sub->add_flag("-q,--quiet", job_quiet, "No progress output");
+  }
+  auto* job_plan_cmd =
+      job->add_subcommand("plan", "Print each job's files and needs (YAML) and update the stamps");
+  job_plan_cmd->add_option("project", project, "Project file (YAML)")->required();
+  job_plan_cmd->add_option("--shards", job_shards, "Shards per shardable stage (default: one per ten scans)");
+  job_plan_cmd->add_option("--stamps", job_stamps, "Folder of the stages' config stamps")->required();
+
+  for (CLI::App* sub : {run, status, evaluate, exp, workflow, job_shard_cmd, job_join_cmd, job_plan_cmd}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
   }
 
@@ -575,6 +686,10 @@ int run_cli(int argc, char** argv) {
     if (*validate) return cmd_validate(project);
     if (*evaluate) return cmd_evaluate(project, mesh_evaluation, tolerance);
     if (*exp) return cmd_export(project, export_request);
+    if (*workflow) return cmd_workflow(project, workflow_options);
+    if (*job_shard_cmd) return cmd_job_shard(project, job_stage, job_shard, job_threads, job_quiet);
+    if (*job_join_cmd) return cmd_job_join(project, job_stage, job_shards, job_threads, job_quiet);
+    if (*job_plan_cmd) return cmd_job_plan(project, job_shards, job_stamps);
     if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);
   } catch (const ConfigError& e) {
     for (const auto& issue : e.issues()) std::fprintf(stderr, "%s\n", issue.format().c_str());

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <ctime>
 #include <filesystem>
+#include <functional>
 #include <thread>
 
 #include "pipeline/app/workspace_lock.h"
@@ -175,6 +176,140 @@ std::vector<StageStatus> stage_statuses(const Project& project, const std::vecto
   return out;
 }
 
+namespace {
+
+// Throws StageError when a stage before `index` is not done: a stage run alone (--only, a
+// scale-out job) must not consume stale or missing inputs.
+void require_done_before(const Project& project, const std::vector<const Stage*>& stages,
+                         const Manifest& manifest, int index, const std::string& how) {
+  const auto statuses = stage_statuses(project, stages, manifest);
+  for (int i = 0; i < index; ++i) {
+    if (statuses[i].state != StageState::kDone) {
+      throw StageError(stages[index]->name(),
+                       "cannot run " + how + ": input stage " + stages[i]->name() + " is " +
+                           state_name(statuses[i].state) + " (" + statuses[i].reason + ")" +
+                           (how == "alone" ? "; run without --only, or with --until " + stages[i]->name()
+                                           : std::string()));
+    }
+  }
+}
+
+// Runs `body` as the stage's work and records it in the manifest: "running" first (a killed run
+// leaves nothing trusted), then done with the outputs' digests, or failed with the message.
+// Returns false when the stage failed (the kFail event sent).
+bool execute_stage(const Project& project, const Workspace& ws, const Stage& stage, Manifest& manifest,
+                   const std::string& reason, int threads, const ProgressSink* progress,
+                   const CancelToken* cancel, const RunnerEventSink& events,
+                   const std::function<void(StageContext&)>& body) {
+  StageRecord record;
+  record.status = RecordStatus::kRunning;
+  record.version = kVersion;
+  record.config_digest = stage_config_digest(project, stage);
+  record.started = utc_now();
+  manifest.stages[stage.name()] = record;
+  try {
+    write_manifest(ws.manifest(), manifest);
+  } catch (const IoError& e) {
+    throw StageError(stage.name(), std::string("cannot start: ") + e.what());
+  }
+  if (events) events({RunnerEvent::kStart, stage.name(), reason, nullptr});
+
+  StageContext ctx;
+  ctx.project = &project;
+  ctx.workspace = &ws;
+  ctx.threads = threads;
+  ctx.progress = progress;
+  ctx.cancel = cancel;
+  ctx.metrics = YAML::Node(YAML::NodeType::Map);
+  omp_set_num_threads(threads);
+  const auto t0 = std::chrono::steady_clock::now();
+  const double c0 = process_cpu_seconds();
+  try {
+    record.inputs = digests(project, ws, stage.inputs(project, ws));
+    body(ctx);
+    const auto outputs = stage.outputs(project, ws);
+    for (const auto& o : outputs) {
+      if (!file_exists(o)) throw StageError(stage.name(), "did not write its output " + o);
+    }
+    record.outputs = digests(project, ws, outputs);
+    record.status = RecordStatus::kDone;
+  } catch (const std::exception& e) {
+    record.status = RecordStatus::kFailed;
+    record.message = e.what();
+    // A StageError already names its stage; the record belongs to the stage anyway.
+    const std::string prefix = stage.name() + ": ";
+    while (record.message.rfind(prefix, 0) == 0) record.message.erase(0, prefix.size());
+    if (dynamic_cast<const Cancelled*>(&e) != nullptr) record.message = "interrupted by the user";
+  }
+  record.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  record.cpu_seconds = process_cpu_seconds() - c0;
+  record.peak_rss_mb = peak_rss_mb();
+  record.summary = ctx.summary;
+  record.metrics = ctx.metrics;
+  manifest.stages[stage.name()] = record;
+  try {
+    write_manifest(ws.manifest(), manifest);
+  } catch (const IoError& e) {
+    // The record on disk still says running, so the stage reruns next time: say both things.
+    throw StageError(stage.name(),
+                     (record.status == RecordStatus::kDone ? std::string("finished") : record.message) +
+                         "; then its record could not be written (" + e.what() +
+                         "): it will run again next time");
+  }
+  if (record.status != RecordStatus::kDone) {
+    if (events) events({RunnerEvent::kFail, stage.name(), record.message, &manifest.stages[stage.name()]});
+    return false;
+  }
+  if (events) events({RunnerEvent::kFinish, stage.name(), "", &manifest.stages[stage.name()]});
+  return true;
+}
+
+// The manifest under an exclusive lock, its damage reported, the temporaries of an interrupted
+// run removed.
+Manifest open_for_writing(const Project& project, const Workspace& ws, const RunnerEventSink& events) {
+  Manifest manifest = read_manifest(ws.manifest());
+  if (!manifest.damaged.empty() && events) {
+    events({RunnerEvent::kNote, "",
+            "warning: " + ws.manifest() + " is damaged (" + manifest.damaged +
+                "): its records are ignored and every stage runs again"});
+  }
+  manifest.damaged.clear();
+  manifest.project = project.name;
+  return manifest;
+}
+
+// The digest a shard is made from: the stage's config and its inputs' contents, so a join never
+// gathers shards of another config or of other inputs.
+std::string shard_key(const Project& project, const Workspace& ws, const Stage& stage) {
+  std::string text = stage_config_digest(project, stage) + "\n";
+  for (const auto& [path, digest] : digests(project, ws, stage.inputs(project, ws)))
+    text += path + " " + digest + "\n";
+  return sha256_text(text);
+}
+
+constexpr const char* kShardKey = "scan2mesh_shard";
+
+const Stage& shardable_stage(const std::vector<const Stage*>& stages, const std::string& name, int* index) {
+  *index = stage_index(stages, name, "STAGE");
+  const Stage& stage = *stages[*index];
+  if (!stage.shardable()) {
+    std::string which;
+    for (const auto* s : stages)
+      if (s->shardable()) which += (which.empty() ? "" : ", ") + s->name();
+    throw UsageError("STAGE",
+                     "stage " + name + " does not split into shards (stages that do: " + which + ")");
+  }
+  return stage;
+}
+
+void check_shard(int index, int count) {
+  if (count < 1 || index < 0 || index >= count)
+    throw UsageError("--shard", "shard " + std::to_string(index) + " of " + std::to_string(count) +
+                                    ": expected 0 <= K < N");
+}
+
+}  // namespace
+
 RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
                        const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events) {
   check_project(project, stages);
@@ -193,30 +328,14 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
 
   // Held until the run returns: a second writer is refused at once, naming this process.
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
-  Manifest manifest = read_manifest(ws.manifest());
-  if (!manifest.damaged.empty() && events) {
-    events({RunnerEvent::kNote, "", "warning: " + ws.manifest() + " is damaged (" + manifest.damaged +
-                                        "): its records are ignored and every stage runs again"});
-  }
-  manifest.damaged.clear();
-  if (!options.only.empty()) {
-    // A single-stage run must not consume stale or missing inputs.
-    const auto statuses = stage_statuses(project, stages, manifest);
-    for (int i = 0; i < first; ++i) {
-      if (statuses[i].state != StageState::kDone) {
-        throw StageError(options.only, "cannot run alone: input stage " + stages[i]->name() + " is " +
-                                           state_name(statuses[i].state) + " (" + statuses[i].reason +
-                                           "); run without --only, or with --until " + stages[i]->name());
-      }
-    }
-  }
+  Manifest manifest = open_for_writing(project, ws, events);
+  if (!options.only.empty()) require_done_before(project, stages, manifest, first, "alone");
 
   fs::create_directories(ws.root());
   const int removed = remove_temporaries(ws.root());
   if (removed > 0 && events) {
     events({RunnerEvent::kNote, "", "removed " + std::to_string(removed) + " temporary file(s) left by an interrupted run"});
   }
-  manifest.project = project.name;
 
   RunReport report;
   const int threads = resolve_threads(project, options.threads);
@@ -231,73 +350,101 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
       continue;
     }
     if (reason.empty()) reason = "forced";
-
-    // Mark the stage as running first: if we are killed, nothing of it is trusted next time.
-    StageRecord record;
-    record.status = RecordStatus::kRunning;
-    record.version = kVersion;
-    record.config_digest = stage_config_digest(project, stage);
-    record.started = utc_now();
-    manifest.stages[stage.name()] = record;
-    try {
-      write_manifest(ws.manifest(), manifest);
-    } catch (const IoError& e) {
-      throw StageError(stage.name(), std::string("cannot start: ") + e.what());
-    }
-    if (events) events({RunnerEvent::kStart, stage.name(), reason, nullptr});
-
-    StageContext ctx;
-    ctx.project = &project;
-    ctx.workspace = &ws;
-    ctx.threads = threads;
-    ctx.progress = progress;
-    ctx.cancel = cancel;
-    ctx.metrics = YAML::Node(YAML::NodeType::Map);
-    omp_set_num_threads(threads);
-    const auto t0 = std::chrono::steady_clock::now();
-    const double c0 = process_cpu_seconds();
-    try {
-      record.inputs = digests(project, ws, stage.inputs(project, ws));
-      stage.run(ctx);
-      const auto outputs = stage.outputs(project, ws);
-      for (const auto& o : outputs) {
-        if (!file_exists(o)) throw StageError(stage.name(), "did not write its output " + o);
-      }
-      record.outputs = digests(project, ws, outputs);
-      record.status = RecordStatus::kDone;
-    } catch (const std::exception& e) {
-      record.status = RecordStatus::kFailed;
-      record.message = e.what();
-      // A StageError already names its stage; the record belongs to the stage anyway.
-      const std::string prefix = stage.name() + ": ";
-      while (record.message.rfind(prefix, 0) == 0) record.message.erase(0, prefix.size());
-      if (dynamic_cast<const Cancelled*>(&e) != nullptr) record.message = "interrupted by the user";
-    }
-    record.wall_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    record.cpu_seconds = process_cpu_seconds() - c0;
-    record.peak_rss_mb = peak_rss_mb();
-    record.summary = ctx.summary;
-    record.metrics = ctx.metrics;
-    manifest.stages[stage.name()] = record;
-    try {
-      write_manifest(ws.manifest(), manifest);
-    } catch (const IoError& e) {
-      // The record on disk still says running, so the stage reruns next time: say both things.
-      throw StageError(stage.name(), (record.status == RecordStatus::kDone ? std::string("finished") : record.message) +
-                                         "; then its record could not be written (" + e.what() +
-                                         "): it will run again next time");
-    }
-
-    if (record.status != RecordStatus::kDone) {
-      if (events) events({RunnerEvent::kFail, stage.name(), record.message, &manifest.stages[stage.name()]});
+    const bool done = execute_stage(project, ws, stage, manifest, reason, threads, progress, cancel, events,
+                                    [&](StageContext& ctx) { stage.run(ctx); });
+    if (!done) {
       report.failed = true;
-      if (cancel != nullptr && cancel->requested()) {
-        report.cancelled = true;
-      }
+      report.cancelled = cancel != nullptr && cancel->requested();
       return report;
     }
     ++report.ran;
-    if (events) events({RunnerEvent::kFinish, stage.name(), "", &manifest.stages[stage.name()]});
+  }
+  return report;
+}
+
+std::string shard_path(const Workspace& ws, const Stage& stage, int index, int count) {
+  return ws.file(stage.name(), "shards/" + std::to_string(index) + "-of-" + std::to_string(count) + ".yaml");
+}
+
+void run_shard_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,
+                   int index, int count, int threads, const ProgressSink* progress,
+                   const CancelToken* cancel) {
+  check_project(project, stages);
+  check_shard(index, count);
+  int at = 0;
+  const Stage& stage = shardable_stage(stages, name, &at);
+  const Workspace ws(project.workspace);
+  // Shared: the shards of a stage run side by side; a `run` (exclusive) is refused meanwhile.
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const Manifest manifest = read_manifest(ws.manifest());
+  require_done_before(project, stages, manifest, at, "as a shard");
+
+  StageContext ctx;
+  ctx.project = &project;
+  ctx.workspace = &ws;
+  ctx.threads = resolve_threads(project, threads);
+  ctx.progress = progress;
+  ctx.cancel = cancel;
+  ctx.metrics = YAML::Node(YAML::NodeType::Map);
+  omp_set_num_threads(ctx.threads);
+  const std::string key = shard_key(project, ws, stage);
+  const std::string body = stage.run_shard(ctx, index, count);
+  YAML::Emitter header;
+  header << YAML::BeginMap << YAML::Key << kShardKey << YAML::Value << YAML::Flow << YAML::BeginMap;
+  header << YAML::Key << "stage" << YAML::Value << stage.name();
+  header << YAML::Key << "index" << YAML::Value << index;
+  header << YAML::Key << "count" << YAML::Value << count;
+  header << YAML::Key << "key" << YAML::Value << key;
+  header << YAML::EndMap << YAML::EndMap;
+  const std::string path = shard_path(ws, stage, index, count);
+  fs::create_directories(fs::path(path).parent_path());
+  atomic_write_text(path, std::string(header.c_str()) + "\n" + body);
+}
+
+RunReport run_join_job(const Project& project, const std::vector<const Stage*>& stages,
+                       const std::string& name, int count, int threads, const ProgressSink* progress,
+                       const CancelToken* cancel, const RunnerEventSink& events) {
+  check_project(project, stages);
+  check_shard(0, count);
+  int at = 0;
+  const Stage& stage = shardable_stage(stages, name, &at);
+  const Workspace ws(project.workspace);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
+  Manifest manifest = open_for_writing(project, ws, events);
+  require_done_before(project, stages, manifest, at, "as a join");
+  const std::string key = shard_key(project, ws, stage);
+  const auto gather = [&](StageContext& ctx) {
+    std::vector<YAML::Node> shards;
+    for (int k = 0; k < count; ++k) {
+      const std::string path = shard_path(ws, stage, k, count);
+      if (!file_exists(path))
+        throw IoError(path, "no such shard: run shard " + std::to_string(k) + "/" + std::to_string(count) +
+                                " of " + name + " first");
+      YAML::Node root;
+      try {
+        root = YAML::LoadFile(path);
+      } catch (const YAML::Exception& e) {
+        throw IoError(path, "invalid YAML: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+      }
+      const YAML::Node h = root.IsMap() ? root[kShardKey] : YAML::Node();
+      if (!h || !h.IsMap() || h["stage"].as<std::string>("") != name || h["index"].as<int>(-1) != k ||
+          h["count"].as<int>(-1) != count)
+        throw IoError(path,
+                      "not shard " + std::to_string(k) + " of " + std::to_string(count) + " of " + name);
+      if (h["key"].as<std::string>("") != key)
+        throw IoError(path,
+                      "made from another config or other inputs than the workspace's now: run it again");
+      shards.push_back(root);
+    }
+    stage.join_shards(ctx, shards);
+  };
+  RunReport report;
+  if (execute_stage(project, ws, stage, manifest, "join of " + std::to_string(count) + " shards",
+                    resolve_threads(project, threads), progress, cancel, events, gather)) {
+    report.ran = 1;
+  } else {
+    report.failed = true;
+    report.cancelled = cancel != nullptr && cancel->requested();
   }
   return report;
 }

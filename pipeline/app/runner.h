@@ -60,6 +60,20 @@ struct RunReport {
 RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& stages, const RunOptions& options,
                        const ProgressSink* progress, const CancelToken* cancel, const RunnerEventSink& events);
 
+// Scale-out jobs (docs/scale-out.md). run_shard_job computes shard `index` of `count` of a
+// shardable stage and writes it to shard_path(), stamped with the stage's config and inputs; it
+// holds a shared lock, so shards run side by side, and throws StageError when an earlier stage is
+// not done. run_join_job gathers the `count` shards (IoError for a missing one, or one made from
+// another config or other inputs) into the stage's outputs and records the stage in the
+// manifest, the same files and figures as `run`.
+std::string shard_path(const Workspace& ws, const Stage& stage, int index, int count);
+void run_shard_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
+                   int index, int count, int threads, const ProgressSink* progress,
+                   const CancelToken* cancel);
+RunReport run_join_job(const Project& project, const std::vector<const Stage*>& stages,
+                       const std::string& stage, int count, int threads, const ProgressSink* progress,
+                       const CancelToken* cancel, const RunnerEventSink& events);
+
 // Every check of every stage that needs no data (Stage::check). Throws ConfigError listing every
 // issue, located in the project file. run_pipeline calls it first.
 void check_project(const Project& project, const std::vector<const Stage*>& stages);

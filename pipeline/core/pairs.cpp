@@ -195,6 +195,10 @@ PairsFile read_pairs(const std::string& path) {
   } catch (const YAML::Exception& e) {
     throw IoError(path, "invalid YAML: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
   }
+  return pairs_from_yaml(root, path);
+}
+
+PairsFile pairs_from_yaml(const YAML::Node& root, const std::string& path) {
   if (!root.IsMap() || !root["pairs"] || !root["pairs"].IsSequence()) throw IoError(path, "no 'pairs:' list");
   PairsFile file;
   try {

@@ -73,6 +73,8 @@ struct PairsFile {
 
 // Throws IoError naming the file and the entry for malformed content.
 PairsFile read_pairs(const std::string& path);
+// The same from a loaded YAML document; `path` names it in errors.
+PairsFile pairs_from_yaml(const YAML::Node& root, const std::string& path);
 // Writes atomically; numbers with full precision, so read_pairs gives the same values back.
 void write_pairs(const std::string& path, const PairsFile& pairs);
 std::string pairs_to_yaml(const PairsFile& pairs);

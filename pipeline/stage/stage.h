@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "config/project.h"
+#include "pipeline/core/errors.h"
 #include "pipeline/core/progress.h"
 
 namespace s2m {
@@ -53,6 +54,21 @@ class Stage {
   virtual void check(const Project& project, IssueList* issues) const = 0;
   // Reads inputs, runs, writes every output atomically. Throws StageError/IoError/Cancelled.
   virtual void run(StageContext& context) const = 0;
+
+  // Scale-out (docs/scale-out.md): a stage whose work splits into independent shards. Shard
+  // `index` of `count` returns its part as the keys of a YAML map (text); join_shards reads the
+  // `count` parts, in order, and writes the stage's outputs and figures exactly as run() does.
+  virtual bool shardable() const { return false; }
+  virtual std::string run_shard(StageContext& context, int index, int count) const;
+  virtual void join_shards(StageContext& context, const std::vector<YAML::Node>& shards) const;
 };
+
+inline std::string Stage::run_shard(StageContext&, int, int) const {
+  throw StageError(name(), "does not split into shards");
+}
+
+inline void Stage::join_shards(StageContext&, const std::vector<YAML::Node>&) const {
+  throw StageError(name(), "does not split into shards");
+}
 
 }  // namespace s2m

@@ -74,23 +74,82 @@ class PairwiseIcpStage : public Stage {
   }
 
   void run(StageContext& ctx) const override {
+    const Refined r = refine(ctx, 0, 1);
+    finish(ctx, r.pairs, r.iterations, r.seconds);
+  }
+
+  // Shards are contiguous runs of the initial pairs (ordered by target), so each reads few scans.
+  bool shardable() const override { return true; }
+
+  std::string run_shard(StageContext& ctx, int index, int count) const override {
+    const Refined r = refine(ctx, index, count);
+    YAML::Emitter figures;
+    figures << YAML::BeginMap << YAML::Key << "iterations" << YAML::Value << r.iterations;
+    figures << YAML::Key << "icp_seconds" << YAML::Value << r.seconds << YAML::EndMap;
+    return std::string(figures.c_str()) + "\n" + pairs_to_yaml(r.pairs);
+  }
+
+  void join_shards(StageContext& ctx, const std::vector<YAML::Node>& shards) const override {
+    PairsFile all;
+    size_t iterations = 0;
+    double seconds = 0;
+    const std::string where = refined_pairs_path(*ctx.workspace) + " (shards)";
+    for (const YAML::Node& shard : shards) {
+      PairsFile part = pairs_from_yaml(shard, where);
+      all.stage = part.stage;
+      all.resolution = part.resolution;
+      for (PairResult& p : part.pairs) all.pairs.push_back(std::move(p));
+      iterations += shard["iterations"].as<size_t>(0);
+      seconds += shard["icp_seconds"].as<double>(0.0);
+    }
+    if (all.pairs.size() != align::read_initial_pairs(*ctx.workspace).pairs.size())
+      throw StageError(name_, "the shards hold " + std::to_string(all.pairs.size()) +
+                                  " pairs, not the initial alignment's");
+    finish(ctx, all, iterations, seconds);
+  }
+
+ private:
+  struct Refined {
+    PairsFile pairs;
+    size_t iterations = 0;
+    double seconds = 0;
+  };
+
+  // Shard `index` of `count` of the initial pairs refined; only the scans they name are read.
+  Refined refine(StageContext& ctx, int index, int count) const {
     const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options =
         icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
     const double resolution = preprocess::read_preprocess_resolution(ws);
     const PairsFile initial = align::read_initial_pairs(ws);
+    const size_t total = initial.pairs.size();
+    const size_t begin = total * static_cast<size_t>(index) / static_cast<size_t>(count);
+    const size_t end = total * static_cast<size_t>(index + 1) / static_cast<size_t>(count);
+    const std::vector<PairResult> part(initial.pairs.begin() + begin, initial.pairs.begin() + end);
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
-    const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
-    PairSetRefinement r = refine_pairs(clouds, names, initial.pairs, options, resolution, ctx.threads,
-                                       ctx.cancel, ctx.progress);
-    PairsFile out;
-    out.stage = name_;
-    out.resolution = resolution;
-    out.pairs = std::move(r.pairs);
-    write_pairs(refined_pairs_path(ws), out);
+    std::vector<PointCloud> clouds(names.size());
+    for (size_t i = 0; i < names.size(); ++i) {
+      const bool used = std::any_of(part.begin(), part.end(), [&](const PairResult& p) {
+        return p.accepted && (p.source == names[i] || p.target == names[i]);
+      });
+      if (used) clouds[i] = read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
+    }
+    PairSetRefinement r =
+        refine_pairs(clouds, names, part, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
+    Refined out;
+    out.pairs.stage = name_;
+    out.pairs.resolution = resolution;
+    out.pairs.pairs = std::move(r.pairs);
+    out.iterations = r.iterations;
+    out.seconds = r.seconds;
+    return out;
+  }
 
+  // The refined pairs written and the stage's figures, the same from run() as from a join.
+  void finish(StageContext& ctx, const PairsFile& out, size_t iterations, double seconds) const {
+    write_pairs(refined_pairs_path(*ctx.workspace), out);
     const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(),
                                          [](const PairResult& p) { return p.has_information; });
     const size_t accepted =
@@ -98,11 +157,11 @@ class PairwiseIcpStage : public Stage {
     ctx.metrics["pairs"] = out.pairs.size();
     ctx.metrics["refined"] = refined;
     ctx.metrics["accepted"] = accepted;
-    ctx.metrics["iterations"] = r.iterations;
-    ctx.metrics["icp_seconds"] = r.seconds;
+    ctx.metrics["iterations"] = iterations;
+    ctx.metrics["icp_seconds"] = seconds;
     char line[160];
     std::snprintf(line, sizeof line, "%zu pairs refined, %zu accepted; %zu ICP iterations in %.2f s", refined,
-                  accepted, r.iterations, r.seconds);
+                  accepted, iterations, seconds);
     ctx.summary.push_back(line);
     // Degenerate accepted pairs, with their weak directions (target frame).
     std::string list;
@@ -118,7 +177,6 @@ class PairwiseIcpStage : public Stage {
     if (degenerate > 0) ctx.summary.push_back(std::to_string(degenerate) + " pairs degenerate" + list);
   }
 
- private:
   std::string name_ = icp::kStageName;
 };
 

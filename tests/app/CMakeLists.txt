@@ -31,3 +31,9 @@ add_test(NAME app_open3d_readback
   COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/open3d_readback_test.py $<TARGET_FILE:scan2mesh>
           $<TARGET_FILE:scan2mesh-sim> ${PROJECT_BINARY_DIR}/test-scratch/open3d_readback)
 set_tests_properties(app_open3d_readback PROPERTIES SKIP_RETURN_CODE 77)
+
+# The project through Snakemake against scan2mesh run: same bytes, same stale jobs (~30 s).
+add_test(NAME app_workflow
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
+          ${PROJECT_BINARY_DIR}/test-scratch/workflow)
+set_tests_properties(app_workflow PROPERTIES SKIP_RETURN_CODE 77)

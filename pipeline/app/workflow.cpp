@@ -1,0 +1,210 @@
+#include "pipeline/app/workflow.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "pipeline/app/manifest.h"
+#include "pipeline/app/runner.h"
+#include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
+#include "scan2mesh/version.h"
+
+namespace fs = std::filesystem;
+
+namespace s2m {
+
+namespace {
+
+// Without a record of an earlier run: memory from the scans' size on disk (preprocess holds
+// every raw scan at once, the later stages their preprocessed copies), an hour of run time.
+constexpr double kDefaultMemoryPerScanByte = 3.0;
+constexpr int kMinimumMemoryMb = 2000;
+constexpr int kDefaultRuntimeMinutes = 60;
+// With a record: this much head room over its peak memory and its wall time.
+constexpr double kMemoryHeadroom = 1.5;
+constexpr double kRuntimeHeadroom = 3.0;
+constexpr int kMinimumRuntimeMinutes = 10;
+
+double scans_megabytes(const Project& project) {
+  double bytes = 0;
+  for (const auto& s : project.scans) {
+    std::error_code ec;
+    const auto size = fs::file_size(s.path, ec);
+    if (!ec) bytes += static_cast<double>(size);
+  }
+  return bytes / (1024.0 * 1024.0);
+}
+
+void write_stamp(const std::string& path, const std::string& text) {
+  // Rewritten only when it changes: its modification time is what Snakemake compares.
+  if (file_exists(path) && read_text_file(path) == text) return;
+  atomic_write_text(path, text);
+}
+
+void emit_list(YAML::Emitter& out, const char* key, const std::vector<std::string>& list) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginSeq;
+  for (const auto& s : list) out << s;
+  out << YAML::EndSeq;
+}
+
+// The Snakefile: one rule per stage, two (shards and join) for a shardable stage. The file lists
+// come from `scan2mesh job plan` each time Snakemake reads it, so they follow the project.
+std::string snakefile(const Project& project, const std::vector<const Stage*>& stages) {
+  std::string s;
+  s += "# Written by `scan2mesh workflow` for the project '" + project.name + "' (scan2mesh " + kVersion + ").\n";
+  s += "# Each rule is a scan2mesh job over the workspace's files (docs/scale-out.md). The file lists\n";
+  s += "# come from `scan2mesh job plan` whenever Snakemake reads this file, so they follow the project;\n";
+  s += "# write it again only for a new scan2mesh or a new number of shards (config.yaml).\n";
+  s += "import os, subprocess, yaml\n\n";
+  s += "configfile: os.path.join(workflow.basedir, \"config.yaml\")\n\n";
+  s += "S2M = config[\"scan2mesh\"]\nPROJECT = config[\"project\"]\nWS = config[\"workspace\"]\n";
+  s += "LOGS = os.path.join(workflow.basedir, \"logs\")\n";
+  s += "_plan = subprocess.run([S2M, \"job\", \"plan\", PROJECT, \"--workspace\", WS, \"--shards\", str(config[\"shards\"]),\n";
+  s += "                        \"--stamps\", os.path.join(workflow.basedir, \"stamps\")],\n";
+  s += "                       capture_output=True, text=True)\n";
+  s += "if _plan.returncode != 0:\n    raise WorkflowError(\"scan2mesh job plan failed: \" + _plan.stderr.strip())\n";
+  s += "STAGE = {st[\"name\"]: st for st in yaml.safe_load(_plan.stdout)[\"stages\"]}\n\n";
+  s += "def threads_of(name):\n    t = STAGE[name][\"threads\"]\n    return t if t > 0 else workflow.cores\n\n";
+  s += "wildcard_constraints:\n    k=\"[0-9]+\",\n    n=\"[0-9]+\"\n\n";
+  s += "rule all:\n    input: [o for st in STAGE.values() for o in st[\"outputs\"]]\n\n";
+  const std::string common =
+      "    params: s2m=S2M, project=PROJECT, ws=WS\n";
+  for (const Stage* stage : stages) {
+    const std::string n = stage->name();
+    const std::string S = "STAGE[\"" + n + "\"]";
+    const std::string resources =
+        "    resources: mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]\n";
+    if (!stage->shardable()) {
+      s += "rule " + n + ":\n";
+      s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
+      s += "    output: " + S + "[\"outputs\"]\n";
+      s += "    threads: threads_of(\"" + n + "\")\n" + resources;
+      s += "    log: os.path.join(LOGS, \"" + n + ".log\")\n" + common;
+      s += "    shell: \"{params.s2m:q} run {params.project:q} --workspace {params.ws:q} --only " + n +
+           " -j {threads} -q > {log:q} 2>&1\"\n\n";
+      continue;
+    }
+    s += "rule " + n + "_shard:\n";
+    s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
+    s += "    output: temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))\n";
+    s += "    threads: config[\"shard_threads\"]\n" + resources;
+    s += "    log: os.path.join(LOGS, \"" + n + "\", \"{k}-of-{n}.log\")\n" + common;
+    s += "    shell: \"{params.s2m:q} job shard " + n +
+         " {params.project:q} --workspace {params.ws:q} --shard {wildcards.k}/{wildcards.n} -j {threads} -q "
+         "> {log:q} 2>&1\"\n\n";
+    s += "rule " + n + ":\n";
+    s += "    input: " + S + "[\"shard_outputs\"], " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
+    s += "    output: " + S + "[\"outputs\"]\n";
+    s += "    threads: 1\n" + resources;
+    s += "    log: os.path.join(LOGS, \"" + n + ".log\")\n";
+    s += "    params: s2m=S2M, project=PROJECT, ws=WS, shards=" + S + "[\"shards\"]\n";
+    s += "    shell: \"{params.s2m:q} job join " + n +
+         " {params.project:q} --workspace {params.ws:q} --shards {params.shards} -q > {log:q} 2>&1\"\n\n";
+  }
+  return s;
+}
+
+}  // namespace
+
+int default_shards(const Project& project) {
+  const int scans = static_cast<int>(project.scans.size());
+  return std::clamp((scans + 9) / 10, 1, 64);
+}
+
+std::string workflow_plan(const Project& project, const std::vector<const Stage*>& stages, int shards,
+                          const std::string& stamps_dir) {
+  if (shards <= 0) shards = default_shards(project);
+  const Workspace ws(project.workspace);
+  const Manifest manifest = read_manifest(ws.manifest());
+  const double scan_mb = scans_megabytes(project);
+  fs::create_directories(stamps_dir);
+  YAML::Emitter out;
+  out << YAML::BeginMap;
+  out << YAML::Key << "workspace" << YAML::Value << ws.root();
+  out << YAML::Key << "stages" << YAML::Value << YAML::BeginSeq;
+  for (const Stage* stage : stages) {
+    const std::string stamp = (fs::absolute(stamps_dir) / (stage->name() + ".digest")).lexically_normal().string();
+    write_stamp(stamp, stage_config_digest(project, *stage) + "\n" + kVersion + "\n");
+    int mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kDefaultMemoryPerScanByte * scan_mb)));
+    int runtime = kDefaultRuntimeMinutes;
+    if (const StageRecord* r = manifest.find(stage->name()); r != nullptr && r->status == RecordStatus::kDone) {
+      mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kMemoryHeadroom * r->peak_rss_mb)));
+      runtime = std::max(kMinimumRuntimeMinutes, static_cast<int>(std::ceil(kRuntimeHeadroom * r->wall_seconds / 60)));
+    }
+    out << YAML::BeginMap;
+    out << YAML::Key << "name" << YAML::Value << stage->name();
+    emit_list(out, "inputs", stage->inputs(project, ws));
+    emit_list(out, "outputs", stage->outputs(project, ws));
+    out << YAML::Key << "stamp" << YAML::Value << stamp;
+    out << YAML::Key << "threads" << YAML::Value << std::max(0, project.threads);
+    out << YAML::Key << "mem_mb" << YAML::Value << mem_mb;
+    out << YAML::Key << "runtime" << YAML::Value << runtime;
+    out << YAML::Key << "shards" << YAML::Value << (stage->shardable() ? shards : 0);
+    if (stage->shardable()) {
+      std::vector<std::string> parts;
+      for (int k = 0; k < shards; ++k) parts.push_back(shard_path(ws, *stage, k, shards));
+      emit_list(out, "shard_outputs", parts);
+    }
+    out << YAML::EndMap;
+  }
+  out << YAML::EndSeq << YAML::EndMap;
+  return std::string(out.c_str()) + "\n";
+}
+
+std::vector<std::string> write_workflow(const Project& project, const std::vector<const Stage*>& stages,
+                                        const WorkflowOptions& options) {
+  const fs::path dir = fs::absolute(options.dir).lexically_normal();
+  const std::string snake = (dir / "Snakefile").string();
+  if (file_exists(snake) && !options.force)
+    throw UsageError("-o", snake + " exists; pass --force to write it again");
+  fs::create_directories(dir / "profiles" / "local");
+  fs::create_directories(dir / "profiles" / "slurm");
+  const int shards = options.shards > 0 ? options.shards : default_shards(project);
+
+  YAML::Emitter config;
+  config << YAML::BeginMap;
+  config << YAML::Key << "scan2mesh" << YAML::Value << options.program;
+  config << YAML::Key << "project" << YAML::Value << options.project;
+  config << YAML::Key << "workspace" << YAML::Value << project.workspace;
+  config << YAML::Key << "shards" << YAML::Value << shards;
+  config << YAML::Key << "shard_threads" << YAML::Value << 1;
+  config << YAML::EndMap;
+  const std::string config_text =
+      "# The Snakefile's settings. shards: how many jobs each shardable stage's pairs are split into;\n"
+      "# shard_threads: threads per shard job (the other jobs use the project's `threads`, else the\n"
+      "# cores Snakemake gives them).\n" +
+      std::string(config.c_str()) + "\n";
+
+  const std::string local =
+      "# snakemake --profile profiles/local: every job on this machine.\n"
+      "cores: all\n"
+      "rerun-incomplete: true\n"
+      "printshellcmds: true\n";
+  const std::string slurm =
+      "# snakemake --profile profiles/slurm: every job submitted to Slurm (Snakemake's own executor).\n"
+      "# Set the partition and account of your cluster; memory (mem_mb) and run time (runtime,\n"
+      "# minutes) per job come from the plan: the last run's measured figures, else estimates.\n"
+      "slurm: true\n"
+      "jobs: 100\n"
+      "rerun-incomplete: true\n"
+      "latency-wait: 30\n"
+      "default-resources:\n"
+      "  - slurm_partition=main\n"
+      "  # - slurm_account=my_account\n";
+
+  std::vector<std::string> written;
+  const auto put = [&](const fs::path& path, const std::string& text) {
+    atomic_write_text(path.string(), text);
+    written.push_back(path.string());
+  };
+  put(dir / "Snakefile", snakefile(project, stages));
+  put(dir / "config.yaml", config_text);
+  put(dir / "profiles" / "local" / "config.yaml", local);
+  put(dir / "profiles" / "slurm" / "config.yaml", slurm);
+  return written;
+}
+
+}  // namespace s2m

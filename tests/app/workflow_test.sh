@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# The project through Snakemake (`scan2mesh workflow`), against `scan2mesh run`: the same bytes
+# in the workspace (manifest times aside), `status` and `export` working on it, and after a
+# changed option exactly the jobs that `status` calls not done run again.
+# Usage: workflow_test.sh SCAN2MESH SCAN2MESH_SIM SCRATCH_DIR
+set -uo pipefail
+s2m=$1 sim=$2 root=$3
+source "$(dirname "${BASH_SOURCE[0]}")/test_lib.sh"
+
+if ! command -v snakemake >/dev/null 2>&1; then
+  echo "SKIP: snakemake is not installed (tools/setup-debian.sh installs Debian's snakemake 7.21)"
+  exit 77
+fi
+
+"$sim" --shape blob --views 8 --rows 120 --cols 160 --noise 0.002 --seed 3 -o "$root/ref" >/dev/null ||
+  { echo "FAIL: simulator"; exit 1; }
+proj=$root/ref/project.yaml
+
+# Every file of a workspace with its digest; the manifest without what differs between runs of
+# the same work (start times, wall and CPU time, peak memory, seconds in figures and summaries).
+normal_manifest() {
+  grep -Ev '^ *(started|wall_seconds|cpu_seconds|peak_rss_mb|[a-z_]*seconds):' "$1" |
+    sed -E 's/[0-9.]+(e[-+]?[0-9]+)? s\b/T s/g'
+}
+workspace_digest() {
+  (cd "$1" && find . -type f ! -name manifest.yaml ! -name .lock | LC_ALL=C sort | xargs sha256sum)
+  normal_manifest "$1/manifest.yaml" | sha256sum
+}
+# The stages `status` does not call done, one per line, in pipeline order.
+not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cut -c3- |
+  awk '{ name = $1; $1 = ""; if ($0 !~ /^ *([0-9.]+ s|[0-9]+m[0-9]+s)? *done$/) print name }'; }
+# The rules a Snakemake invocation plans (its job stats), without the target rule `all`;
+# shards count as their stage.
+planned() { sed -n '/^job  *count/,/^total/p' "$1" | awk 'NR > 2 && $1 != "total" && $1 != "all" { print $1 }' |
+  sed 's/_shard$//' | sort -u; }
+
+"$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
+check "scan2mesh run succeeds" test $? -eq 0
+
+"$s2m" workflow "$proj" -o "$root/flow" --workspace "$root/snake" --shards 3 >"$root/workflow.log" 2>&1
+check "workflow writes the Snakefile" test -f "$root/flow/Snakefile"
+check "workflow writes a Slurm profile" grep -q '^slurm: true' "$root/flow/profiles/slurm/config.yaml"
+"$s2m" workflow "$proj" -o "$root/flow" >"$root/again.log" 2>&1
+check "workflow refuses to overwrite without --force" test $? -ne 0
+check "and says why" grep -q "exists; pass --force" "$root/again.log"
+
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$root/snake1.log" 2>&1
+check "snakemake --cores 2 runs the project" test $? -eq 0
+check "the shards ran as three jobs" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake1.log"
+check "the workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \
+  <(workspace_digest "$root/run")
+check "no shard is left in the workspace" test -z "$(find "$root/snake" -path '*shards*')"
+check "status calls every stage done" test -z "$(not_done "$root/snake")"
+"$s2m" export "$proj" --workspace "$root/snake" --mesh "$root/exported.stl" >"$root/export.log" 2>&1
+check "export works on the workflow's workspace" test -s "$root/exported.stl"
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -n >"$root/snake2.log" 2>&1
+check "a second snakemake has nothing to do" grep -q "Nothing to be done" "$root/snake2.log"
+
+# A changed option: Snakemake plans exactly the stages status does not call done, runs them,
+# and the workspace is again what scan2mesh run makes of the changed project.
+printf 'stages:\n  global_relaxation:\n    robust_loss: huber\n' >>"$proj"
+not_done "$root/snake" >"$root/stale.txt"
+check "status calls global_relaxation and the later stages not done" \
+  test "$(tr '\n' ' ' <"$root/stale.txt")" = "global_relaxation surface export "
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 1 -n -q >"$root/dry.log" 2>&1
+check "snakemake plans the stages status calls not done" cmp -s <(planned "$root/dry.log") <(sort "$root/stale.txt")
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 1 -q >"$root/snake3.log" 2>&1
+check "snakemake --cores 1 reruns" test $? -eq 0
+check "and runs only those" cmp -s <(planned "$root/snake3.log") <(sort "$root/stale.txt")
+"$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run2.log" 2>&1
+check "the rerun workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \
+  <(workspace_digest "$root/run")
+
+# A changed pair stage reruns its shards and join.
+printf '  pairwise_icp:\n    max_iterations: 25\n' >>"$proj"
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$root/snake4.log" 2>&1
+check "a changed pairwise_icp option reruns its shards" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake4.log"
+"$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run3.log" 2>&1
+check "and gives scan2mesh run's bytes" cmp -s <(workspace_digest "$root/snake") <(workspace_digest "$root/run")
+
+# A join refuses shards made from other inputs.
+"$s2m" job shard pairwise_icp "$proj" --workspace "$root/run" --shard 0/1 -q >/dev/null 2>&1
+check "a shard job writes its shard" test -f "$root/run/pairwise_icp/shards/0-of-1.yaml"
+printf '    max_correspondence_distance: auto*4\n' >>"$proj"
+"$s2m" run -q -j 2 "$proj" --workspace "$root/run" --until initial_alignment >/dev/null 2>&1
+"$s2m" job join pairwise_icp "$proj" --workspace "$root/run" --shards 1 -q >"$root/join.log" 2>&1
+check "a join of a stale shard fails" test $? -ne 0
+check "and says the shard was made from another config" grep -q "made from another config" "$root/join.log"
+"$s2m" job shard pairwise_icp "$proj" --workspace "$root/run" --shard 3/2 >"$root/badshard.log" 2>&1
+check "a shard out of range is refused" test $? -eq 2
+check "and the message says what is expected" grep -q "expected 0 <= K < N" "$root/badshard.log"
+"$s2m" job shard surface "$proj" --workspace "$root/run" --shard 0/2 >"$root/nosplit.log" 2>&1
+check "a stage that does not split is refused" grep -q "does not split into shards" "$root/nosplit.log"
+
+finish workflow_test
