@@ -232,6 +232,17 @@ int cmd_job_shard(const std::string& path, const std::string& stage, const std::
   return kExitOk;
 }
 
+int cmd_job_prepare(const std::string& path, const std::string& stage, int threads, bool quiet) {
+  const Project p = load(path);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
+  run_prepare_job(p, stages_in_order(), stage, threads, &sink, &g_cancel);
+  renderer.clear();
+  std::printf("%s: prepared for its shards\n", stage.c_str());
+  return kExitOk;
+}
+
 int cmd_job_join(const std::string& path, const std::string& stage, int shards, int threads, bool quiet) {
   const Project p = load(path);
   ProgressRenderer renderer(quiet);
@@ -644,13 +655,17 @@ int run_cli(int argc, char** argv) {
   job_shard_cmd->add_option("stage", job_stage, "The stage")->required();
   job_shard_cmd->add_option("project", project, "Project file (YAML)")->required();
   job_shard_cmd->add_option("--shard", job_shard, "K/N: shard K (from 0) of N")->required();
+  auto* job_prepare_cmd =
+      job->add_subcommand("prepare", "Write what a stage's shards read (its candidate pairs, features)");
+  job_prepare_cmd->add_option("stage", job_stage, "The stage")->required();
+  job_prepare_cmd->add_option("project", project, "Project file (YAML)")->required();
   auto* job_join_cmd = job->add_subcommand("join", "Gather a stage's shards into its files and record it");
   job_join_cmd->add_option("stage", job_stage, "The stage")->required();
   job_join_cmd->add_option("project", project, "Project file (YAML)")->required();
   job_join_cmd->add_option("--shards", job_shards, "N: how many shards were computed")
       ->required()
       ->check(CLI::PositiveNumber);
-  for (CLI::App* sub : {job_shard_cmd, job_join_cmd}) {
+  for (CLI::App* sub : {job_prepare_cmd, job_shard_cmd, job_join_cmd}) {
     sub->add_option("-j,--threads", job_threads,
                     "Worker threads (default: the project's threads, else all cores)")
         ->check(CLI::Range(0, kMaxThreads));
@@ -662,7 +677,8 @@ int run_cli(int argc, char** argv) {
   job_plan_cmd->add_option("--shards", job_shards, "Shards per shardable stage (default: one per ten scans)");
   job_plan_cmd->add_option("--stamps", job_stamps, "Folder of the stages' config stamps")->required();
 
-  for (CLI::App* sub : {run, status, evaluate, exp, workflow, job_shard_cmd, job_join_cmd, job_plan_cmd}) {
+  for (CLI::App* sub :
+       {run, status, evaluate, exp, workflow, job_prepare_cmd, job_shard_cmd, job_join_cmd, job_plan_cmd}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
   }
 
@@ -687,6 +703,7 @@ int run_cli(int argc, char** argv) {
     if (*evaluate) return cmd_evaluate(project, mesh_evaluation, tolerance);
     if (*exp) return cmd_export(project, export_request);
     if (*workflow) return cmd_workflow(project, workflow_options);
+    if (*job_prepare_cmd) return cmd_job_prepare(project, job_stage, job_threads, job_quiet);
     if (*job_shard_cmd) return cmd_job_shard(project, job_stage, job_shard, job_threads, job_quiet);
     if (*job_join_cmd) return cmd_job_join(project, job_stage, job_shards, job_threads, job_quiet);
     if (*job_plan_cmd) return cmd_job_plan(project, job_shards, job_stamps);

@@ -282,8 +282,9 @@ Manifest open_for_writing(const Project& project, const Workspace& ws, const Run
 // gathers shards of another config or of other inputs.
 std::string shard_key(const Project& project, const Workspace& ws, const Stage& stage) {
   std::string text = stage_config_digest(project, stage) + "\n";
-  for (const auto& [path, digest] : digests(project, ws, stage.inputs(project, ws)))
-    text += path + " " + digest + "\n";
+  std::vector<std::string> files = stage.inputs(project, ws);
+  for (const auto& p : stage.prepare_outputs(project, ws)) files.push_back(p);
+  for (const auto& [path, digest] : digests(project, ws, files)) text += path + " " + digest + "\n";
   return sha256_text(text);
 }
 
@@ -364,6 +365,28 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
 
 std::string shard_path(const Workspace& ws, const Stage& stage, int index, int count) {
   return ws.file(stage.name(), "shards/" + std::to_string(index) + "-of-" + std::to_string(count) + ".yaml");
+}
+
+void run_prepare_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,
+                     int threads, const ProgressSink* progress, const CancelToken* cancel) {
+  check_project(project, stages);
+  int at = 0;
+  const Stage& stage = shardable_stage(stages, name, &at);
+  const Workspace ws(project.workspace);
+  if (stage.prepare_outputs(project, ws).empty())
+    throw UsageError("STAGE", "stage " + name + " has nothing to prepare: run its shards");
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const Manifest manifest = read_manifest(ws.manifest());
+  require_done_before(project, stages, manifest, at, "its prepare job");
+  StageContext ctx;
+  ctx.project = &project;
+  ctx.workspace = &ws;
+  ctx.threads = resolve_threads(project, threads);
+  ctx.progress = progress;
+  ctx.cancel = cancel;
+  ctx.metrics = YAML::Node(YAML::NodeType::Map);
+  omp_set_num_threads(ctx.threads);
+  stage.prepare_shards(ctx);
 }
 
 void run_shard_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,

@@ -66,7 +66,12 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
 // not done. run_join_job gathers the `count` shards (IoError for a missing one, or one made from
 // another config or other inputs) into the stage's outputs and records the stage in the
 // manifest, the same files and figures as `run`.
+// run_prepare_job writes a shardable stage's prepare_outputs() (what its shards read), under a
+// shared lock, when the stage has any.
 std::string shard_path(const Workspace& ws, const Stage& stage, int index, int count);
+void run_prepare_job(const Project& project, const std::vector<const Stage*>& stages,
+                     const std::string& stage, int threads, const ProgressSink* progress,
+                     const CancelToken* cancel);
 void run_shard_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
                    int index, int count, int threads, const ProgressSink* progress,
                    const CancelToken* cancel);

@@ -87,8 +87,19 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
            " -j {threads} -q > {log:q} 2>&1\"\n\n";
       continue;
     }
+    const bool prepared = !stage->prepare_outputs(project, Workspace(project.workspace)).empty();
+    const std::string prepare_input = prepared ? S + "[\"prepare_outputs\"], " : "";
+    if (prepared) {
+      s += "rule " + n + "_prepare:\n";
+      s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
+      s += "    output: " + S + "[\"prepare_outputs\"]\n";
+      s += "    threads: threads_of(\"" + n + "\")\n" + resources;
+      s += "    log: os.path.join(LOGS, \"" + n + "_prepare.log\")\n" + common;
+      s += "    shell: \"{params.s2m:q} job prepare " + n +
+           " {params.project:q} --workspace {params.ws:q} -j {threads} -q > {log:q} 2>&1\"\n\n";
+    }
     s += "rule " + n + "_shard:\n";
-    s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
+    s += "    input: " + prepare_input + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
     s += "    output: temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))\n";
     s += "    threads: config[\"shard_threads\"]\n" + resources;
     s += "    log: os.path.join(LOGS, \"" + n + "\", \"{k}-of-{n}.log\")\n" + common;
@@ -96,8 +107,9 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
          " {params.project:q} --workspace {params.ws:q} --shard {wildcards.k}/{wildcards.n} -j {threads} -q "
          "> {log:q} 2>&1\"\n\n";
     s += "rule " + n + ":\n";
-    s += "    input: " + S + "[\"shard_outputs\"], " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
-    s += "    output: " + S + "[\"outputs\"]\n";
+    s += "    input: " + S + "[\"shard_outputs\"], " + prepare_input + S + "[\"inputs\"], " + S +
+         "[\"stamp\"]\n";
+    s += "    output: " + S + "[\"join_outputs\"]\n";
     s += "    threads: 1\n" + resources;
     s += "    log: os.path.join(LOGS, \"" + n + ".log\")\n";
     s += "    params: s2m=S2M, project=PROJECT, ws=WS, shards=" + S + "[\"shards\"]\n";
@@ -147,6 +159,12 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
       std::vector<std::string> parts;
       for (int k = 0; k < shards; ++k) parts.push_back(shard_path(ws, *stage, k, shards));
       emit_list(out, "shard_outputs", parts);
+      const std::vector<std::string> prepared = stage->prepare_outputs(project, ws);
+      std::vector<std::string> joined;
+      for (const auto& o : stage->outputs(project, ws))
+        if (std::find(prepared.begin(), prepared.end(), o) == prepared.end()) joined.push_back(o);
+      emit_list(out, "prepare_outputs", prepared);
+      emit_list(out, "join_outputs", joined);
     }
     out << YAML::EndMap;
   }

@@ -81,6 +81,8 @@ Eigen::Matrix<double, N, 1> read_vector(const YAML::Node& node, const std::strin
 
 }  // namespace
 
+std::string exact_number(double v) { return exact(v); }
+
 void emit_matrix4(YAML::Emitter& out, const Eigen::Matrix4d& m) {
   out << YAML::BeginSeq;
   for (int r = 0; r < 4; ++r) {

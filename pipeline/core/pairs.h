@@ -86,6 +86,7 @@ struct ScanPose {
 };
 
 // Helpers shared by the YAML writers of core types.
+std::string exact_number(double v);  // the shortest text that reads back to the same double
 void emit_matrix4(YAML::Emitter& out, const Eigen::Matrix4d& m);  // 4 rows of 4 numbers, flow style
 Eigen::Matrix4d read_matrix4(const YAML::Node& node, const std::string& path, const std::string& where);
 

@@ -59,9 +59,17 @@ class Stage {
   // `index` of `count` returns its part as the keys of a YAML map (text); join_shards reads the
   // `count` parts, in order, and writes the stage's outputs and figures exactly as run() does.
   virtual bool shardable() const { return false; }
+  // A shardable stage's files that a prepare job writes before the shards run (part of
+  // outputs()); none when its shards need nothing prepared.
+  virtual std::vector<std::string> prepare_outputs(const Project&, const Workspace&) const { return {}; }
+  virtual void prepare_shards(StageContext& context) const;
   virtual std::string run_shard(StageContext& context, int index, int count) const;
   virtual void join_shards(StageContext& context, const std::vector<YAML::Node>& shards) const;
 };
+
+inline void Stage::prepare_shards(StageContext&) const {
+  throw StageError(name(), "has nothing to prepare for its shards");
+}
 
 inline std::string Stage::run_shard(StageContext&, int, int) const {
   throw StageError(name(), "does not split into shards");

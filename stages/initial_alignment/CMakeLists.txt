@@ -1,6 +1,7 @@
 # Initial (global) alignment of scan pairs: keypoints, FPFH, matching, RANSAC, multistart ICP,
 # and the stage adapter (reads the workspace, aligns the candidate pairs, writes pairs.yaml).
 add_library(s2m_initial_alignment
+  feature_file.cpp
   fpfh.cpp
   initial_alignment.cpp
   initial_alignment_options.cpp

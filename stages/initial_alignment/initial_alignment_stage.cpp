@@ -12,12 +12,14 @@
 #include "config/schema.h"
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/math.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/scan_io.h"
 #include "pipeline/core/spanning_tree.h"
+#include "stages/initial_alignment/feature_file.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
 
@@ -263,41 +265,225 @@ class InitialAlignmentStage : public Stage {
     return preprocess::preprocess_outputs(project, ws);
   }
 
-  std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {initial_pairs_path(ws)};
+  std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
+    std::vector<std::string> out = prepare_outputs(project, ws);
+    out.push_back(initial_pairs_path(ws));
+    return out;
   }
 
   void run(StageContext& ctx) const override {
+    Setting set = setting(ctx);
+    ScanStore store = make_store(set, ctx, false);
+    const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(set.project, *ctx.workspace);
+    for (size_t i = 0; i < clouds.size(); ++i) store.clouds[i] = &clouds[i];
+    std::vector<std::pair<int, int>> candidates;
+    const double candidate_seconds = setup_alignment(store, set.initial, set.options, set.resolution,
+                                                     ctx.threads, ctx.cancel, ctx.progress, &candidates);
+    write_prepared(ctx, set, store, candidates);
+    std::vector<CandidateAlignment> aligned =
+        align_candidates(store, set.initial, candidates, set.options, set.resolution, set.project.seed,
+                         ctx.threads, ctx.cancel, ctx.progress);
+    PairSetAlignment result =
+        finish_alignment(store, candidates, std::move(aligned), set.options, set.resolution, set.project.seed,
+                         ctx.threads, ctx.cancel, ctx.progress);
+    result.candidate_seconds = candidate_seconds;
+    finish(ctx, set, std::move(result));
+  }
+
+  // Scale-out: a prepare job computes every scan's features (written under features/) and the
+  // candidate pairs (candidates.yaml); shard K of N aligns the K-th contiguous run of the
+  // candidates from those files; the join adds the pairs the accepted ones imply and writes
+  // pairs.yaml. The same bytes as run() for any split.
+  bool shardable() const override { return true; }
+
+  std::vector<std::string> prepare_outputs(const Project& project, const Workspace& ws) const override {
+    std::vector<std::string> out;
+    for (const auto& s : project.scans) out.push_back(scan_features_path(ws, s.name));
+    out.push_back(candidates_path(ws));
+    return out;
+  }
+
+  void prepare_shards(StageContext& ctx) const override {
+    Setting set = setting(ctx);
+    ScanStore store = make_store(set, ctx, false);
+    std::vector<std::pair<int, int>> candidates;
+    setup_alignment(store, set.initial, set.options, set.resolution, ctx.threads, ctx.cancel, ctx.progress,
+                    &candidates);
+    write_prepared(ctx, set, store, candidates);
+  }
+
+  std::string run_shard(StageContext& ctx, int index, int count) const override {
+    Setting set = setting(ctx);
+    ScanStore store = make_store(set, ctx, true);
+    const std::vector<std::pair<int, int>> all = read_candidates(*ctx.workspace, store.names);
+    const size_t begin = all.size() * static_cast<size_t>(index) / static_cast<size_t>(count);
+    const size_t end = all.size() * static_cast<size_t>(index + 1) / static_cast<size_t>(count);
+    const std::vector<std::pair<int, int>> part(all.begin() + begin, all.begin() + end);
+    const std::vector<CandidateAlignment> aligned =
+        align_candidates(store, set.initial, part, set.options, set.resolution, set.project.seed, ctx.threads,
+                         ctx.cancel, ctx.progress);
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "aligned" << YAML::Value << YAML::BeginSeq;
+    for (size_t k = 0; k < part.size(); ++k) {
+      const PairAlignment& a = aligned[k].alignment;
+      out << YAML::BeginMap;
+      out << YAML::Key << "source" << YAML::Value << store.names[part[k].first];
+      out << YAML::Key << "target" << YAML::Value << store.names[part[k].second];
+      out << YAML::Key << "from_prior" << YAML::Value << aligned[k].from_prior;
+      out << YAML::Key << "accepted" << YAML::Value << a.accepted;
+      out << YAML::Key << "reason" << YAML::Value << a.reason;
+      out << YAML::Key << "method" << YAML::Value << align_method_name(a.method);
+      out << YAML::Key << "transform" << YAML::Value;
+      emit_matrix4(out, a.transform.matrix());
+      out << YAML::Key << "inliers" << YAML::Value << a.inliers;
+      out << YAML::Key << "overlap" << YAML::Value << exact_number(a.overlap);
+      out << YAML::Key << "inlier_rmse" << YAML::Value << exact_number(a.inlier_rmse);
+      out << YAML::Key << "ambiguity" << YAML::Value << exact_number(a.ambiguity);
+      out << YAML::Key << "seconds" << YAML::Value << exact_number(a.seconds);
+      out << YAML::EndMap;
+    }
+    out << YAML::EndSeq << YAML::EndMap;
+    return std::string(out.c_str()) + "\n";
+  }
+
+  void join_shards(StageContext& ctx, const std::vector<YAML::Node>& shards) const override {
+    Setting set = setting(ctx);
+    ScanStore store = make_store(set, ctx, true);
+    const std::vector<std::pair<int, int>> candidates = read_candidates(*ctx.workspace, store.names);
+    std::vector<CandidateAlignment> aligned;
+    const std::string where = candidates_path(*ctx.workspace) + " (shards)";
+    for (const YAML::Node& shard : shards) {
+      for (const YAML::Node& n : shard["aligned"]) {
+        const size_t k = aligned.size();
+        if (k >= candidates.size() || n["source"].as<std::string>("") != store.names[candidates[k].first] ||
+            n["target"].as<std::string>("") != store.names[candidates[k].second])
+          throw IoError(where,
+                        "shard entry " + std::to_string(k + 1) + " is not the candidate pair it should be");
+        CandidateAlignment c;
+        c.from_prior = n["from_prior"].as<bool>();
+        PairAlignment& a = c.alignment;
+        a.accepted = n["accepted"].as<bool>();
+        a.reason = n["reason"].as<std::string>("");
+        a.method = method_named(n["method"].as<std::string>(""), where);
+        a.transform.matrix() = read_matrix4(n["transform"], where, "shard entry " + std::to_string(k + 1));
+        a.inliers = n["inliers"].as<int>();
+        a.overlap = n["overlap"].as<double>();
+        a.inlier_rmse = n["inlier_rmse"].as<double>();
+        a.ambiguity = n["ambiguity"].as<double>();
+        a.seconds = n["seconds"].as<double>();
+        aligned.push_back(std::move(c));
+      }
+    }
+    if (aligned.size() != candidates.size())
+      throw IoError(where, "the shards hold " + std::to_string(aligned.size()) + " of the " +
+                               std::to_string(candidates.size()) + " candidate pairs");
+    PairSetAlignment result =
+        finish_alignment(store, candidates, std::move(aligned), set.options, set.resolution, set.project.seed,
+                         ctx.threads, ctx.cancel, ctx.progress);
+    finish(ctx, set, std::move(result));
+  }
+
+ private:
+  // What every phase reads of the project and the workspace.
+  struct Setting {
+    Project project;  // without the scans preprocess skipped
+    AlignOptions options;
+    double resolution = 0;
+    std::vector<std::optional<Eigen::Isometry3d>> initial;
+  };
+
+  Setting setting(const StageContext& ctx) const {
     const Workspace& ws = *ctx.workspace;
-    const Project project = preprocess::without_skipped_scans(*ctx.project, ws);
-    AlignOptions options = align_schema().decode_or_throw(project.stage_section(name_), project.file);
+    Setting set{preprocess::without_skipped_scans(*ctx.project, ws), AlignOptions(), 0.0, {}};
+    AlignOptions& options = set.options;
+    options = align_schema().decode_or_throw(set.project.stage_section(name_), set.project.file);
     // Listed pairs of a skipped scan have nothing to align.
     const auto unused = [&](const std::pair<std::string, std::string>& p) {
-      return project.scan_index(p.first) < 0 || project.scan_index(p.second) < 0;
+      return set.project.scan_index(p.first) < 0 || set.project.scan_index(p.second) < 0;
     };
     options.pairs.erase(std::remove_if(options.pairs.begin(), options.pairs.end(), unused), options.pairs.end());
     options.exclude_pairs.erase(std::remove_if(options.exclude_pairs.begin(), options.exclude_pairs.end(), unused),
                                 options.exclude_pairs.end());
-    const double resolution = preprocess::read_preprocess_resolution(ws);
-    std::vector<std::string> names;
-    std::vector<std::optional<Eigen::Isometry3d>> initial;
+    set.resolution = preprocess::read_preprocess_resolution(ws);
     // The project's poses are between file frames; the scans were read in the local one.
     const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
-    for (const auto& s : project.scans) {
-      names.push_back(s.name);
-      initial.push_back(s.initial_pose ? std::optional(pose_to_local(*s.initial_pose, offset))
-                                       : std::nullopt);
+    for (const auto& s : set.project.scans)
+      set.initial.push_back(s.initial_pose ? std::optional(pose_to_local(*s.initial_pose, offset))
+                                           : std::nullopt);
+    return set;
+  }
+
+  // A store that reads the preprocessed clouds, and with `from_files` the features the prepare
+  // job wrote, when a phase needs them.
+  ScanStore make_store(const Setting& set, const StageContext& ctx, bool from_files) const {
+    std::vector<std::string> names;
+    for (const auto& s : set.project.scans) names.push_back(s.name);
+    ScanStore store(names);
+    const Workspace ws = *ctx.workspace;
+    store.load_cloud = [ws, names](int i) {
+      return read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
+    };
+    if (from_files)
+      store.load_features = [ws, names](int i) {
+        return read_scan_features(scan_features_path(ws, names[i]));
+      };
+    return store;
+  }
+
+  // The prepare job's files: every project scan's features (empty for a skipped scan, so the
+  // stage's outputs follow from the project alone) and the candidate pairs.
+  void write_prepared(const StageContext& ctx, const Setting& set, const ScanStore& store,
+                      const std::vector<std::pair<int, int>>& candidates) const {
+    const Workspace& ws = *ctx.workspace;
+    for (const auto& s : ctx.project->scans) {
+      const int i = set.project.scan_index(s.name);
+      write_scan_features(scan_features_path(ws, s.name), i >= 0 ? store.features[i] : ScanFeatures());
     }
-    const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
-    PairSetAlignment result = align_all_pairs(clouds, names, initial, options, resolution, project.seed, ctx.threads,
-                                              ctx.cancel, ctx.progress);
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "candidates" << YAML::Value << YAML::BeginSeq;
+    for (const auto& [s, t] : candidates)
+      out << YAML::Flow << YAML::BeginSeq << store.names[s] << store.names[t] << YAML::EndSeq;
+    out << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(candidates_path(ws), std::string(out.c_str()) + "\n");
+  }
+
+  static std::vector<std::pair<int, int>> read_candidates(const Workspace& ws,
+                                                          const std::vector<std::string>& names) {
+    const std::string path = candidates_path(ws);
+    std::vector<std::pair<int, int>> out;
+    try {
+      const YAML::Node root = YAML::LoadFile(path);
+      for (const YAML::Node& p : root["candidates"]) {
+        const auto a = std::find(names.begin(), names.end(), p[0].as<std::string>());
+        const auto b = std::find(names.begin(), names.end(), p[1].as<std::string>());
+        if (a == names.end() || b == names.end())
+          throw IoError(path, "candidate [" + p[0].as<std::string>() + ", " + p[1].as<std::string>() +
+                                  "] names a scan the project does not use");
+        out.emplace_back(static_cast<int>(a - names.begin()), static_cast<int>(b - names.begin()));
+      }
+    } catch (const YAML::Exception& e) {
+      throw IoError(path, "unreadable candidate pairs: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+    }
+    return out;
+  }
+
+  static AlignMethod method_named(const std::string& name, const std::string& where) {
+    for (AlignMethod m :
+         {AlignMethod::kAuto, AlignMethod::kFpfh, AlignMethod::kMultistart, AlignMethod::kGiven})
+      if (name == align_method_name(m)) return m;
+    throw IoError(where, "unknown alignment method '" + name + "'");
+  }
+
+  // pairs.yaml and the stage's figures, the same from run() as from a join.
+  void finish(StageContext& ctx, const Setting& set, PairSetAlignment result) const {
+    const Workspace& ws = *ctx.workspace;
     PairsFile out;
     out.stage = name_;
-    out.resolution = resolution;
+    out.resolution = set.resolution;
     out.pairs = std::move(result.pairs);
     write_pairs(initial_pairs_path(ws), out);
 
-    const size_t n = names.size();
+    const size_t n = set.project.scans.size();
     const size_t accepted = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) { return p.accepted; });
     ctx.metrics["scans"] = n;
     ctx.metrics["candidate_pairs"] = out.pairs.size();
@@ -307,7 +493,7 @@ class InitialAlignmentStage : public Stage {
     ctx.metrics["candidate_seconds"] = result.candidate_seconds;
     char line[200];
     std::snprintf(line, sizeof line, "%zu of %zu candidate pairs accepted (%s; %zu possible pairs)", accepted,
-                  out.pairs.size(), align_method_name(options.method), n * (n - 1) / 2);
+                  out.pairs.size(), align_method_name(set.options.method), n * (n - 1) / 2);
     ctx.summary.push_back(line);
     const size_t ambiguous = std::count_if(out.pairs.begin(), out.pairs.end(), [](const PairResult& p) {
       return !p.accepted && p.reason.find("ambiguous") != std::string::npos;
@@ -403,56 +589,112 @@ std::vector<std::pair<int, int>> prior_candidate_pairs(const std::vector<std::st
   return with_listed_pairs(std::move(chosen), names, options);
 }
 
-PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
-                                 const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
-                                 const AlignOptions& options, double resolution, uint64_t seed, int threads,
-                                 const CancelToken* cancel, const ProgressSink* progress) {
+namespace {
+
+bool has_prior_pose(const std::vector<std::optional<Eigen::Isometry3d>>& poses, int i) {
+  return i < static_cast<int>(poses.size()) && poses[i].has_value();
+}
+
+// Method auto with priors: pairs of two scans with a prior pose are aligned from it, and
+// descriptors are computed only for the scans of pairs that need feature matching.
+bool uses_priors(const AlignOptions& options, const std::vector<std::optional<Eigen::Isometry3d>>& poses) {
+  return options.method == AlignMethod::kAuto &&
+         std::any_of(poses.begin(), poses.end(), [](const auto& p) { return p.has_value(); });
+}
+
+// Load the clouds (and build their trees) of the scans flagged in `need` that are not there yet.
+void need_clouds(ScanStore& store, const std::vector<char>& need, int threads, const CancelToken* cancel) {
+  const size_t n = store.names.size();
+  std::vector<size_t> missing;
+  for (size_t i = 0; i < n; ++i)
+    if (need[i] && !store.trees[i]) missing.push_back(i);
+  parallel_each(missing.size(), threads, cancel, [&](size_t m) {
+    const size_t i = missing[m];
+    if (store.clouds[i] == nullptr) {
+      store.owned[i] = std::make_unique<PointCloud>(store.load_cloud(static_cast<int>(i)));
+      store.clouds[i] = store.owned[i].get();
+    }
+    store.trees[i] = std::make_unique<KdTree>(store.clouds[i]->points);
+  });
+}
+
+void need_features(ScanStore& store, const std::vector<char>& need, int threads, const CancelToken* cancel) {
+  const size_t n = store.names.size();
+  std::vector<size_t> missing;
+  for (size_t i = 0; i < n; ++i)
+    if (need[i] && !store.has_features[i]) missing.push_back(i);
+  parallel_each(missing.size(), threads, cancel, [&](size_t m) {
+    const size_t i = missing[m];
+    store.features[i] = store.load_features(static_cast<int>(i));
+    store.has_features[i] = 1;
+  });
+}
+
+}  // namespace
+
+ScanStore::ScanStore(std::vector<std::string> scan_names)
+    : names(std::move(scan_names)),
+      clouds(names.size(), nullptr),
+      owned(names.size()),
+      trees(names.size()),
+      features(names.size()),
+      has_features(names.size(), 0) {}
+
+double setup_alignment(ScanStore& store, const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+                       const AlignOptions& options, double resolution, int threads, const CancelToken* cancel,
+                       const ProgressSink* progress, std::vector<std::pair<int, int>>* candidates) {
   check_options(options);
-  const size_t n = clouds.size();
-  if (names.size() != n) throw StageError(kName, "scan names and clouds differ in number");
+  const size_t n = store.names.size();
   if (options.method == AlignMethod::kGiven) {
     for (size_t i = 0; i < n; ++i) {
-      if (i >= initial_poses.size() || !initial_poses[i]) {
-        throw StageError(kName, "method given needs an initial pose for every scan; " + names[i] + " has none");
+      if (!has_prior_pose(initial_poses, static_cast<int>(i))) {
+        throw StageError(
+            kName, "method given needs an initial pose for every scan; " + store.names[i] + " has none");
       }
     }
   }
-  PairSetAlignment result;
   // Scans, then pairs, are spread over the threads one at a time, each worked single-threaded:
   // on a bunny-sized project that scales far better than splitting each pair's many small
   // searches, and every pair's result is the same for any thread count (its own seed, no shared
   // state), so the whole is.
   const int nt = omp_threads(threads);
-  auto has_prior = [&](int i) { return i < static_cast<int>(initial_poses.size()) && initial_poses[i].has_value(); };
-  bool any_prior = false, all_prior = true;
-  for (size_t i = 0; i < n; ++i) {
-    any_prior = any_prior || has_prior(static_cast<int>(i));
-    all_prior = all_prior && has_prior(static_cast<int>(i));
-  }
-  // Method auto with priors: pairs of two scans with a prior pose are aligned from it, and
-  // descriptors are computed only for the scans of pairs that need feature matching.
-  const bool use_priors = options.method == AlignMethod::kAuto && any_prior;
+  bool all_prior = true;
+  for (size_t i = 0; i < n; ++i) all_prior = all_prior && has_prior_pose(initial_poses, static_cast<int>(i));
+  const bool use_priors = uses_priors(options, initial_poses);
   AlignOptions feature_options = options;
   if (use_priors) feature_options.method = AlignMethod::kGiven;
-  std::vector<ScanFeatures> features(n);
-  std::vector<std::unique_ptr<KdTree>> trees(n);
+  need_clouds(store, std::vector<char>(n, 1), nt, cancel);
   {
     ProgressCounter feature_progress(progress, kName, "features", n);
     parallel_each(n, nt, cancel, [&](size_t i) {
-      features[i] = compute_scan_features(clouds[i], feature_options, resolution, 1);
-      if (use_priors && !all_prior) add_descriptors(features[i], options, resolution, 1);
-      trees[i] = std::make_unique<KdTree>(clouds[i].points);
+      if (!store.has_features[i]) {
+        store.features[i] = compute_scan_features(*store.clouds[i], feature_options, resolution, 1);
+        if (use_priors && !all_prior) add_descriptors(store.features[i], options, resolution, 1);
+        store.has_features[i] = 1;
+      }
       feature_progress.add();
     });
   }
   const auto candidates_start = std::chrono::steady_clock::now();
-  const auto candidates =
-      use_priors ? prior_candidate_pairs(names, features, trees, initial_poses, options, resolution, nt)
-                 : candidate_pairs(names, features, options, nt);
-  result.candidate_seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - candidates_start).count();
-  std::vector<PairAlignment> aligned(candidates.size());
-  std::vector<char> from_prior(candidates.size(), 0);
+  *candidates = use_priors ? prior_candidate_pairs(store.names, store.features, store.trees, initial_poses,
+                                                   options, resolution, nt)
+                           : candidate_pairs(store.names, store.features, options, nt);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - candidates_start).count();
+}
+
+std::vector<CandidateAlignment> align_candidates(
+    ScanStore& store, const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+    const std::vector<std::pair<int, int>>& candidates, const AlignOptions& options, double resolution,
+    uint64_t seed, int threads, const CancelToken* cancel, const ProgressSink* progress) {
+  const size_t n = store.names.size();
+  const int nt = omp_threads(threads);
+  const bool use_priors = uses_priors(options, initial_poses);
+  auto has_prior = [&](int i) { return has_prior_pose(initial_poses, i); };
+  std::vector<char> used(n, 0), targets(n, 0);
+  for (const auto& [s, t] : candidates) used[s] = used[t] = targets[t] = 1;
+  need_features(store, used, nt, cancel);
+  need_clouds(store, targets, nt, cancel);
+  std::vector<CandidateAlignment> aligned(candidates.size());
   {
     ProgressCounter pair_progress(progress, kName, use_priors ? "pairs from the priors" : "pairs",
                                   candidates.size());
@@ -464,73 +706,89 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
       if (options.method == AlignMethod::kGiven || (use_priors && has_prior(s) && has_prior(t)))
         initial = initial_poses[t]->inverse() * *initial_poses[s];
       if (use_priors && !(has_prior(s) && has_prior(t))) return;  // feature matching below
-      from_prior[k] = use_priors;
-      aligned[k] = align_scans(features[s], features[t], clouds[t], *trees[t], use_priors ? given : options,
-                               resolution, pair_seed(seed, s, t), 1, initial);
+      aligned[k].from_prior = use_priors;
+      aligned[k].alignment =
+          align_scans(store.features[s], store.features[t], *store.clouds[t], *store.trees[t],
+                      use_priors ? given : options, resolution, pair_seed(seed, s, t), 1, initial);
       pair_progress.add();
     });
   }
-  if (use_priors) {
-    // Feature matching where no prior covers the pair or verification from the prior failed.
-    std::vector<size_t> matched;
-    std::vector<char> needs(n, 0);
-    for (size_t k = 0; k < candidates.size(); ++k) {
-      if (from_prior[k] && aligned[k].accepted) continue;
-      matched.push_back(k);
-      needs[candidates[k].first] = needs[candidates[k].second] = 1;
-    }
-    parallel_each(n, nt, cancel, [&](size_t i) {
-      if (needs[i]) add_descriptors(features[i], options, resolution, 1);
-    });
-    AlignOptions fpfh = options;
-    fpfh.method = AlignMethod::kFpfh;
-    ProgressCounter match_progress(progress, kName, "pairs by features", matched.size());
-    parallel_each(matched.size(), nt, cancel, [&](size_t m) {
-      const size_t k = matched[m];
-      const auto [s, t] = candidates[k];
-      PairAlignment a = align_scans(features[s], features[t], clouds[t], *trees[t], fpfh, resolution,
-                                    pair_seed(seed, s, t), 1);
-      if (from_prior[k] && a.accepted) {
-        // A feature match far outside what the priors allow is a symmetric or repetitive scene
-        // answering wrongly (a corridor turned by half a turn, slid by a door spacing), not a
-        // prior that failed.
-        const Eigen::Isometry3d prior = initial_poses[t]->inverse() * *initial_poses[s];
-        const Eigen::Isometry3d delta = prior.inverse() * a.transform;
-        const double angle = rotation_angle_deg(delta.linear());
-        const double shift = (a.transform.translation() - prior.translation()).norm();
-        const double allowed = kPriorContradiction * prior_distance(features[s].keypoints, options, resolution);
-        if (angle > kPriorContradiction * std::max(options.prior_rotation_deg, 1.0) || shift > allowed) {
-          char why[160];
-          std::snprintf(why, sizeof why, "contradicts the prior by %.1f deg / %.3g (allowed %.1f deg / %.3g)", angle,
-                        shift, kPriorContradiction * std::max(options.prior_rotation_deg, 1.0), allowed);
-          a.accepted = false;
-          a.reason = why;
-        }
-      }
-      if (from_prior[k]) {
-        a.seconds += aligned[k].seconds;
-        if (!a.accepted) a.reason = "from the prior: " + aligned[k].reason + "; by features: " + a.reason;
-      }
-      from_prior[k] = 0;
-      aligned[k] = a;
-      match_progress.add();
-    });
+  if (!use_priors) return aligned;
+  // Feature matching where no prior covers the pair or verification from the prior failed.
+  std::vector<size_t> matched;
+  std::vector<char> needs(n, 0);
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    if (aligned[k].from_prior && aligned[k].alignment.accepted) continue;
+    matched.push_back(k);
+    needs[candidates[k].first] = needs[candidates[k].second] = 1;
   }
-  for (const ScanFeatures& f : features) result.feature_seconds += f.seconds;
+  parallel_each(n, nt, cancel, [&](size_t i) {
+    if (needs[i]) add_descriptors(store.features[i], options, resolution, 1);
+  });
+  AlignOptions fpfh = options;
+  fpfh.method = AlignMethod::kFpfh;
+  ProgressCounter match_progress(progress, kName, "pairs by features", matched.size());
+  parallel_each(matched.size(), nt, cancel, [&](size_t m) {
+    const size_t k = matched[m];
+    const auto [s, t] = candidates[k];
+    PairAlignment a = align_scans(store.features[s], store.features[t], *store.clouds[t], *store.trees[t],
+                                  fpfh, resolution, pair_seed(seed, s, t), 1);
+    const bool from_prior = aligned[k].from_prior;
+    if (from_prior && a.accepted) {
+      // A feature match far outside what the priors allow is a symmetric or repetitive scene
+      // answering wrongly (a corridor turned by half a turn, slid by a door spacing), not a
+      // prior that failed.
+      const Eigen::Isometry3d prior = initial_poses[t]->inverse() * *initial_poses[s];
+      const Eigen::Isometry3d delta = prior.inverse() * a.transform;
+      const double angle = rotation_angle_deg(delta.linear());
+      const double shift = (a.transform.translation() - prior.translation()).norm();
+      const double allowed =
+          kPriorContradiction * prior_distance(store.features[s].keypoints, options, resolution);
+      if (angle > kPriorContradiction * std::max(options.prior_rotation_deg, 1.0) || shift > allowed) {
+        char why[160];
+        std::snprintf(why, sizeof why, "contradicts the prior by %.1f deg / %.3g (allowed %.1f deg / %.3g)",
+                      angle, shift, kPriorContradiction * std::max(options.prior_rotation_deg, 1.0), allowed);
+        a.accepted = false;
+        a.reason = why;
+      }
+    }
+    if (from_prior) {
+      a.seconds += aligned[k].alignment.seconds;
+      if (!a.accepted)
+        a.reason = "from the prior: " + aligned[k].alignment.reason + "; by features: " + a.reason;
+    }
+    aligned[k].from_prior = false;
+    aligned[k].alignment = a;
+    match_progress.add();
+  });
+  return aligned;
+}
+
+PairSetAlignment finish_alignment(ScanStore& store, const std::vector<std::pair<int, int>>& candidates,
+                                  std::vector<CandidateAlignment> aligned, const AlignOptions& options,
+                                  double resolution, uint64_t seed, int threads, const CancelToken* cancel,
+                                  const ProgressSink* progress) {
+  const size_t n = store.names.size();
+  const int nt = omp_threads(threads);
+  PairSetAlignment result;
   // The pairs the accepted ones imply (AlignOptions::complete_pairs), aligned from their tree pose.
   std::vector<std::pair<int, int>> pairs = candidates;
   std::vector<char> from_tree(pairs.size(), 0);
-  from_prior.resize(pairs.size(), 0);
   if (options.complete_pairs && options.method != AlignMethod::kGiven) {
-    const auto retries = tree_retries(names, features, trees, pairs, aligned, options, resolution, nt);
+    need_features(store, std::vector<char>(n, 1), nt, cancel);
+    need_clouds(store, std::vector<char>(n, 1), nt, cancel);
+    std::vector<PairAlignment> plain(aligned.size());
+    for (size_t k = 0; k < aligned.size(); ++k) plain[k] = aligned[k].alignment;
+    const auto retries =
+        tree_retries(store.names, store.features, store.trees, pairs, plain, options, resolution, nt);
     AlignOptions given = options;
     given.method = AlignMethod::kGiven;
     std::vector<PairAlignment> retried(retries.size());
     ProgressCounter retry_progress(progress, kName, "pairs from the tree", retries.size());
     parallel_each(retries.size(), nt, cancel, [&](size_t k) {
       const auto& [s, t, start] = retries[k];
-      retried[k] =
-          align_scans(features[s], features[t], clouds[t], *trees[t], given, resolution, pair_seed(seed, s, t), 1, start);
+      retried[k] = align_scans(store.features[s], store.features[t], *store.clouds[t], *store.trees[t], given,
+                               resolution, pair_seed(seed, s, t), 1, start);
       retry_progress.add();
     });
     std::map<std::pair<int, int>, size_t> slot;
@@ -548,16 +806,14 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
       if (it == slot.end()) {  // never a candidate: listed only when the tree pose holds
         if (!a.accepted) continue;
         pairs.push_back(st);
-        aligned.push_back(a);
+        aligned.push_back(CandidateAlignment{a, false});
         from_tree.push_back(1);
-        from_prior.push_back(0);
       } else if (a.accepted) {
-        a.seconds += aligned[it->second].seconds;
-        aligned[it->second] = a;
+        a.seconds += aligned[it->second].alignment.seconds;
+        aligned[it->second] = CandidateAlignment{a, false};
         from_tree[it->second] = 1;
-        from_prior[it->second] = 0;
       } else {
-        aligned[it->second].reason += "; from the tree pose: " + a.reason;
+        aligned[it->second].alignment.reason += "; from the tree pose: " + a.reason;
       }
     }
   }
@@ -568,14 +824,14 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     return std::make_pair(pairs[x].second, pairs[x].first) < std::make_pair(pairs[y].second, pairs[y].first);
   });
   for (const size_t k : order) {
-    const PairAlignment& a = aligned[k];
+    const PairAlignment& a = aligned[k].alignment;
     result.pair_seconds += a.seconds;
     PairResult p;
-    p.source = names[pairs[k].first];
-    p.target = names[pairs[k].second];
+    p.source = store.names[pairs[k].first];
+    p.target = store.names[pairs[k].second];
     p.accepted = a.accepted;
     p.reason = a.reason;
-    p.method = from_tree[k] ? "tree" : from_prior[k] ? "prior" : align_method_name(a.method);
+    p.method = from_tree[k] ? "tree" : aligned[k].from_prior ? "prior" : align_method_name(a.method);
     p.transform = a.transform;
     p.fitness = a.overlap;
     p.inlier_rmse = a.inlier_rmse;
@@ -584,12 +840,35 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
     p.ambiguity = a.ambiguity;
     result.pairs.push_back(std::move(p));
   }
+  for (size_t i = 0; i < n; ++i) result.feature_seconds += store.features[i].seconds;
+  return result;
+}
+
+PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
+                                 const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+                                 const AlignOptions& options, double resolution, uint64_t seed, int threads,
+                                 const CancelToken* cancel, const ProgressSink* progress) {
+  if (names.size() != clouds.size()) throw StageError(kName, "scan names and clouds differ in number");
+  ScanStore store(names);
+  for (size_t i = 0; i < clouds.size(); ++i) store.clouds[i] = &clouds[i];
+  std::vector<std::pair<int, int>> candidates;
+  const double candidate_seconds =
+      setup_alignment(store, initial_poses, options, resolution, threads, cancel, progress, &candidates);
+  std::vector<CandidateAlignment> aligned = align_candidates(store, initial_poses, candidates, options,
+                                                             resolution, seed, threads, cancel, progress);
+  PairSetAlignment result = finish_alignment(store, candidates, std::move(aligned), options, resolution, seed,
+                                             threads, cancel, progress);
+  result.candidate_seconds = candidate_seconds;
   return result;
 }
 
 std::unique_ptr<Stage> make_initial_alignment_stage() { return std::make_unique<InitialAlignmentStage>(); }
 
 std::string initial_pairs_path(const Workspace& ws) { return ws.file(kName, "pairs.yaml"); }
+std::string candidates_path(const Workspace& ws) { return ws.file(kName, "candidates.yaml"); }
+std::string scan_features_path(const Workspace& ws, const std::string& scan) {
+  return ws.file(kName, "features/" + scan + ".bin");
+}
 PairsFile read_initial_pairs(const Workspace& ws) { return read_pairs(initial_pairs_path(ws)); }
 
 }  // namespace s2m::align

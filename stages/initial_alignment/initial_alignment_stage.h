@@ -4,6 +4,7 @@
 #pragma once
 
 #include <Eigen/Geometry>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -21,6 +22,9 @@ std::unique_ptr<Stage> make_initial_alignment_stage();
 // What the stage writes: every candidate pair with its coarse transform or the reason it was
 // rejected. read_initial_pairs throws IoError for a missing or malformed file.
 std::string initial_pairs_path(const Workspace& ws);
+// The candidate pairs and each scan's features, which the scale-out's pair jobs read.
+std::string candidates_path(const Workspace& ws);
+std::string scan_features_path(const Workspace& ws, const std::string& scan);
 PairsFile read_initial_pairs(const Workspace& ws);
 
 struct PairSetAlignment {
@@ -42,6 +46,44 @@ PairSetAlignment align_all_pairs(const std::vector<PointCloud>& clouds, const st
                                  const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
                                  const AlignOptions& options, double resolution, uint64_t seed, int threads,
                                  const CancelToken* cancel = nullptr, const ProgressSink* progress = nullptr);
+
+// The phases of align_all_pairs, for the jobs of a scale-out (docs/scale-out.md), over a store of
+// the scans' clouds, trees and features that loads what a phase needs on first use.
+struct ScanStore {
+  explicit ScanStore(std::vector<std::string> scan_names);
+  std::vector<std::string> names;
+  std::vector<const PointCloud*> clouds;           // null until needed (then load_cloud)
+  std::vector<std::unique_ptr<PointCloud>> owned;  // the clouds load_cloud gave
+  std::vector<std::unique_ptr<KdTree>> trees;      // over the clouds' points, built with them
+  std::vector<ScanFeatures> features;
+  std::vector<char> has_features;  // else load_features gives them
+  std::function<PointCloud(int)> load_cloud;
+  std::function<ScanFeatures(int)> load_features;
+};
+
+// One candidate pair's alignment, and whether it came from the priors.
+struct CandidateAlignment {
+  PairAlignment alignment;
+  bool from_prior = false;
+};
+
+// Every scan's features (those not in the store yet) and the candidate pairs; returns the wall
+// time of choosing the candidates.
+double setup_alignment(ScanStore& store, const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+                       const AlignOptions& options, double resolution, int threads, const CancelToken* cancel,
+                       const ProgressSink* progress, std::vector<std::pair<int, int>>* candidates);
+// Each of `candidates` aligned (any subset of setup_alignment's: every pair depends on its two scans
+// only, so the result is the same however the candidates are split).
+std::vector<CandidateAlignment> align_candidates(
+    ScanStore& store, const std::vector<std::optional<Eigen::Isometry3d>>& initial_poses,
+    const std::vector<std::pair<int, int>>& candidates, const AlignOptions& options, double resolution,
+    uint64_t seed, int threads, const CancelToken* cancel = nullptr, const ProgressSink* progress = nullptr);
+// The pairs the accepted ones imply (complete_pairs) and the results in their written order.
+PairSetAlignment finish_alignment(ScanStore& store, const std::vector<std::pair<int, int>>& candidates,
+                                  std::vector<CandidateAlignment> aligned, const AlignOptions& options,
+                                  double resolution, uint64_t seed, int threads,
+                                  const CancelToken* cancel = nullptr,
+                                  const ProgressSink* progress = nullptr);
 
 // Candidate pairs (source index, target index), source > target, in a fixed order: every pair
 // when the scans are few, else each scan with the `neighbors_per_scan` scans sharing the most

@@ -30,9 +30,9 @@ workspace_digest() {
 not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cut -c3- |
   awk '{ name = $1; $1 = ""; if ($0 !~ /^ *([0-9.]+ s|[0-9]+m[0-9]+s)? *done$/) print name }'; }
 # The rules a Snakemake invocation plans (its job stats), without the target rule `all`;
-# shards count as their stage.
+# prepare and shard jobs count as their stage.
 planned() { sed -n '/^job  *count/,/^total/p' "$1" | awk 'NR > 2 && $1 != "total" && $1 != "all" { print $1 }' |
-  sed 's/_shard$//' | sort -u; }
+  sed -E 's/_(shard|prepare)$//' | sort -u; }
 
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
 check "scan2mesh run succeeds" test $? -eq 0
@@ -46,7 +46,8 @@ check "and says why" grep -q "exists; pass --force" "$root/again.log"
 
 snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$root/snake1.log" 2>&1
 check "snakemake --cores 2 runs the project" test $? -eq 0
-check "the shards ran as three jobs" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake1.log"
+check "the pair shards ran as three jobs" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake1.log"
+check "the alignment shards ran as three jobs" grep -Eq '^initial_alignment_shard +3 ' "$root/snake1.log"
 check "the workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \
   <(workspace_digest "$root/run")
 check "no shard is left in the workspace" test -z "$(find "$root/snake" -path '*shards*')"
@@ -71,10 +72,13 @@ check "and runs only those" cmp -s <(planned "$root/snake3.log") <(sort "$root/s
 check "the rerun workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \
   <(workspace_digest "$root/run")
 
-# A changed pair stage reruns its shards and join.
-printf '  pairwise_icp:\n    max_iterations: 25\n' >>"$proj"
+# A changed alignment option reruns its prepare job, shards and join, and every later stage.
+printf '  initial_alignment:\n    complete_min_overlap: 0.3\n  pairwise_icp:\n    max_iterations: 25\n' >>"$proj"
 snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$root/snake4.log" 2>&1
-check "a changed pairwise_icp option reruns its shards" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake4.log"
+check "a changed initial_alignment option reruns its prepare job" grep -Eq '^initial_alignment_prepare +1 ' \
+  "$root/snake4.log"
+check "and its shards" grep -Eq '^initial_alignment_shard +3 ' "$root/snake4.log"
+check "and the pair shards" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake4.log"
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run3.log" 2>&1
 check "and gives scan2mesh run's bytes" cmp -s <(workspace_digest "$root/snake") <(workspace_digest "$root/run")
 
