@@ -67,7 +67,10 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
   s += "                       capture_output=True, text=True)\n";
   s += "if _plan.returncode != 0:\n    raise WorkflowError(\"scan2mesh job plan failed: \" + _plan.stderr.strip())\n";
   s += "STAGE = {st[\"name\"]: st for st in yaml.safe_load(_plan.stdout)[\"stages\"]}\n\n";
-  s += "def threads_of(name):\n    t = STAGE[name][\"threads\"]\n    return t if t > 0 else workflow.cores\n\n";
+  s += "# A stage job's threads: the project's, else the cores Snakemake runs with here (--cores), else\n";
+  s += "# (on Slurm, where there is no --cores) config.yaml's cluster_threads.\n";
+  s += "def threads_of(name):\n    if STAGE[name][\"threads\"] > 0:\n        return STAGE[name][\"threads\"]\n";
+  s += "    try:\n        return workflow.cores\n    except WorkflowError:\n        return config[\"cluster_threads\"]\n\n";
   s += "wildcard_constraints:\n    k=\"[0-9]+\",\n    n=\"[0-9]+\"\n\n";
   s += "rule all:\n    input: [o for st in STAGE.values() for o in st[\"outputs\"]]\n\n";
   const std::string common =
@@ -189,11 +192,12 @@ std::vector<std::string> write_workflow(const Project& project, const std::vecto
   config << YAML::Key << "workspace" << YAML::Value << project.workspace;
   config << YAML::Key << "shards" << YAML::Value << shards;
   config << YAML::Key << "shard_threads" << YAML::Value << 1;
+  config << YAML::Key << "cluster_threads" << YAML::Value << 4;
   config << YAML::EndMap;
   const std::string config_text =
       "# The Snakefile's settings. shards: how many jobs each shardable stage's pairs are split into;\n"
-      "# shard_threads: threads per shard job (the other jobs use the project's `threads`, else the\n"
-      "# cores Snakemake gives them).\n" +
+      "# shard_threads: threads per shard job. The other jobs use the project's `threads`, else the\n"
+      "# cores Snakemake runs with (--cores), else (on Slurm) cluster_threads.\n" +
       std::string(config.c_str()) + "\n";
 
   const std::string local =
@@ -209,6 +213,9 @@ std::vector<std::string> write_workflow(const Project& project, const std::vecto
       "jobs: 100\n"
       "rerun-incomplete: true\n"
       "latency-wait: 30\n"
+      "# Snakemake 7.21 asks Slurm for one job's state per check; its default of 0.03 checks a second\n"
+      "# leaves each job waiting about 33 s after it ends (docs/scale-out.md).\n"
+      "max-status-checks-per-second: 1\n"
       "default-resources:\n"
       "  - slurm_partition=main\n"
       "  # - slurm_account=my_account\n";

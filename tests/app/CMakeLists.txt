@@ -37,3 +37,10 @@ add_test(NAME app_workflow
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow_test.sh $<TARGET_FILE:scan2mesh> $<TARGET_FILE:scan2mesh-sim>
           ${PROJECT_BINARY_DIR}/test-scratch/workflow)
 set_tests_properties(app_workflow PROPERTIES SKIP_RETURN_CODE 77)
+
+# A one-node Slurm on this machine and the same project through `snakemake --slurm` (root; it
+# starts daemons, so it is no ctest): cmake --build build --target slurm_test.
+add_custom_target(slurm_test
+  COMMAND bash ${PROJECT_SOURCE_DIR}/tools/slurm-local.sh ${PROJECT_BINARY_DIR} ${PROJECT_BINARY_DIR}/test-scratch/slurm
+  DEPENDS scan2mesh scan2mesh-sim
+  USES_TERMINAL)
