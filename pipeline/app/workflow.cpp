@@ -54,7 +54,8 @@ void emit_list(YAML::Emitter& out, const char* key, const std::vector<std::strin
 // come from `scan2mesh job plan` each time Snakemake reads it, so they follow the project.
 std::string snakefile(const Project& project, const std::vector<const Stage*>& stages) {
   std::string s;
-  s += "# Written by `scan2mesh workflow` for the project '" + project.name + "' (scan2mesh " + kVersion + ").\n";
+  s += "# Written by `scan2mesh workflow` for the project '" + project.name + "' (scan2mesh " + kVersion +
+       ").\n";
   s += "# Each rule is a scan2mesh job over the workspace's files (docs/scale-out.md). The file lists\n";
   s += "# come from `scan2mesh job plan` whenever Snakemake reads this file, so they follow the project;\n";
   s += "# write it again only for a new scan2mesh or a new number of shards (config.yaml).\n";
@@ -62,19 +63,22 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
   s += "configfile: os.path.join(workflow.basedir, \"config.yaml\")\n\n";
   s += "S2M = config[\"scan2mesh\"]\nPROJECT = config[\"project\"]\nWS = config[\"workspace\"]\n";
   s += "LOGS = os.path.join(workflow.basedir, \"logs\")\n";
-  s += "_plan = subprocess.run([S2M, \"job\", \"plan\", PROJECT, \"--workspace\", WS, \"--shards\", str(config[\"shards\"]),\n";
+  s += "_plan = subprocess.run([S2M, \"job\", \"plan\", PROJECT, \"--workspace\", WS, \"--shards\", "
+       "str(config[\"shards\"]),\n";
   s += "                        \"--stamps\", os.path.join(workflow.basedir, \"stamps\")],\n";
   s += "                       capture_output=True, text=True)\n";
-  s += "if _plan.returncode != 0:\n    raise WorkflowError(\"scan2mesh job plan failed: \" + _plan.stderr.strip())\n";
+  s += "if _plan.returncode != 0:\n    raise WorkflowError(\"scan2mesh job plan failed: \" + "
+       "_plan.stderr.strip())\n";
   s += "STAGE = {st[\"name\"]: st for st in yaml.safe_load(_plan.stdout)[\"stages\"]}\n\n";
   s += "# A stage job's threads: the project's, else the cores Snakemake runs with here (--cores), else\n";
   s += "# (on Slurm, where there is no --cores) config.yaml's cluster_threads.\n";
-  s += "def threads_of(name):\n    if STAGE[name][\"threads\"] > 0:\n        return STAGE[name][\"threads\"]\n";
-  s += "    try:\n        return workflow.cores\n    except WorkflowError:\n        return config[\"cluster_threads\"]\n\n";
+  s += "def threads_of(name):\n    if STAGE[name][\"threads\"] > 0:\n        return "
+       "STAGE[name][\"threads\"]\n";
+  s += "    try:\n        return workflow.cores\n    except WorkflowError:\n        return "
+       "config[\"cluster_threads\"]\n\n";
   s += "wildcard_constraints:\n    k=\"[0-9]+\",\n    n=\"[0-9]+\"\n\n";
   s += "rule all:\n    input: [o for st in STAGE.values() for o in st[\"outputs\"]]\n\n";
-  const std::string common =
-      "    params: s2m=S2M, project=PROJECT, ws=WS\n";
+  const std::string common = "    params: s2m=S2M, project=PROJECT, ws=WS\n";
   for (const Stage* stage : stages) {
     const std::string n = stage->name();
     const std::string S = "STAGE[\"" + n + "\"]";
@@ -141,13 +145,16 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
   out << YAML::Key << "workspace" << YAML::Value << ws.root();
   out << YAML::Key << "stages" << YAML::Value << YAML::BeginSeq;
   for (const Stage* stage : stages) {
-    const std::string stamp = (fs::absolute(stamps_dir) / (stage->name() + ".digest")).lexically_normal().string();
+    const std::string stamp =
+        (fs::absolute(stamps_dir) / (stage->name() + ".digest")).lexically_normal().string();
     write_stamp(stamp, stage_config_digest(project, *stage) + "\n" + kVersion + "\n");
     int mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kDefaultMemoryPerScanByte * scan_mb)));
     int runtime = kDefaultRuntimeMinutes;
-    if (const StageRecord* r = manifest.find(stage->name()); r != nullptr && r->status == RecordStatus::kDone) {
+    if (const StageRecord* r = manifest.find(stage->name());
+        r != nullptr && r->status == RecordStatus::kDone) {
       mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kMemoryHeadroom * r->peak_rss_mb)));
-      runtime = std::max(kMinimumRuntimeMinutes, static_cast<int>(std::ceil(kRuntimeHeadroom * r->wall_seconds / 60)));
+      runtime = std::max(kMinimumRuntimeMinutes,
+                         static_cast<int>(std::ceil(kRuntimeHeadroom * r->wall_seconds / 60)));
     }
     out << YAML::BeginMap;
     out << YAML::Key << "name" << YAML::Value << stage->name();

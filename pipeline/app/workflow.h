@@ -11,11 +11,11 @@
 namespace s2m {
 
 struct WorkflowOptions {
-  std::string dir;        // where the Snakefile, its config and profiles go
-  std::string program;    // the scan2mesh executable the rules call (absolute)
-  std::string project;    // the project file (absolute)
-  int shards = 0;         // shards per shardable stage; 0 = from the number of scans
-  bool force = false;     // overwrite an existing Snakefile
+  std::string dir;      // where the Snakefile, its config and profiles go
+  std::string program;  // the scan2mesh executable the rules call (absolute)
+  std::string project;  // the project file (absolute)
+  int shards = 0;       // shards per shardable stage; 0 = from the number of scans
+  bool force = false;   // overwrite an existing Snakefile
 };
 
 // The shards a shardable stage is split into when none are asked for: about one per ten scans,

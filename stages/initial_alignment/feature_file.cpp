@@ -19,7 +19,8 @@ template <class T>
 void put_array(std::ostream& out, const std::vector<T>& values) {
   const uint64_t n = values.size();
   out.write(reinterpret_cast<const char*>(&n), sizeof n);
-  if (n > 0) out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(n * sizeof(T)));
+  if (n > 0)
+    out.write(reinterpret_cast<const char*>(values.data()), static_cast<std::streamsize>(n * sizeof(T)));
 }
 
 // Reads from a byte buffer, failing with the file's name when it runs out.
