@@ -96,4 +96,14 @@ check "and the message says what is expected" grep -q "expected 0 <= K < N" "$ro
 "$s2m" job shard surface "$proj" --workspace "$root/run" --shard 0/2 >"$root/nosplit.log" 2>&1
 check "a stage that does not split is refused" grep -q "does not split into shards" "$root/nosplit.log"
 
+# A job whose earlier stage is not done refuses to start, naming it; a plan of an invalid project
+# stops Snakemake with scan2mesh's message.
+"$s2m" job shard pairwise_icp "$proj" --workspace "$root/empty" --shard 0/2 >"$root/early.log" 2>&1
+check "a shard before its inputs are done fails" test $? -ne 0
+check "and names the stage it waits for" grep -q "input stage preprocess is not run" "$root/early.log"
+printf '    no_such_option: 1\n' >>"$proj"
+snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -n >"$root/invalid.log" 2>&1
+check "snakemake stops on an invalid project" test $? -ne 0
+check "with scan2mesh's message" grep -q "unknown option 'no_such_option'" "$root/invalid.log"
+
 finish workflow_test
