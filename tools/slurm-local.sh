@@ -84,14 +84,6 @@ echo "slurm: node $host up, $cpus CPUs, $memory MB"
 "$sim" --shape blob --views 8 --rows 120 --cols 160 --noise 0.002 --seed 3 -o "$root/ref" >/dev/null ||
   { echo "FAIL: simulator"; exit 1; }
 proj=$root/ref/project.yaml
-normal_manifest() {
-  grep -Ev '^ *(started|wall_seconds|cpu_seconds|peak_rss_mb|[a-z_]*seconds):' "$1" |
-    sed -E 's/[0-9.]+(e[-+]?[0-9]+)? s\b/T s/g'
-}
-workspace_digest() {
-  (cd "$1" && find . -type f ! -name manifest.yaml ! -name .lock | LC_ALL=C sort | xargs sha256sum)
-  normal_manifest "$1/manifest.yaml" | sha256sum
-}
 
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
 check "scan2mesh run succeeds" test $? -eq 0

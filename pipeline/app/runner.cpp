@@ -194,6 +194,21 @@ void require_done_before(const Project& project, const std::vector<const Stage*>
   }
 }
 
+// What a stage's work gets: the project, the workspace, `threads` (set for OpenMP too), progress
+// and cancellation, empty metrics.
+StageContext job_context(const Project& project, const Workspace& ws, int threads,
+                         const ProgressSink* progress, const CancelToken* cancel) {
+  StageContext ctx;
+  ctx.project = &project;
+  ctx.workspace = &ws;
+  ctx.threads = threads;
+  ctx.progress = progress;
+  ctx.cancel = cancel;
+  ctx.metrics = YAML::Node(YAML::NodeType::Map);
+  omp_set_num_threads(threads);
+  return ctx;
+}
+
 // Runs `body` as the stage's work and records it in the manifest: "running" first (a killed run
 // leaves nothing trusted), then done with the outputs' digests, or failed with the message.
 // Returns false when the stage failed (the kFail event sent).
@@ -214,14 +229,7 @@ bool execute_stage(const Project& project, const Workspace& ws, const Stage& sta
   }
   if (events) events({RunnerEvent::kStart, stage.name(), reason, nullptr});
 
-  StageContext ctx;
-  ctx.project = &project;
-  ctx.workspace = &ws;
-  ctx.threads = threads;
-  ctx.progress = progress;
-  ctx.cancel = cancel;
-  ctx.metrics = YAML::Node(YAML::NodeType::Map);
-  omp_set_num_threads(threads);
+  StageContext ctx = job_context(project, ws, threads, progress, cancel);
   const auto t0 = std::chrono::steady_clock::now();
   const double c0 = process_cpu_seconds();
   try {
@@ -378,14 +386,7 @@ void run_prepare_job(const Project& project, const std::vector<const Stage*>& st
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
   const Manifest manifest = read_manifest(ws.manifest());
   require_done_before(project, stages, manifest, at, "its prepare job");
-  StageContext ctx;
-  ctx.project = &project;
-  ctx.workspace = &ws;
-  ctx.threads = resolve_threads(project, threads);
-  ctx.progress = progress;
-  ctx.cancel = cancel;
-  ctx.metrics = YAML::Node(YAML::NodeType::Map);
-  omp_set_num_threads(ctx.threads);
+  StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   stage.prepare_shards(ctx);
 }
 
@@ -402,14 +403,7 @@ void run_shard_job(const Project& project, const std::vector<const Stage*>& stag
   const Manifest manifest = read_manifest(ws.manifest());
   require_done_before(project, stages, manifest, at, "as a shard");
 
-  StageContext ctx;
-  ctx.project = &project;
-  ctx.workspace = &ws;
-  ctx.threads = resolve_threads(project, threads);
-  ctx.progress = progress;
-  ctx.cancel = cancel;
-  ctx.metrics = YAML::Node(YAML::NodeType::Map);
-  omp_set_num_threads(ctx.threads);
+  StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   const std::string key = shard_key(project, ws, stage);
   const std::string body = stage.run_shard(ctx, index, count);
   YAML::Emitter header;

@@ -78,50 +78,41 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
        "config[\"cluster_threads\"]\n\n";
   s += "wildcard_constraints:\n    k=\"[0-9]+\",\n    n=\"[0-9]+\"\n\n";
   s += "rule all:\n    input: [o for st in STAGE.values() for o in st[\"outputs\"]]\n\n";
-  const std::string common = "    params: s2m=S2M, project=PROJECT, ws=WS\n";
+  // One rule; `command` is the scan2mesh command line after the program, `params` beyond the
+  // program, project and workspace that every rule passes.
+  const auto rule = [&](const std::string& name, const std::string& input, const std::string& output,
+                        const std::string& threads, const std::string& resources, const std::string& log,
+                        const std::string& command, const std::string& params = "") {
+    s += "rule " + name + ":\n";
+    s += "    input: " + input + "\n    output: " + output + "\n    threads: " + threads + "\n";
+    s += "    resources: " + resources + "\n    log: os.path.join(LOGS, " + log + ")\n";
+    s += "    params: s2m=S2M, project=PROJECT, ws=WS" + params + "\n";
+    s += "    shell: \"{params.s2m:q} " + command + " > {log:q} 2>&1\"\n\n";
+  };
+  const std::string where = "{params.project:q} --workspace {params.ws:q}";
   for (const Stage* stage : stages) {
     const std::string n = stage->name();
     const std::string S = "STAGE[\"" + n + "\"]";
-    const std::string resources =
-        "    resources: mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]\n";
+    const std::string resources = "mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]";
+    const std::string inputs = S + "[\"inputs\"], " + S + "[\"stamp\"]";
+    const std::string threads = "threads_of(\"" + n + "\")";
     if (!stage->shardable()) {
-      s += "rule " + n + ":\n";
-      s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
-      s += "    output: " + S + "[\"outputs\"]\n";
-      s += "    threads: threads_of(\"" + n + "\")\n" + resources;
-      s += "    log: os.path.join(LOGS, \"" + n + ".log\")\n" + common;
-      s += "    shell: \"{params.s2m:q} run {params.project:q} --workspace {params.ws:q} --only " + n +
-           " -j {threads} -q > {log:q} 2>&1\"\n\n";
+      rule(n, inputs, S + "[\"outputs\"]", threads, resources, "\"" + n + ".log\"",
+           "run " + where + " --only " + n + " -j {threads} -q");
       continue;
     }
     const bool prepared = !stage->prepare_outputs(project, Workspace(project.workspace)).empty();
     const std::string prepare_input = prepared ? S + "[\"prepare_outputs\"], " : "";
-    if (prepared) {
-      s += "rule " + n + "_prepare:\n";
-      s += "    input: " + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
-      s += "    output: " + S + "[\"prepare_outputs\"]\n";
-      s += "    threads: threads_of(\"" + n + "\")\n" + resources;
-      s += "    log: os.path.join(LOGS, \"" + n + "_prepare.log\")\n" + common;
-      s += "    shell: \"{params.s2m:q} job prepare " + n +
-           " {params.project:q} --workspace {params.ws:q} -j {threads} -q > {log:q} 2>&1\"\n\n";
-    }
-    s += "rule " + n + "_shard:\n";
-    s += "    input: " + prepare_input + S + "[\"inputs\"], " + S + "[\"stamp\"]\n";
-    s += "    output: temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))\n";
-    s += "    threads: config[\"shard_threads\"]\n" + resources;
-    s += "    log: os.path.join(LOGS, \"" + n + "\", \"{k}-of-{n}.log\")\n" + common;
-    s += "    shell: \"{params.s2m:q} job shard " + n +
-         " {params.project:q} --workspace {params.ws:q} --shard {wildcards.k}/{wildcards.n} -j {threads} -q "
-         "> {log:q} 2>&1\"\n\n";
-    s += "rule " + n + ":\n";
-    s += "    input: " + S + "[\"shard_outputs\"], " + prepare_input + S + "[\"inputs\"], " + S +
-         "[\"stamp\"]\n";
-    s += "    output: " + S + "[\"join_outputs\"]\n";
-    s += "    threads: 1\n" + resources;
-    s += "    log: os.path.join(LOGS, \"" + n + ".log\")\n";
-    s += "    params: s2m=S2M, project=PROJECT, ws=WS, shards=" + S + "[\"shards\"]\n";
-    s += "    shell: \"{params.s2m:q} job join " + n +
-         " {params.project:q} --workspace {params.ws:q} --shards {params.shards} -q > {log:q} 2>&1\"\n\n";
+    if (prepared)
+      rule(n + "_prepare", inputs, S + "[\"prepare_outputs\"]", threads, resources,
+           "\"" + n + "_prepare.log\"", "job prepare " + n + " " + where + " -j {threads} -q");
+    rule(n + "_shard", prepare_input + inputs,
+         "temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))",
+         "config[\"shard_threads\"]", resources, "\"" + n + "\", \"{k}-of-{n}.log\"",
+         "job shard " + n + " " + where + " --shard {wildcards.k}/{wildcards.n} -j {threads} -q");
+    rule(n, S + "[\"shard_outputs\"], " + prepare_input + inputs, S + "[\"join_outputs\"]", "1", resources,
+         "\"" + n + ".log\"", "job join " + n + " " + where + " --shards {params.shards} -q",
+         ", shards=" + S + "[\"shards\"]");
   }
   return s;
 }

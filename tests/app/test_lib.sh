@@ -11,3 +11,14 @@ finish() {  # NAME: prints the count of failures; the script's exit status
   echo "$1: $failures failure(s)"
   [ "$failures" -eq 0 ]
 }
+# A workspace's files with their digests, the manifest without what differs between runs of the
+# same work (start times, wall and CPU time, peak memory, seconds in figures and summaries): equal
+# for `scan2mesh run` and a workflow of the same project.
+normal_manifest() {
+  grep -Ev '^ *(started|wall_seconds|cpu_seconds|peak_rss_mb|[a-z_]*seconds):' "$1" |
+    sed -E 's/[0-9.]+(e[-+]?[0-9]+)? s\b/T s/g'
+}
+workspace_digest() {
+  (cd "$1" && find . -type f ! -name manifest.yaml ! -name .lock | LC_ALL=C sort | xargs sha256sum)
+  normal_manifest "$1/manifest.yaml" | sha256sum
+}

@@ -16,16 +16,6 @@ fi
   { echo "FAIL: simulator"; exit 1; }
 proj=$root/ref/project.yaml
 
-# Every file of a workspace with its digest; the manifest without what differs between runs of
-# the same work (start times, wall and CPU time, peak memory, seconds in figures and summaries).
-normal_manifest() {
-  grep -Ev '^ *(started|wall_seconds|cpu_seconds|peak_rss_mb|[a-z_]*seconds):' "$1" |
-    sed -E 's/[0-9.]+(e[-+]?[0-9]+)? s\b/T s/g'
-}
-workspace_digest() {
-  (cd "$1" && find . -type f ! -name manifest.yaml ! -name .lock | LC_ALL=C sort | xargs sha256sum)
-  normal_manifest "$1/manifest.yaml" | sha256sum
-}
 # The stages `status` does not call done, one per line, in pipeline order.
 not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cut -c3- |
   awk '{ name = $1; $1 = ""; if ($0 !~ /^ *([0-9.]+ s|[0-9]+m[0-9]+s)? *done$/) print name }'; }
