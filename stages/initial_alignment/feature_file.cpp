@@ -49,6 +49,14 @@ class Reader {
     at_ += size;
   }
 
+  std::string line() {
+    const size_t end = bytes_.find('\n', at_);
+    if (end == std::string::npos) throw IoError(path_, "cut short");
+    std::string out = bytes_.substr(at_, end - at_);
+    at_ = end + 1;
+    return out;
+  }
+
   bool at_end() const { return at_ == bytes_.size(); }
 
  private:
@@ -65,9 +73,10 @@ class Reader {
 
 }  // namespace
 
-void write_scan_features(const std::string& path, const ScanFeatures& f) {
+void write_scan_features(const std::string& path, const ScanFeatures& f, const std::string& key) {
   atomic_write(path, [&](std::ostream& out) {
     out.write(kMagic, sizeof kMagic - 1);
+    out << key << '\n';
     put_array(out, f.keypoint_indices);
     put_array(out, f.keypoints);
     put_array(out, f.keypoint_normals);
@@ -87,6 +96,7 @@ ScanFeatures read_scan_features(const std::string& path) {
   if (!in) throw IoError(path, file_exists(path) ? "cannot open for reading" : "no such file");
   Reader r(path, std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()));
   r.expect(kMagic, sizeof kMagic - 1);
+  r.line();  // the key
   ScanFeatures f;
   f.keypoint_indices = r.array<int>();
   f.keypoints = r.array<Eigen::Vector3f>();
@@ -105,6 +115,15 @@ ScanFeatures read_scan_features(const std::string& path) {
     throw IoError(path, "arrays of different lengths");
   if (has_descriptors) f.descriptors = std::make_shared<const DescriptorIndex>(std::move(descriptors));
   return f;
+}
+
+std::string read_scan_features_key(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::string magic(sizeof kMagic - 1, '\0');
+  if (!in.read(magic.data(), static_cast<std::streamsize>(magic.size())) || magic != kMagic) return "";
+  std::string key;
+  std::getline(in, key);
+  return in ? key : "";
 }
 
 }  // namespace s2m::align

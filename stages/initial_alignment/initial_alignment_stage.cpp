@@ -19,6 +19,7 @@
 #include "pipeline/core/parallel.h"
 #include "pipeline/core/scan_io.h"
 #include "pipeline/core/spanning_tree.h"
+#include "scan2mesh/version.h"
 #include "stages/initial_alignment/feature_file.h"
 #include "stages/initial_alignment/matching.h"
 #include "stages/preprocess/preprocess_stage.h"
@@ -276,10 +277,12 @@ class InitialAlignmentStage : public Stage {
     ScanStore store = make_store(set, ctx, false);
     const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(set.project, *ctx.workspace);
     for (size_t i = 0; i < clouds.size(); ++i) store.clouds[i] = &clouds[i];
+    const std::vector<std::string> keys = feature_keys(set, *ctx.workspace);
+    const std::vector<char> kept = reuse_features(store, keys, ctx);
     std::vector<std::pair<int, int>> candidates;
     const double candidate_seconds = setup_alignment(store, set.initial, set.options, set.resolution,
                                                      ctx.threads, ctx.cancel, ctx.progress, &candidates);
-    write_prepared(ctx, set, store, candidates);
+    write_prepared(ctx, set, store, candidates, keys, kept);
     std::vector<CandidateAlignment> aligned =
         align_candidates(store, set.initial, candidates, set.options, set.resolution, set.project.seed,
                          ctx.threads, ctx.cancel, ctx.progress);
@@ -306,10 +309,12 @@ class InitialAlignmentStage : public Stage {
   void prepare_shards(StageContext& ctx) const override {
     Setting set = setting(ctx);
     ScanStore store = make_store(set, ctx, false);
+    const std::vector<std::string> keys = feature_keys(set, *ctx.workspace);
+    const std::vector<char> kept = reuse_features(store, keys, ctx);
     std::vector<std::pair<int, int>> candidates;
     setup_alignment(store, set.initial, set.options, set.resolution, ctx.threads, ctx.cancel, ctx.progress,
                     &candidates);
-    write_prepared(ctx, set, store, candidates);
+    write_prepared(ctx, set, store, candidates, keys, kept);
   }
 
   std::string run_shard(StageContext& ctx, int index, int count) const override {
@@ -430,14 +435,62 @@ class InitialAlignmentStage : public Stage {
     return store;
   }
 
+  // What a scan's features are computed from: its preprocessed cloud's bytes, the resolution,
+  // the options compute_scan_features and add_descriptors read, whether the scan gets its
+  // descriptors up front, and the program version. Other options leave the features as they are.
+  std::vector<std::string> feature_keys(const Setting& set, const Workspace& ws) const {
+    const AlignOptions& o = set.options;
+    const auto given = [](const auto& p) { return p.has_value(); };
+    const bool use_priors =
+        o.method == AlignMethod::kAuto && std::any_of(set.initial.begin(), set.initial.end(), given);
+    const bool all_prior = std::all_of(set.initial.begin(), set.initial.end(), given);
+    const bool descriptors =
+        use_priors ? !all_prior : (o.method == AlignMethod::kFpfh || o.method == AlignMethod::kAuto);
+    const ResolvedAlignLengths len = resolve_lengths(o, set.resolution);
+    const std::string common = std::string("version=") + kVersion +
+                               " resolution=" + exact_number(set.resolution) +
+                               " keypoint_voxel=" + exact_number(len.keypoint_voxel) +
+                               " feature_radius=" + exact_number(len.feature_radius) +
+                               " min_feature_neighbors=" + std::to_string(o.min_feature_neighbors) +
+                               " descriptors=" + (descriptors ? "1" : "0");
+    std::vector<std::string> keys;
+    for (const auto& s : set.project.scans)
+      keys.push_back(
+          sha256_text(common + " cloud=" + sha256_file(preprocess::preprocessed_cloud_path(ws, s.name))));
+    return keys;
+  }
+
+  // The features an earlier run wrote from the same inputs (feature_keys), read instead of
+  // computed again; flags the scans whose features were kept.
+  std::vector<char> reuse_features(ScanStore& store, const std::vector<std::string>& keys,
+                                   const StageContext& ctx) const {
+    const size_t n = store.names.size();
+    std::vector<char> kept(n, 0);
+    for (size_t i = 0; i < n; ++i)
+      kept[i] = read_scan_features_key(scan_features_path(*ctx.workspace, store.names[i])) == keys[i];
+    const size_t count = static_cast<size_t>(std::count(kept.begin(), kept.end(), 1));
+    ProgressCounter progress(ctx.progress, kName, "features reused from the last run", count);
+    parallel_each(n, omp_threads(ctx.threads), ctx.cancel, [&](size_t i) {
+      if (!kept[i]) return;
+      store.features[i] = read_scan_features(scan_features_path(*ctx.workspace, store.names[i]));
+      store.has_features[i] = 1;
+      progress.add();
+    });
+    return kept;
+  }
+
   // The prepare job's files: every project scan's features (empty for a skipped scan, so the
-  // stage's outputs follow from the project alone) and the candidate pairs.
+  // stage's outputs follow from the project alone; those kept from a run before are there) and
+  // the candidate pairs.
   void write_prepared(const StageContext& ctx, const Setting& set, const ScanStore& store,
-                      const std::vector<std::pair<int, int>>& candidates) const {
+                      const std::vector<std::pair<int, int>>& candidates,
+                      const std::vector<std::string>& keys, const std::vector<char>& kept) const {
     const Workspace& ws = *ctx.workspace;
     for (const auto& s : ctx.project->scans) {
       const int i = set.project.scan_index(s.name);
-      write_scan_features(scan_features_path(ws, s.name), i >= 0 ? store.features[i] : ScanFeatures());
+      if (i >= 0 && kept[i]) continue;
+      write_scan_features(scan_features_path(ws, s.name), i >= 0 ? store.features[i] : ScanFeatures(),
+                          i >= 0 ? keys[i] : "skipped");
     }
     YAML::Emitter out;
     out << YAML::BeginMap << YAML::Key << "candidates" << YAML::Value << YAML::BeginSeq;

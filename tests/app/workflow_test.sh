@@ -69,8 +69,17 @@ check "a changed initial_alignment option reruns its prepare job" grep -Eq '^ini
   "$root/snake4.log"
 check "and its shards" grep -Eq '^initial_alignment_shard +3 ' "$root/snake4.log"
 check "and the pair shards" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake4.log"
-"$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run3.log" 2>&1
+"$s2m" run -j 2 "$proj" --workspace "$root/run" >"$root/run3.log" 2>&1
 check "and gives scan2mesh run's bytes" cmp -s <(workspace_digest "$root/snake") <(workspace_digest "$root/run")
+# That option does not touch the features: scan2mesh run kept every scan's (Snakemake, which
+# deletes a job's outputs first, computed them again; the bytes above agree).
+check "scan2mesh run reused the features of the run before" \
+  grep -q "initial_alignment: 8/8 features reused from the last run" "$root/run3.log"
+sed -i 's/^    complete_min_overlap: 0.3$/&\n    feature_radius: auto*9/' "$proj"
+"$s2m" run -j 2 "$proj" --workspace "$root/run" --until initial_alignment >"$root/run4.log" 2>&1
+check "a changed feature option computes the features again" \
+  grep -Eq "initial_alignment: 0/0 features reused|^  initial_alignment +done" "$root/run4.log"
+check "and says none was reused" test -z "$(grep -E 'features reused.*[1-9]/' "$root/run4.log")"
 
 # A join refuses shards made from other inputs.
 "$s2m" job shard pairwise_icp "$proj" --workspace "$root/run" --shard 0/1 -q >/dev/null 2>&1
