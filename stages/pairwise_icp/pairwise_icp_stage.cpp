@@ -6,13 +6,16 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "config/schema.h"
 #include "pipeline/core/errors.h"
+#include "pipeline/core/files.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/scan_io.h"
+#include "scan2mesh/version.h"
 #include "stages/initial_alignment/initial_alignment_stage.h"
 #include "stages/pairwise_icp/degeneracy.h"
 #include "stages/pairwise_icp/icp.h"
@@ -70,27 +73,32 @@ class PairwiseIcpStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {refined_pairs_path(ws)};
+    return {refined_pairs_path(ws), pair_keys_path(ws)};
   }
 
+  // A run reuses the refined pairs of the run before whose inputs did not change (pair_keys).
   void run(StageContext& ctx) const override {
-    const Refined r = refine(ctx, 0, 1);
-    finish(ctx, r.pairs, r.iterations, r.seconds);
+    const Refined r = refine(ctx, 0, 1, true);
+    finish(ctx, r.pairs, r.keys, r.iterations, r.seconds);
   }
 
   // Shards are contiguous runs of the initial pairs (ordered by target), so each reads few scans.
   bool shardable() const override { return true; }
 
   std::string run_shard(StageContext& ctx, int index, int count) const override {
-    const Refined r = refine(ctx, index, count);
+    const Refined r = refine(ctx, index, count, false);
     YAML::Emitter figures;
     figures << YAML::BeginMap << YAML::Key << "iterations" << YAML::Value << r.iterations;
-    figures << YAML::Key << "icp_seconds" << YAML::Value << r.seconds << YAML::EndMap;
+    figures << YAML::Key << "icp_seconds" << YAML::Value << r.seconds;
+    figures << YAML::Key << "keys" << YAML::Value << YAML::BeginSeq;
+    for (const auto& k : r.keys) figures << k;
+    figures << YAML::EndSeq << YAML::EndMap;
     return std::string(figures.c_str()) + "\n" + pairs_to_yaml(r.pairs);
   }
 
   void join_shards(StageContext& ctx, const std::vector<YAML::Node>& shards) const override {
     PairsFile all;
+    std::vector<std::string> keys;
     size_t iterations = 0;
     double seconds = 0;
     const std::string where = refined_pairs_path(*ctx.workspace) + " (shards)";
@@ -99,24 +107,65 @@ class PairwiseIcpStage : public Stage {
       all.stage = part.stage;
       all.resolution = part.resolution;
       for (PairResult& p : part.pairs) all.pairs.push_back(std::move(p));
+      for (const YAML::Node& k : shard["keys"]) keys.push_back(k.as<std::string>());
       iterations += shard["iterations"].as<size_t>(0);
       seconds += shard["icp_seconds"].as<double>(0.0);
     }
-    if (all.pairs.size() != align::read_initial_pairs(*ctx.workspace).pairs.size())
+    if (all.pairs.size() != align::read_initial_pairs(*ctx.workspace).pairs.size() ||
+        keys.size() != all.pairs.size())
       throw StageError(name_, "the shards hold " + std::to_string(all.pairs.size()) +
                                   " pairs, not the initial alignment's");
-    finish(ctx, all, iterations, seconds);
+    finish(ctx, all, keys, iterations, seconds);
   }
 
  private:
   struct Refined {
     PairsFile pairs;
+    std::vector<std::string> keys;  // per pair, pair_keys
     size_t iterations = 0;
     double seconds = 0;
   };
 
+  // What a refined pair is computed from: the program version, the stage's options, the
+  // resolution, both scans' preprocessed clouds and the pair's initial alignment entry.
+  std::vector<std::string> pair_keys(const Project& project, const Workspace& ws, double resolution,
+                                     const std::vector<PairResult>& pairs) const {
+    const std::string common = std::string("version=") + kVersion +
+                               "\nresolution=" + exact_number(resolution) + "\n" +
+                               icp::icp_schema().canonical(project.stage_section(name_));
+    std::map<std::string, std::string> cloud;
+    for (const PairResult& p : pairs)
+      for (const std::string& scan : {p.source, p.target})
+        if (!cloud.count(scan)) cloud[scan] = sha256_file(preprocess::preprocessed_cloud_path(ws, scan));
+    std::vector<std::string> keys;
+    for (const PairResult& p : pairs) {
+      PairsFile one;
+      one.pairs = {p};
+      keys.push_back(sha256_text(common + "\nsource=" + cloud[p.source] + "\ntarget=" + cloud[p.target] +
+                                 "\n" + pairs_to_yaml(one)));
+    }
+    return keys;
+  }
+
+  // The refined pairs of the run before, by key; empty when its files are missing or unreadable.
+  std::map<std::string, PairResult> previous_pairs(const Workspace& ws) const {
+    std::map<std::string, PairResult> out;
+    try {
+      if (!file_exists(refined_pairs_path(ws)) || !file_exists(pair_keys_path(ws))) return out;
+      const PairsFile before = read_refined_pairs(ws);
+      const YAML::Node keys = YAML::LoadFile(pair_keys_path(ws))["keys"];
+      if (!keys || !keys.IsSequence() || keys.size() != before.pairs.size()) return out;
+      for (size_t k = 0; k < before.pairs.size(); ++k)
+        out.emplace(keys[k]["key"].as<std::string>(), before.pairs[k]);
+    } catch (const std::exception&) {
+      out.clear();  // nothing to reuse: every pair is refined again
+    }
+    return out;
+  }
+
   // Shard `index` of `count` of the initial pairs refined; only the scans they name are read.
-  Refined refine(StageContext& ctx, int index, int count) const {
+  // With `reuse`, a pair whose key matches one of the run before is taken from it.
+  Refined refine(StageContext& ctx, int index, int count, bool reuse) const {
     const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options =
@@ -127,29 +176,55 @@ class PairwiseIcpStage : public Stage {
     const size_t begin = total * static_cast<size_t>(index) / static_cast<size_t>(count);
     const size_t end = total * static_cast<size_t>(index + 1) / static_cast<size_t>(count);
     const std::vector<PairResult> part(initial.pairs.begin() + begin, initial.pairs.begin() + end);
+    Refined out;
+    out.keys = pair_keys(project, ws, resolution, part);
+    const std::map<std::string, PairResult> before =
+        reuse ? previous_pairs(ws) : std::map<std::string, PairResult>();
+    std::vector<PairResult> todo;
+    for (size_t k = 0; k < part.size(); ++k)
+      if (!before.count(out.keys[k])) todo.push_back(part[k]);
+    ProgressCounter kept(ctx.progress, name_, "pairs reused from the last run", part.size() - todo.size());
+    for (size_t k = 0; k < part.size() - todo.size(); ++k) kept.add();
     std::vector<std::string> names;
     for (const auto& s : project.scans) names.push_back(s.name);
     std::vector<PointCloud> clouds(names.size());
     for (size_t i = 0; i < names.size(); ++i) {
-      const bool used = std::any_of(part.begin(), part.end(), [&](const PairResult& p) {
+      const bool used = std::any_of(todo.begin(), todo.end(), [&](const PairResult& p) {
         return p.accepted && (p.source == names[i] || p.target == names[i]);
       });
       if (used) clouds[i] = read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
     }
     PairSetRefinement r =
-        refine_pairs(clouds, names, part, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
-    Refined out;
+        refine_pairs(clouds, names, todo, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
     out.pairs.stage = name_;
     out.pairs.resolution = resolution;
-    out.pairs.pairs = std::move(r.pairs);
     out.iterations = r.iterations;
     out.seconds = r.seconds;
+    size_t next = 0;
+    for (size_t k = 0; k < part.size(); ++k) {
+      const auto it = before.find(out.keys[k]);
+      if (it == before.end()) {
+        out.pairs.pairs.push_back(std::move(r.pairs[next++]));
+      } else {
+        out.pairs.pairs.push_back(it->second);
+        out.iterations += static_cast<size_t>(it->second.iterations);
+      }
+    }
     return out;
   }
 
   // The refined pairs written and the stage's figures, the same from run() as from a join.
-  void finish(StageContext& ctx, const PairsFile& out, size_t iterations, double seconds) const {
+  void finish(StageContext& ctx, const PairsFile& out, const std::vector<std::string>& keys,
+              size_t iterations, double seconds) const {
     write_pairs(refined_pairs_path(*ctx.workspace), out);
+    YAML::Emitter k;
+    k << YAML::BeginMap << YAML::Key << "keys" << YAML::Value << YAML::BeginSeq;
+    for (size_t i = 0; i < out.pairs.size(); ++i)
+      k << YAML::Flow << YAML::BeginMap << YAML::Key << "source" << YAML::Value << out.pairs[i].source
+        << YAML::Key << "target" << YAML::Value << out.pairs[i].target << YAML::Key << "key" << YAML::Value
+        << keys[i] << YAML::EndMap;
+    k << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(pair_keys_path(*ctx.workspace), std::string(k.c_str()) + "\n");
     const size_t refined = std::count_if(out.pairs.begin(), out.pairs.end(),
                                          [](const PairResult& p) { return p.has_information; });
     const size_t accepted =
@@ -267,6 +342,7 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
 std::unique_ptr<Stage> make_pairwise_icp_stage() { return std::make_unique<PairwiseIcpStage>(); }
 
 std::string refined_pairs_path(const Workspace& ws) { return ws.file(icp::kStageName, "pairs.yaml"); }
+std::string pair_keys_path(const Workspace& ws) { return ws.file(icp::kStageName, "keys.yaml"); }
 PairsFile read_refined_pairs(const Workspace& ws) { return read_pairs(refined_pairs_path(ws)); }
 
 }  // namespace s2m::icp

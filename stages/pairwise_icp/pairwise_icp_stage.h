@@ -19,6 +19,9 @@ std::unique_ptr<Stage> make_pairwise_icp_stage();
 // read_refined_pairs throws IoError for a missing or malformed file.
 std::string refined_pairs_path(const Workspace& ws);
 PairsFile read_refined_pairs(const Workspace& ws);
+// Per refined pair the digest of what it was computed from, so a later run reuses the pairs
+// whose inputs did not change.
+std::string pair_keys_path(const Workspace& ws);
 
 struct PairSetRefinement {
   std::vector<PairResult> pairs;  // one per input pair; rejected inputs stay rejected

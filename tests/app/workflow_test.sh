@@ -75,6 +75,12 @@ check "and gives scan2mesh run's bytes" cmp -s <(workspace_digest "$root/snake")
 # deletes a job's outputs first, computed them again; the bytes above agree).
 check "scan2mesh run reused the features of the run before" \
   grep -q "initial_alignment: 8/8 features reused from the last run" "$root/run3.log"
+# A pair stage forced to run again takes every refined pair whose inputs did not change from the
+# run before, and writes the same bytes.
+"$s2m" run -j 2 "$proj" --workspace "$root/run" --from pairwise_icp >"$root/forced.log" 2>&1
+check "a forced pairwise_icp reuses the refined pairs" \
+  grep -Eq "pairwise_icp: ([0-9]+)/\1 pairs reused from the last run" "$root/forced.log"
+check "and gives the same bytes" cmp -s <(workspace_digest "$root/snake") <(workspace_digest "$root/run")
 sed -i 's/^    complete_min_overlap: 0.3$/&\n    feature_radius: auto*9/' "$proj"
 "$s2m" run -j 2 "$proj" --workspace "$root/run" --until initial_alignment >"$root/run4.log" 2>&1
 check "a changed feature option computes the features again" \
