@@ -50,33 +50,47 @@ void emit_list(YAML::Emitter& out, const char* key, const std::vector<std::strin
   out << YAML::EndSeq;
 }
 
-// The Snakefile: one rule per stage, two (shards and join) for a shardable stage. The file lists
-// come from `scan2mesh job plan` each time Snakemake reads it, so they follow the project.
+// The Snakefile's fixed part: settings, the plan, the helpers the rules use.
+constexpr const char* kSnakefileHead =
+    R"(# Each rule is a scan2mesh job over the workspace's files (docs/scale-out.md). The file lists
+# come from `scan2mesh job plan` whenever Snakemake reads this file, so they follow the project;
+# write it again only for a new scan2mesh or a new number of shards (config.yaml).
+import os, subprocess, yaml
+
+configfile: os.path.join(workflow.basedir, "config.yaml")
+
+S2M = config["scan2mesh"]
+PROJECT = config["project"]
+WS = config["workspace"]
+LOGS = os.path.join(workflow.basedir, "logs")
+_plan = subprocess.run([S2M, "job", "plan", PROJECT, "--workspace", WS, "--shards", str(config["shards"]),
+                        "--stamps", os.path.join(workflow.basedir, "stamps")],
+                       capture_output=True, text=True)
+if _plan.returncode != 0:
+    raise WorkflowError("scan2mesh job plan failed: " + _plan.stderr.strip())
+STAGE = {st["name"]: st for st in yaml.safe_load(_plan.stdout)["stages"]}
+
+# A stage job's threads: the project's, else the cores Snakemake runs with here (--cores), else
+# (on Slurm, where there is no --cores) config.yaml's cluster_threads.
+def threads_of(name):
+    if STAGE[name]["threads"] > 0:
+        return STAGE[name]["threads"]
+    try:
+        return workflow.cores
+    except WorkflowError:
+        return config["cluster_threads"]
+
+wildcard_constraints:
+    k="[0-9]+",
+    n="[0-9]+"
+
+)";
+
+// The Snakefile: one rule per stage; for a shardable stage a rule for its shards, one for their
+// join and, when it has any, one for what the shards read (prepare).
 std::string snakefile(const Project& project, const std::vector<const Stage*>& stages) {
-  std::string s;
-  s += "# Written by `scan2mesh workflow` for the project '" + project.name + "' (scan2mesh " + kVersion +
-       ").\n";
-  s += "# Each rule is a scan2mesh job over the workspace's files (docs/scale-out.md). The file lists\n";
-  s += "# come from `scan2mesh job plan` whenever Snakemake reads this file, so they follow the project;\n";
-  s += "# write it again only for a new scan2mesh or a new number of shards (config.yaml).\n";
-  s += "import os, subprocess, yaml\n\n";
-  s += "configfile: os.path.join(workflow.basedir, \"config.yaml\")\n\n";
-  s += "S2M = config[\"scan2mesh\"]\nPROJECT = config[\"project\"]\nWS = config[\"workspace\"]\n";
-  s += "LOGS = os.path.join(workflow.basedir, \"logs\")\n";
-  s += "_plan = subprocess.run([S2M, \"job\", \"plan\", PROJECT, \"--workspace\", WS, \"--shards\", "
-       "str(config[\"shards\"]),\n";
-  s += "                        \"--stamps\", os.path.join(workflow.basedir, \"stamps\")],\n";
-  s += "                       capture_output=True, text=True)\n";
-  s += "if _plan.returncode != 0:\n    raise WorkflowError(\"scan2mesh job plan failed: \" + "
-       "_plan.stderr.strip())\n";
-  s += "STAGE = {st[\"name\"]: st for st in yaml.safe_load(_plan.stdout)[\"stages\"]}\n\n";
-  s += "# A stage job's threads: the project's, else the cores Snakemake runs with here (--cores), else\n";
-  s += "# (on Slurm, where there is no --cores) config.yaml's cluster_threads.\n";
-  s += "def threads_of(name):\n    if STAGE[name][\"threads\"] > 0:\n        return "
-       "STAGE[name][\"threads\"]\n";
-  s += "    try:\n        return workflow.cores\n    except WorkflowError:\n        return "
-       "config[\"cluster_threads\"]\n\n";
-  s += "wildcard_constraints:\n    k=\"[0-9]+\",\n    n=\"[0-9]+\"\n\n";
+  std::string s = "# Written by `scan2mesh workflow` for the project '" + project.name + "' (scan2mesh " +
+                  kVersion + ").\n" + kSnakefileHead;
   s += "rule all:\n    input: [o for st in STAGE.values() for o in st[\"outputs\"]]\n\n";
   // One rule; `command` is the scan2mesh command line after the program, `params` beyond the
   // program, project and workspace that every rule passes.
