@@ -73,17 +73,50 @@ class PairwiseIcpStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
-    return {refined_pairs_path(ws), pair_keys_path(ws)};
+    return {scan_noise_path(ws), refined_pairs_path(ws), pair_keys_path(ws)};
   }
 
   // A run reuses the refined pairs of the run before whose inputs did not change (pair_keys).
   void run(StageContext& ctx) const override {
+    prepare_shards(ctx);
     const Refined r = refine(ctx, 0, 1, true);
     finish(ctx, r.pairs, r.keys, r.iterations, r.seconds);
   }
 
   // Shards are contiguous runs of the initial pairs (ordered by target), so each reads few scans.
   bool shardable() const override { return true; }
+
+  // What the shards share: each scan's own noise (noise.yaml), measured once instead of by every
+  // shard whose pairs name the scan.
+  std::vector<std::string> prepare_outputs(const Project&, const Workspace& ws) const override {
+    return {scan_noise_path(ws)};
+  }
+
+  void prepare_shards(StageContext& ctx) const override {
+    const Project& project = *ctx.project;
+    const Workspace& ws = *ctx.workspace;
+    const icp::IcpOptions options =
+        icp::icp_schema().decode_or_throw(project.stage_section(name_), project.file);
+    const PairsFile initial = align::read_initial_pairs(ws);
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "noise" << YAML::Value << YAML::BeginSeq;
+    std::vector<std::string> used;
+    for (const auto& scan : project.scans)
+      if (std::any_of(initial.pairs.begin(), initial.pairs.end(), [&](const PairResult& p) {
+            return p.accepted && (p.source == scan.name || p.target == scan.name);
+          }))
+        used.push_back(scan.name);
+    ProgressCounter counter(ctx.progress, name_, "scan noise", used.size());
+    for (const std::string& scan : used) {
+      if (ctx.cancel) ctx.cancel->check();
+      const PointCloud cloud = read_point_cloud(preprocess::preprocessed_cloud_path(ws, scan));
+      out << YAML::Flow << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << scan << YAML::Key
+          << "noise" << YAML::Value << exact_number(scan_noise(cloud, options, ctx.threads)) << YAML::EndMap;
+      counter.add();
+    }
+    out << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(scan_noise_path(ws), std::string(out.c_str()) + "\n");
+  }
 
   std::string run_shard(StageContext& ctx, int index, int count) const override {
     const Refined r = refine(ctx, index, count, false);
@@ -147,6 +180,22 @@ class PairwiseIcpStage : public Stage {
     return keys;
   }
 
+  // noise.yaml as a value per scan of `names` (-1 for a scan it does not list: one in no accepted
+  // pair). Throws IoError for an unreadable file.
+  static std::vector<double> read_scan_noise(const Workspace& ws, const std::vector<std::string>& names) {
+    const std::string path = scan_noise_path(ws);
+    std::vector<double> out(names.size(), -1.0);
+    try {
+      for (const YAML::Node& n : YAML::LoadFile(path)["noise"]) {
+        const auto it = std::find(names.begin(), names.end(), n["scan"].as<std::string>());
+        if (it != names.end()) out[static_cast<size_t>(it - names.begin())] = n["noise"].as<double>();
+      }
+    } catch (const YAML::Exception& e) {
+      throw IoError(path, "unreadable scan noise: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+    }
+    return out;
+  }
+
   // The refined pairs of the run before, by key; empty when its files are missing or unreadable.
   std::map<std::string, PairResult> previous_pairs(const Workspace& ws) const {
     std::map<std::string, PairResult> out;
@@ -194,8 +243,9 @@ class PairwiseIcpStage : public Stage {
       });
       if (used) clouds[i] = read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
     }
+    const std::vector<double> noise = read_scan_noise(ws, names);
     PairSetRefinement r =
-        refine_pairs(clouds, names, todo, options, resolution, ctx.threads, ctx.cancel, ctx.progress);
+        refine_pairs(clouds, names, todo, options, resolution, ctx.threads, ctx.cancel, ctx.progress, &noise);
     out.pairs.stage = name_;
     out.pairs.resolution = resolution;
     out.iterations = r.iterations;
@@ -257,10 +307,15 @@ class PairwiseIcpStage : public Stage {
 
 }  // namespace
 
+double scan_noise(const PointCloud& cloud, const icp::IcpOptions& options, int threads) {
+  return options.max_noise_ratio > 0 ? self_plane_noise(cloud, KdTree(cloud.points), cloud.points, threads)
+                                     : 0.0;
+}
+
 PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
                                const std::vector<PairResult>& initial, const icp::IcpOptions& options,
                                double resolution, int threads, const CancelToken* cancel,
-                               const ProgressSink* progress) {
+                               const ProgressSink* progress, const std::vector<double>* noise_given) {
   const std::string stage = icp::kStageName;
   const icp::ResolvedIcpOptions settings = icp::resolve(options, resolution, threads);
   const double overlap_distance = options.overlap_distance.resolve(resolution);
@@ -279,7 +334,10 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     if (settings.options.reject_boundaries)
       boundaries[i] = icp::boundary_points(clouds[i], *trees[i], settings.boundary_radius,
                                            settings.options.boundary_angle_deg, threads);
-    noise[i] = options.max_noise_ratio > 0 ? self_plane_noise(clouds[i], *trees[i], clouds[i].points, threads) : 0.0;
+    noise[i] = noise_given != nullptr ? (*noise_given)[i]
+               : options.max_noise_ratio > 0
+                   ? self_plane_noise(clouds[i], *trees[i], clouds[i].points, threads)
+                   : 0.0;
   };
   PairSetRefinement out;
   ProgressCounter counter(progress, stage, "pairs", initial.size());
@@ -298,7 +356,12 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
       counter.add();
       continue;
     }
-    prepare(s);
+    // With the noise given, the source needs nothing built: only its points are read.
+    if (noise_given != nullptr) {
+      noise[s] = (*noise_given)[s];
+    } else {
+      prepare(s);
+    }
     prepare(t);
     const icp::IcpResult r =
         icp::align(clouds[s], clouds[t], *trees[t], in.transform, settings, boundaries[t], cancel);
@@ -343,6 +406,7 @@ std::unique_ptr<Stage> make_pairwise_icp_stage() { return std::make_unique<Pairw
 
 std::string refined_pairs_path(const Workspace& ws) { return ws.file(icp::kStageName, "pairs.yaml"); }
 std::string pair_keys_path(const Workspace& ws) { return ws.file(icp::kStageName, "keys.yaml"); }
+std::string scan_noise_path(const Workspace& ws) { return ws.file(icp::kStageName, "noise.yaml"); }
 PairsFile read_refined_pairs(const Workspace& ws) { return read_pairs(refined_pairs_path(ws)); }
 
 }  // namespace s2m::icp

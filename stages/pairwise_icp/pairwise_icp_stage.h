@@ -22,6 +22,8 @@ PairsFile read_refined_pairs(const Workspace& ws);
 // Per refined pair the digest of what it was computed from, so a later run reuses the pairs
 // whose inputs did not change.
 std::string pair_keys_path(const Workspace& ws);
+// Each scan's own noise (scan_noise) for the scans of accepted pairs, measured once for all pairs.
+std::string scan_noise_path(const Workspace& ws);
 
 struct PairSetRefinement {
   std::vector<PairResult> pairs;  // one per input pair; rejected inputs stay rejected
@@ -31,9 +33,16 @@ struct PairSetRefinement {
 
 // Refines every accepted pair of `initial` by ICP (one KD-tree per target scan, built once) and
 // re-checks its overlap; `clouds` are indexed like `names`. Identical for any `threads`.
+// With `noise` (each scan's scan_noise, indexed like `names`), the scans' own noise is not measured
+// again, and a scan that is only ever a source needs no cloud beyond its points.
 PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
                                const std::vector<PairResult>& initial, const icp::IcpOptions& options,
                                double resolution, int threads, const CancelToken* cancel = nullptr,
-                               const ProgressSink* progress = nullptr);
+                               const ProgressSink* progress = nullptr,
+                               const std::vector<double>* noise = nullptr);
+
+// A scan's own plane noise (self_plane_noise over all its points), which the noise check compares
+// a pair's plane RMSE with; 0 when max_noise_ratio is 0 (the check off). The same for any threads.
+double scan_noise(const PointCloud& cloud, const icp::IcpOptions& options, int threads);
 
 }  // namespace s2m::icp
