@@ -179,17 +179,18 @@ std::vector<StageStatus> stage_statuses(const Project& project, const std::vecto
 namespace {
 
 // Throws StageError when a stage before `index` is not done: a stage run alone (--only, a
-// scale-out job) must not consume stale or missing inputs.
+// scale-out job) must not consume stale or missing inputs. `advice`, when given, ends the message,
+// followed by that stage's name.
 void require_done_before(const Project& project, const std::vector<const Stage*>& stages,
-                         const Manifest& manifest, int index, const std::string& how) {
+                         const Manifest& manifest, int index, const std::string& how,
+                         const std::string& advice = "") {
   const auto statuses = stage_statuses(project, stages, manifest);
   for (int i = 0; i < index; ++i) {
     if (statuses[i].state != StageState::kDone) {
-      throw StageError(stages[index]->name(),
-                       "cannot run " + how + ": input stage " + stages[i]->name() + " is " +
-                           state_name(statuses[i].state) + " (" + statuses[i].reason + ")" +
-                           (how == "alone" ? "; run without --only, or with --until " + stages[i]->name()
-                                           : std::string()));
+      throw StageError(stages[index]->name(), "cannot run " + how + ": input stage " + stages[i]->name() +
+                                                  " is " + state_name(statuses[i].state) + " (" +
+                                                  statuses[i].reason + ")" + advice +
+                                                  (advice.empty() ? "" : stages[i]->name()));
     }
   }
 }
@@ -338,7 +339,8 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
   // Held until the run returns: a second writer is refused at once, naming this process.
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
   Manifest manifest = open_for_writing(project, ws, events);
-  if (!options.only.empty()) require_done_before(project, stages, manifest, first, "alone");
+  if (!options.only.empty())
+    require_done_before(project, stages, manifest, first, "alone", "; run without --only, or with --until ");
 
   fs::create_directories(ws.root());
   const int removed = remove_temporaries(ws.root());
