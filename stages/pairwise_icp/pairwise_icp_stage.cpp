@@ -77,9 +77,11 @@ class PairwiseIcpStage : public Stage {
   }
 
   // A run reuses the refined pairs of the run before whose inputs did not change (pair_keys).
+  // The clouds the noise is measured on are kept for the pairs, so each is read once.
   void run(StageContext& ctx) const override {
-    prepare_shards(ctx);
-    const Refined r = refine(ctx, 0, 1, true);
+    std::map<std::string, PointCloud> clouds;
+    measure_noise(ctx, &clouds);
+    const Refined r = refine(ctx, 0, 1, true, &clouds);
     finish(ctx, r.pairs, r.keys, r.iterations, r.seconds);
   }
 
@@ -92,7 +94,11 @@ class PairwiseIcpStage : public Stage {
     return {scan_noise_path(ws)};
   }
 
-  void prepare_shards(StageContext& ctx) const override {
+  void prepare_shards(StageContext& ctx) const override { measure_noise(ctx, nullptr); }
+
+  // noise.yaml: the own noise of each scan of an accepted pair, its cloud read once; with `keep`
+  // the clouds are handed over for the pairs.
+  void measure_noise(StageContext& ctx, std::map<std::string, PointCloud>* keep) const {
     const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options =
@@ -109,9 +115,10 @@ class PairwiseIcpStage : public Stage {
     ProgressCounter counter(ctx.progress, name_, "scan noise", used.size());
     for (const std::string& scan : used) {
       if (ctx.cancel) ctx.cancel->check();
-      const PointCloud cloud = read_point_cloud(preprocess::preprocessed_cloud_path(ws, scan));
+      PointCloud cloud = read_point_cloud(preprocess::preprocessed_cloud_path(ws, scan));
       out << YAML::Flow << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << scan << YAML::Key
           << "noise" << YAML::Value << exact_number(scan_noise(cloud, options, ctx.threads)) << YAML::EndMap;
+      if (keep != nullptr) keep->emplace(scan, std::move(cloud));
       counter.add();
     }
     out << YAML::EndSeq << YAML::EndMap;
@@ -119,7 +126,7 @@ class PairwiseIcpStage : public Stage {
   }
 
   std::string run_shard(StageContext& ctx, int index, int count) const override {
-    const Refined r = refine(ctx, index, count, false);
+    const Refined r = refine(ctx, index, count, false, nullptr);
     YAML::Emitter figures;
     figures << YAML::BeginMap << YAML::Key << "iterations" << YAML::Value << r.iterations;
     figures << YAML::Key << "icp_seconds" << YAML::Value << r.seconds;
@@ -214,7 +221,9 @@ class PairwiseIcpStage : public Stage {
 
   // Shard `index` of `count` of the initial pairs refined; only the scans they name are read.
   // With `reuse`, a pair whose key matches one of the run before is taken from it.
-  Refined refine(StageContext& ctx, int index, int count, bool reuse) const {
+  // `loaded`: clouds read already, taken over instead of read again.
+  Refined refine(StageContext& ctx, int index, int count, bool reuse,
+                 std::map<std::string, PointCloud>* loaded) const {
     const Project& project = *ctx.project;
     const Workspace& ws = *ctx.workspace;
     const icp::IcpOptions options =
@@ -241,8 +250,14 @@ class PairwiseIcpStage : public Stage {
       const bool used = std::any_of(todo.begin(), todo.end(), [&](const PairResult& p) {
         return p.accepted && (p.source == names[i] || p.target == names[i]);
       });
-      if (used) clouds[i] = read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
+      if (!used) continue;
+      if (loaded != nullptr && loaded->count(names[i])) {
+        clouds[i] = std::move(loaded->at(names[i]));
+      } else {
+        clouds[i] = read_point_cloud(preprocess::preprocessed_cloud_path(ws, names[i]));
+      }
     }
+    if (loaded != nullptr) loaded->clear();  // the scans of reused pairs only: not held through the pairs
     const std::vector<double> noise = read_scan_noise(ws, names);
     PairSetRefinement r =
         refine_pairs(clouds, names, todo, options, resolution, ctx.threads, ctx.cancel, ctx.progress, &noise);
