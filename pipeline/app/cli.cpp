@@ -232,6 +232,18 @@ int cmd_job_shard(const std::string& path, const std::string& stage, const std::
   return kExitOk;
 }
 
+int cmd_job_scan(const std::string& path, const std::string& stage, const std::string& step,
+                 const std::string& scan, int threads, bool quiet) {
+  const Project p = load(path);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
+  run_scan_job(p, stages_in_order(), stage, step, scan, threads, &sink, &g_cancel);
+  renderer.clear();
+  std::printf("%s: step %s of scan %s done\n", stage.c_str(), step.c_str(), scan.c_str());
+  return kExitOk;
+}
+
 int cmd_job_prepare(const std::string& path, const std::string& stage, int threads, bool quiet) {
   const Project p = load(path);
   ProgressRenderer renderer(quiet);
@@ -659,13 +671,22 @@ int run_cli(int argc, char** argv) {
       job->add_subcommand("prepare", "Write what a stage's shards read (its candidate pairs, features)");
   job_prepare_cmd->add_option("stage", job_stage, "The stage")->required();
   job_prepare_cmd->add_option("project", project, "Project file (YAML)")->required();
-  auto* job_join_cmd = job->add_subcommand("join", "Gather a stage's shards into its files and record it");
+  std::string job_step, job_scan;
+  auto* job_scan_cmd = job->add_subcommand("scan", "Run one step of a stage for one scan (preprocess)");
+  job_scan_cmd->add_option("stage", job_stage, "The stage")->required();
+  job_scan_cmd->add_option("project", project, "Project file (YAML)")->required();
+  job_scan_cmd->add_option("--step", job_step, "The step (preprocess: survey, at_spacing, at_resolution)")
+      ->required();
+  job_scan_cmd->add_option("--scan", job_scan, "The scan's name")->required();
+  auto* job_join_cmd =
+      job->add_subcommand("join", "Gather a stage's shards or per-scan files into its files and record it");
   job_join_cmd->add_option("stage", job_stage, "The stage")->required();
   job_join_cmd->add_option("project", project, "Project file (YAML)")->required();
-  job_join_cmd->add_option("--shards", job_shards, "N: how many shards were computed")
-      ->required()
+  job_join_cmd
+      ->add_option("--shards", job_shards,
+                   "N: how many shards were computed (not for a stage with jobs per scan)")
       ->check(CLI::PositiveNumber);
-  for (CLI::App* sub : {job_prepare_cmd, job_shard_cmd, job_join_cmd}) {
+  for (CLI::App* sub : {job_prepare_cmd, job_shard_cmd, job_scan_cmd, job_join_cmd}) {
     sub->add_option("-j,--threads", job_threads,
                     "Worker threads (default: the project's threads, else all cores)")
         ->check(CLI::Range(0, kMaxThreads));
@@ -677,8 +698,8 @@ int run_cli(int argc, char** argv) {
   job_plan_cmd->add_option("--shards", job_shards, "Shards per shardable stage (default: one per ten scans)");
   job_plan_cmd->add_option("--stamps", job_stamps, "Folder of the stages' config stamps")->required();
 
-  for (CLI::App* sub :
-       {run, status, evaluate, exp, workflow, job_prepare_cmd, job_shard_cmd, job_join_cmd, job_plan_cmd}) {
+  for (CLI::App* sub : {run, status, evaluate, exp, workflow, job_prepare_cmd, job_shard_cmd, job_scan_cmd,
+                        job_join_cmd, job_plan_cmd}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
   }
 
@@ -705,6 +726,7 @@ int run_cli(int argc, char** argv) {
     if (*workflow) return cmd_workflow(project, workflow_options);
     if (*job_prepare_cmd) return cmd_job_prepare(project, job_stage, job_threads, job_quiet);
     if (*job_shard_cmd) return cmd_job_shard(project, job_stage, job_shard, job_threads, job_quiet);
+    if (*job_scan_cmd) return cmd_job_scan(project, job_stage, job_step, job_scan, job_threads, job_quiet);
     if (*job_join_cmd) return cmd_job_join(project, job_stage, job_shards, job_threads, job_quiet);
     if (*job_plan_cmd) return cmd_job_plan(project, job_shards, job_stamps);
     if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);

@@ -424,15 +424,28 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
                        const std::string& name, int count, int threads, const ProgressSink* progress,
                        const CancelToken* cancel, const RunnerEventSink& events) {
   check_project(project, stages);
-  check_shard(0, count);
-  int at = 0;
-  const Stage& stage = shardable_stage(stages, name, &at);
+  const int at = stage_index(stages, name, "STAGE");
+  const Stage& stage = *stages[at];
+  const bool per_scan = !stage.scan_steps().empty();
+  if (per_scan && count != 0)
+    throw UsageError("--shards",
+                     "stage " + name + " has jobs per scan, not shards: join it without --shards");
+  if (!per_scan) {
+    int index = 0;
+    shardable_stage(stages, name, &index);
+    if (count < 1)
+      throw UsageError("--shards", "the join of " + name + " needs --shards N, as its shards were run");
+  }
   const Workspace ws(project.workspace);
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
   Manifest manifest = open_for_writing(project, ws, events);
   require_done_before(project, stages, manifest, at, "as a join");
-  const std::string key = shard_key(project, ws, stage);
+  const std::string key = per_scan ? std::string() : shard_key(project, ws, stage);
   const auto gather = [&](StageContext& ctx) {
+    if (per_scan) {
+      stage.join_scans(ctx);
+      return;
+    }
     std::vector<YAML::Node> shards;
     for (int k = 0; k < count; ++k) {
       const std::string path = shard_path(ws, stage, k, count);
@@ -457,15 +470,51 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
     }
     stage.join_shards(ctx, shards);
   };
+  const std::string reason = per_scan ? "join of " + std::to_string(project.scans.size()) + " scans"
+                                      : "join of " + std::to_string(count) + " shards";
   RunReport report;
-  if (execute_stage(project, ws, stage, manifest, "join of " + std::to_string(count) + " shards",
-                    resolve_threads(project, threads), progress, cancel, events, gather)) {
+  if (execute_stage(project, ws, stage, manifest, reason, resolve_threads(project, threads), progress, cancel,
+                    events, gather)) {
     report.ran = 1;
   } else {
     report.failed = true;
     report.cancelled = cancel != nullptr && cancel->requested();
   }
   return report;
+}
+
+void run_scan_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,
+                  const std::string& step, const std::string& scan, int threads, const ProgressSink* progress,
+                  const CancelToken* cancel) {
+  check_project(project, stages);
+  const int at = stage_index(stages, name, "STAGE");
+  const Stage& stage = *stages[at];
+  const auto steps = stage.scan_steps();
+  if (steps.empty()) {
+    std::string which;
+    for (const auto* s : stages)
+      if (!s->scan_steps().empty()) which += (which.empty() ? "" : ", ") + s->name();
+    throw UsageError("STAGE", "stage " + name + " has no jobs per scan (stages that do: " + which + ")");
+  }
+  size_t index = steps.size();
+  std::string names;
+  for (size_t i = 0; i < steps.size(); ++i) {
+    if (steps[i].name == step) index = i;
+    names += (i > 0 ? ", " : "") + steps[i].name;
+  }
+  if (index == steps.size())
+    throw UsageError("--step", "stage " + name + " has no step '" + step + "' (its steps: " + names + ")");
+  const auto it = std::find_if(project.scans.begin(), project.scans.end(),
+                               [&](const ScanEntry& s) { return s.name == scan; });
+  if (it == project.scans.end())
+    throw UsageError("--scan", "no scan named '" + scan + "' in " + project.file);
+  const Workspace ws(project.workspace);
+  // Shared: the jobs of a step run side by side; a `run` (exclusive) is refused meanwhile.
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const Manifest manifest = read_manifest(ws.manifest());
+  require_done_before(project, stages, manifest, at, "as a job per scan");
+  StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
+  stage.run_scan_step(ctx, index, *it);
 }
 
 }  // namespace s2m

@@ -78,6 +78,12 @@ void run_shard_job(const Project& project, const std::vector<const Stage*>& stag
 RunReport run_join_job(const Project& project, const std::vector<const Stage*>& stages,
                        const std::string& stage, int count, int threads, const ProgressSink* progress,
                        const CancelToken* cancel, const RunnerEventSink& events);
+// A stage with jobs per scan (Stage::scan_steps): run_scan_job runs step `step` for the scan
+// `scan`, under a shared lock; UsageError for an unknown step or scan. Its join is
+// run_join_job with `count` 0: it reads the last step's files of every scan.
+void run_scan_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
+                  const std::string& step, const std::string& scan, int threads, const ProgressSink* progress,
+                  const CancelToken* cancel);
 
 // Every check of every stage that needs no data (Stage::check). Throws ConfigError listing every
 // issue, located in the project file. run_pipeline calls it first.

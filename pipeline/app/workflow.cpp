@@ -55,7 +55,7 @@ constexpr const char* kSnakefileHead =
     R"(# Each rule is a scan2mesh job over the workspace's files (docs/scale-out.md). The file lists
 # come from `scan2mesh job plan` whenever Snakemake reads this file, so they follow the project;
 # write it again only for a new scan2mesh or a new number of shards (config.yaml).
-import os, subprocess, yaml
+import os, re, subprocess, yaml
 
 configfile: os.path.join(workflow.basedir, "config.yaml")
 
@@ -80,9 +80,21 @@ def threads_of(name):
     except WorkflowError:
         return config["cluster_threads"]
 
+# A stage with jobs per scan: the files of step k (temporary ones marked for Snakemake), and those
+# files of every scan, what the next step's jobs read.
+def step_files(name, k):
+    st = STAGE[name]["scan_steps"][k]
+    return [temp(f) if st["temporary"] else f for f in st["files"]]
+
+def step_all(name, k):
+    return expand(STAGE[name]["scan_steps"][k]["files"], scan=list(STAGE[name]["scan_inputs"]))
+
+_names = [n for st in STAGE.values() for n in st.get("scan_inputs", {})]
+
 wildcard_constraints:
     k="[0-9]+",
-    n="[0-9]+"
+    n="[0-9]+",
+    scan="|".join(re.escape(n) for n in _names) if _names else "[^/]+"
 
 )";
 
@@ -110,6 +122,22 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
     const std::string resources = "mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]";
     const std::string inputs = S + "[\"inputs\"], " + S + "[\"stamp\"]";
     const std::string threads = "threads_of(\"" + n + "\")";
+    if (const auto steps = stage->scan_steps(); !steps.empty()) {
+      // One rule per step, one job per scan; then the join.
+      const std::string own = "lambda w: " + S + "[\"scan_inputs\"][w.scan]";
+      for (size_t k = 0; k < steps.size(); ++k) {
+        const std::string earlier = k == 0 ? "" : ", step_all(\"" + n + "\", " + std::to_string(k - 1) + ")";
+        rule(n + "_" + steps[k].name, own + ", " + S + "[\"stamp\"]" + earlier,
+             "step_files(\"" + n + "\", " + std::to_string(k) + ")", "config[\"shard_threads\"]", resources,
+             "\"" + n + "\", \"" + steps[k].name + "\", \"{scan}.log\"",
+             "job scan " + n + " " + where + " --step " + steps[k].name +
+                 " --scan {wildcards.scan:q} -j {threads} -q");
+      }
+      rule(n, "step_all(\"" + n + "\", " + std::to_string(steps.size() - 1) + "), " + inputs,
+           S + "[\"join_outputs\"]", "1", resources, "\"" + n + ".log\"",
+           "job join " + n + " " + where + " -q");
+      continue;
+    }
     if (!stage->shardable()) {
       rule(n, inputs, S + "[\"outputs\"]", threads, resources, "\"" + n + ".log\"",
            "run " + where + " --only " + n + " -j {threads} -q");
@@ -170,6 +198,38 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     out << YAML::Key << "mem_mb" << YAML::Value << mem_mb;
     out << YAML::Key << "runtime" << YAML::Value << runtime;
     out << YAML::Key << "shards" << YAML::Value << (stage->shardable() ? shards : 0);
+    if (const auto steps = stage->scan_steps(); !steps.empty()) {
+      // Each scan's job reads its file, and with an `auto` offset the first scan's (the offset's).
+      out << YAML::Key << "scan_inputs" << YAML::Value << YAML::BeginMap;
+      for (const auto& scan : project.scans) {
+        std::vector<std::string> files = {scan.path};
+        if (project.coordinate_offset.automatic && project.scans.front().path != scan.path)
+          files.push_back(project.scans.front().path);
+        emit_list(out, scan.name.c_str(), files);
+      }
+      out << YAML::EndMap;
+      out << YAML::Key << "scan_steps" << YAML::Value << YAML::BeginSeq;
+      std::vector<std::string> made;  // the steps' files of every scan
+      for (const auto& step : steps) {
+        out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << step.name;
+        out << YAML::Key << "temporary" << YAML::Value << step.temporary;
+        std::vector<std::string> patterns;
+        for (const auto& f : step.files) patterns.push_back(ws.file(stage->name(), f));
+        emit_list(out, "files", patterns);
+        out << YAML::EndMap;
+        for (const auto& scan : project.scans)
+          for (const auto& f : step.files) {
+            std::string file = f;
+            file.replace(file.find("{scan}"), 6, scan.name);
+            made.push_back(ws.file(stage->name(), file));
+          }
+      }
+      out << YAML::EndSeq;
+      std::vector<std::string> joined;
+      for (const auto& o : stage->outputs(project, ws))
+        if (std::find(made.begin(), made.end(), o) == made.end()) joined.push_back(o);
+      emit_list(out, "join_outputs", joined);
+    }
     if (stage->shardable()) {
       std::vector<std::string> parts;
       for (int k = 0; k < shards; ++k) parts.push_back(shard_path(ws, *stage, k, shards));

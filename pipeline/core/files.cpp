@@ -103,6 +103,38 @@ std::string sha256_text(const std::string& text) {
   return sha.hex();
 }
 
+std::string sha256_bytes(const void* data, size_t size) {
+  Sha256 sha;
+  sha.update(data, size);
+  return sha.hex();
+}
+
+void atomic_link_or_copy(const std::string& from, const std::string& path) {
+  const fs::path target(path);
+  std::error_code ec;
+  if (target.has_parent_path()) {
+    fs::create_directories(target.parent_path(), ec);
+    if (ec) throw IoError(target.parent_path().string(), "cannot create folder: " + ec.message());
+  }
+  const std::string tmp = path + kTempMarker + "." + std::to_string(::getpid());
+  fs::remove(tmp, ec);
+  fs::create_hard_link(from, tmp, ec);
+  if (ec) {  // another file system, or one without links
+    ec.clear();
+    fs::copy_file(from, tmp, fs::copy_options::overwrite_existing, ec);
+    if (ec) {
+      fs::remove(tmp, ec);
+      throw IoError(path, "cannot copy " + from + ": " + ec.message());
+    }
+  }
+  fs::rename(tmp, target, ec);
+  if (ec) {
+    const std::string why = ec.message();
+    fs::remove(tmp, ec);
+    throw IoError(path, "cannot rename temporary into place: " + why);
+  }
+}
+
 int remove_temporaries(const std::string& dir) {
   std::error_code ec;
   if (!fs::is_directory(dir, ec)) return 0;

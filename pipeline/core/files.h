@@ -2,6 +2,7 @@
 // temporaries left by a killed run.
 #pragma once
 
+#include <cstddef>
 #include <functional>
 #include <iosfwd>
 #include <string>
@@ -19,6 +20,11 @@ void atomic_write_text(const std::string& path, const std::string& text);
 // SHA-256 of a file's bytes / of a string, as 64 lowercase hex digits. Throws IoError.
 std::string sha256_file(const std::string& path);
 std::string sha256_text(const std::string& text);
+std::string sha256_bytes(const void* data, size_t size);
+
+// Puts the file FROM at PATH as well (a hard link, else a copy), atomically as atomic_write
+// does: PATH is whole or untouched. Throws IoError.
+void atomic_link_or_copy(const std::string& from, const std::string& path);
 
 // Removes every file under `dir` whose name carries kTempMarker, except those of a live writer
 // (the PID in the name) other than this process; returns how many.

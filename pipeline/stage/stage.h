@@ -65,6 +65,18 @@ class Stage {
   virtual void prepare_shards(StageContext& context) const;
   virtual std::string run_shard(StageContext& context, int index, int count) const;
   virtual void join_shards(StageContext& context, const std::vector<YAML::Node>& shards) const;
+
+  // Scale-out per scan: a stage whose work is a few steps of one job per scan, then a join that
+  // writes the stage's own files and figures exactly as run() does. The job of a step for one
+  // scan may read the files of the step before, of every scan.
+  struct ScanStep {
+    std::string name;
+    std::vector<std::string> files;  // under the stage's folder; "{scan}" stands for the scan's name
+    bool temporary = false;          // read by the next step only: not among outputs(), run() skips them
+  };
+  virtual std::vector<ScanStep> scan_steps() const { return {}; }
+  virtual void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const;
+  virtual void join_scans(StageContext& context) const;
 };
 
 inline void Stage::prepare_shards(StageContext&) const {
@@ -78,5 +90,11 @@ inline std::string Stage::run_shard(StageContext&, int, int) const {
 inline void Stage::join_shards(StageContext&, const std::vector<YAML::Node>&) const {
   throw StageError(name(), "does not split into shards");
 }
+
+inline void Stage::run_scan_step(StageContext&, size_t, const ScanEntry&) const {
+  throw StageError(name(), "has no jobs per scan");
+}
+
+inline void Stage::join_scans(StageContext&) const { throw StageError(name(), "has no jobs per scan"); }
 
 }  // namespace s2m

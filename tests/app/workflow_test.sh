@@ -20,9 +20,9 @@ proj=$root/ref/project.yaml
 not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cut -c3- |
   awk '{ name = $1; $1 = ""; if ($0 !~ /^ *([0-9.]+ s|[0-9]+m[0-9]+s)? *done$/) print name }'; }
 # The rules a Snakemake invocation plans (its job stats), without the target rule `all`;
-# prepare and shard jobs count as their stage.
+# prepare, shard and per-scan jobs count as their stage.
 planned() { sed -n '/^job  *count/,/^total/p' "$1" | awk 'NR > 2 && $1 != "total" && $1 != "all" { print $1 }' |
-  sed -E 's/_(shard|prepare)$//' | sort -u; }
+  sed -E 's/_(shard|prepare|survey|at_spacing|at_resolution)$//' | sort -u; }
 
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
 check "scan2mesh run succeeds" test $? -eq 0
@@ -36,6 +36,7 @@ check "and says why" grep -q "exists; pass --force" "$root/again.log"
 
 snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$root/snake1.log" 2>&1
 check "snakemake --cores 2 runs the project" test $? -eq 0
+check "preprocess ran as three jobs per scan" grep -Eq '^preprocess_at_resolution +8 ' "$root/snake1.log"
 check "the pair shards ran as three jobs" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake1.log"
 check "the alignment shards ran as three jobs" grep -Eq '^initial_alignment_shard +3 ' "$root/snake1.log"
 check "the workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \

@@ -624,12 +624,16 @@ TEST(PreprocessStage, WritesByteIdenticalOutputsAndSummary) {
   const auto stage = make_preprocess_stage();
   EXPECT_EQ(stage->name(), "preprocess");
   ASSERT_EQ(stage->inputs(project, ws).size(), 3u);
+  // What later stages read (the clouds, the summary), then each scan's survey and record.
   const std::vector<std::string> outputs = stage->outputs(project, ws);
-  ASSERT_EQ(outputs.size(), 4u);
-  EXPECT_EQ(outputs.back(), ws.file("preprocess", "summary.yaml"));
+  ASSERT_EQ(outputs.size(), 10u);
+  EXPECT_EQ(outputs[3], ws.file("preprocess", "summary.yaml"));
+  EXPECT_EQ(outputs[4], ws.file("preprocess", "survey/" + scans[0].name + ".yaml"));
+  EXPECT_EQ(outputs[5], ws.file("preprocess", "scans/" + scans[0].name + ".yaml"));
 
   std::vector<std::string> digests[2];
   for (int run = 0; run < 2; ++run) {
+    std::filesystem::remove_all(ws.root());  // nothing of the first run to reuse
     StageContext context;
     context.project = &project;
     context.workspace = &ws;
@@ -642,7 +646,7 @@ TEST(PreprocessStage, WritesByteIdenticalOutputsAndSummary) {
   }
   EXPECT_EQ(digests[0], digests[1]);
 
-  const YAML::Node summary = YAML::LoadFile(outputs.back());
+  const YAML::Node summary = YAML::LoadFile(outputs[3]);
   ASSERT_EQ(summary["scans"].size(), 3u);
   std::vector<double> resolutions;
   for (const auto& s : summary["scans"]) resolutions.push_back(s["resolution"].as<double>());
@@ -658,6 +662,121 @@ TEST(PreprocessStage, WritesByteIdenticalOutputsAndSummary) {
     EXPECT_TRUE(written.has_normals());
     EXPECT_EQ(s["points_in"].as<size_t>(), scans[i].cloud.size());
   }
+}
+
+// Sphere scans noisier than their sampling: the project's resolution is the noise's scale, so
+// preprocess makes a second pass.
+std::vector<SimulatedScan> noisy_sphere_scans() {
+  const SphereScans& data = sphere_scans();
+  const TriangleMesh mesh = make_shape(Shape::kSphere, data.params);
+  ScannerRig rig;
+  rig.ring_views = 4;
+  rig.rows = 120;
+  rig.cols = 160;
+  rig.seed = 7;
+  rig.noise_sigma = 1.5 * data.resolution;
+  return simulate_scans(mesh, rig);
+}
+
+std::vector<std::string> file_digests(const std::vector<std::string>& files) {
+  std::vector<std::string> out;
+  for (const auto& f : files) out.push_back(sha256_file(f));
+  return out;
+}
+
+TEST(PreprocessStage, JobsPerScanAndTheirJoinWriteWhatRunWrites) {
+  const std::vector<SimulatedScan> scans = noisy_sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_jobs");
+  Project project = simulated_project(dir, scans);
+  const auto stage = make_preprocess_stage();
+  const auto steps = stage->scan_steps();
+  ASSERT_EQ(steps.size(), 3u);
+
+  const Workspace ws(project.workspace);
+  StageContext context;
+  context.project = &project;
+  context.workspace = &ws;
+  context.threads = 2;
+  stage->run(context);
+  const std::vector<std::string> outputs = stage->outputs(project, ws);
+  const std::vector<std::string> expected = file_digests(outputs);
+  const YAML::Node summary = YAML::LoadFile(outputs[scans.size()]);
+  ASSERT_GT(summary["resolution"].as<double>(), 1.5 * summary["spacing"].as<double>())
+      << "the scans must be noisy enough for the pass at the noise's scale";
+
+  // The same project as jobs: each step for every scan (scans in another order each time, one
+  // thread), then the join.
+  Project jobs = project;
+  jobs.workspace = dir + "/jobs";
+  const Workspace jws(jobs.workspace);
+  StageContext job;
+  job.project = &jobs;
+  job.workspace = &jws;
+  job.threads = 1;
+  for (size_t step = 0; step < steps.size(); ++step) {
+    for (size_t k = 0; k < scans.size(); ++k) {
+      const size_t i = (k * 3 + step) % scans.size();
+      stage->run_scan_step(job, step, jobs.scans[i]);
+    }
+  }
+  // The pass at the spacing is kept for the next step only: not an output.
+  EXPECT_TRUE(file_exists(jws.file("preprocess", "at_spacing/" + scans[0].name + ".ply")));
+  const std::vector<std::string> job_outputs = stage->outputs(jobs, jws);
+  for (const auto& o : job_outputs) EXPECT_EQ(o.find("at_spacing"), std::string::npos) << o;
+  stage->join_scans(job);
+  EXPECT_EQ(file_digests(job_outputs), expected);
+  EXPECT_EQ(job.metrics["resolution"].as<double>(), context.metrics["resolution"].as<double>());
+  EXPECT_EQ(job.summary, context.summary);
+
+  // A join after an option changed, without the jobs run again, names the stale record.
+  jobs.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n  outlier_std_ratio: 2.5\n");
+  try {
+    stage->join_scans(job);
+    ADD_FAILURE() << "a join of stale records succeeded";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("scans/" + scans[0].name + ".yaml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("run its steps again"), std::string::npos) << e.what();
+  }
+}
+
+TEST(PreprocessStage, ARunReusesTheScansWhoseInputsDidNotChange) {
+  const std::vector<SimulatedScan> scans = noisy_sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_reuse");
+  Project project = simulated_project(dir, scans);
+  const auto stage = make_preprocess_stage();
+  const Workspace ws(project.workspace);
+  std::vector<ProgressEvent> events;
+  const ProgressSink sink = [&](const ProgressEvent& e) { events.push_back(e); };
+  const auto run = [&] {
+    events.clear();
+    StageContext context;
+    context.project = &project;
+    context.workspace = &ws;
+    context.threads = 2;
+    context.progress = &sink;
+    stage->run(context);
+    return file_digests(stage->outputs(project, ws));
+  };
+  const auto reused = [&] {
+    for (const auto& e : events)
+      if (e.task == "scans reused from the last run") return e.done;
+    return size_t{0};
+  };
+  const std::vector<std::string> first = run();
+  EXPECT_EQ(reused(), 0u);
+  EXPECT_EQ(run(), first);
+  EXPECT_EQ(reused(), scans.size());
+
+  // Another outlier threshold: no cloud is reused; the surveys are, unchanged.
+  const std::string survey = ws.file("preprocess", "survey/" + scans[0].name + ".yaml");
+  const std::string before = read_text_file(survey);
+  project.stages = YAML::Load("preprocess:\n  voxel_size: auto*2\n  outlier_std_ratio: 2.5\n");
+  const std::vector<std::string> changed = run();
+  EXPECT_EQ(reused(), 0u);
+  EXPECT_EQ(read_text_file(survey), before);
+  // And what it wrote is what a run from nothing writes.
+  std::filesystem::remove_all(ws.root());
+  EXPECT_EQ(run(), changed);
 }
 
 TEST(PreprocessStage, CropBoxCountsTheDroppedPointsInTheSummary) {
