@@ -426,7 +426,7 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
   check_project(project, stages);
   const int at = stage_index(stages, name, "STAGE");
   const Stage& stage = *stages[at];
-  const bool per_scan = !stage.scan_steps().empty();
+  const bool per_scan = !stage.scan_steps(project).empty();
   if (per_scan && count != 0)
     throw UsageError("--shards",
                      "stage " + name + " has jobs per scan, not shards: join it without --shards");
@@ -489,11 +489,11 @@ void run_scan_job(const Project& project, const std::vector<const Stage*>& stage
   check_project(project, stages);
   const int at = stage_index(stages, name, "STAGE");
   const Stage& stage = *stages[at];
-  const auto steps = stage.scan_steps();
+  const auto steps = stage.scan_steps(project);
   if (steps.empty()) {
     std::string which;
     for (const auto* s : stages)
-      if (!s->scan_steps().empty()) which += (which.empty() ? "" : ", ") + s->name();
+      if (!s->scan_steps(project).empty()) which += (which.empty() ? "" : ", ") + s->name();
     throw UsageError("STAGE", "stage " + name + " has no jobs per scan (stages that do: " + which + ")");
   }
   size_t index = steps.size();

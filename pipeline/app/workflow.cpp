@@ -89,6 +89,12 @@ def step_files(name, k):
 def step_all(name, k):
     return expand(STAGE[name]["scan_steps"][k]["files"], scan=list(STAGE[name]["scan_inputs"]))
 
+# What a job of step k reads of step k - 1: every scan's files, or its scan's.
+def step_before(name, k):
+    if STAGE[name]["scan_steps"][k]["reads_every_scan"]:
+        return step_all(name, k - 1)
+    return lambda w: expand(STAGE[name]["scan_steps"][k - 1]["files"], scan=w.scan)
+
 _names = [n for st in STAGE.values() for n in st.get("scan_inputs", {})]
 
 wildcard_constraints:
@@ -122,38 +128,37 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
     const std::string resources = "mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]";
     const std::string inputs = S + "[\"inputs\"], " + S + "[\"stamp\"]";
     const std::string threads = "threads_of(\"" + n + "\")";
-    if (const auto steps = stage->scan_steps(); !steps.empty()) {
+    if (const auto steps = stage->scan_steps(project); !steps.empty()) {
       // One rule per step, one job per scan; then the join.
       const std::string own = "lambda w: " + S + "[\"scan_inputs\"][w.scan]";
       for (size_t k = 0; k < steps.size(); ++k) {
-        const std::string earlier = k == 0 ? "" : ", step_all(\"" + n + "\", " + std::to_string(k - 1) + ")";
-        rule(n + "_" + steps[k].name, own + ", " + S + "[\"stamp\"]" + earlier,
+        const std::string earlier = k == 0 ? "" : ", step_before(\"" + n + "\", " + std::to_string(k) + ")";
+        rule(n + "_" + steps[k].name, own + ", " + S + "[\"scan_stamp\"]" + earlier,
              "step_files(\"" + n + "\", " + std::to_string(k) + ")", "config[\"shard_threads\"]", resources,
              "\"" + n + "\", \"" + steps[k].name + "\", \"{scan}.log\"",
              "job scan " + n + " " + where + " --step " + steps[k].name +
-                 " --scan {wildcards.scan:q} -j {threads} -q");
+                 " --scan {wildcards.scan:q} -j {threads}");
       }
       rule(n, "step_all(\"" + n + "\", " + std::to_string(steps.size() - 1) + "), " + inputs,
-           S + "[\"join_outputs\"]", "1", resources, "\"" + n + ".log\"",
-           "job join " + n + " " + where + " -q");
+           S + "[\"join_outputs\"]", "1", resources, "\"" + n + ".log\"", "job join " + n + " " + where);
       continue;
     }
     if (!stage->shardable()) {
       rule(n, inputs, S + "[\"outputs\"]", threads, resources, "\"" + n + ".log\"",
-           "run " + where + " --only " + n + " -j {threads} -q");
+           "run " + where + " --only " + n + " -j {threads}");
       continue;
     }
     const bool prepared = !stage->prepare_outputs(project, Workspace(project.workspace)).empty();
     const std::string prepare_input = prepared ? S + "[\"prepare_outputs\"], " : "";
     if (prepared)
       rule(n + "_prepare", inputs, S + "[\"prepare_outputs\"]", threads, resources,
-           "\"" + n + "_prepare.log\"", "job prepare " + n + " " + where + " -j {threads} -q");
+           "\"" + n + "_prepare.log\"", "job prepare " + n + " " + where + " -j {threads}");
     rule(n + "_shard", prepare_input + inputs,
          "temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))",
          "config[\"shard_threads\"]", resources, "\"" + n + "\", \"{k}-of-{n}.log\"",
-         "job shard " + n + " " + where + " --shard {wildcards.k}/{wildcards.n} -j {threads} -q");
+         "job shard " + n + " " + where + " --shard {wildcards.k}/{wildcards.n} -j {threads}");
     rule(n, S + "[\"shard_outputs\"], " + prepare_input + inputs, S + "[\"join_outputs\"]", "1", resources,
-         "\"" + n + ".log\"", "job join " + n + " " + where + " --shards {params.shards} -q",
+         "\"" + n + ".log\"", "job join " + n + " " + where + " --shards {params.shards}",
          ", shards=" + S + "[\"shards\"]");
   }
   return s;
@@ -181,6 +186,14 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     const std::string stamp =
         (fs::absolute(stamps_dir) / (stage->name() + ".digest")).lexically_normal().string();
     write_stamp(stamp, stage_config_digest(project, *stage) + "\n" + kVersion + "\n");
+    // A job per scan does not depend on the other scans' names: its stamp leaves them out, so a
+    // scan added to the project does not rerun the others' jobs.
+    const std::string scan_stamp =
+        (fs::absolute(stamps_dir) / (stage->name() + ".scan.digest")).lexically_normal().string();
+    Project alone = project;
+    alone.scans.clear();
+    if (!stage->scan_steps(project).empty())
+      write_stamp(scan_stamp, stage_config_digest(alone, *stage) + "\n" + kVersion + "\n");
     int mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kDefaultMemoryPerScanByte * scan_mb)));
     int runtime = kDefaultRuntimeMinutes;
     if (const StageRecord* r = manifest.find(stage->name());
@@ -198,7 +211,7 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     out << YAML::Key << "mem_mb" << YAML::Value << mem_mb;
     out << YAML::Key << "runtime" << YAML::Value << runtime;
     out << YAML::Key << "shards" << YAML::Value << (stage->shardable() ? shards : 0);
-    if (const auto steps = stage->scan_steps(); !steps.empty()) {
+    if (const auto steps = stage->scan_steps(project); !steps.empty()) {
       // Each scan's job reads its file, and with an `auto` offset the first scan's (the offset's).
       out << YAML::Key << "scan_inputs" << YAML::Value << YAML::BeginMap;
       for (const auto& scan : project.scans) {
@@ -208,11 +221,13 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
         emit_list(out, scan.name.c_str(), files);
       }
       out << YAML::EndMap;
+      out << YAML::Key << "scan_stamp" << YAML::Value << scan_stamp;
       out << YAML::Key << "scan_steps" << YAML::Value << YAML::BeginSeq;
       std::vector<std::string> made;  // the steps' files of every scan
       for (const auto& step : steps) {
         out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << step.name;
         out << YAML::Key << "temporary" << YAML::Value << step.temporary;
+        out << YAML::Key << "reads_every_scan" << YAML::Value << step.reads_every_scan;
         std::vector<std::string> patterns;
         for (const auto& f : step.files) patterns.push_back(ws.file(stage->name(), f));
         emit_list(out, "files", patterns);

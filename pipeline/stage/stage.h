@@ -68,13 +68,14 @@ class Stage {
 
   // Scale-out per scan: a stage whose work is a few steps of one job per scan, then a join that
   // writes the stage's own files and figures exactly as run() does. The job of a step for one
-  // scan may read the files of the step before, of every scan.
+  // scan reads the files of the step before: its scan's, or every scan's.
   struct ScanStep {
     std::string name;
     std::vector<std::string> files;  // under the stage's folder; "{scan}" stands for the scan's name
     bool temporary = false;          // read by the next step only: not among outputs(), run() skips them
+    bool reads_every_scan = false;   // the step before's files of every scan, not only its scan's
   };
-  virtual std::vector<ScanStep> scan_steps() const { return {}; }
+  virtual std::vector<ScanStep> scan_steps(const Project&) const { return {}; }
   virtual void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const;
   virtual void join_scans(StageContext& context) const;
 };

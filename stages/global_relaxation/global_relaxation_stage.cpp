@@ -117,7 +117,7 @@ class GlobalRelaxationStage : public Stage {
       mv["correspondences_before"] = m.correspondences_before;
       mv["correspondences_after"] = m.correspondences_after;
       mv["converged"] = m.converged;
-      mv["seconds"] = m.seconds;
+      mv["seconds"] = m.seconds;  // times go to the metrics only: poses.yaml is the same on every run
       mv["unrefined"] = m.unrefined.size();
       ctx.metrics["multiview_icp"] = mv;
       std::string line = m.brief();
@@ -175,7 +175,6 @@ class GlobalRelaxationStage : public Stage {
       out << YAML::Key << "correspondences_after" << YAML::Value << m.correspondences_after;
       out << YAML::Key << "pairs" << YAML::Value << m.pairs;
       out << YAML::Key << "converged" << YAML::Value << m.converged;
-      out << YAML::Key << "seconds" << YAML::Value << m.seconds;
       out << YAML::Key << "linear_solver" << YAML::Value << m.linear_solver;
       out << YAML::Key << "sparse_library" << YAML::Value << m.sparse_library;
       out << YAML::Key << "unrefined" << YAML::Value << YAML::Flow << YAML::BeginSeq;
@@ -192,7 +191,6 @@ class GlobalRelaxationStage : public Stage {
         out << YAML::Key << "iterations" << YAML::Value << k.iterations;
         out << YAML::Key << "max_rotation_deg" << YAML::Value << k.max_rotation_deg;
         out << YAML::Key << "max_translation" << YAML::Value << k.max_translation;
-        out << YAML::Key << "seconds" << YAML::Value << k.seconds;
         out << YAML::EndMap;
       }
       out << YAML::EndSeq << YAML::EndMap;

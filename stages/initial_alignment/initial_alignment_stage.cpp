@@ -149,6 +149,8 @@ std::vector<std::pair<int, int>> with_listed_pairs(std::set<std::pair<int, int>>
   return out;
 }
 
+bool uses_priors(const AlignOptions& options, const std::vector<std::optional<Eigen::Isometry3d>>& poses);
+
 // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
 uint64_t pair_seed(uint64_t seed, int s, int t) {
   return seed * 1000003ULL + static_cast<uint64_t>(s) * 1009ULL + static_cast<uint64_t>(t);
@@ -269,6 +271,7 @@ class InitialAlignmentStage : public Stage {
   std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
     std::vector<std::string> out = prepare_outputs(project, ws);
     out.push_back(initial_pairs_path(ws));
+    out.push_back(aligned_path(ws));
     return out;
   }
 
@@ -283,9 +286,9 @@ class InitialAlignmentStage : public Stage {
     const double candidate_seconds = setup_alignment(store, set.initial, set.options, set.resolution,
                                                      ctx.threads, ctx.cancel, ctx.progress, &candidates);
     write_prepared(ctx, set, store, candidates, keys, kept);
-    std::vector<CandidateAlignment> aligned =
-        align_candidates(store, set.initial, candidates, set.options, set.resolution, set.project.seed,
-                         ctx.threads, ctx.cancel, ctx.progress);
+    const std::vector<std::string> pair_keys = candidate_keys(set, keys, candidates);
+    std::vector<CandidateAlignment> aligned = align_or_reuse(ctx, set, store, candidates, pair_keys);
+    write_aligned(*ctx.workspace, store.names, candidates, aligned, pair_keys);
     PairSetAlignment result =
         finish_alignment(store, candidates, std::move(aligned), set.options, set.resolution, set.project.seed,
                          ctx.threads, ctx.cancel, ctx.progress);
@@ -324,29 +327,12 @@ class InitialAlignmentStage : public Stage {
     const size_t begin = all.size() * static_cast<size_t>(index) / static_cast<size_t>(count);
     const size_t end = all.size() * static_cast<size_t>(index + 1) / static_cast<size_t>(count);
     const std::vector<std::pair<int, int>> part(all.begin() + begin, all.begin() + end);
-    const std::vector<CandidateAlignment> aligned =
-        align_candidates(store, set.initial, part, set.options, set.resolution, set.project.seed, ctx.threads,
-                         ctx.cancel, ctx.progress);
+    // The feature files name what each scan's features were made from.
+    const std::vector<CandidateAlignment> aligned = align_or_reuse(
+        ctx, set, store, part, candidate_keys(set, filed_feature_keys(set, *ctx.workspace), part));
     YAML::Emitter out;
     out << YAML::BeginMap << YAML::Key << "aligned" << YAML::Value << YAML::BeginSeq;
-    for (size_t k = 0; k < part.size(); ++k) {
-      const PairAlignment& a = aligned[k].alignment;
-      out << YAML::BeginMap;
-      out << YAML::Key << "source" << YAML::Value << store.names[part[k].first];
-      out << YAML::Key << "target" << YAML::Value << store.names[part[k].second];
-      out << YAML::Key << "from_prior" << YAML::Value << aligned[k].from_prior;
-      out << YAML::Key << "accepted" << YAML::Value << a.accepted;
-      out << YAML::Key << "reason" << YAML::Value << a.reason;
-      out << YAML::Key << "method" << YAML::Value << align_method_name(a.method);
-      out << YAML::Key << "transform" << YAML::Value;
-      emit_matrix4(out, a.transform.matrix());
-      out << YAML::Key << "inliers" << YAML::Value << a.inliers;
-      out << YAML::Key << "overlap" << YAML::Value << exact_number(a.overlap);
-      out << YAML::Key << "inlier_rmse" << YAML::Value << exact_number(a.inlier_rmse);
-      out << YAML::Key << "ambiguity" << YAML::Value << exact_number(a.ambiguity);
-      out << YAML::Key << "seconds" << YAML::Value << exact_number(a.seconds);
-      out << YAML::EndMap;
-    }
+    for (size_t k = 0; k < part.size(); ++k) emit_aligned(out, store.names, part[k], aligned[k], "", true);
     out << YAML::EndSeq << YAML::EndMap;
     return std::string(out.c_str()) + "\n";
   }
@@ -364,24 +350,14 @@ class InitialAlignmentStage : public Stage {
             n["target"].as<std::string>("") != store.names[candidates[k].second])
           throw IoError(where,
                         "shard entry " + std::to_string(k + 1) + " is not the candidate pair it should be");
-        CandidateAlignment c;
-        c.from_prior = n["from_prior"].as<bool>();
-        PairAlignment& a = c.alignment;
-        a.accepted = n["accepted"].as<bool>();
-        a.reason = n["reason"].as<std::string>("");
-        a.method = method_named(n["method"].as<std::string>(""), where);
-        a.transform.matrix() = read_matrix4(n["transform"], where, "shard entry " + std::to_string(k + 1));
-        a.inliers = n["inliers"].as<int>();
-        a.overlap = n["overlap"].as<double>();
-        a.inlier_rmse = n["inlier_rmse"].as<double>();
-        a.ambiguity = n["ambiguity"].as<double>();
-        a.seconds = n["seconds"].as<double>();
-        aligned.push_back(std::move(c));
+        aligned.push_back(parse_aligned(n, where, "shard entry " + std::to_string(k + 1)));
       }
     }
     if (aligned.size() != candidates.size())
       throw IoError(where, "the shards hold " + std::to_string(aligned.size()) + " of the " +
                                std::to_string(candidates.size()) + " candidate pairs");
+    write_aligned(*ctx.workspace, store.names, candidates, aligned,
+                  candidate_keys(set, filed_feature_keys(set, *ctx.workspace), candidates));
     PairSetAlignment result =
         finish_alignment(store, candidates, std::move(aligned), set.options, set.resolution, set.project.seed,
                          ctx.threads, ctx.cancel, ctx.progress);
@@ -516,6 +492,134 @@ class InitialAlignmentStage : public Stage {
       }
     } catch (const YAML::Exception& e) {
       throw IoError(path, "unreadable candidate pairs: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+    }
+    return out;
+  }
+
+  // The feature keys the prepare job wrote into each scan's feature file.
+  static std::vector<std::string> filed_feature_keys(const Setting& set, const Workspace& ws) {
+    std::vector<std::string> keys;
+    for (const auto& s : set.project.scans)
+      keys.push_back(read_scan_features_key(scan_features_path(ws, s.name)));
+    return keys;
+  }
+
+  // What a candidate pair's alignment is made from: every option, the resolution, the pair's
+  // seed, whether priors are used and each scan's prior, both scans' features (whose keys cover
+  // their clouds) and the program version.
+  std::vector<std::string> candidate_keys(const Setting& set, const std::vector<std::string>& feature_keys,
+                                          const std::vector<std::pair<int, int>>& candidates) const {
+    const auto prior = [&](int i) {
+      if (!set.initial[i]) return std::string("none");
+      std::string text;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) text += exact_number(set.initial[i]->matrix()(r, c)) + " ";
+      return text;
+    };
+    const std::string common = std::string("initial_alignment pair ") + kVersion + "\n" +
+                               align_schema().canonical_text(set.options) +
+                               "resolution=" + exact_number(set.resolution) +
+                               "\npriors=" + (uses_priors(set.options, set.initial) ? "1" : "0") + "\n";
+    std::vector<std::string> keys;
+    for (const auto& [s, t] : candidates)
+      keys.push_back(sha256_text(common + "seed=" + std::to_string(pair_seed(set.project.seed, s, t)) +
+                                 "\nsource=" + feature_keys[s] + " " + prior(s) +
+                                 "\ntarget=" + feature_keys[t] + " " + prior(t) + "\n"));
+    return keys;
+  }
+
+  // The candidates' alignments: those of the run before whose key matches (aligned.yaml, when
+  // the workspace has it), the others aligned now.
+  std::vector<CandidateAlignment> align_or_reuse(const StageContext& ctx, const Setting& set,
+                                                 ScanStore& store,
+                                                 const std::vector<std::pair<int, int>>& candidates,
+                                                 const std::vector<std::string>& keys) const {
+    const std::map<std::string, CandidateAlignment> before = earlier_aligned(*ctx.workspace);
+    std::vector<std::pair<int, int>> todo;
+    std::vector<size_t> slot;
+    std::vector<CandidateAlignment> aligned(candidates.size());
+    for (size_t k = 0; k < candidates.size(); ++k) {
+      const auto it = before.find(keys[k]);
+      if (it != before.end()) {
+        aligned[k] = it->second;
+      } else {
+        todo.push_back(candidates[k]);
+        slot.push_back(k);
+      }
+    }
+    const size_t reused = candidates.size() - todo.size();
+    if (reused > 0)
+      ProgressCounter(ctx.progress, kName, "pairs reused from the last run", reused).add(reused);
+    std::vector<CandidateAlignment> fresh =
+        align_candidates(store, set.initial, todo, set.options, set.resolution, set.project.seed, ctx.threads,
+                         ctx.cancel, ctx.progress);
+    for (size_t m = 0; m < todo.size(); ++m) aligned[slot[m]] = std::move(fresh[m]);
+    return aligned;
+  }
+
+  static void emit_aligned(YAML::Emitter& out, const std::vector<std::string>& names,
+                           const std::pair<int, int>& pair, const CandidateAlignment& c,
+                           const std::string& key, bool seconds) {
+    const PairAlignment& a = c.alignment;
+    out << YAML::BeginMap;
+    out << YAML::Key << "source" << YAML::Value << names[pair.first];
+    out << YAML::Key << "target" << YAML::Value << names[pair.second];
+    if (!key.empty()) out << YAML::Key << "key" << YAML::Value << key;
+    out << YAML::Key << "from_prior" << YAML::Value << c.from_prior;
+    out << YAML::Key << "accepted" << YAML::Value << a.accepted;
+    out << YAML::Key << "reason" << YAML::Value << a.reason;
+    out << YAML::Key << "method" << YAML::Value << align_method_name(a.method);
+    out << YAML::Key << "transform" << YAML::Value;
+    emit_matrix4(out, a.transform.matrix());
+    out << YAML::Key << "inliers" << YAML::Value << a.inliers;
+    out << YAML::Key << "overlap" << YAML::Value << exact_number(a.overlap);
+    out << YAML::Key << "inlier_rmse" << YAML::Value << exact_number(a.inlier_rmse);
+    out << YAML::Key << "ambiguity" << YAML::Value << exact_number(a.ambiguity);
+    if (seconds) out << YAML::Key << "seconds" << YAML::Value << exact_number(a.seconds);
+    out << YAML::EndMap;
+  }
+
+  static CandidateAlignment parse_aligned(const YAML::Node& n, const std::string& where,
+                                          const std::string& what) {
+    CandidateAlignment c;
+    c.from_prior = n["from_prior"].as<bool>();
+    PairAlignment& a = c.alignment;
+    a.accepted = n["accepted"].as<bool>();
+    a.reason = n["reason"].as<std::string>("");
+    a.method = method_named(n["method"].as<std::string>(""), where);
+    a.transform.matrix() = read_matrix4(n["transform"], where, what);
+    a.inliers = n["inliers"].as<int>();
+    a.overlap = n["overlap"].as<double>();
+    a.inlier_rmse = n["inlier_rmse"].as<double>();
+    a.ambiguity = n["ambiguity"].as<double>();
+    a.seconds = n["seconds"] ? n["seconds"].as<double>() : 0.0;
+    return c;
+  }
+
+  // aligned.yaml: every candidate's alignment with its key, what the next run may reuse. No
+  // times in it: the bytes are the same for every run and every split into shards.
+  static void write_aligned(const Workspace& ws, const std::vector<std::string>& names,
+                            const std::vector<std::pair<int, int>>& candidates,
+                            const std::vector<CandidateAlignment>& aligned,
+                            const std::vector<std::string>& keys) {
+    YAML::Emitter out;
+    out << YAML::BeginMap << YAML::Key << "aligned" << YAML::Value << YAML::BeginSeq;
+    for (size_t k = 0; k < candidates.size(); ++k)
+      emit_aligned(out, names, candidates[k], aligned[k], keys[k], false);
+    out << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(aligned_path(ws), std::string(out.c_str()) + "\n");
+  }
+
+  // The alignments of the run before by key; none when its file is missing or unreadable.
+  static std::map<std::string, CandidateAlignment> earlier_aligned(const Workspace& ws) {
+    std::map<std::string, CandidateAlignment> out;
+    const std::string path = aligned_path(ws);
+    if (!file_exists(path)) return out;
+    try {
+      for (const YAML::Node& n : YAML::LoadFile(path)["aligned"])
+        out.emplace(n["key"].as<std::string>(), parse_aligned(n, path, "entry"));
+    } catch (const std::exception&) {
+      return {};
     }
     return out;
   }
@@ -919,6 +1023,7 @@ std::unique_ptr<Stage> make_initial_alignment_stage() { return std::make_unique<
 
 std::string initial_pairs_path(const Workspace& ws) { return ws.file(kName, "pairs.yaml"); }
 std::string candidates_path(const Workspace& ws) { return ws.file(kName, "candidates.yaml"); }
+std::string aligned_path(const Workspace& ws) { return ws.file(kName, "aligned.yaml"); }
 std::string scan_features_path(const Workspace& ws, const std::string& scan) {
   return ws.file(kName, "features/" + scan + ".bin");
 }

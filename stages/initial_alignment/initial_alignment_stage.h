@@ -24,6 +24,8 @@ std::unique_ptr<Stage> make_initial_alignment_stage();
 std::string initial_pairs_path(const Workspace& ws);
 // The candidate pairs and each scan's features, which the scale-out's pair jobs read.
 std::string candidates_path(const Workspace& ws);
+// Every candidate pair's alignment with the key of what it was made from (docs/formats.md).
+std::string aligned_path(const Workspace& ws);
 std::string scan_features_path(const Workspace& ws, const std::string& scan);
 PairsFile read_initial_pairs(const Workspace& ws);
 

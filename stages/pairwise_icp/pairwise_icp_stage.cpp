@@ -126,7 +126,9 @@ class PairwiseIcpStage : public Stage {
   }
 
   std::string run_shard(StageContext& ctx, int index, int count) const override {
-    const Refined r = refine(ctx, index, count, false, nullptr);
+    // The refined pairs of the run before are still in the workspace while the shards run
+    // (Snakemake removes a job's outputs when that job starts: the join's, after the shards).
+    const Refined r = refine(ctx, index, count, true, nullptr);
     YAML::Emitter figures;
     figures << YAML::BeginMap << YAML::Key << "iterations" << YAML::Value << r.iterations;
     figures << YAML::Key << "icp_seconds" << YAML::Value << r.seconds;

@@ -55,6 +55,11 @@ struct PreprocessOptions {
   Eigen::Vector3d view_direction = Eigen::Vector3d(0, 0, 1);
   // Grid triangles with an edge longer than this span a depth discontinuity and are not used.
   Length max_edge = Length::Auto(8.0);
+  // The project's resolution, which every `auto` length is a multiple of: `auto*K` is K times the
+  // measured one (the median spacing of the scans, or 3 x their noise when coarser); a length
+  // fixes it, so each scan's preprocessing depends on that scan alone (adding a scan leaves the
+  // others as they are).
+  Length resolution = Length::Auto(1.0);
   // A scan with fewer valid points in range cannot be registered (too few for keypoints, normals
   // and a fit): preprocess fails naming it rather than let it skew the project's resolution, or
   // (small_scans: skip) leaves it out of the project's statistics and of every later stage.

@@ -58,6 +58,10 @@ const Schema<PreprocessOptions>& preprocess_schema() {
              "direction from the surface toward the scanner (scan frame), for scans that do not give one");
     s.option("max_edge", &O::max_edge, Range::Positive(),
              "grid triangles with a longer edge span a depth discontinuity and are not used for normals");
+    s.option("resolution", &O::resolution, Range::Positive(),
+             "the project's resolution, the unit of every auto length: auto*K = K x the measured one (the "
+             "scans' median spacing, or 3 x their noise when coarser); a length fixes it, so a scan's "
+             "preprocessing depends on that scan alone");
     s.option("min_points", &O::min_points, "points", Range::Closed(1, 1000000000),
              "a scan with fewer valid points in range cannot be used: preprocess stops and names it (before "
              "the scan could change the resolution every other scan is processed at)");

@@ -198,25 +198,29 @@ struct Scale {
   std::vector<std::string> duplicates;  // "a and b": scans holding the same points
 };
 
+// Why scan i is left out, "" when it is used; a StageError naming it when small scans fail.
+std::string skip_reason(const Project& project, const PreprocessOptions& options, size_t i,
+                        const Survey& survey) {
+  const size_t usable = survey.usable;
+  if (usable >= static_cast<size_t>(options.min_points)) return "";
+  const std::string why = usable == 0 ? std::string("no valid point in range")
+                                      : "only " + std::to_string(usable) +
+                                            " valid points in range, fewer than min_points " +
+                                            std::to_string(options.min_points);
+  if (!options.skip_small_scans) {
+    throw StageError(kName, project.scans[i].path + ": scan '" + project.scans[i].name + "' has " + why +
+                                ": too few to register; remove it from the project, lower min_points, "
+                                "or set small_scans: skip");
+  }
+  return why;
+}
+
 Scale project_scale(const Project& project, const PreprocessOptions& options,
                     const std::vector<Survey>& surveys) {
   const size_t n = surveys.size();
   Scale scale;
   scale.skipped.assign(n, "");
-  for (size_t i = 0; i < n; ++i) {
-    const size_t usable = surveys[i].usable;
-    if (usable >= static_cast<size_t>(options.min_points)) continue;
-    const std::string why = usable == 0 ? std::string("no valid point in range")
-                                        : "only " + std::to_string(usable) +
-                                              " valid points in range, fewer than min_points " +
-                                              std::to_string(options.min_points);
-    if (!options.skip_small_scans) {
-      throw StageError(kName, project.scans[i].path + ": scan '" + project.scans[i].name + "' has " + why +
-                                  ": too few to register; remove it from the project, lower min_points, "
-                                  "or set small_scans: skip");
-    }
-    scale.skipped[i] = why;
-  }
+  for (size_t i = 0; i < n; ++i) scale.skipped[i] = skip_reason(project, options, i, surveys[i]);
   if (std::all_of(scale.skipped.begin(), scale.skipped.end(),
                   [](const std::string& s) { return !s.empty(); }))
     throw StageError(kName, "every scan is below min_points " + std::to_string(options.min_points));
@@ -240,11 +244,22 @@ Scale project_scale(const Project& project, const PreprocessOptions& options,
   return scale;
 }
 
-// A scan's pass at the spacing measured its noise; the pass at the project's resolution made its
-// cloud. The keys name what each was made from.
-std::string noise_key(const Setup& setup, const Survey& survey, double spacing) {
+// The length of the pass that measures each scan's noise: a fixed resolution, else the spacing.
+double noise_pass_length(const Setup& setup, double spacing) {
+  return setup.options.resolution.automatic ? spacing : setup.options.resolution.value;
+}
+
+// The project's resolution: the fixed one, or K x the measured one (working_resolution).
+double project_resolution(const Setup& setup, double spacing, double noise) {
+  const Length& r = setup.options.resolution;
+  return r.automatic ? r.value * working_resolution(spacing, noise) : r.value;
+}
+
+// A scan's first pass (at noise_pass_length) measured its noise; the pass at the project's
+// resolution made its cloud. The keys name what each was made from.
+std::string noise_key(const Setup& setup, const Survey& survey, double length) {
   return sha256_text(std::string("preprocess noise ") + kVersion + "\n" + survey.key + "\n" +
-                     setup.options_text + "spacing=" + exact_number(spacing) + "\n");
+                     setup.options_text + "at=" + exact_number(length) + "\n");
 }
 std::string cloud_key(const std::string& noise_key, double resolution) {
   return sha256_text(noise_key + "\nresolution=" + exact_number(resolution) + "\n");
@@ -396,10 +411,12 @@ class PreprocessStage : public Stage {
 
   // The jobs per scan: the survey of the raw scan; the pass at the spacing, which measures the
   // noise; the pass at the project's resolution (the first pass's cloud again when the two agree).
-  std::vector<ScanStep> scan_steps() const override {
-    return {{"survey", {"survey/{scan}.yaml"}, false},
-            {"at_spacing", {"at_spacing/{scan}.ply", "at_spacing/{scan}.yaml"}, true},
-            {"at_resolution", {"{scan}.ply", "scans/{scan}.yaml"}, false}};
+  // With a fixed resolution a scan's steps read that scan's files alone.
+  std::vector<ScanStep> scan_steps(const Project& project) const override {
+    const bool every = make_setup(project, Eigen::Vector3d::Zero()).options.resolution.automatic;
+    return {{"survey", {"survey/{scan}.yaml"}, false, false},
+            {"at_spacing", {"at_spacing/{scan}.ply", "at_spacing/{scan}.yaml"}, true, every},
+            {"at_resolution", {"{scan}.ply", "scans/{scan}.yaml"}, false, every}};
   }
   void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const override;
   void join_scans(StageContext& context) const override;
@@ -457,20 +474,21 @@ void PreprocessStage::run(StageContext& context) const {
   std::vector<std::optional<ScanRecord>> earlier(n);
   std::vector<ScanRecord> records(n);
   std::vector<std::optional<PreprocessResult>> first(n);
+  const double pass = noise_pass_length(setup, scale.spacing);
   {
     ProgressCounter processing(context.progress, kName, "scans", n);
     for (size_t i = 0; i < n; ++i) {
       checkpoint();
       earlier[i] = earlier_record(record_path(ws, project.scans[i].name));
-      const std::string nk = noise_key(setup, surveys[i], scale.spacing);
+      const std::string nk = noise_key(setup, surveys[i], pass);
       if (!scale.skipped[i].empty()) {
         records[i] = skipped_record(surveys[i], scale.skipped[i]);
       } else if (earlier[i] && earlier[i]->noise_key == nk) {
         records[i] = *earlier[i];
         records[i].seconds = 0;
       } else {
-        first[i] = process_scan(setup, project.scans[i], surveys[i], scale.spacing, std::move(clouds[i]),
-                                have[i] != 0, threads, context.cancel);
+        first[i] = process_scan(setup, project.scans[i], surveys[i], pass, std::move(clouds[i]), have[i] != 0,
+                                threads, context.cancel);
         records[i] = record_of(first[i]->summary, 0.0);
       }
       clouds[i] = PointCloud();
@@ -481,7 +499,7 @@ void PreprocessStage::run(StageContext& context) const {
   parallel_each(n, threads, context.cancel, [&](size_t i) {
     if (first[i]) records[i].noise = own_noise(first[i]->cloud);
   });
-  const double resolution = working_resolution(scale.spacing, project_noise_of(records));
+  const double resolution = project_resolution(setup, scale.spacing, project_noise_of(records));
 
   // The clouds at the project's resolution: the earlier run's where its key matches, the first
   // pass's where the resolution is the spacing, else a second pass.
@@ -502,13 +520,13 @@ void PreprocessStage::run(StageContext& context) const {
       PreprocessResult result;
       if (!scale.skipped[i].empty()) {
         // Written empty, so every later stage sees one file per scan.
-      } else if (first[i] && resolution == scale.spacing) {
+      } else if (first[i] && resolution == pass) {
         result = std::move(*first[i]);
       } else {
         if (!again)
           again = std::make_unique<ProgressCounter>(
-              context.progress, kName, resolution > scale.spacing ? "scans at the noise's scale" : "scans",
-              n);
+              context.progress, kName,
+              resolution > pass ? "scans at the noise's scale" : "scans at the resolution", n);
         first[i].reset();
         result =
             process_scan(setup, scan, surveys[i], resolution, PointCloud(), false, threads, context.cancel);
@@ -552,19 +570,29 @@ void PreprocessStage::run_scan_step(StageContext& context, size_t step, const Sc
                       survey_text(survey_of(cloud, setup, survey_key(setup, scan))));
     return;
   }
-  // The later steps take the offset the surveys were made with: an `auto` one is decided once.
-  std::vector<Survey> surveys;
-  for (const auto& s : project.scans) surveys.push_back(read_survey(survey_path(ws, s.name)));
-  const Setup setup = make_setup(project, offset_after_survey(project, surveys));
-  const Scale scale = project_scale(project, setup.options, surveys);
-  const std::string nk = noise_key(setup, surveys[at], scale.spacing);
+  // The later steps take the offset the survey was made with (the join checks that every survey
+  // agrees). With a fixed resolution they read the scan's own files alone; else every scan's survey
+  // for the spacing, and every scan's first pass for the noise.
+  const bool fixed = !make_setup(project, Eigen::Vector3d::Zero()).options.resolution.automatic;
+  std::vector<Survey> surveys(n);
+  for (size_t i = 0; i < n; ++i)
+    if (i == at || !fixed) surveys[i] = read_survey(survey_path(ws, project.scans[i].name));
+  const Setup setup = make_setup(project, surveys[at].offset);
+  Scale scale;
+  if (fixed) {
+    scale.skipped.assign(n, "");
+    scale.skipped[at] = skip_reason(project, setup.options, at, surveys[at]);
+  } else {
+    scale = project_scale(project, setup.options, surveys);
+  }
+  const double pass = noise_pass_length(setup, scale.spacing);
+  const std::string nk = noise_key(setup, surveys[at], pass);
 
   if (step == 1) {
     PreprocessResult result;
     ScanRecord record = skipped_record(surveys[at], scale.skipped[at]);
     if (scale.skipped[at].empty()) {
-      result =
-          process_scan(setup, scan, surveys[at], scale.spacing, PointCloud(), false, threads, context.cancel);
+      result = process_scan(setup, scan, surveys[at], pass, PointCloud(), false, threads, context.cancel);
       record = record_of(result.summary, own_noise(result.cloud));
     }
     record.noise_key = nk;
@@ -573,19 +601,20 @@ void PreprocessStage::run_scan_step(StageContext& context, size_t step, const Sc
     return;
   }
   if (step != 2) throw StageError(kName, "has no step " + std::to_string(step));
-  // Every scan's first pass gives the noise, so the resolution; each must be of today's surveys.
-  std::vector<ScanRecord> firsts;
+  // The first passes give the noise, so the resolution; each must be of today's surveys.
+  std::vector<ScanRecord> firsts(n);
   for (size_t i = 0; i < n; ++i) {
+    if (fixed && i != at) continue;
     const std::string path = first_record_path(ws, project.scans[i].name);
-    firsts.push_back(read_record(path));
-    if (firsts.back().noise_key != noise_key(setup, surveys[i], scale.spacing))
+    firsts[i] = read_record(path);
+    if (firsts[i].noise_key != noise_key(setup, surveys[i], pass))
       throw IoError(path,
                     "made from another survey or other options than the workspace's now: run its "
                     "at_spacing step again");
   }
-  const double resolution = working_resolution(scale.spacing, project_noise_of(firsts));
+  const double resolution = project_resolution(setup, scale.spacing, project_noise_of(firsts));
   ScanRecord record = firsts[at];
-  if (!scale.skipped[at].empty() || resolution == scale.spacing) {
+  if (!scale.skipped[at].empty() || resolution == pass) {
     atomic_link_or_copy(first_cloud_path(ws, scan.name), preprocessed_cloud_path(ws, scan.name));
   } else {
     const PreprocessResult result =
@@ -617,9 +646,10 @@ void PreprocessStage::join_scans(StageContext& context) const {
   const Scale scale = project_scale(project, setup.options, surveys);
   std::vector<ScanRecord> records;
   for (const auto& s : project.scans) records.push_back(read_record(record_path(ws, s.name)));
-  const double resolution = working_resolution(scale.spacing, project_noise_of(records));
+  const double resolution = project_resolution(setup, scale.spacing, project_noise_of(records));
+  const double pass = noise_pass_length(setup, scale.spacing);
   for (size_t i = 0; i < n; ++i) {
-    if (records[i].key != cloud_key(noise_key(setup, surveys[i], scale.spacing), resolution))
+    if (records[i].key != cloud_key(noise_key(setup, surveys[i], pass), resolution))
       throw IoError(
           record_path(ws, project.scans[i].name),
           "made from another survey or other options than the workspace's now: run its steps again");

@@ -88,6 +88,36 @@ check "a changed feature option computes the features again" \
   grep -Eq "initial_alignment: 0/0 features reused|^  initial_alignment +done" "$root/run4.log"
 check "and says none was reused" test -z "$(grep -E 'features reused.*[1-9]/' "$root/run4.log")"
 
+# With a fixed resolution, a scan added to the project runs that scan's preprocess jobs alone, the
+# pair jobs take the pairs of the other scans from the run before, and the bytes are run's.
+mkdir -p "$root/inc/now"
+cp "$root"/ref/scans/view_0[0-6].ply "$root/inc/now/"
+printf 'name: inc\nworkspace: work\nscans:\n  directory: now\n  glob: "*.ply"\nstages:\n  preprocess:\n    resolution: 0.02\n' \
+  >"$root/inc/project.yaml"
+inc=$root/inc/project.yaml
+"$s2m" workflow "$inc" -o "$root/incflow" --workspace "$root/incsnake" --shards 2 >/dev/null 2>&1
+snakemake -s "$root/incflow/Snakefile" --directory "$root/incflow" --cores 2 -q >"$root/inc1.log" 2>&1
+check "snakemake runs the 7-scan project" test $? -eq 0
+"$s2m" run -q -j 2 "$inc" --workspace "$root/incrun" >/dev/null 2>&1
+cp "$root/ref/scans/view_07.ply" "$root/inc/now/"
+snakemake -s "$root/incflow/Snakefile" --directory "$root/incflow" --cores 2 -q >"$root/inc2.log" 2>&1
+check "snakemake runs it again with an eighth scan" test $? -eq 0
+for step in survey at_spacing at_resolution; do
+  check "the added scan's $step job alone runs" grep -Eq "^preprocess_$step +1 " "$root/inc2.log"
+done
+check "the alignment shards take pairs from the run before" \
+  grep -Eq "initial_alignment: [1-9][0-9]*/[0-9]+ pairs reused from the last run" \
+  "$root"/incflow/logs/initial_alignment/*-of-2.log
+check "and so do the pair shards" grep -Eq "pairwise_icp: [1-9][0-9]*/[0-9]+ pairs reused from the last run" \
+  "$root"/incflow/logs/pairwise_icp/*-of-2.log
+"$s2m" run -j 2 "$inc" --workspace "$root/incrun" >"$root/incrun.log" 2>&1
+check "scan2mesh run keeps the other scans' preprocessing" \
+  grep -q "preprocess: 7/7 scans reused from the last run" "$root/incrun.log"
+check "and their pairs" grep -Eq "initial_alignment: [1-9][0-9]*/[0-9]+ pairs reused from the last run" \
+  "$root/incrun.log"
+check "and writes the workflow's bytes" cmp -s <(workspace_digest "$root/incsnake") \
+  <(workspace_digest "$root/incrun")
+
 # A join refuses shards made from other inputs.
 "$s2m" job shard pairwise_icp "$proj" --workspace "$root/run" --shard 0/1 -q >/dev/null 2>&1
 check "a shard job writes its shard" test -f "$root/run/pairwise_icp/shards/0-of-1.yaml"

@@ -689,7 +689,7 @@ TEST(PreprocessStage, JobsPerScanAndTheirJoinWriteWhatRunWrites) {
   const std::string dir = test::scratch_dir("preprocess_jobs");
   Project project = simulated_project(dir, scans);
   const auto stage = make_preprocess_stage();
-  const auto steps = stage->scan_steps();
+  const auto steps = stage->scan_steps(project);
   ASSERT_EQ(steps.size(), 3u);
 
   const Workspace ws(project.workspace);
@@ -777,6 +777,56 @@ TEST(PreprocessStage, ARunReusesTheScansWhoseInputsDidNotChange) {
   // And what it wrote is what a run from nothing writes.
   std::filesystem::remove_all(ws.root());
   EXPECT_EQ(run(), changed);
+}
+
+TEST(PreprocessStage, AFixedResolutionMakesEachScanDependOnItselfAlone) {
+  const std::vector<SimulatedScan> scans = noisy_sphere_scans();
+  const std::string dir = test::scratch_dir("preprocess_fixed");
+  const std::string stages = "preprocess:\n  voxel_size: auto*2\n  resolution: 0.03\n";
+  Project project = simulated_project(dir, scans);
+  project.stages = YAML::Load(stages);
+  const auto stage = make_preprocess_stage();
+  const auto steps = stage->scan_steps(project);
+  ASSERT_EQ(steps.size(), 3u);
+  EXPECT_FALSE(steps[1].reads_every_scan);
+  EXPECT_FALSE(steps[2].reads_every_scan);
+  EXPECT_TRUE(stage->scan_steps(simulated_project(dir + "/auto", scans))[1].reads_every_scan);
+
+  // Every step of one scan before any of the next: each job reads its scan's files alone.
+  Project jobs = project;
+  jobs.workspace = dir + "/jobs";
+  const Workspace jws(jobs.workspace);
+  StageContext job;
+  job.project = &jobs;
+  job.workspace = &jws;
+  job.threads = 1;
+  for (const auto& scan : jobs.scans)
+    for (size_t step = 0; step < steps.size(); ++step) stage->run_scan_step(job, step, scan);
+  stage->join_scans(job);
+  const YAML::Node summary = YAML::LoadFile(jws.file("preprocess", "summary.yaml"));
+  EXPECT_EQ(summary["resolution"].as<double>(), 0.03);
+  EXPECT_DOUBLE_EQ(summary["scans"][0]["voxel_size"].as<double>(), 0.06);
+
+  // run() writes the same bytes; a scan added afterwards leaves every other scan's cloud as it was.
+  Project fewer = project;
+  fewer.scans.pop_back();
+  const Workspace ws(project.workspace);
+  std::vector<ProgressEvent> events;
+  const ProgressSink sink = [&](const ProgressEvent& e) { events.push_back(e); };
+  StageContext context;
+  context.project = &fewer;
+  context.workspace = &ws;
+  context.threads = 2;
+  context.progress = &sink;
+  stage->run(context);
+  events.clear();
+  context.project = &project;
+  stage->run(context);
+  EXPECT_EQ(file_digests(stage->outputs(project, ws)), file_digests(stage->outputs(jobs, jws)));
+  size_t reused = 0;
+  for (const auto& e : events)
+    if (e.task == "scans reused from the last run") reused = e.done;
+  EXPECT_EQ(reused, scans.size() - 1);
 }
 
 TEST(PreprocessStage, CropBoxCountsTheDroppedPointsInTheSummary) {
