@@ -244,6 +244,18 @@ int cmd_job_scan(const std::string& path, const std::string& stage, const std::s
   return kExitOk;
 }
 
+int cmd_job_gather(const std::string& path, const std::string& stage, const std::string& step, int threads,
+                   bool quiet) {
+  const Project p = load(path);
+  ProgressRenderer renderer(quiet);
+  const ProgressSink sink = [&](const ProgressEvent& e) { renderer(e); };
+  for (const int sig : kStopSignals) std::signal(sig, on_stop_signal);
+  run_gather_job(p, stages_in_order(), stage, step, threads, &sink, &g_cancel);
+  renderer.clear();
+  std::printf("%s: gathered what step %s reads of every scan\n", stage.c_str(), step.c_str());
+  return kExitOk;
+}
+
 int cmd_job_prepare(const std::string& path, const std::string& stage, int threads, bool quiet) {
   const Project p = load(path);
   ProgressRenderer renderer(quiet);
@@ -678,6 +690,14 @@ int run_cli(int argc, char** argv) {
   job_scan_cmd->add_option("--step", job_step, "The step (preprocess: survey, at_spacing, at_resolution)")
       ->required();
   job_scan_cmd->add_option("--scan", job_scan, "The scan's name")->required();
+  auto* job_gather_cmd = job->add_subcommand(
+      "gather",
+      "Write the file a step's jobs per scan read of every scan (preprocess: the spacing, the resolution)");
+  job_gather_cmd->add_option("stage", job_stage, "The stage")->required();
+  job_gather_cmd->add_option("project", project, "Project file (YAML)")->required();
+  job_gather_cmd
+      ->add_option("--step", job_step, "The step whose jobs read it (preprocess: at_spacing, at_resolution)")
+      ->required();
   auto* job_join_cmd =
       job->add_subcommand("join", "Gather a stage's shards or per-scan files into its files and record it");
   job_join_cmd->add_option("stage", job_stage, "The stage")->required();
@@ -686,7 +706,7 @@ int run_cli(int argc, char** argv) {
       ->add_option("--shards", job_shards,
                    "N: how many shards were computed (not for a stage with jobs per scan)")
       ->check(CLI::PositiveNumber);
-  for (CLI::App* sub : {job_prepare_cmd, job_shard_cmd, job_scan_cmd, job_join_cmd}) {
+  for (CLI::App* sub : {job_prepare_cmd, job_shard_cmd, job_scan_cmd, job_gather_cmd, job_join_cmd}) {
     sub->add_option("-j,--threads", job_threads,
                     "Worker threads (default: the project's threads, else all cores)")
         ->check(CLI::Range(0, kMaxThreads));
@@ -699,7 +719,7 @@ int run_cli(int argc, char** argv) {
   job_plan_cmd->add_option("--stamps", job_stamps, "Folder of the stages' config stamps")->required();
 
   for (CLI::App* sub : {run, status, evaluate, exp, workflow, job_prepare_cmd, job_shard_cmd, job_scan_cmd,
-                        job_join_cmd, job_plan_cmd}) {
+                        job_gather_cmd, job_join_cmd, job_plan_cmd}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
   }
 
@@ -727,6 +747,7 @@ int run_cli(int argc, char** argv) {
     if (*job_prepare_cmd) return cmd_job_prepare(project, job_stage, job_threads, job_quiet);
     if (*job_shard_cmd) return cmd_job_shard(project, job_stage, job_shard, job_threads, job_quiet);
     if (*job_scan_cmd) return cmd_job_scan(project, job_stage, job_step, job_scan, job_threads, job_quiet);
+    if (*job_gather_cmd) return cmd_job_gather(project, job_stage, job_step, job_threads, job_quiet);
     if (*job_join_cmd) return cmd_job_join(project, job_stage, job_shards, job_threads, job_quiet);
     if (*job_plan_cmd) return cmd_job_plan(project, job_shards, job_stamps);
     if (*init) return cmd_init(init_dir, init_output, init_poses, init_name, init_force);

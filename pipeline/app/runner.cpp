@@ -483,27 +483,33 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
   return report;
 }
 
+// The step named `step` of a stage with jobs per scan; UsageError naming the choices otherwise.
+size_t scan_step_index(const Project& project, const std::vector<const Stage*>& stages, const Stage& stage,
+                       const std::string& step) {
+  const auto steps = stage.scan_steps(project);
+  if (steps.empty()) {
+    std::string which;
+    for (const auto* s : stages)
+      if (!s->scan_steps(project).empty()) which += (which.empty() ? "" : ", ") + s->name();
+    throw UsageError("STAGE",
+                     "stage " + stage.name() + " has no jobs per scan (stages that do: " + which + ")");
+  }
+  std::string names;
+  for (size_t i = 0; i < steps.size(); ++i) {
+    if (steps[i].name == step) return i;
+    names += (i > 0 ? ", " : "") + steps[i].name;
+  }
+  throw UsageError("--step",
+                   "stage " + stage.name() + " has no step '" + step + "' (its steps: " + names + ")");
+}
+
 void run_scan_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,
                   const std::string& step, const std::string& scan, int threads, const ProgressSink* progress,
                   const CancelToken* cancel) {
   check_project(project, stages);
   const int at = stage_index(stages, name, "STAGE");
   const Stage& stage = *stages[at];
-  const auto steps = stage.scan_steps(project);
-  if (steps.empty()) {
-    std::string which;
-    for (const auto* s : stages)
-      if (!s->scan_steps(project).empty()) which += (which.empty() ? "" : ", ") + s->name();
-    throw UsageError("STAGE", "stage " + name + " has no jobs per scan (stages that do: " + which + ")");
-  }
-  size_t index = steps.size();
-  std::string names;
-  for (size_t i = 0; i < steps.size(); ++i) {
-    if (steps[i].name == step) index = i;
-    names += (i > 0 ? ", " : "") + steps[i].name;
-  }
-  if (index == steps.size())
-    throw UsageError("--step", "stage " + name + " has no step '" + step + "' (its steps: " + names + ")");
+  const size_t index = scan_step_index(project, stages, stage, step);
   const auto it = std::find_if(project.scans.begin(), project.scans.end(),
                                [&](const ScanEntry& s) { return s.name == scan; });
   if (it == project.scans.end())
@@ -515,6 +521,24 @@ void run_scan_job(const Project& project, const std::vector<const Stage*>& stage
   require_done_before(project, stages, manifest, at, "as a job per scan");
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   stage.run_scan_step(ctx, index, *it);
+}
+
+void run_gather_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& name,
+                    const std::string& step, int threads, const ProgressSink* progress,
+                    const CancelToken* cancel) {
+  check_project(project, stages);
+  const int at = stage_index(stages, name, "STAGE");
+  const Stage& stage = *stages[at];
+  const size_t index = scan_step_index(project, stages, stage, step);
+  if (stage.scan_steps(project)[index].gather.empty())
+    throw UsageError("--step",
+                     "step " + step + " of " + name + " reads its scan's files alone: nothing to gather");
+  const Workspace ws(project.workspace);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const Manifest manifest = read_manifest(ws.manifest());
+  require_done_before(project, stages, manifest, at, "as a gather job");
+  StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
+  stage.gather_scan_step(ctx, index);
 }
 
 }  // namespace s2m

@@ -84,6 +84,11 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
 void run_scan_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
                   const std::string& step, const std::string& scan, int threads, const ProgressSink* progress,
                   const CancelToken* cancel);
+// Writes the gather file that the jobs of `step` read (ScanStep::gather), under a shared lock;
+// UsageError for a step without one.
+void run_gather_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
+                    const std::string& step, int threads, const ProgressSink* progress,
+                    const CancelToken* cancel);
 
 // Every check of every stage that needs no data (Stage::check). Throws ConfigError listing every
 // issue, located in the project file. run_pipeline calls it first.

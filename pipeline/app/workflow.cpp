@@ -89,11 +89,14 @@ def step_files(name, k):
 def step_all(name, k):
     return expand(STAGE[name]["scan_steps"][k]["files"], scan=list(STAGE[name]["scan_inputs"]))
 
-# What a job of step k reads of step k - 1: every scan's files, or its scan's.
+# What a job of step k reads of step k - 1: its scan's files, and the file gathered from every
+# scan's when the step needs it (one file between the steps, not every scan's before every job).
 def step_before(name, k):
-    if STAGE[name]["scan_steps"][k]["reads_every_scan"]:
-        return step_all(name, k - 1)
     return lambda w: expand(STAGE[name]["scan_steps"][k - 1]["files"], scan=w.scan)
+
+def gathered(name, k):
+    st = STAGE[name]["scan_steps"][k]
+    return [st["gather"]] if st["reads_every_scan"] else []
 
 _names = [n for st in STAGE.values() for n in st.get("scan_inputs", {})]
 
@@ -132,7 +135,15 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
       // One rule per step, one job per scan; then the join.
       const std::string own = "lambda w: " + S + "[\"scan_inputs\"][w.scan]";
       for (size_t k = 0; k < steps.size(); ++k) {
-        const std::string earlier = k == 0 ? "" : ", step_before(\"" + n + "\", " + std::to_string(k) + ")";
+        const std::string K = std::to_string(k);
+        if (k > 0 && !steps[k].gather.empty())
+          rule(n + "_" + steps[k].name + "_gather",
+               "step_all(\"" + n + "\", " + std::to_string(k - 1) + "), " + inputs,
+               "temp(" + S + "[\"scan_steps\"][" + K + "][\"gather\"])", "1", resources,
+               "\"" + n + "\", \"" + steps[k].name + "_gather.log\"",
+               "job gather " + n + " " + where + " --step " + steps[k].name);
+        const std::string earlier =
+            k == 0 ? "" : ", step_before(\"" + n + "\", " + K + "), gathered(\"" + n + "\", " + K + ")";
         rule(n + "_" + steps[k].name, own + ", " + S + "[\"scan_stamp\"]" + earlier,
              "step_files(\"" + n + "\", " + std::to_string(k) + ")", "config[\"shard_threads\"]", resources,
              "\"" + n + "\", \"" + steps[k].name + "\", \"{scan}.log\"",
@@ -227,6 +238,8 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
       for (const auto& step : steps) {
         out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << step.name;
         out << YAML::Key << "temporary" << YAML::Value << step.temporary;
+        out << YAML::Key << "gather" << YAML::Value
+            << (step.gather.empty() ? std::string() : ws.file(stage->name(), step.gather));
         out << YAML::Key << "reads_every_scan" << YAML::Value << step.reads_every_scan;
         std::vector<std::string> patterns;
         for (const auto& f : step.files) patterns.push_back(ws.file(stage->name(), f));
@@ -290,6 +303,9 @@ std::vector<std::string> write_workflow(const Project& project, const std::vecto
   const std::string local =
       "# snakemake --profile profiles/local: every job on this machine.\n"
       "cores: all\n"
+      "# Snakemake's default ILP scheduler solves a problem per scheduling round; with hundreds of jobs\n"
+      "# per scan and their temporary files that took 2.6 x the greedy one's time (docs/scale-out.md).\n"
+      "scheduler: greedy\n"
       "rerun-incomplete: true\n"
       "printshellcmds: true\n";
   const std::string slurm =
@@ -298,6 +314,7 @@ std::vector<std::string> write_workflow(const Project& project, const std::vecto
       "# minutes) per job come from the plan: the last run's measured figures, else estimates.\n"
       "slurm: true\n"
       "jobs: 100\n"
+      "scheduler: greedy\n"
       "rerun-incomplete: true\n"
       "latency-wait: 30\n"
       "# Snakemake 7.21 asks Slurm for one job's state per check; its default of 0.03 checks a second\n"

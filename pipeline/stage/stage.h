@@ -68,15 +68,19 @@ class Stage {
 
   // Scale-out per scan: a stage whose work is a few steps of one job per scan, then a join that
   // writes the stage's own files and figures exactly as run() does. The job of a step for one
-  // scan reads the files of the step before: its scan's, or every scan's.
+  // scan reads its scan's files of the step before, and for a step that needs every scan's, the
+  // `gather` file that one job (gather_scan_step) writes from them: one file between the steps
+  // instead of every scan's files before every job.
   struct ScanStep {
     std::string name;
     std::vector<std::string> files;  // under the stage's folder; "{scan}" stands for the scan's name
     bool temporary = false;          // read by the next step only: not among outputs(), run() skips them
-    bool reads_every_scan = false;   // the step before's files of every scan, not only its scan's
+    std::string gather;              // under the stage's folder; "" when no job of the step needs it
+    bool reads_every_scan = false;   // this project's jobs of the step read `gather`
   };
   virtual std::vector<ScanStep> scan_steps(const Project&) const { return {}; }
   virtual void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const;
+  virtual void gather_scan_step(StageContext& context, size_t step) const;
   virtual void join_scans(StageContext& context) const;
 };
 
@@ -97,5 +101,9 @@ inline void Stage::run_scan_step(StageContext&, size_t, const ScanEntry&) const 
 }
 
 inline void Stage::join_scans(StageContext&) const { throw StageError(name(), "has no jobs per scan"); }
+
+inline void Stage::gather_scan_step(StageContext&, size_t) const {
+  throw StageError(name(), "has no step that gathers every scan's files");
+}
 
 }  // namespace s2m

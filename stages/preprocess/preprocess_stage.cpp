@@ -78,12 +78,26 @@ std::string first_record_path(const Workspace& ws, const std::string& scan) {
   return ws.file(kName, "at_spacing/" + scan + ".yaml");
 }
 
+// What the gather jobs write for the jobs per scan (docs/scale-out.md): the spacing before the
+// pass at it, then also the resolution.
+constexpr const char* kSpacingFile = "gathered/spacing.yaml";
+constexpr const char* kResolutionFile = "gathered/resolution.yaml";
+
 YAML::Node load_yaml(const std::string& path) {
   if (!file_exists(path)) throw IoError(path, "missing: run the step that writes it first");
   try {
     return YAML::LoadFile(path);
   } catch (const YAML::Exception& e) {
     throw IoError(path, "invalid YAML: " + e.msg, e.mark.is_null() ? 0 : e.mark.line + 1);
+  }
+}
+
+double read_gathered(const std::string& path, const char* key) {
+  const YAML::Node root = load_yaml(path);
+  try {
+    return root[key].as<double>();
+  } catch (const YAML::Exception& e) {
+    throw IoError(path, std::string("no number '") + key + "': " + e.msg);
   }
 }
 
@@ -414,11 +428,12 @@ class PreprocessStage : public Stage {
   // With a fixed resolution a scan's steps read that scan's files alone.
   std::vector<ScanStep> scan_steps(const Project& project) const override {
     const bool every = make_setup(project, Eigen::Vector3d::Zero()).options.resolution.automatic;
-    return {{"survey", {"survey/{scan}.yaml"}, false, false},
-            {"at_spacing", {"at_spacing/{scan}.ply", "at_spacing/{scan}.yaml"}, true, every},
-            {"at_resolution", {"{scan}.ply", "scans/{scan}.yaml"}, false, every}};
+    return {{"survey", {"survey/{scan}.yaml"}, false, "", false},
+            {"at_spacing", {"at_spacing/{scan}.ply", "at_spacing/{scan}.yaml"}, true, kSpacingFile, every},
+            {"at_resolution", {"{scan}.ply", "scans/{scan}.yaml"}, false, kResolutionFile, every}};
   }
   void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const override;
+  void gather_scan_step(StageContext& context, size_t step) const override;
   void join_scans(StageContext& context) const override;
 
  private:
@@ -570,29 +585,23 @@ void PreprocessStage::run_scan_step(StageContext& context, size_t step, const Sc
                       survey_text(survey_of(cloud, setup, survey_key(setup, scan))));
     return;
   }
-  // The later steps take the offset the survey was made with (the join checks that every survey
-  // agrees). With a fixed resolution they read the scan's own files alone; else every scan's survey
-  // for the spacing, and every scan's first pass for the noise.
-  const bool fixed = !make_setup(project, Eigen::Vector3d::Zero()).options.resolution.automatic;
-  std::vector<Survey> surveys(n);
-  for (size_t i = 0; i < n; ++i)
-    if (i == at || !fixed) surveys[i] = read_survey(survey_path(ws, project.scans[i].name));
-  const Setup setup = make_setup(project, surveys[at].offset);
-  Scale scale;
-  if (fixed) {
-    scale.skipped.assign(n, "");
-    scale.skipped[at] = skip_reason(project, setup.options, at, surveys[at]);
-  } else {
-    scale = project_scale(project, setup.options, surveys);
-  }
-  const double pass = noise_pass_length(setup, scale.spacing);
-  const std::string nk = noise_key(setup, surveys[at], pass);
+  if (step > 2) throw StageError(kName, "has no step " + std::to_string(step));
+  // The later steps read their scan's files and what the gather jobs took from every scan's (the
+  // spacing, the resolution), or with a fixed resolution nothing else. The offset is the one the
+  // survey was made with; the join checks that every survey agrees.
+  const Survey survey = read_survey(survey_path(ws, scan.name));
+  const Setup setup = make_setup(project, survey.offset);
+  const bool fixed = !setup.options.resolution.automatic;
+  const std::string skipped = skip_reason(project, setup.options, at, survey);
+  const std::string gathered = ws.file(kName, step == 1 ? kSpacingFile : kResolutionFile);
+  const double pass = fixed ? setup.options.resolution.value : read_gathered(gathered, "spacing");
+  const std::string nk = noise_key(setup, survey, pass);
 
   if (step == 1) {
     PreprocessResult result;
-    ScanRecord record = skipped_record(surveys[at], scale.skipped[at]);
-    if (scale.skipped[at].empty()) {
-      result = process_scan(setup, scan, surveys[at], pass, PointCloud(), false, threads, context.cancel);
+    ScanRecord record = skipped_record(survey, skipped);
+    if (skipped.empty()) {
+      result = process_scan(setup, scan, survey, pass, PointCloud(), false, threads, context.cancel);
       record = record_of(result.summary, own_noise(result.cloud));
     }
     record.noise_key = nk;
@@ -600,31 +609,55 @@ void PreprocessStage::run_scan_step(StageContext& context, size_t step, const Sc
     atomic_write_text(first_record_path(ws, scan.name), record_text(record));
     return;
   }
-  if (step != 2) throw StageError(kName, "has no step " + std::to_string(step));
-  // The first passes give the noise, so the resolution; each must be of today's surveys.
-  std::vector<ScanRecord> firsts(n);
-  for (size_t i = 0; i < n; ++i) {
-    if (fixed && i != at) continue;
-    const std::string path = first_record_path(ws, project.scans[i].name);
-    firsts[i] = read_record(path);
-    if (firsts[i].noise_key != noise_key(setup, surveys[i], pass))
-      throw IoError(path,
-                    "made from another survey or other options than the workspace's now: run its "
-                    "at_spacing step again");
-  }
-  const double resolution = project_resolution(setup, scale.spacing, project_noise_of(firsts));
-  ScanRecord record = firsts[at];
-  if (!scale.skipped[at].empty() || resolution == pass) {
+  const double resolution = fixed ? pass : read_gathered(gathered, "resolution");
+  const std::string first = first_record_path(ws, scan.name);
+  ScanRecord record = read_record(first);
+  if (record.noise_key != nk)
+    throw IoError(first,
+                  "made from another survey or other options than the workspace's now: run its "
+                  "at_spacing step again");
+  if (!skipped.empty() || resolution == pass) {
     atomic_link_or_copy(first_cloud_path(ws, scan.name), preprocessed_cloud_path(ws, scan.name));
   } else {
     const PreprocessResult result =
-        process_scan(setup, scan, surveys[at], resolution, PointCloud(), false, threads, context.cancel);
-    record = record_of(result.summary, firsts[at].noise);
+        process_scan(setup, scan, survey, resolution, PointCloud(), false, threads, context.cancel);
+    record = record_of(result.summary, record.noise);
     record.noise_key = nk;
     write_point_cloud(preprocessed_cloud_path(ws, scan.name), result.cloud);
   }
   record.key = cloud_key(nk, resolution);
   atomic_write_text(record_path(ws, scan.name), record_text(record));
+}
+
+// Before the pass at the spacing: the spacing, from every survey. Before the pass at the
+// resolution: the resolution, from every scan's noise (each checked against today's surveys).
+void PreprocessStage::gather_scan_step(StageContext& context, size_t step) const {
+  const Project& project = *context.project;
+  const Workspace& ws = *context.workspace;
+  if (step != 1 && step != 2) throw StageError(kName, "step " + std::to_string(step) + " gathers nothing");
+  std::vector<Survey> surveys;
+  for (const auto& s : project.scans) surveys.push_back(read_survey(survey_path(ws, s.name)));
+  const Setup setup = make_setup(project, offset_after_survey(project, surveys));
+  const Scale scale = project_scale(project, setup.options, surveys);
+  YAML::Emitter out;
+  out << YAML::BeginMap << YAML::Key << "spacing" << YAML::Value << format_number(scale.spacing);
+  if (step == 2) {
+    const double pass = noise_pass_length(setup, scale.spacing);
+    std::vector<ScanRecord> firsts;
+    for (size_t i = 0; i < project.scans.size(); ++i) {
+      const std::string path = first_record_path(ws, project.scans[i].name);
+      firsts.push_back(read_record(path));
+      if (firsts.back().noise_key != noise_key(setup, surveys[i], pass))
+        throw IoError(path,
+                      "made from another survey or other options than the workspace's now: run its "
+                      "at_spacing step again");
+    }
+    out << YAML::Key << "resolution" << YAML::Value
+        << format_number(project_resolution(setup, scale.spacing, project_noise_of(firsts)));
+  }
+  out << YAML::EndMap;
+  atomic_write_text(ws.file(kName, step == 1 ? kSpacingFile : kResolutionFile),
+                    std::string(out.c_str()) + "\n");
 }
 
 void PreprocessStage::join_scans(StageContext& context) const {

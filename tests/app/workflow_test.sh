@@ -22,7 +22,7 @@ not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cu
 # The rules a Snakemake invocation plans (its job stats), without the target rule `all`;
 # prepare, shard and per-scan jobs count as their stage.
 planned() { sed -n '/^job  *count/,/^total/p' "$1" | awk 'NR > 2 && $1 != "total" && $1 != "all" { print $1 }' |
-  sed -E 's/_(shard|prepare|survey|at_spacing|at_resolution)$//' | sort -u; }
+  sed -E 's/_(shard|prepare|survey|at_spacing|at_resolution)(_gather)?$//' | sort -u; }
 
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
 check "scan2mesh run succeeds" test $? -eq 0

@@ -714,6 +714,7 @@ TEST(PreprocessStage, JobsPerScanAndTheirJoinWriteWhatRunWrites) {
   job.workspace = &jws;
   job.threads = 1;
   for (size_t step = 0; step < steps.size(); ++step) {
+    if (steps[step].reads_every_scan) stage->gather_scan_step(job, step);
     for (size_t k = 0; k < scans.size(); ++k) {
       const size_t i = (k * 3 + step) % scans.size();
       stage->run_scan_step(job, step, jobs.scans[i]);
@@ -788,7 +789,7 @@ TEST(PreprocessStage, AFixedResolutionMakesEachScanDependOnItselfAlone) {
   const auto stage = make_preprocess_stage();
   const auto steps = stage->scan_steps(project);
   ASSERT_EQ(steps.size(), 3u);
-  EXPECT_FALSE(steps[1].reads_every_scan);
+  EXPECT_FALSE(steps[1].reads_every_scan);  // nor gathers every scan's files first
   EXPECT_FALSE(steps[2].reads_every_scan);
   EXPECT_TRUE(stage->scan_steps(simulated_project(dir + "/auto", scans))[1].reads_every_scan);
 
