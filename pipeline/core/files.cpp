@@ -55,14 +55,21 @@ class Sha256 {
 
 }  // namespace
 
-void atomic_write(const std::string& path, const std::function<void(std::ostream&)>& writer) {
+// PATH's temporary name (PATH.s2m-tmp.<pid>), PATH's folder created.
+std::string temporary_for(const std::string& path) {
   const fs::path target(path);
   std::error_code ec;
   if (target.has_parent_path()) {
     fs::create_directories(target.parent_path(), ec);
     if (ec) throw IoError(target.parent_path().string(), "cannot create folder: " + ec.message());
   }
-  const std::string tmp = path + kTempMarker + "." + std::to_string(::getpid());
+  return path + kTempMarker + "." + std::to_string(::getpid());
+}
+
+void atomic_write(const std::string& path, const std::function<void(std::ostream&)>& writer) {
+  const fs::path target(path);
+  std::error_code ec;
+  const std::string tmp = temporary_for(path);
   try {
     {
       std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
@@ -112,11 +119,7 @@ std::string sha256_bytes(const void* data, size_t size) {
 void atomic_link_or_copy(const std::string& from, const std::string& path) {
   const fs::path target(path);
   std::error_code ec;
-  if (target.has_parent_path()) {
-    fs::create_directories(target.parent_path(), ec);
-    if (ec) throw IoError(target.parent_path().string(), "cannot create folder: " + ec.message());
-  }
-  const std::string tmp = path + kTempMarker + "." + std::to_string(::getpid());
+  const std::string tmp = temporary_for(path);
   fs::remove(tmp, ec);
   fs::create_hard_link(from, tmp, ec);
   if (ec) {  // another file system, or one without links

@@ -37,6 +37,25 @@ TEST(AtomicWrite, WritesContentAndLeavesNoTemporary) {
   EXPECT_EQ(temporaries_in(dir), 0);
 }
 
+TEST(AtomicWrite, LinkOrCopyPutsTheSameBytesInPlaceAndOutlivesTheSource) {
+  const std::string dir = test::scratch_dir("files_atomic_link");
+  const std::string from = dir + "/a/cloud.ply";
+  const std::string to = dir + "/b/cloud.ply";  // parent folders are created
+  atomic_write_text(from, "first");
+  atomic_write_text(to, "old");
+  atomic_link_or_copy(from, to);
+  EXPECT_EQ(read_text_file(to), "first");
+  EXPECT_EQ(temporaries_in(dir), 0);
+  // The source replaced (a rename, as every writer here does) or removed leaves the copy alone.
+  atomic_write_text(from, "second");
+  EXPECT_EQ(read_text_file(to), "first");
+  std::filesystem::remove(from);
+  EXPECT_EQ(read_text_file(to), "first");
+  EXPECT_THROW(atomic_link_or_copy(dir + "/missing.ply", to), IoError);
+  EXPECT_EQ(read_text_file(to), "first");
+  EXPECT_EQ(temporaries_in(dir), 0);
+}
+
 TEST(AtomicWrite, ThrowingWriterLeavesTargetUntouched) {
   const std::string dir = test::scratch_dir("files_atomic_throw");
   const std::string path = dir + "/out.txt";

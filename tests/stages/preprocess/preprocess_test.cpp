@@ -678,6 +678,17 @@ std::vector<SimulatedScan> noisy_sphere_scans() {
   return simulate_scans(mesh, rig);
 }
 
+// What a stage's run or job gets here.
+StageContext context_for(const Project& project, const Workspace& ws, int threads,
+                         const ProgressSink* progress = nullptr) {
+  StageContext context;
+  context.project = &project;
+  context.workspace = &ws;
+  context.threads = threads;
+  context.progress = progress;
+  return context;
+}
+
 std::vector<std::string> file_digests(const std::vector<std::string>& files) {
   std::vector<std::string> out;
   for (const auto& f : files) out.push_back(sha256_file(f));
@@ -693,10 +704,7 @@ TEST(PreprocessStage, JobsPerScanAndTheirJoinWriteWhatRunWrites) {
   ASSERT_EQ(steps.size(), 3u);
 
   const Workspace ws(project.workspace);
-  StageContext context;
-  context.project = &project;
-  context.workspace = &ws;
-  context.threads = 2;
+  StageContext context = context_for(project, ws, 2);
   stage->run(context);
   const std::vector<std::string> outputs = stage->outputs(project, ws);
   const std::vector<std::string> expected = file_digests(outputs);
@@ -709,10 +717,7 @@ TEST(PreprocessStage, JobsPerScanAndTheirJoinWriteWhatRunWrites) {
   Project jobs = project;
   jobs.workspace = dir + "/jobs";
   const Workspace jws(jobs.workspace);
-  StageContext job;
-  job.project = &jobs;
-  job.workspace = &jws;
-  job.threads = 1;
+  StageContext job = context_for(jobs, jws, 1);
   for (size_t step = 0; step < steps.size(); ++step) {
     if (steps[step].reads_every_scan) stage->gather_scan_step(job, step);
     for (size_t k = 0; k < scans.size(); ++k) {
@@ -750,11 +755,7 @@ TEST(PreprocessStage, ARunReusesTheScansWhoseInputsDidNotChange) {
   const ProgressSink sink = [&](const ProgressEvent& e) { events.push_back(e); };
   const auto run = [&] {
     events.clear();
-    StageContext context;
-    context.project = &project;
-    context.workspace = &ws;
-    context.threads = 2;
-    context.progress = &sink;
+    StageContext context = context_for(project, ws, 2, &sink);
     stage->run(context);
     return file_digests(stage->outputs(project, ws));
   };
@@ -797,10 +798,7 @@ TEST(PreprocessStage, AFixedResolutionMakesEachScanDependOnItselfAlone) {
   Project jobs = project;
   jobs.workspace = dir + "/jobs";
   const Workspace jws(jobs.workspace);
-  StageContext job;
-  job.project = &jobs;
-  job.workspace = &jws;
-  job.threads = 1;
+  StageContext job = context_for(jobs, jws, 1);
   for (const auto& scan : jobs.scans)
     for (size_t step = 0; step < steps.size(); ++step) stage->run_scan_step(job, step, scan);
   stage->join_scans(job);
@@ -814,11 +812,7 @@ TEST(PreprocessStage, AFixedResolutionMakesEachScanDependOnItselfAlone) {
   const Workspace ws(project.workspace);
   std::vector<ProgressEvent> events;
   const ProgressSink sink = [&](const ProgressEvent& e) { events.push_back(e); };
-  StageContext context;
-  context.project = &fewer;
-  context.workspace = &ws;
-  context.threads = 2;
-  context.progress = &sink;
+  StageContext context = context_for(fewer, ws, 2, &sink);
   stage->run(context);
   events.clear();
   context.project = &project;
