@@ -385,7 +385,7 @@ void run_prepare_job(const Project& project, const std::vector<const Stage*>& st
   const Workspace ws(project.workspace);
   if (stage.prepare_outputs(project, ws).empty())
     throw UsageError("STAGE", "stage " + name + " has nothing to prepare: run its shards");
-  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   const Manifest manifest = read_manifest(ws.manifest());
   require_done_before(project, stages, manifest, at, "its prepare job");
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
@@ -401,7 +401,7 @@ void run_shard_job(const Project& project, const std::vector<const Stage*>& stag
   const Stage& stage = shardable_stage(stages, name, &at);
   const Workspace ws(project.workspace);
   // Shared: the shards of a stage run side by side; a `run` (exclusive) is refused meanwhile.
-  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   const Manifest manifest = read_manifest(ws.manifest());
   require_done_before(project, stages, manifest, at, "as a shard");
 
@@ -426,7 +426,7 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
   check_project(project, stages);
   const int at = stage_index(stages, name, "STAGE");
   const Stage& stage = *stages[at];
-  const bool per_scan = !stage.scan_steps(project).empty();
+  const bool per_scan = !stage.shardable() && !stage.scan_steps(project).empty();
   if (per_scan && count != 0)
     throw UsageError("--shards",
                      "stage " + name + " has jobs per scan, not shards: join it without --shards");
@@ -437,7 +437,9 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
       throw UsageError("--shards", "the join of " + name + " needs --shards N, as its shards were run");
   }
   const Workspace ws(project.workspace);
-  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive);
+  // A workflow's jobs wait for each other's locks: the next stage's jobs per scan may still be
+  // reading when this join starts.
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kExclusive, WorkspaceLock::Wait::kYes);
   Manifest manifest = open_for_writing(project, ws, events);
   require_done_before(project, stages, manifest, at, "as a join");
   const std::string key = per_scan ? std::string() : shard_key(project, ws, stage);
@@ -515,10 +517,10 @@ void run_scan_job(const Project& project, const std::vector<const Stage*>& stage
   if (it == project.scans.end())
     throw UsageError("--scan", "no scan named '" + scan + "' in " + project.file);
   const Workspace ws(project.workspace);
-  // Shared: the jobs of a step run side by side; a `run` (exclusive) is refused meanwhile.
-  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
-  const Manifest manifest = read_manifest(ws.manifest());
-  require_done_before(project, stages, manifest, at, "as a job per scan");
+  // Shared: the jobs of a step run side by side; a `run` (exclusive) is refused meanwhile. No
+  // earlier stage need be recorded done: the job reads its scan's files of it (a missing one is an
+  // IoError naming it), and may run before that stage's join; the join checks.
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   stage.run_scan_step(ctx, index, *it);
 }
@@ -534,7 +536,7 @@ void run_gather_job(const Project& project, const std::vector<const Stage*>& sta
     throw UsageError("--step",
                      "step " + step + " of " + name + " reads its scan's files alone: nothing to gather");
   const Workspace ws(project.workspace);
-  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   const Manifest manifest = read_manifest(ws.manifest());
   require_done_before(project, stages, manifest, at, "as a gather job");
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);

@@ -79,7 +79,8 @@ RunReport run_join_job(const Project& project, const std::vector<const Stage*>& 
                        const std::string& stage, int count, int threads, const ProgressSink* progress,
                        const CancelToken* cancel, const RunnerEventSink& events);
 // A stage with jobs per scan (Stage::scan_steps): run_scan_job runs step `step` for the scan
-// `scan`, under a shared lock; UsageError for an unknown step or scan. Its join is
+// `scan`, under a shared lock, from that scan's files (the earlier stage's join need not have
+// run); UsageError for an unknown step or scan. Its join is
 // run_join_job with `count` 0: it reads the last step's files of every scan.
 void run_scan_job(const Project& project, const std::vector<const Stage*>& stages, const std::string& stage,
                   const std::string& step, const std::string& scan, int threads, const ProgressSink* progress,

@@ -131,8 +131,11 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
     const std::string resources = "mem_mb=" + S + "[\"mem_mb\"], runtime=" + S + "[\"runtime\"]";
     const std::string inputs = S + "[\"inputs\"], " + S + "[\"stamp\"]";
     const std::string threads = "threads_of(\"" + n + "\")";
+    // A stage with jobs per scan: one rule per step (and for a step that reads every scan's files,
+    // one for its gather job), then its join, or its prepare job, shards and join.
+    std::string steps_input;
     if (const auto steps = stage->scan_steps(project); !steps.empty()) {
-      // One rule per step, one job per scan; then the join.
+      steps_input = "step_all(\"" + n + "\", " + std::to_string(steps.size() - 1) + "), ";
       const std::string own = "lambda w: " + S + "[\"scan_inputs\"][w.scan]";
       for (size_t k = 0; k < steps.size(); ++k) {
         const std::string K = std::to_string(k);
@@ -150,9 +153,11 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
              "job scan " + n + " " + where + " --step " + steps[k].name +
                  " --scan {wildcards.scan:q} -j {threads}");
       }
-      rule(n, "step_all(\"" + n + "\", " + std::to_string(steps.size() - 1) + "), " + inputs,
-           S + "[\"join_outputs\"]", "1", resources, "\"" + n + ".log\"", "job join " + n + " " + where);
-      continue;
+      if (!stage->shardable()) {
+        rule(n, steps_input + inputs, S + "[\"join_outputs\"]", "1", resources, "\"" + n + ".log\"",
+             "job join " + n + " " + where);
+        continue;
+      }
     }
     if (!stage->shardable()) {
       rule(n, inputs, S + "[\"outputs\"]", threads, resources, "\"" + n + ".log\"",
@@ -160,9 +165,9 @@ std::string snakefile(const Project& project, const std::vector<const Stage*>& s
       continue;
     }
     const bool prepared = !stage->prepare_outputs(project, Workspace(project.workspace)).empty();
-    const std::string prepare_input = prepared ? S + "[\"prepare_outputs\"], " : "";
+    const std::string prepare_input = steps_input + (prepared ? S + "[\"prepare_outputs\"], " : "");
     if (prepared)
-      rule(n + "_prepare", inputs, S + "[\"prepare_outputs\"]", threads, resources,
+      rule(n + "_prepare", steps_input + inputs, S + "[\"prepare_outputs\"]", threads, resources,
            "\"" + n + "_prepare.log\"", "job prepare " + n + " " + where + " -j {threads}");
     rule(n + "_shard", prepare_input + inputs,
          "temp(os.path.join(WS, \"" + n + "\", \"shards\", \"{k}-of-{n}.yaml\"))",
@@ -204,7 +209,8 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     Project alone = project;
     alone.scans.clear();
     if (!stage->scan_steps(project).empty())
-      write_stamp(scan_stamp, stage_config_digest(alone, *stage) + "\n" + kVersion + "\n");
+      write_stamp(scan_stamp, stage_config_digest(alone, *stage) + "\n" +
+                                  sha256_text(stage->scan_step_config(project)) + "\n" + kVersion + "\n");
     int mem_mb = std::max(kMinimumMemoryMb, static_cast<int>(std::ceil(kDefaultMemoryPerScanByte * scan_mb)));
     int runtime = kDefaultRuntimeMinutes;
     if (const StageRecord* r = manifest.find(stage->name());
@@ -222,15 +228,12 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     out << YAML::Key << "mem_mb" << YAML::Value << mem_mb;
     out << YAML::Key << "runtime" << YAML::Value << runtime;
     out << YAML::Key << "shards" << YAML::Value << (stage->shardable() ? shards : 0);
+    std::vector<std::string> made_by_steps;  // the files of the jobs per scan, when the stage has them
     if (const auto steps = stage->scan_steps(project); !steps.empty()) {
       // Each scan's job reads its file, and with an `auto` offset the first scan's (the offset's).
       out << YAML::Key << "scan_inputs" << YAML::Value << YAML::BeginMap;
-      for (const auto& scan : project.scans) {
-        std::vector<std::string> files = {scan.path};
-        if (project.coordinate_offset.automatic && project.scans.front().path != scan.path)
-          files.push_back(project.scans.front().path);
-        emit_list(out, scan.name.c_str(), files);
-      }
+      for (const auto& scan : project.scans)
+        emit_list(out, scan.name.c_str(), stage->scan_step_inputs(project, ws, scan));
       out << YAML::EndMap;
       out << YAML::Key << "scan_stamp" << YAML::Value << scan_stamp;
       out << YAML::Key << "scan_steps" << YAML::Value << YAML::BeginSeq;
@@ -256,7 +259,8 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
       std::vector<std::string> joined;
       for (const auto& o : stage->outputs(project, ws))
         if (std::find(made.begin(), made.end(), o) == made.end()) joined.push_back(o);
-      emit_list(out, "join_outputs", joined);
+      if (!stage->shardable()) emit_list(out, "join_outputs", joined);
+      made_by_steps = made;
     }
     if (stage->shardable()) {
       std::vector<std::string> parts;
@@ -265,7 +269,9 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
       const std::vector<std::string> prepared = stage->prepare_outputs(project, ws);
       std::vector<std::string> joined;
       for (const auto& o : stage->outputs(project, ws))
-        if (std::find(prepared.begin(), prepared.end(), o) == prepared.end()) joined.push_back(o);
+        if (std::find(prepared.begin(), prepared.end(), o) == prepared.end() &&
+            std::find(made_by_steps.begin(), made_by_steps.end(), o) == made_by_steps.end())
+          joined.push_back(o);
       emit_list(out, "prepare_outputs", prepared);
       emit_list(out, "join_outputs", joined);
     }

@@ -59,7 +59,7 @@ WorkspaceBusy::WorkspaceBusy(const std::string& workspace, long pid, const std::
       command_(command),
       writer_(writer) {}
 
-WorkspaceLock::WorkspaceLock(const std::string& workspace, Mode mode) {
+WorkspaceLock::WorkspaceLock(const std::string& workspace, Mode mode, Wait wait) {
   std::error_code ec;
   if (mode == Mode::kShared && !fs::is_directory(workspace, ec)) return;
   fs::create_directories(workspace, ec);
@@ -71,7 +71,11 @@ WorkspaceLock::WorkspaceLock(const std::string& workspace, Mode mode) {
   if (fd_ < 0) throw IoError(path, std::string("cannot open the workspace lock: ") + std::strerror(errno));
   const short type = mode == Mode::kExclusive ? F_WRLCK : F_RDLCK;
   struct flock fl = whole_file(type);
-  if (::fcntl(fd_, F_SETLK, &fl) == 0) return;
+  int status = 0;
+  do {
+    status = ::fcntl(fd_, wait == Wait::kYes ? F_SETLKW : F_SETLK, &fl);
+  } while (status != 0 && errno == EINTR && wait == Wait::kYes);
+  if (status == 0) return;
   const int error = errno;
   bool writer = false;
   const long pid = conflicting_pid(fd_, type, &writer);

@@ -26,11 +26,13 @@ class WorkspaceBusy : public Error {
 class WorkspaceLock {
  public:
   enum class Mode { kShared, kExclusive };
+  enum class Wait { kNo, kYes };
 
-  // Takes the lock at once or throws WorkspaceBusy naming the holder (its PID and command line).
-  // The workspace folder is created for an exclusive lock; a shared lock on a folder that does
-  // not exist yet holds nothing (there is nothing to read).
-  WorkspaceLock(const std::string& workspace, Mode mode);
+  // Takes the lock at once or throws WorkspaceBusy naming the holder (its PID and command line);
+  // with Wait::kYes waits until the holders let go instead (a workflow's jobs, which the engine
+  // starts side by side). The workspace folder is created for an exclusive lock; a shared lock on
+  // a folder that does not exist yet holds nothing (there is nothing to read).
+  WorkspaceLock(const std::string& workspace, Mode mode, Wait wait = Wait::kNo);
   ~WorkspaceLock();
   WorkspaceLock(const WorkspaceLock&) = delete;
   WorkspaceLock& operator=(const WorkspaceLock&) = delete;

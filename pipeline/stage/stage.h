@@ -79,6 +79,14 @@ class Stage {
     bool reads_every_scan = false;   // this project's jobs of the step read `gather`
   };
   virtual std::vector<ScanStep> scan_steps(const Project&) const { return {}; }
+  // The files a scan's jobs read besides the steps' own (its scan file, by default).
+  virtual std::vector<std::string> scan_step_inputs(const Project&, const Workspace&,
+                                                    const ScanEntry& scan) const {
+    return {scan.path};
+  }
+  // What the jobs per scan depend on beyond the stage's options and the project's settings, as
+  // text: their stamp leaves the other scans out, so that an added scan reruns only its own jobs.
+  virtual std::string scan_step_config(const Project&) const { return ""; }
   virtual void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const;
   virtual void gather_scan_step(StageContext& context, size_t step) const;
   virtual void join_scans(StageContext& context) const;

@@ -150,6 +150,7 @@ std::vector<std::pair<int, int>> with_listed_pairs(std::set<std::pair<int, int>>
 }
 
 bool uses_priors(const AlignOptions& options, const std::vector<std::optional<Eigen::Isometry3d>>& poses);
+void need_clouds(ScanStore& store, const std::vector<char>& need, int threads, const CancelToken* cancel);
 
 // Each pair gets its own seed, so adding or removing a pair leaves the others unchanged.
 uint64_t pair_seed(uint64_t seed, int s, int t) {
@@ -269,7 +270,9 @@ class InitialAlignmentStage : public Stage {
   }
 
   std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> out = prepare_outputs(project, ws);
+    std::vector<std::string> out;
+    for (const auto& s : project.scans) out.push_back(scan_features_path(ws, s.name));
+    out.push_back(candidates_path(ws));
     out.push_back(initial_pairs_path(ws));
     out.push_back(aligned_path(ws));
     return out;
@@ -280,8 +283,9 @@ class InitialAlignmentStage : public Stage {
     ScanStore store = make_store(set, ctx, false);
     const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(set.project, *ctx.workspace);
     for (size_t i = 0; i < clouds.size(); ++i) store.clouds[i] = &clouds[i];
-    const std::vector<std::string> keys = feature_keys(set, *ctx.workspace);
+    const std::vector<std::string> keys = feature_keys(ctx, set);
     const std::vector<char> kept = reuse_features(store, keys, ctx);
+    compute_features(ctx, set, store);
     std::vector<std::pair<int, int>> candidates;
     const double candidate_seconds = setup_alignment(store, set.initial, set.options, set.resolution,
                                                      ctx.threads, ctx.cancel, ctx.progress, &candidates);
@@ -296,24 +300,56 @@ class InitialAlignmentStage : public Stage {
     finish(ctx, set, std::move(result));
   }
 
-  // Scale-out: a prepare job computes every scan's features (written under features/) and the
-  // candidate pairs (candidates.yaml); shard K of N aligns the K-th contiguous run of the
-  // candidates from those files; the join adds the pairs the accepted ones imply and writes
+  // Scale-out: a job per scan computes its features (features/<scan>.bin); a prepare job chooses
+  // the candidate pairs from them (candidates.yaml); shard K of N aligns the K-th contiguous run of
+  // the candidates from those files; the join adds the pairs the accepted ones imply and writes
   // pairs.yaml. The same bytes as run() for any split.
   bool shardable() const override { return true; }
 
-  std::vector<std::string> prepare_outputs(const Project& project, const Workspace& ws) const override {
-    std::vector<std::string> out;
-    for (const auto& s : project.scans) out.push_back(scan_features_path(ws, s.name));
-    out.push_back(candidates_path(ws));
-    return out;
+  std::vector<ScanStep> scan_steps(const Project&) const override {
+    return {{"features", {"features/{scan}.bin"}, false, "", false}};
+  }
+
+  // A scan's features job reads its preprocessed cloud and record (the resolution, whether it
+  // was skipped), not the preprocess summary, which changes whenever any scan does.
+  std::vector<std::string> scan_step_inputs(const Project&, const Workspace& ws,
+                                            const ScanEntry& scan) const override {
+    return {preprocess::preprocessed_cloud_path(ws, scan.name), preprocess::scan_record_path(ws, scan.name)};
+  }
+
+  std::string scan_step_config(const Project& project) const override {
+    return std::string("descriptors=") + (descriptors_up_front(project, options_of(project)) ? "1" : "0");
+  }
+
+  void run_scan_step(StageContext& ctx, size_t, const ScanEntry& scan) const override {
+    const Workspace& ws = *ctx.workspace;
+    const preprocess::ScanOutcome outcome = preprocess::read_scan_outcome(ws, scan.name);
+    const std::string path = scan_features_path(ws, scan.name);
+    if (outcome.skipped) {
+      write_scan_features(path, ScanFeatures(), "skipped");
+      return;
+    }
+    const AlignOptions options = options_of(*ctx.project);
+    const bool descriptors = descriptors_up_front(*ctx.project, options);
+    const std::string cloud_path = preprocess::preprocessed_cloud_path(ws, scan.name);
+    const std::string key = feature_key(options, descriptors, outcome.resolution, sha256_file(cloud_path));
+    if (read_scan_features_key(path) == key) return;  // kept from the run before
+    write_scan_features(
+        path,
+        scan_features(read_point_cloud(cloud_path), options, descriptors, outcome.resolution, ctx.threads),
+        key);
+  }
+
+  std::vector<std::string> prepare_outputs(const Project&, const Workspace& ws) const override {
+    return {candidates_path(ws)};
   }
 
   void prepare_shards(StageContext& ctx) const override {
     Setting set = setting(ctx);
     ScanStore store = make_store(set, ctx, false);
-    const std::vector<std::string> keys = feature_keys(set, *ctx.workspace);
+    const std::vector<std::string> keys = feature_keys(ctx, set);
     const std::vector<char> kept = reuse_features(store, keys, ctx);
+    compute_features(ctx, set, store);
     std::vector<std::pair<int, int>> candidates;
     setup_alignment(store, set.initial, set.options, set.resolution, ctx.threads, ctx.cancel, ctx.progress,
                     &candidates);
@@ -411,29 +447,66 @@ class InitialAlignmentStage : public Stage {
     return store;
   }
 
+  static AlignOptions options_of(const Project& project) {
+    return align_schema().decode_or_throw(project.stage_section(kName), project.file);
+  }
+
+  // Whether a scan's features carry their descriptors from the start: feature matching
+  // throughout, or priors for some scans only (method auto). Decided over the project's scans as
+  // listed, so that one scan's job can tell: a scan preprocess skipped can only make it compute
+  // descriptors up front that would otherwise be added later, the same ones.
+  static bool descriptors_up_front(const Project& project, const AlignOptions& o) {
+    const auto given = [](const ScanEntry& s) { return s.initial_pose.has_value(); };
+    const bool use_priors =
+        o.method == AlignMethod::kAuto && std::any_of(project.scans.begin(), project.scans.end(), given);
+    const bool all_prior = std::all_of(project.scans.begin(), project.scans.end(), given);
+    return use_priors ? !all_prior : (o.method == AlignMethod::kFpfh || o.method == AlignMethod::kAuto);
+  }
+
   // What a scan's features are computed from: its preprocessed cloud's bytes, the resolution,
   // the options compute_scan_features and add_descriptors read, whether the scan gets its
   // descriptors up front, and the program version. Other options leave the features as they are.
-  std::vector<std::string> feature_keys(const Setting& set, const Workspace& ws) const {
-    const AlignOptions& o = set.options;
-    const auto given = [](const auto& p) { return p.has_value(); };
-    const bool use_priors =
-        o.method == AlignMethod::kAuto && std::any_of(set.initial.begin(), set.initial.end(), given);
-    const bool all_prior = std::all_of(set.initial.begin(), set.initial.end(), given);
-    const bool descriptors =
-        use_priors ? !all_prior : (o.method == AlignMethod::kFpfh || o.method == AlignMethod::kAuto);
-    const ResolvedAlignLengths len = resolve_lengths(o, set.resolution);
-    const std::string common = std::string("version=") + kVersion +
-                               " resolution=" + exact_number(set.resolution) +
-                               " keypoint_voxel=" + exact_number(len.keypoint_voxel) +
-                               " feature_radius=" + exact_number(len.feature_radius) +
-                               " min_feature_neighbors=" + std::to_string(o.min_feature_neighbors) +
-                               " descriptors=" + (descriptors ? "1" : "0");
+  static std::string feature_key(const AlignOptions& o, bool descriptors, double resolution,
+                                 const std::string& cloud_sha) {
+    const ResolvedAlignLengths len = resolve_lengths(o, resolution);
+    return sha256_text(std::string("version=") + kVersion + " resolution=" + exact_number(resolution) +
+                       " keypoint_voxel=" + exact_number(len.keypoint_voxel) +
+                       " feature_radius=" + exact_number(len.feature_radius) +
+                       " min_feature_neighbors=" + std::to_string(o.min_feature_neighbors) +
+                       " descriptors=" + (descriptors ? "1" : "0") + " cloud=" + cloud_sha);
+  }
+
+  static ScanFeatures scan_features(const PointCloud& cloud, const AlignOptions& o, bool descriptors,
+                                    double resolution, int threads) {
+    AlignOptions f = o;
+    f.method = descriptors ? AlignMethod::kFpfh : AlignMethod::kGiven;  // only whether to add descriptors
+    return compute_scan_features(cloud, f, resolution, threads);
+  }
+
+  std::vector<std::string> feature_keys(const StageContext& ctx, const Setting& set) const {
+    const bool descriptors = descriptors_up_front(*ctx.project, set.options);
     std::vector<std::string> keys;
     for (const auto& s : set.project.scans)
-      keys.push_back(
-          sha256_text(common + " cloud=" + sha256_file(preprocess::preprocessed_cloud_path(ws, s.name))));
+      keys.push_back(feature_key(set.options, descriptors, set.resolution,
+                                 sha256_file(preprocess::preprocessed_cloud_path(*ctx.workspace, s.name))));
     return keys;
+  }
+
+  // The features no earlier run or job left, computed here (in parallel over the scans).
+  void compute_features(const StageContext& ctx, const Setting& set, ScanStore& store) const {
+    const size_t n = store.names.size();
+    std::vector<char> missing(n, 0);
+    for (size_t i = 0; i < n; ++i) missing[i] = !store.has_features[i];
+    need_clouds(store, missing, omp_threads(ctx.threads), ctx.cancel);
+    const bool descriptors = descriptors_up_front(*ctx.project, set.options);
+    ProgressCounter progress(ctx.progress, kName, "features",
+                             static_cast<size_t>(std::count(missing.begin(), missing.end(), 1)));
+    parallel_each(n, omp_threads(ctx.threads), ctx.cancel, [&](size_t i) {
+      if (!missing[i]) return;
+      store.features[i] = scan_features(*store.clouds[i], set.options, descriptors, set.resolution, 1);
+      store.has_features[i] = 1;
+      progress.add();
+    });
   }
 
   // The features an earlier run wrote from the same inputs (feature_keys), read instead of
@@ -455,9 +528,8 @@ class InitialAlignmentStage : public Stage {
     return kept;
   }
 
-  // The prepare job's files: every project scan's features (empty for a skipped scan, so the
-  // stage's outputs follow from the project alone; those kept from a run before are there) and
-  // the candidate pairs.
+  // Every project scan's features not kept from a run before or written by its job (empty for a
+  // skipped scan, so the stage's outputs follow from the project alone), and the candidate pairs.
   void write_prepared(const StageContext& ctx, const Setting& set, const ScanStore& store,
                       const std::vector<std::pair<int, int>>& candidates,
                       const std::vector<std::string>& keys, const std::vector<char>& kept) const {
@@ -465,6 +537,7 @@ class InitialAlignmentStage : public Stage {
     for (const auto& s : ctx.project->scans) {
       const int i = set.project.scan_index(s.name);
       if (i >= 0 && kept[i]) continue;
+      if (i < 0 && read_scan_features_key(scan_features_path(ws, s.name)) == "skipped") continue;
       write_scan_features(scan_features_path(ws, s.name), i >= 0 ? store.features[i] : ScanFeatures(),
                           i >= 0 ? keys[i] : "skipped");
     }

@@ -282,6 +282,7 @@ std::string cloud_key(const std::string& noise_key, double resolution) {
 // One scan's entry of summary.yaml and of the metrics, with the keys it was made from.
 struct ScanRecord {
   std::string key;        // cloud_key
+  double project_resolution = 0;  // what the cloud was made at
   std::string noise_key;  // of the pass that measured `noise`
   PreprocessSummary summary;
   double noise = 0;
@@ -302,6 +303,7 @@ std::string record_text(const ScanRecord& r) {
   out << YAML::BeginMap;
   out << YAML::Key << "key" << YAML::Value << r.key;
   out << YAML::Key << "noise_key" << YAML::Value << r.noise_key;
+  out << YAML::Key << "project_resolution" << YAML::Value << format_number(r.project_resolution);
   out << YAML::Key << "points_in" << YAML::Value << s.points_in;
   out << YAML::Key << "invalid" << YAML::Value << s.invalid;
   out << YAML::Key << "out_of_range" << YAML::Value << s.out_of_range;
@@ -328,6 +330,7 @@ ScanRecord read_record(const std::string& path) {
     PreprocessSummary& s = r.summary;
     r.key = root["key"].as<std::string>();
     r.noise_key = root["noise_key"].as<std::string>();
+    r.project_resolution = root["project_resolution"].as<double>();
     s.points_in = root["points_in"].as<size_t>();
     s.invalid = root["invalid"].as<size_t>();
     s.out_of_range = root["out_of_range"].as<size_t>();
@@ -431,6 +434,14 @@ class PreprocessStage : public Stage {
     return {{"survey", {"survey/{scan}.yaml"}, false, "", false},
             {"at_spacing", {"at_spacing/{scan}.ply", "at_spacing/{scan}.yaml"}, true, kSpacingFile, every},
             {"at_resolution", {"{scan}.ply", "scans/{scan}.yaml"}, false, kResolutionFile, every}};
+  }
+  // A scan's jobs read its file, and with an `auto` offset the first scan's (the offset's).
+  std::vector<std::string> scan_step_inputs(const Project& project, const Workspace&,
+                                            const ScanEntry& scan) const override {
+    std::vector<std::string> files = {scan.path};
+    if (project.coordinate_offset.automatic && project.scans.front().path != scan.path)
+      files.push_back(project.scans.front().path);
+    return files;
   }
   void run_scan_step(StageContext& context, size_t step, const ScanEntry& scan) const override;
   void gather_scan_step(StageContext& context, size_t step) const override;
@@ -562,6 +573,7 @@ void PreprocessStage::run(StageContext& context) const {
   if (reused > 0)
     ProgressCounter(context.progress, kName, "scans reused from the last run", reused).add(reused);
   for (size_t i = 0; i < n; ++i) {
+    records[i].project_resolution = resolution;
     atomic_write_text(survey_path(ws, project.scans[i].name), survey_text(surveys[i]));
     atomic_write_text(record_path(ws, project.scans[i].name), record_text(records[i]));
   }
@@ -626,6 +638,7 @@ void PreprocessStage::run_scan_step(StageContext& context, size_t step, const Sc
     write_point_cloud(preprocessed_cloud_path(ws, scan.name), result.cloud);
   }
   record.key = cloud_key(nk, resolution);
+  record.project_resolution = resolution;
   atomic_write_text(record_path(ws, scan.name), record_text(record));
 }
 
@@ -812,6 +825,15 @@ std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan
 }
 
 std::string preprocess_summary_path(const Workspace& ws) { return ws.file(kName, "summary.yaml"); }
+
+std::string scan_record_path(const Workspace& ws, const std::string& scan) { return record_path(ws, scan); }
+
+ScanOutcome read_scan_outcome(const Workspace& ws, const std::string& scan) {
+  const ScanRecord r = read_record(record_path(ws, scan));
+  if (!(r.project_resolution > 0))
+    throw IoError(record_path(ws, scan), "no positive 'project_resolution' in the scan's record");
+  return ScanOutcome{r.project_resolution, !r.skipped.empty()};
+}
 
 Project without_skipped_scans(const Project& project, const Workspace& ws) {
   const std::string path = preprocess_summary_path(ws);

@@ -16,6 +16,15 @@ std::unique_ptr<Stage> make_preprocess_stage();
 // What later stages read of preprocess's outputs.
 std::string preprocessed_cloud_path(const Workspace& ws, const std::string& scan);
 std::string preprocess_summary_path(const Workspace& ws);
+// One scan's record (preprocess/scans/<scan>.yaml): the project's resolution its cloud was made
+// at, and whether preprocess skipped the scan. What a later stage's job for one scan reads instead
+// of summary.yaml, which the stage rewrites whenever any scan changes. Throws IoError.
+struct ScanOutcome {
+  double resolution = 0;
+  bool skipped = false;
+};
+std::string scan_record_path(const Workspace& ws, const std::string& scan);
+ScanOutcome read_scan_outcome(const Workspace& ws, const std::string& scan);
 // Every preprocessed cloud of the project and the summary: the inputs of a stage that reads them all.
 std::vector<std::string> preprocess_outputs(const Project& project, const Workspace& ws);
 // Every preprocessed cloud of the project, in scan order. Throws IoError for a missing file.

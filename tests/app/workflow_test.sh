@@ -22,7 +22,7 @@ not_done() { "$s2m" status "$proj" --workspace "$1" | grep -E '^  [a-z_]+ ' | cu
 # The rules a Snakemake invocation plans (its job stats), without the target rule `all`;
 # prepare, shard and per-scan jobs count as their stage.
 planned() { sed -n '/^job  *count/,/^total/p' "$1" | awk 'NR > 2 && $1 != "total" && $1 != "all" { print $1 }' |
-  sed -E 's/_(shard|prepare|survey|at_spacing|at_resolution)(_gather)?$//' | sort -u; }
+  sed -E 's/_(shard|prepare|features|survey|at_spacing|at_resolution)(_gather)?$//' | sort -u; }
 
 "$s2m" run -q -j 2 "$proj" --workspace "$root/run" >"$root/run.log" 2>&1
 check "scan2mesh run succeeds" test $? -eq 0
@@ -38,6 +38,7 @@ snakemake -s "$root/flow/Snakefile" --directory "$root/flow" --cores 2 -q >"$roo
 check "snakemake --cores 2 runs the project" test $? -eq 0
 check "preprocess ran as three jobs per scan" grep -Eq '^preprocess_at_resolution +8 ' "$root/snake1.log"
 check "the pair shards ran as three jobs" grep -Eq '^pairwise_icp_shard +3 ' "$root/snake1.log"
+check "the features ran as a job per scan" grep -Eq '^initial_alignment_features +8 ' "$root/snake1.log"
 check "the alignment shards ran as three jobs" grep -Eq '^initial_alignment_shard +3 ' "$root/snake1.log"
 check "the workspace is byte-identical to scan2mesh run's" cmp -s <(workspace_digest "$root/snake") \
   <(workspace_digest "$root/run")
@@ -105,6 +106,7 @@ check "snakemake runs it again with an eighth scan" test $? -eq 0
 for step in survey at_spacing at_resolution; do
   check "the added scan's $step job alone runs" grep -Eq "^preprocess_$step +1 " "$root/inc2.log"
 done
+check "and the added scan's features job alone" grep -Eq "^initial_alignment_features +1 " "$root/inc2.log"
 check "the alignment shards take pairs from the run before" \
   grep -Eq "initial_alignment: [1-9][0-9]*/[0-9]+ pairs reused from the last run" \
   "$root"/incflow/logs/initial_alignment/*-of-2.log
