@@ -195,6 +195,22 @@ void require_done_before(const Project& project, const std::vector<const Stage*>
   }
 }
 
+// Throws StageError when a stage before `index` has no done record: what a prepare or shard job
+// checks. Their inputs' contents are the shard's key, which the join checks against the workspace
+// (with require_done_before), so a job among many does not digest every earlier file again.
+void require_recorded_before(const std::vector<const Stage*>& stages, const Manifest& manifest, int index,
+                             const std::string& how) {
+  for (int i = 0; i < index; ++i) {
+    const StageRecord* r = manifest.find(stages[i]->name());
+    if (r != nullptr && r->status == RecordStatus::kDone) continue;
+    const std::string state = r == nullptr || r->status == RecordStatus::kUnknown
+                                  ? std::string("not run")
+                                  : record_status_name(r->status);
+    throw StageError(stages[index]->name(), "cannot run " + how + ": input stage " + stages[i]->name() +
+                                                " is " + state + " (run it first)");
+  }
+}
+
 // What a stage's work gets: the project, the workspace, `threads` (set for OpenMP too), progress
 // and cancellation, empty metrics.
 StageContext job_context(const Project& project, const Workspace& ws, int threads,
@@ -387,7 +403,7 @@ void run_prepare_job(const Project& project, const std::vector<const Stage*>& st
     throw UsageError("STAGE", "stage " + name + " has nothing to prepare: run its shards");
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   const Manifest manifest = read_manifest(ws.manifest());
-  require_done_before(project, stages, manifest, at, "its prepare job");
+  require_recorded_before(stages, manifest, at, "its prepare job");
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   stage.prepare_shards(ctx);
 }
@@ -403,7 +419,7 @@ void run_shard_job(const Project& project, const std::vector<const Stage*>& stag
   // Shared: the shards of a stage run side by side; a `run` (exclusive) is refused meanwhile.
   const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared, WorkspaceLock::Wait::kYes);
   const Manifest manifest = read_manifest(ws.manifest());
-  require_done_before(project, stages, manifest, at, "as a shard");
+  require_recorded_before(stages, manifest, at, "as a shard");
 
   StageContext ctx = job_context(project, ws, resolve_threads(project, threads), progress, cancel);
   const std::string key = shard_key(project, ws, stage);

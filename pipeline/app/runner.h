@@ -62,12 +62,11 @@ RunReport run_pipeline(const Project& project, const std::vector<const Stage*>& 
 
 // Scale-out jobs (docs/scale-out.md). run_shard_job computes shard `index` of `count` of a
 // shardable stage and writes it to shard_path(), stamped with the stage's config and inputs; it
-// holds a shared lock, so shards run side by side, and throws StageError when an earlier stage is
-// not done. run_join_job gathers the `count` shards (IoError for a missing one, or one made from
-// another config or other inputs) into the stage's outputs and records the stage in the
-// manifest, the same files and figures as `run`.
-// run_prepare_job writes a shardable stage's prepare_outputs() (what its shards read), under a
-// shared lock, when the stage has any.
+// holds a shared lock, so shards run side by side, and throws StageError when an earlier stage
+// has no done record (the join checks that none is stale). run_join_job gathers the `count` shards (IoError
+// for a missing one, or one made from another config or other inputs) into the stage's outputs and records
+// the stage in the manifest, the same files and figures as `run`. run_prepare_job writes a shardable stage's
+// prepare_outputs() (what its shards read), under a shared lock, when the stage has any.
 std::string shard_path(const Workspace& ws, const Stage& stage, int index, int count);
 void run_prepare_job(const Project& project, const std::vector<const Stage*>& stages,
                      const std::string& stage, int threads, const ProgressSink* progress,
