@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <set>
 
 #include "pipeline/app/manifest.h"
 #include "pipeline/app/runner.h"
@@ -228,16 +229,16 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
     out << YAML::Key << "mem_mb" << YAML::Value << mem_mb;
     out << YAML::Key << "runtime" << YAML::Value << runtime;
     out << YAML::Key << "shards" << YAML::Value << (stage->shardable() ? shards : 0);
-    std::vector<std::string> made_by_steps;  // the files of the jobs per scan, when the stage has them
+    // The files the join writes: the stage's outputs but those of its jobs per scan and prepare job.
+    std::set<std::string> not_joined;
     if (const auto steps = stage->scan_steps(project); !steps.empty()) {
-      // Each scan's job reads its file, and with an `auto` offset the first scan's (the offset's).
+      // What each scan's jobs read of earlier stages (or of the scan files).
       out << YAML::Key << "scan_inputs" << YAML::Value << YAML::BeginMap;
       for (const auto& scan : project.scans)
         emit_list(out, scan.name.c_str(), stage->scan_step_inputs(project, ws, scan));
       out << YAML::EndMap;
       out << YAML::Key << "scan_stamp" << YAML::Value << scan_stamp;
       out << YAML::Key << "scan_steps" << YAML::Value << YAML::BeginSeq;
-      std::vector<std::string> made;  // the steps' files of every scan
       for (const auto& step : steps) {
         out << YAML::BeginMap << YAML::Key << "name" << YAML::Value << step.name;
         out << YAML::Key << "temporary" << YAML::Value << step.temporary;
@@ -252,27 +253,23 @@ std::string workflow_plan(const Project& project, const std::vector<const Stage*
           for (const auto& f : step.files) {
             std::string file = f;
             file.replace(file.find("{scan}"), 6, scan.name);
-            made.push_back(ws.file(stage->name(), file));
+            not_joined.insert(ws.file(stage->name(), file));
           }
       }
       out << YAML::EndSeq;
-      std::vector<std::string> joined;
-      for (const auto& o : stage->outputs(project, ws))
-        if (std::find(made.begin(), made.end(), o) == made.end()) joined.push_back(o);
-      if (!stage->shardable()) emit_list(out, "join_outputs", joined);
-      made_by_steps = made;
     }
     if (stage->shardable()) {
       std::vector<std::string> parts;
       for (int k = 0; k < shards; ++k) parts.push_back(shard_path(ws, *stage, k, shards));
       emit_list(out, "shard_outputs", parts);
       const std::vector<std::string> prepared = stage->prepare_outputs(project, ws);
+      not_joined.insert(prepared.begin(), prepared.end());
+      emit_list(out, "prepare_outputs", prepared);
+    }
+    if (stage->shardable() || !stage->scan_steps(project).empty()) {
       std::vector<std::string> joined;
       for (const auto& o : stage->outputs(project, ws))
-        if (std::find(prepared.begin(), prepared.end(), o) == prepared.end() &&
-            std::find(made_by_steps.begin(), made_by_steps.end(), o) == made_by_steps.end())
-          joined.push_back(o);
-      emit_list(out, "prepare_outputs", prepared);
+        if (!not_joined.count(o)) joined.push_back(o);
       emit_list(out, "join_outputs", joined);
     }
     out << YAML::EndMap;
@@ -309,8 +306,8 @@ std::vector<std::string> write_workflow(const Project& project, const std::vecto
   const std::string local =
       "# snakemake --profile profiles/local: every job on this machine.\n"
       "cores: all\n"
-      "# Snakemake's default ILP scheduler solves a problem per scheduling round; with hundreds of jobs\n"
-      "# per scan and their temporary files that took 2.6 x the greedy one's time (docs/scale-out.md).\n"
+      "# Snakemake's default ILP scheduler solves a problem per scheduling round; with hundreds of\n"
+      "# per-scan jobs and their temporary files it took 2.5 x the greedy one's time (docs/scale-out.md).\n"
       "scheduler: greedy\n"
       "rerun-incomplete: true\n"
       "printshellcmds: true\n";
