@@ -63,6 +63,7 @@ add_subdirectory(config)
 add_subdirectory(tools/simulator)
 add_subdirectory(stages)
 add_subdirectory(pipeline/app)
+add_subdirectory(pipeline/report)
 
 if(SCAN2MESH_BUILD_TESTS)
   enable_testing()
@@ -79,7 +80,7 @@ endif()
 # the source layout kept), and a CMake package so that another project can
 # find_package(scan2mesh) and link scan2mesh::s2m_<library>.
 include(CMakePackageConfigHelpers)
-set(S2M_INSTALLED_LIBRARIES s2m_core s2m_mesh s2m_config s2m_engine s2m_app s2m_preprocess
+set(S2M_INSTALLED_LIBRARIES s2m_core s2m_mesh s2m_config s2m_engine s2m_evaluate s2m_report s2m_app s2m_preprocess
   s2m_initial_alignment s2m_pairwise_icp s2m_global_relaxation s2m_surface s2m_export)
 install(TARGETS scan2mesh scan2mesh-sim ${S2M_INSTALLED_LIBRARIES} EXPORT scan2meshTargets
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}

@@ -22,6 +22,7 @@ add_subdirectory(stages/surface)
 add_subdirectory(stages/export)
 add_subdirectory(stages/registration)
 add_subdirectory(app)
+add_subdirectory(report)
 add_subdirectory(fuzz)
 
 # cmake --install, then an outside project that does find_package(scan2mesh) (about 30 s).

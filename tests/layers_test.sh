@@ -15,6 +15,7 @@ declare -A allowed=(
   [stages/global_relaxation]="pipeline/core config pipeline/stage stages/preprocess stages/initial_alignment stages/pairwise_icp"
   [stages/surface]="pipeline/core config pipeline/stage stages/preprocess stages/initial_alignment stages/pairwise_icp stages/global_relaxation"
   [stages/export]="pipeline/core config pipeline/stage stages/preprocess stages/initial_alignment stages/pairwise_icp stages/global_relaxation stages/surface"
+  [pipeline/report]="pipeline/core config pipeline/stage pipeline/app stages/preprocess stages/initial_alignment stages/pairwise_icp stages/global_relaxation stages/surface"
   [tools/simulator]="pipeline/core"
 )
 bad=0

@@ -12,7 +12,13 @@ packages=(
   libcli11-dev libomp-dev libssl-dev
   python3-open3d  # the readback test: what Open3D reads from our meshes
   snakemake  # the workflow test: the project as Snakemake jobs (docs/scale-out.md)
+  chromium fonts-liberation  # the report's browser test: headless Chromium, WebGL through SwiftShader
 )
+# npm fetches three.js for the report's 3D viewer at build time (pinned in
+# pipeline/report/viewer/package-lock.json) and the browser test's driver. A Node.js from another
+# source (NodeSource's nodejs carries its own npm) is kept: Debian's npm would conflict with it.
+command -v node >/dev/null 2>&1 || packages+=(nodejs)
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

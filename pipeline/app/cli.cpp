@@ -23,9 +23,12 @@
 #include "pipeline/core/files.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/pairs.h"
+#include "pipeline/core/readable.h"
 #include "pipeline/core/scan_io.h"
 #include "pipeline/core/text.h"
 #include "pipeline/core/units.h"
+#include "pipeline/report/report_data.h"
+#include "pipeline/report/report_html.h"
 #include "scan2mesh/version.h"
 #include "stages/export/export_stage.h"
 #include "stages/global_relaxation/global_relaxation_stage.h"
@@ -62,16 +65,6 @@ std::vector<const Stage*> stages_in_order() {
   std::vector<const Stage*> out;
   for (const auto& s : stage_registry()) out.push_back(s.get());
   return out;
-}
-
-std::string format_seconds(double s) {
-  char buf[32];
-  if (s < 60) {
-    std::snprintf(buf, sizeof buf, "%.1f s", s);
-  } else {
-    std::snprintf(buf, sizeof buf, "%dm%02ds", static_cast<int>(s) / 60, static_cast<int>(s) % 60);
-  }
-  return buf;
 }
 
 // Renders progress: a redrawn bar on a terminal, a plain line at most once a second otherwise.
@@ -156,16 +149,20 @@ int cmd_status(const std::string& path) {
     } else if (s.state != StageState::kDone && s.state != StageState::kNotRun) {
       state += " (" + s.reason + ")";
     }
-    std::string time = s.record && s.record->status != RecordStatus::kRunning ? format_seconds(s.record->wall_seconds) : "";
-    std::printf("  %-18s %-10s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
+    std::string time = s.record && s.record->status != RecordStatus::kRunning
+                           ? readable_duration(s.record->wall_seconds)
+                           : "";
+    std::printf("  %-18s %-12s %s\n", s.stage->name().c_str(), time.c_str(), state.c_str());
     if (s.record && (s.state == StageState::kDone || s.state == StageState::kStale || s.state == StageState::kWaiting)) {
-      for (const auto& line : s.record->summary) std::printf("  %-18s %-10s   %s\n", "", "", line.c_str());
+      for (const auto& line : s.record->summary) std::printf("  %-18s %-12s   %s\n", "", "", line.c_str());
     }
   }
   return kExitOk;
 }
 
-int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
+void write_report(const Project& p, const report::ReportOptions& options, std::string output);
+
+int cmd_run(const std::string& path, const RunOptions& options, bool quiet, bool with_report) {
   const Project p = load(path);
   std::printf("project %s: %zu scans, %d threads, workspace %s\n", p.name.c_str(), p.scans.size(),
               resolve_threads(p, options.threads), p.workspace.c_str());
@@ -182,7 +179,8 @@ int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
         std::printf("  %-18s running: %s\n", e.stage.c_str(), e.reason.c_str());
         break;
       case RunnerEvent::kFinish:
-        std::printf("  %-18s done in %s\n", e.stage.c_str(), format_seconds(e.record->wall_seconds).c_str());
+        std::printf("  %-18s done in %s\n", e.stage.c_str(),
+                    readable_duration(e.record->wall_seconds).c_str());
         for (const auto& line : e.record->summary) std::printf("  %-18s   %s\n", "", line.c_str());
         break;
       case RunnerEvent::kFail:
@@ -200,6 +198,11 @@ int cmd_run(const std::string& path, const RunOptions& options, bool quiet) {
   if (report.cancelled) return 128 + g_signal;
   if (report.failed) return kExitFailure;
   if (report.ran == 0) std::printf("nothing to do: every stage is up to date\n");
+  if (with_report) {
+    report::ReportOptions report_options;
+    report_options.threads = resolve_threads(p, options.threads);
+    write_report(p, report_options, "");
+  }
   return kExitOk;
 }
 
@@ -277,7 +280,7 @@ int cmd_job_join(const std::string& path, const std::string& stage, int shards, 
       std::fprintf(stderr, "scan2mesh: error: %s: %s\n", e.stage.c_str(), e.reason.c_str());
     if (e.kind == RunnerEvent::kNote) std::printf("  %s\n", e.reason.c_str());
     if (e.kind == RunnerEvent::kFinish) {
-      std::printf("  %-18s done in %s\n", e.stage.c_str(), format_seconds(e.record->wall_seconds).c_str());
+      std::printf("  %-18s done in %s\n", e.stage.c_str(), readable_duration(e.record->wall_seconds).c_str());
       for (const auto& line : e.record->summary) std::printf("  %-18s   %s\n", "", line.c_str());
     }
   };
@@ -359,10 +362,12 @@ std::string check_decimate(const std::string& text) {
 }
 
 // The mesh part of `evaluate`: a table and workspace/evaluation/mesh.yaml.
-void print_comparison(const MeshComparison& c) {
+void print_comparison(const MeshComparison& c, const std::string& units) {
   const auto row = [&](const char* what, const DistanceStats& s, double within) {
-    std::printf("  %-13s %12.6g %12.6g %12.6g %12.6g %9.2f%%  (%zu points)\n", what, s.mean, s.median, s.p95,
-                s.max, 100 * within, s.count);
+    std::printf("  %-13s %12s %12s %12s %12s %10s  (%zu points)\n", what,
+                readable_length(s.mean, units).c_str(), readable_length(s.median, units).c_str(),
+                readable_length(s.p95, units).c_str(), readable_length(s.max, units).c_str(),
+                readable_percent(within).c_str(), s.count);
   };
   std::printf("  against %s\n", c.against.c_str());
   std::printf("  %-13s %12s %12s %12s %12s %10s\n", "", "mean", "median", "p95", "max", "<= tol");
@@ -378,11 +383,11 @@ void evaluate_workspace_mesh(const Project& p, const Workspace& ws, const MeshEv
   }
   const TriangleMesh mesh = read_mesh(mesh_file);
   const MeshEvaluation ev = evaluate_mesh(p, ws, mesh, mesh_file, options);
-  std::printf("mesh %s: %zu vertices, %zu faces; distances in scan units, tolerance %.6g (%s)\n",
-              mesh_file.c_str(), ev.vertices, ev.faces, ev.tolerance, ev.tolerance_rule.c_str());
-  print_comparison(ev.scans);
-  print_comparison(ev.registered_scans);
-  if (ev.reference_mesh) print_comparison(*ev.reference_mesh);
+  std::printf("mesh %s: %zu vertices, %zu faces; tolerance %s (%s)\n", mesh_file.c_str(), ev.vertices,
+              ev.faces, readable_length(ev.tolerance, p.units).c_str(), ev.tolerance_rule.c_str());
+  print_comparison(ev.scans, p.units);
+  print_comparison(ev.registered_scans, p.units);
+  if (ev.reference_mesh) print_comparison(*ev.reference_mesh, p.units);
   const std::string out = ws.file("evaluation", "mesh.yaml");
   atomic_write_text(out, mesh_evaluation_to_yaml(ev));
   std::printf("  written to %s\n", out.c_str());
@@ -405,39 +410,66 @@ int cmd_evaluate(const std::string& path, MeshEvaluationOptions mesh_options, co
   const RegistrationEvaluation ev = evaluate_registration(p, ws);
   const double res = ev.resolution > 0 ? ev.resolution : 1.0;
   std::printf("registration against %s\n  poses: %s\n", p.ground_truth_file.c_str(), ev.poses_from.c_str());
-  std::printf("  %-20s %12s %14s %10s\n", "scan", "rotation deg", "translation", "x res");
+  const auto length = [&](double v) { return readable_length(v, p.units); };
+  // Degrees and lengths as people read them (registration.yaml keeps every digit).
+  std::printf("  %-20s %12s %14s %10s\n", "scan", "rotation", "translation", "x res");
   for (const auto& s : ev.scans) {
     if (!s.registered) {
       std::printf("  %-20s %12s\n", s.scan.c_str(), "not registered");
     } else {
-      std::printf("  %-20s %12.4f %14.6g %10.3f\n", s.scan.c_str(), s.rotation_deg, s.translation, s.translation / res);
+      std::printf("  %-20s %12s %14s %10.3f\n", s.scan.c_str(), readable_angle(s.rotation_deg).c_str(),
+                  length(s.translation).c_str(), s.translation / res);
     }
   }
-  std::printf("  scans: median %.4f deg / %.6g, max %.4f deg / %.6g (%zu scans after the first)\n",
-              ev.scan_rotation.median, ev.scan_translation.median, ev.scan_rotation.max, ev.scan_translation.max,
+  std::printf("  scans: median %s / %s, max %s / %s (%zu scans after the first)\n",
+              readable_angle(ev.scan_rotation.median).c_str(), length(ev.scan_translation.median).c_str(),
+              readable_angle(ev.scan_rotation.max).c_str(), length(ev.scan_translation.max).c_str(),
               ev.scan_rotation.count);
-  std::printf("  %-22s %8s %8s %12s %14s\n", "pair (source->target)", "accepted", "overlap", "rotation deg",
+  std::printf("  %-22s %8s %8s %12s %14s\n", "pair (source->target)", "accepted", "overlap", "rotation",
               "translation");
   for (const auto& q : ev.pairs) {
-    char overlap[16] = "-";
-    if (q.true_overlap >= 0) std::snprintf(overlap, sizeof overlap, "%.1f%%", 100 * q.true_overlap);
-    std::printf("  %-22s %8s %8s %12.4f %14.6g\n", (q.source + "->" + q.target).c_str(), q.accepted ? "yes" : "no",
-                overlap, q.rotation_deg, q.translation);
+    const std::string overlap = q.true_overlap >= 0 ? readable_percent(q.true_overlap) : "-";
+    std::printf("  %-22s %8s %8s %12s %14s\n", (q.source + "->" + q.target).c_str(),
+                q.accepted ? "yes" : "no", overlap.c_str(), readable_angle(q.rotation_deg).c_str(),
+                length(q.translation).c_str());
   }
-  std::printf("  pairs (%s): %zu accepted of %zu; median %.4f deg / %.6g, max %.4f deg / %.6g\n",
-              ev.pairs_from.c_str(), ev.pair_rotation.count, ev.pairs.size(), ev.pair_rotation.median,
-              ev.pair_translation.median, ev.pair_rotation.max, ev.pair_translation.max);
+  std::printf("  pairs (%s): %zu accepted of %zu; median %s / %s, max %s / %s\n", ev.pairs_from.c_str(),
+              ev.pair_rotation.count, ev.pairs.size(), readable_angle(ev.pair_rotation.median).c_str(),
+              length(ev.pair_translation.median).c_str(), readable_angle(ev.pair_rotation.max).c_str(),
+              length(ev.pair_translation.max).c_str());
   if (ev.spread.pairs > 0) {
-    std::printf("  overlap spread (1.4826 x median point-to-plane distance, %zu pairs overlapping >= %.0f %%): "
-                "sum %.6g under these poses, %.6g under the ground truth; these poses lower in %zu of %zu\n",
-                ev.spread.pairs, 100 * kSpreadMinOverlap, ev.spread.estimate_sum, ev.spread.truth_sum,
-                ev.spread.estimate_lower, ev.spread.pairs);
+    std::printf(
+        "  overlap spread (1.4826 x median point-to-plane distance, %zu pairs overlapping >= %.0f %%): "
+        "sum %s under these poses, %s under the ground truth; these poses lower in %zu of %zu\n",
+        ev.spread.pairs, 100 * kSpreadMinOverlap, length(ev.spread.estimate_sum).c_str(),
+        length(ev.spread.truth_sum).c_str(), ev.spread.estimate_lower, ev.spread.pairs);
   }
   const std::string out = ws.file("evaluation", "registration.yaml");
   atomic_write_text(out, evaluation_to_yaml(ev));
   std::printf("  written to %s\n", out.c_str());
   std::fflush(stdout);
   evaluate_workspace_mesh(p, ws, mesh_options);
+  return kExitOk;
+}
+
+// workspace/report.html unless -o says otherwise.
+std::string default_report_path(const Project& p) { return Workspace(p.workspace).root() + "/report.html"; }
+
+void write_report(const Project& p, const report::ReportOptions& options, std::string output) {
+  if (output.empty()) output = default_report_path(p);
+  const Workspace ws(p.workspace);
+  const WorkspaceLock lock(ws.root(), WorkspaceLock::Mode::kShared);
+  const report::ReportData data = report::collect_report(p, ws, stages_in_order(), options);
+  const std::string html = report::render_report_html(data, report::viewer_script());
+  atomic_write_text(output, html);
+  std::printf("wrote %s (%s)\n", output.c_str(),
+              readable_memory(static_cast<double>(html.size()) / (1 << 20)).c_str());
+}
+
+int cmd_report(const std::string& path, report::ReportOptions options, const std::string& output) {
+  const Project p = load(path);
+  options.threads = resolve_threads(p, options.threads);
+  write_report(p, options, output);
   return kExitOk;
 }
 
@@ -602,6 +634,8 @@ int run_cli(int argc, char** argv) {
   run->add_option("-j,--threads", run_options.threads, "Worker threads (default: the project's threads, else all cores)")
       ->check(CLI::Range(0, kMaxThreads));
   run->add_flag("-q,--quiet", quiet, "No progress output");
+  bool run_report = false;
+  run->add_flag("--report", run_report, "At the end, write the HTML report to workspace/report.html");
 
   auto* status = app.add_subcommand("status", "Show each stage: done, stale (why), not run or failed");
   status->add_option("project", project, "Project file (YAML)")->required();
@@ -632,6 +666,23 @@ int run_cli(int argc, char** argv) {
       ->check(check_tolerance);
   evaluate->add_option("--samples", mesh_evaluation.samples, "Points sampled on the mesh for accuracy")
       ->check(CLI::PositiveNumber);
+
+  report::ReportOptions report_options;
+  report_options.threads = 0;  // the project's setting
+  std::string report_output;
+  auto* report_cmd = app.add_subcommand(
+      "report", "Write one self-contained HTML page: pair graph, plots, heat map and mesh in 3D");
+  report_cmd->add_option("project", project, "Project file (YAML)")->required();
+  report_cmd->add_option("-o,--output", report_output, "The page to write (default: workspace/report.html)");
+  report_cmd->add_option("--max-points", report_options.max_cloud_points, "Heat-map points shown at most")
+      ->check(CLI::PositiveNumber);
+  report_cmd
+      ->add_option("--max-faces", report_options.max_mesh_faces, "Mesh faces shown (decimated to about this)")
+      ->check(CLI::PositiveNumber);
+  report_cmd->add_flag("!--no-evaluation", report_options.evaluate,
+                       "Leave out the comparison with the project's ground truth");
+  report_cmd->add_option("-j,--threads", report_options.threads, "Worker threads (default: the project's)")
+      ->check(CLI::Range(0, kMaxThreads));
 
   ExportRequest export_request;
   auto* exp = app.add_subcommand("export", "Write results for other tools");
@@ -718,8 +769,8 @@ int run_cli(int argc, char** argv) {
   job_plan_cmd->add_option("--shards", job_shards, "Shards per shardable stage (default: one per ten scans)");
   job_plan_cmd->add_option("--stamps", job_stamps, "Folder of the stages' config stamps")->required();
 
-  for (CLI::App* sub : {run, status, evaluate, exp, workflow, job_prepare_cmd, job_shard_cmd, job_scan_cmd,
-                        job_gather_cmd, job_join_cmd, job_plan_cmd}) {
+  for (CLI::App* sub : {run, status, evaluate, report_cmd, exp, workflow, job_prepare_cmd, job_shard_cmd,
+                        job_scan_cmd, job_gather_cmd, job_join_cmd, job_plan_cmd}) {
     sub->add_option("--workspace", g_workspace_override, "Use this workspace folder instead of the project's");
   }
 
@@ -738,7 +789,8 @@ int run_cli(int argc, char** argv) {
   }
 
   try {
-    if (*run) return cmd_run(project, run_options, quiet);
+    if (*run) return cmd_run(project, run_options, quiet, run_report);
+    if (*report_cmd) return cmd_report(project, report_options, report_output);
     if (*status) return cmd_status(project);
     if (*validate) return cmd_validate(project);
     if (*evaluate) return cmd_evaluate(project, mesh_evaluation, tolerance);

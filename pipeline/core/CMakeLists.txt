@@ -15,6 +15,7 @@ add_library(s2m_core
   ply.cpp
   progress.cpp
   ptx.cpp
+  readable.cpp
   rigid_fit.cpp
   robust_stats.cpp
   scan_io.cpp

@@ -228,6 +228,11 @@ class GlobalRelaxationStage : public Stage {
           out << YAML::EndSeq;
         }
       }
+      if (poses[i] && r.initial_poses[i]) {
+        // Where the solve started (spanning tree or given pose): the report's pose change.
+        out << YAML::Key << "start_pose" << YAML::Value;
+        emit_matrix4(out, r.initial_poses[i]->matrix());
+      }
       if (multiview && r.poses[i]) {
         // The graph solve's pose, before the point-level refinement.
         out << YAML::Key << "graph_pose" << YAML::Value;

@@ -21,6 +21,7 @@
 #include "pipeline/core/overlap.h"
 #include "pipeline/core/pairs.h"
 #include "pipeline/core/parallel.h"
+#include "pipeline/core/readable.h"
 #include "pipeline/core/scan_io.h"
 #include "scan2mesh/version.h"
 #include "stages/preprocess/preprocess.h"
@@ -47,13 +48,6 @@ std::string bare_message(const StageError& e) {
   const std::string prefix = e.stage() + ": ";
   const std::string what = e.what();
   return what.rfind(prefix, 0) == 0 ? what.substr(prefix.size()) : what;
-}
-
-// "0.000534": three significant digits are what a reader compares.
-std::string short_number(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.3g", v);
-  return buf;
 }
 
 double median_of(std::vector<double> values) {
@@ -798,9 +792,10 @@ void PreprocessStage::finish(StageContext& context, const Setup& setup, const Sc
     for (int k = 0; k < 3; ++k) context.metrics["coordinate_offset"].push_back(offset[k]);
   }
   context.summary.push_back(std::to_string(n) + " scans, " + thousands(total_in) + " -> " +
-                            thousands(total_out) + " points, resolution " + short_number(resolution) + " " +
-                            project.units + " (spacing " + short_number(scale.spacing) + ", noise " +
-                            short_number(project_noise) + ")");
+                            thousands(total_out) + " points, resolution " +
+                            readable_length(resolution, project.units) + " (spacing " +
+                            readable_length(scale.spacing, project.units) + ", noise " +
+                            readable_length(project_noise, project.units) + ")");
   for (size_t i = 0; i < n; ++i) {
     if (!scale.skipped[i].empty())
       context.summary.push_back("warning: skipped scan " + project.scans[i].name + " (" + scale.skipped[i] +
