@@ -497,8 +497,20 @@ ReportData collect_report(const Project& project, const Workspace& ws,
   data.version = kVersion;
   data.generated = utc_now();
   collect_stages(project, ws, stages, &data);
-  collect_scans(project, ws, &data);
-  const auto edges = collect_relaxation(ws, &data);
+  // A field of the wrong shape (a list where a map belongs) throws from yaml-cpp: name the file.
+  const auto guarded = [](const std::string& path, const auto& read) {
+    try {
+      return read();
+    } catch (const YAML::Exception& e) {
+      throw IoError(path, std::string("unexpected content: ") + e.what(), e.mark.line + 1);
+    }
+  };
+  guarded(preprocess::preprocess_summary_path(ws), [&] {
+    collect_scans(project, ws, &data);
+    return 0;
+  });
+  const auto edges =
+      guarded(relax::global_poses_report_path(ws), [&] { return collect_relaxation(ws, &data); });
   collect_pairs(ws, edges, &data);
   measure_fit(project, ws, options, &data);
   collect_mesh(ws, options, data.resolution, &data);

@@ -172,18 +172,21 @@ std::string histogram(const std::vector<Series>& series, const Format& x_format,
 // One polyline per trace: value per iteration.
 std::string traces(const std::vector<Series>& lines, const Format& y_format, const std::string& title) {
   size_t longest = 0;
-  double hi = 0;
+  double lo = INFINITY, hi = 0;
   for (const Series& l : lines) {
     longest = std::max(longest, l.values.size());
     for (double v : l.values)
-      if (std::isfinite(v)) hi = std::max(hi, v);
+      if (std::isfinite(v)) hi = std::max(hi, v), lo = std::min(lo, v);
   }
   if (longest < 2 || !(hi > 0)) return "<p class=\"muted\">no ICP traces in the workspace</p>";
   Frame f;
   f.h = 260;
   f.x0 = 1;
   f.x1 = static_cast<double>(longest);
-  f.y1 = hi * 1.05;
+  // The values' own range: ICP from a good start changes the error by a few per cent.
+  const double margin = 0.05 * std::max(hi - lo, 1e-3 * hi);
+  f.y0 = std::max(0.0, lo - margin);
+  f.y1 = hi + margin;
   std::string out =
       svg_open(f, title) + axes(
                                f, [](double v) { return num(v, 0); }, y_format, "ICP iteration", "RMSE");

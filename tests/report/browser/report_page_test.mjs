@@ -117,6 +117,15 @@ writeFileSync(`${outDir}/mesh-view.png`, mesh);
 const meshShare = await difference(blank, heat, mesh);
 summary.push(`mesh against heat map ${(100 * meshShare).toFixed(1)} %`);
 if (!(meshShare > 0.01)) fail("choosing the mesh did not change the 3D view");
+// Coloured by its distance to the data, when the mesh carries it.
+if ((await page.locator("button[data-view='quality']").count()) > 0) {
+  await page.click("button[data-view='quality']");
+  const quality = await canvas.screenshot();
+  writeFileSync(`${outDir}/quality-view.png`, quality);
+  const qualityShare = await difference(blank, mesh, quality);
+  summary.push(`mesh quality against plain mesh ${(100 * qualityShare).toFixed(1)} %`);
+  if (!(qualityShare > 0.01)) fail("colouring the mesh by its quality did not change the 3D view");
+}
 
 await browser.close();
 console.log("pixels differing from the page without data: " + summary.join(", "));
