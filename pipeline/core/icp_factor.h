@@ -5,8 +5,11 @@
 // decoupled however far the scans lie from the origin.
 #pragma once
 
+#include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <cmath>
 #include <limits>
 
 #include "pipeline/core/math.h"
@@ -18,6 +21,8 @@ enum class Metric {
   kPointToPoint,  // sum |T p - q|^2, closed form per iteration (needs no normals)
   kPointToPlane,  // sum (n_q . (T p - q))^2, linearised (needs target normals)
   kSymmetric,     // sum ((T p - q) . (n_p + n_q))^2, Rusinkiewicz 2019 (needs both clouds' normals)
+  kGeneralized,   // sum d^T (C_q + R C_p R^T)^-1 d, Segal et al. 2009 plane-to-plane (needs both clouds'
+                  // normals)
 };
 
 template <class T>
@@ -83,6 +88,42 @@ struct SymmetricFactor {
   }
 };
 
+// Generalized ICP (Segal, Haehnel & Thrun 2009) in its plane-to-plane form: each point is a thin
+// disc in its tangent plane, covariance C = (n n^T + (I - n n^T) / eps) / 2 (Segal's
+// diag(eps, 1, 1) in the normal's frame, scaled by 1 / (2 eps)), so that for two parallel normals
+// the residual sqrt(d^T (C_p + C_q)^-1 d) is the point-to-plane distance up to O(eps). The pair's
+// information M = (C_q + R C_p R^T)^-1 is held fixed within an iteration (Segal's linearisation);
+// with M = L L^T the residual splits into the three rows l_k . d, each linearised like
+// point_to_plane's with l_k in place of the normal.
+struct GeneralizedFactor {
+  static constexpr double kEpsilon = 1e-3;  // Segal et al.'s disc thickness
+
+  // M for the moved source normal np and the target normal nq (unit). Zero for zero normals.
+  template <class T>
+  static Eigen::Matrix<T, 3, 3> information(const Vec3<T>& np, const Vec3<T>& nq) {
+    using M3 = Eigen::Matrix<T, 3, 3>;
+    const T in_plane = T(1.0 / kEpsilon);
+    const M3 c = M3::Identity() * in_plane +
+                 (T(0.5) - T(0.5) * in_plane) * (np * np.transpose() + nq * nq.transpose());
+    return c.inverse();
+  }
+  template <class T>
+  static T residual(const Vec3<T>& d, const Vec3<T>& np, const Vec3<T>& nq) {
+    if (!(np.squaredNorm() > T(0)) || !(nq.squaredNorm() > T(0)))
+      return T(std::numeric_limits<double>::quiet_NaN());
+    const T q = d.dot(information(np, nq) * d);
+    return q > T(0) ? T(std::sqrt(q)) : T(0);
+  }
+  // The whitening rows l_k (columns of L, M = L L^T); false when M is not positive definite.
+  static bool whitening(const Eigen::Vector3d& np, const Eigen::Vector3d& nq, Eigen::Matrix3d* l) {
+    if (!(np.squaredNorm() > 0) || !(nq.squaredNorm() > 0)) return false;
+    const Eigen::LLT<Eigen::Matrix3d> llt(information(np, nq));
+    if (llt.info() != Eigen::Success) return false;
+    *l = llt.matrixL();
+    return true;
+  }
+};
+
 // The metric's residual: |d| for point_to_point, else the factor's (NaN where it has none).
 inline double residual(Metric metric, const Eigen::Vector3d& d, const Eigen::Vector3d& np,
                        const Eigen::Vector3d& nq) {
@@ -91,13 +132,16 @@ inline double residual(Metric metric, const Eigen::Vector3d& d, const Eigen::Vec
       return PointToPlaneFactor::residual(d, np, nq);
     case Metric::kSymmetric:
       return SymmetricFactor::residual(d, np, nq);
+    case Metric::kGeneralized:
+      return GeneralizedFactor::residual(d, np, nq);
     case Metric::kPointToPoint:
       break;
   }
   return d.norm();
 }
 
-// The Jacobian row of a plane metric (point_to_plane, symmetric).
+// The Jacobian row of a plane metric (point_to_plane, symmetric; generalized has three per
+// correspondence, one per whitening row: PointToPlaneFactor::linearize with the row as normal).
 inline Vector6d linearize(Metric metric, const Eigen::Vector3d& p, const Eigen::Vector3d& q,
                           const Eigen::Vector3d& np, const Eigen::Vector3d& nq) {
   return metric == Metric::kSymmetric ? SymmetricFactor::linearize(p, q, np, nq)

@@ -554,6 +554,15 @@ ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matr
       const Eigen::Vector3d q = tp[j].cast<double>() - c;
       if (metric == Metric::kPointToPoint) {
         acc.moments.add(p, q, w);
+      } else if (metric == Metric::kGeneralized) {
+        Eigen::Matrix3d l;
+        const Eigen::Vector3d np = Eigen::Vector3f(rot * sn[i]).cast<double>();
+        if (!GeneralizedFactor::whitening(np, tn[j].cast<double>(), &l)) continue;
+        const Eigen::Vector3d d = p - q;
+        for (int k = 0; k < 3; ++k) {
+          const Eigen::Vector3d row = l.col(k);
+          acc.equations.add(PointToPlaneFactor::linearize(p, q, np, row), row.dot(d), w);
+        }
       } else {
         Eigen::Vector3d np = Eigen::Vector3d::Zero();
         if (metric == Metric::kSymmetric) np = Eigen::Vector3f(rot * sn[i]).cast<double>();
@@ -626,13 +635,16 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
          std::to_string(target.size()));
   const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
-  const bool need_source_normals = s.options.metric == Metric::kSymmetric || use_normal_angle;
+  const bool need_source_normals =
+      s.options.metric == Metric::kSymmetric || s.options.metric == Metric::kGeneralized || use_normal_angle;
   const bool need_target_normals = s.options.metric != Metric::kPointToPoint || use_normal_angle;
   if (need_source_normals && !source.has_normals())
-    fail("align: the source cloud has no normals (needed by the symmetric metric and max_normal_angle_deg)");
+    fail(
+        "align: the source cloud has no normals (needed by the symmetric and gicp metrics and "
+        "max_normal_angle_deg)");
   if (need_target_normals && !target.has_normals())
     fail(
-        "align: the target cloud has no normals (needed by point_to_plane, symmetric and "
+        "align: the target cloud has no normals (needed by point_to_plane, symmetric, gicp and "
         "max_normal_angle_deg)");
   if (!target_boundary.empty() && target_boundary.size() != target.size())
     fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +

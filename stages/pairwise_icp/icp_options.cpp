@@ -29,8 +29,10 @@ const Schema<IcpOptions>& icp_schema() {
         "metric", &O::metric,
         {{"point_to_plane", Metric::kPointToPlane},
          {"point_to_point", Metric::kPointToPoint},
-         {"symmetric", Metric::kSymmetric}},
-        "error minimised: point_to_plane (target normals), point_to_point, symmetric (both clouds' normals)");
+         {"symmetric", Metric::kSymmetric},
+         {"gicp", Metric::kGeneralized}},
+        "error minimised: point_to_plane (target normals), point_to_point, symmetric (both clouds' normals), "
+        "gicp (generalized ICP, plane-to-plane covariances from both clouds' normals)");
     s.choice("point_to_point_solver", &O::point_to_point_solver,
              {{"svd", PointToPointSolver::kSvd}, {"horn", PointToPointSolver::kHorn}},
              "closed form of the point_to_point step: svd (Arun/Umeyama) or horn (unit quaternion)");

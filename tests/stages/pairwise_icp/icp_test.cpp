@@ -92,7 +92,7 @@ std::string describe(const IcpResult& r, const Problem& p) {
 
 // ---- every metric x rejection x kernel ----------------------------------------------------------
 
-enum class MetricCase { kPointToPointSvd, kPointToPointHorn, kPointToPlane, kSymmetric };
+enum class MetricCase { kPointToPointSvd, kPointToPointHorn, kPointToPlane, kSymmetric, kGicp };
 enum class Rejection { kDistanceOnly, kKSigma, kTrim, kNormalAngle, kRansac };
 
 using Combo = std::tuple<MetricCase, Rejection, RobustKernel>;
@@ -112,6 +112,9 @@ void apply(MetricCase m, Rejection r, RobustKernel k, IcpOptions* o) {
       break;
     case MetricCase::kSymmetric:
       o->metric = Metric::kSymmetric;
+      break;
+    case MetricCase::kGicp:
+      o->metric = Metric::kGeneralized;
       break;
   }
   switch (r) {
@@ -152,7 +155,7 @@ TEST_P(IcpCombo, RecoversAKnownMotion) {
 }
 
 std::string combo_name(const ::testing::TestParamInfo<Combo>& info) {
-  static const char* metrics[] = {"p2p_svd", "p2p_horn", "p2plane", "symmetric"};
+  static const char* metrics[] = {"p2p_svd", "p2p_horn", "p2plane", "symmetric", "gicp"};
   static const char* rejections[] = {"distance", "ksigma", "trim", "normal", "ransac"};
   static const char* kernels[] = {"none", "huber", "cauchy", "tukey"};
   return std::string(metrics[static_cast<int>(std::get<0>(info.param))]) + "_" +
@@ -163,7 +166,8 @@ std::string combo_name(const ::testing::TestParamInfo<Combo>& info) {
 INSTANTIATE_TEST_SUITE_P(
     All, IcpCombo,
     ::testing::Combine(::testing::Values(MetricCase::kPointToPointSvd, MetricCase::kPointToPointHorn,
-                                         MetricCase::kPointToPlane, MetricCase::kSymmetric),
+                                         MetricCase::kPointToPlane, MetricCase::kSymmetric,
+                                         MetricCase::kGicp),
                        ::testing::Values(Rejection::kDistanceOnly, Rejection::kKSigma, Rejection::kTrim,
                                          Rejection::kNormalAngle, Rejection::kRansac),
                        ::testing::Values(RobustKernel::kNone, RobustKernel::kHuber, RobustKernel::kCauchy,
@@ -230,7 +234,7 @@ double angle_tolerance(Metric m) { return m == Metric::kPointToPoint ? 0.15 : 0.
 
 TEST(Icp, TrimmingSurvivesThirtyPercentOutliers) {
   const Problem& p = outlier_problem();
-  for (Metric m : {Metric::kPointToPoint, Metric::kPointToPlane, Metric::kSymmetric}) {
+  for (Metric m : {Metric::kPointToPoint, Metric::kPointToPlane, Metric::kSymmetric, Metric::kGeneralized}) {
     IcpOptions o = outlier_options(m);
     o.trim_fraction = 0.6;
     const IcpResult r =
@@ -244,7 +248,7 @@ TEST(Icp, TrimmingSurvivesThirtyPercentOutliers) {
 
 TEST(Icp, RansacRejectionSurvivesThirtyPercentOutliers) {
   const Problem& p = outlier_problem();
-  for (Metric m : {Metric::kPointToPoint, Metric::kPointToPlane, Metric::kSymmetric}) {
+  for (Metric m : {Metric::kPointToPoint, Metric::kPointToPlane, Metric::kSymmetric, Metric::kGeneralized}) {
     IcpOptions o = outlier_options(m);
     o.ransac_rejection = true;
     o.ransac_threshold = Length::Auto(3);
