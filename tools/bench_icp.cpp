@@ -1,7 +1,8 @@
 // Timing of one ICP iteration against the raw 1-NN KD-tree queries for the same points (one thread
 // by default): the number docs/stages/pairwise_icp.md reports. On an analytic surface
 // (point-to-plane), or on a real pair of preprocessed scans started at their pose in a Stanford
-// .conf (the default symmetric metric, boundary rejection included):
+// .conf (the default symmetric metric, boundary rejection included). BENCH_ICP_METRIC
+// (point_to_point, point_to_plane, symmetric, gicp) chooses another metric.
 // Usage: bench_icp [points=40000] [threads=1] [repeats=7]
 //        bench_icp --pair SOURCE.ply TARGET.ply POSES.conf [threads=1] [repeats=7]
 #include <algorithm>
@@ -110,6 +111,20 @@ int main(int argc, char** argv) try {
     o.metric = s2m::icp::Metric::kPointToPlane;
     o.max_correspondence_distance = s2m::Length::Auto(10);
   }
+  std::string metric_name = pair ? "symmetric" : "point_to_plane";
+  if (const char* m = std::getenv("BENCH_ICP_METRIC")) {
+    const std::pair<const char*, s2m::icp::Metric> names[] = {
+        {"point_to_point", s2m::icp::Metric::kPointToPoint},
+        {"point_to_plane", s2m::icp::Metric::kPointToPlane},
+        {"symmetric", s2m::icp::Metric::kSymmetric},
+        {"gicp", s2m::icp::Metric::kGeneralized}};
+    bool known = false;
+    metric_name = m;
+    for (const auto& [name, metric] : names) {
+      if (metric_name == name) o.metric = metric, known = true;
+    }
+    if (!known) throw std::runtime_error(std::string("BENCH_ICP_METRIC: unknown metric '") + m + "'");
+  }
   o.transformation_epsilon = s2m::Length::Absolute(0);
   o.rotation_epsilon_deg = 0;
   o.euclidean_fitness_epsilon = 0;
@@ -130,8 +145,7 @@ int main(int argc, char** argv) try {
   const double q = median(raw), it = median(per_iteration);
   std::printf("points %d, threads %d, resolution %.5g\n", n, threads, resolution);
   std::printf("raw knn(1):              %8.3f ms  (%.0f ns/query)\n", q * 1e3, q * 1e9 / n);
-  std::printf("%s iteration: %8.3f ms  (%.2fx raw knn)\n", pair ? "symmetric" : "point-to-plane", it * 1e3,
-              it / q);
+  std::printf("%s iteration: %8.3f ms  (%.2fx raw knn)\n", metric_name.c_str(), it * 1e3, it / q);
   return 0;
 } catch (const std::exception& e) {
   std::fprintf(stderr, "bench_icp: %s\n", e.what());

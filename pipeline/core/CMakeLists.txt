@@ -37,6 +37,7 @@ endif()
 add_library(s2m_mesh
   mesh_check.cpp
   mesh_io.cpp
+  mesh_closest.cpp
   mesh_metrics.cpp
 )
 target_link_libraries(s2m_mesh PUBLIC s2m_core PRIVATE OpenMeshCore CGAL::CGAL)

@@ -6,7 +6,7 @@ add_library(s2m_pairwise_icp
   icp_options.cpp
   pairwise_icp_stage.cpp
 )
-target_link_libraries(s2m_pairwise_icp PUBLIC s2m_core s2m_config s2m_preprocess s2m_initial_alignment)
+target_link_libraries(s2m_pairwise_icp PUBLIC s2m_core s2m_mesh s2m_config s2m_preprocess s2m_initial_alignment)
 
 # Timing of one point-to-plane iteration against raw 1-NN queries (not a test: prints numbers).
 if(SCAN2MESH_BUILD_BENCHMARKS)

@@ -407,12 +407,67 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 namespace {
 
 // What every iteration reads: the options, the target, and the rules derived from them once.
+// Where each moved source point finds its partner: the nearest point of a target cloud, or the
+// closest point on a mesh. search() sets nn[i] to the partner's index into points() and normals()
+// (-1: none within the distance) and d2[i] to its squared distance; one call per iteration.
+class Partners {
+ public:
+  virtual ~Partners() = default;
+  virtual void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+                      std::vector<float>* d2, int threads) = 0;
+  virtual const std::vector<Eigen::Vector3f>& points() const = 0;
+  virtual const std::vector<Eigen::Vector3f>& normals() const = 0;  // empty without normals
+  // Per partner, 1 = on the target's border (rejected); nullptr when borders are not rejected.
+  virtual const uint8_t* border() const = 0;
+};
+
+// The nearest target point, through the target's KD-tree.
+class CloudPartners final : public Partners {
+ public:
+  CloudPartners(const PointCloud& target, const KdTree& tree, const uint8_t* boundary)
+      : target_(target), tree_(tree), boundary_(boundary) {}
+  void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+              std::vector<float>* d2, int threads) override {
+    tree_.knn_within(moved.data(), moved.size(), 1, static_cast<float>(distance), nn, d2, threads);
+  }
+  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
+  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
+  const uint8_t* border() const override { return boundary_; }
+
+ private:
+  const PointCloud& target_;
+  const KdTree& tree_;
+  const uint8_t* boundary_;
+};
+
+// The closest point on a mesh's triangles (Besl & McKay's point-to-entity matching): partner i is
+// moved point i's, with its face's normal.
+class MeshPartners final : public Partners {
+ public:
+  MeshPartners(const MeshClosestPoints& mesh, bool reject_border)
+      : mesh_(mesh), reject_border_(reject_border) {}
+  void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+              std::vector<float>* d2, int threads) override {
+    mesh_.closest(moved.data(), moved.size(), &points_, &normals_, d2, reject_border_ ? &border_ : nullptr,
+                  threads);
+    const float max_d2 = static_cast<float>(distance * distance);
+    nn->resize(moved.size());
+    for (size_t i = 0; i < moved.size(); ++i) (*nn)[i] = (*d2)[i] <= max_d2 ? static_cast<int>(i) : -1;
+  }
+  const std::vector<Eigen::Vector3f>& points() const override { return points_; }
+  const std::vector<Eigen::Vector3f>& normals() const override { return normals_; }
+  const uint8_t* border() const override { return reject_border_ ? border_.data() : nullptr; }
+
+ private:
+  const MeshClosestPoints& mesh_;
+  bool reject_border_;
+  std::vector<Eigen::Vector3f> points_, normals_;
+  std::vector<uint8_t> border_;
+};
+
 struct Problem {
   const ResolvedIcpOptions& s;
-  const std::vector<Eigen::Vector3f>& target_points;
-  const std::vector<Eigen::Vector3f>& target_normals;
-  const KdTree& tree;
-  const uint8_t* on_boundary;  // target boundary flags, or nullptr when not rejected
+  Partners& partners;
   bool need_source_normals;
   bool use_normal_angle;
   double cos_max_angle;
@@ -458,7 +513,8 @@ size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d&
   const int threads = s.threads;
   const size_t n = src.points->size();
   transform_points(*src.points, pose, &buf->moved, threads);
-  pr.tree.knn_within(buf->moved.data(), n, 1, static_cast<float>(distance), &buf->nn, &buf->d2, threads);
+  pr.partners.search(buf->moved, distance, &buf->nn, &buf->d2, threads);
+  const uint8_t* on_border = pr.partners.border();
   const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
   const Eigen::Matrix3f rot = pose.linear().cast<float>();
   const Eigen::Vector3f* mv = buf->moved.data();
@@ -466,13 +522,13 @@ size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d&
   const float* d2 = buf->d2.data();
   double* res = buf->residual.data();
   const std::vector<Eigen::Vector3f>& sn = *src.normals;
-  const std::vector<Eigen::Vector3f>& tp = pr.target_points;
-  const std::vector<Eigen::Vector3f>& tn = pr.target_normals;
+  const std::vector<Eigen::Vector3f>& tp = pr.partners.points();
+  const std::vector<Eigen::Vector3f>& tn = pr.partners.normals();
   const Metric metric = s.options.metric;
   parallel_for(n, threads, [&](size_t i) {
     constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
     const int j = nn[i];
-    if (j < 0 || !(d2[i] <= max_d2) || (pr.on_boundary && pr.on_boundary[j])) {
+    if (j < 0 || !(d2[i] <= max_d2) || (on_border && on_border[j])) {
       res[i] = kNaN;
       return;
     }
@@ -510,7 +566,7 @@ void reject(const Problem& pr, size_t level, int iteration, size_t n, Buffers* b
   if (s.options.ransac_rejection) {
     const uint64_t sample_seed = static_cast<uint64_t>(s.options.seed) * 0x9E3779B97F4A7C15ull +
                                  (static_cast<uint64_t>(level) << 32) + static_cast<uint64_t>(iteration);
-    ransac_reject(res, n, buf->moved, buf->nn, pr.target_points, s.ransac_threshold,
+    ransac_reject(res, n, buf->moved, buf->nn, pr.partners.points(), s.ransac_threshold,
                   s.options.ransac_iterations, sample_seed, &buf->candidates, s.threads);
   }
 }
@@ -537,8 +593,8 @@ ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matr
   const int* nn = buf->nn.data();
   const Eigen::Vector3f* mv = buf->moved.data();
   const std::vector<Eigen::Vector3f>& sn = *src.normals;
-  const std::vector<Eigen::Vector3f>& tp = pr.target_points;
-  const std::vector<Eigen::Vector3f>& tn = pr.target_normals;
+  const std::vector<Eigen::Vector3f>& tp = pr.partners.points();
+  const std::vector<Eigen::Vector3f>& tn = pr.partners.normals();
   ChunkSum* chunks = buf->chunks.data();
   parallel_for(buf->chunks.size(), s.threads, [&](size_t ci) {
     ChunkSum acc;
@@ -622,43 +678,15 @@ struct Accelerator {
 
 }  // namespace
 
-IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
-                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
-                const std::vector<uint8_t>& target_boundary, const CancelToken* cancel) {
-  const auto start = std::chrono::steady_clock::now();
-  check(settings);
-  const ResolvedIcpOptions& s = settings;
+namespace {
+
+// The ICP loop over any kind of partner, then the final evaluation at the pose reached.
+IcpResult run_icp(const PointCloud& source, Partners& partners, bool target_normals, bool need_source_normals,
+                  bool use_normal_angle, const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& s,
+                  const CancelToken* cancel, std::chrono::steady_clock::time_point start) {
   const int threads = s.threads;
-  if (source.empty()) fail("align: the source cloud is empty");
-  if (target.empty()) fail("align: the target cloud is empty");
-  if (target_tree.size() != target.size())
-    fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
-         std::to_string(target.size()));
-  const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
-  const bool need_source_normals =
-      s.options.metric == Metric::kSymmetric || s.options.metric == Metric::kGeneralized || use_normal_angle;
-  const bool need_target_normals = s.options.metric != Metric::kPointToPoint || use_normal_angle;
-  if (need_source_normals && !source.has_normals())
-    fail(
-        "align: the source cloud has no normals (needed by the symmetric and gicp metrics and "
-        "max_normal_angle_deg)");
-  if (need_target_normals && !target.has_normals())
-    fail(
-        "align: the target cloud has no normals (needed by point_to_plane, symmetric, gicp and "
-        "max_normal_angle_deg)");
-  if (!target_boundary.empty() && target_boundary.size() != target.size())
-    fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +
-         std::to_string(target.size()) + " points");
-  const bool use_boundary = s.options.reject_boundaries && target.has_normals();
-  std::vector<uint8_t> computed_boundary;
-  if (use_boundary && target_boundary.empty())
-    computed_boundary =
-        boundary_points(target, target_tree, s.boundary_radius, s.options.boundary_angle_deg, threads);
-  const uint8_t* on_boundary =
-      use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
-  const Problem pr{
-      s,           target.points,       target.normals,   target_tree,
-      on_boundary, need_source_normals, use_normal_angle, std::cos(rad(s.options.max_normal_angle_deg))};
+  const Problem pr{s, partners, need_source_normals, use_normal_angle,
+                   std::cos(rad(s.options.max_normal_angle_deg))};
 
   IcpResult result;
   Eigen::Isometry3d pose = initial_guess;
@@ -746,13 +774,11 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   }
 
   // Final evaluation on every source point at the final pose (Open3D's fitness, rmse, information).
-  const std::vector<Eigen::Vector3f>& tp = target.points;
   transform_points(source.points, pose, &buf.moved, threads);
-  target_tree.knn_within(buf.moved.data(), buf.moved.size(), 1, static_cast<float>(last_distance), &buf.nn,
-                         &buf.d2, threads);
+  partners.search(buf.moved, last_distance, &buf.nn, &buf.d2, threads);
   static const std::vector<Eigen::Vector3f> kNone;
-  const Evaluation eval = evaluate(tp, target.has_normals() ? target.normals : kNone, buf.nn, buf.d2,
-                                   buf.moved.size(), last_distance, threads);
+  const Evaluation eval = evaluate(partners.points(), target_normals ? partners.normals() : kNone, buf.nn,
+                                   buf.d2, buf.moved.size(), last_distance, threads);
   result.transform = pose;
   result.max_distance = last_distance;
   result.correspondences = eval.matched;
@@ -760,13 +786,73 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   result.inlier_rmse =
       eval.matched > 0 ? std::sqrt(eval.squared_distances / static_cast<double>(eval.matched)) : 0.0;
   result.information = eval.information;
-  result.has_plane_information = target.has_normals();
+  result.has_plane_information = target_normals;
   result.plane_information = eval.plane_information;
   result.termination = reason;
   result.converged =
       reason == TerminationReason::kTransformationEpsilon || reason == TerminationReason::kFitnessEpsilon;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
+}
+
+}  // namespace
+
+IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
+                const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
+                const std::vector<uint8_t>& target_boundary, const CancelToken* cancel) {
+  const auto start = std::chrono::steady_clock::now();
+  check(settings);
+  const ResolvedIcpOptions& s = settings;
+  const int threads = s.threads;
+  if (source.empty()) fail("align: the source cloud is empty");
+  if (target.empty()) fail("align: the target cloud is empty");
+  if (target_tree.size() != target.size())
+    fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
+         std::to_string(target.size()));
+  const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
+  const bool need_source_normals =
+      s.options.metric == Metric::kSymmetric || s.options.metric == Metric::kGeneralized || use_normal_angle;
+  const bool need_target_normals = s.options.metric != Metric::kPointToPoint || use_normal_angle;
+  if (need_source_normals && !source.has_normals())
+    fail(
+        "align: the source cloud has no normals (needed by the symmetric and gicp metrics and "
+        "max_normal_angle_deg)");
+  if (need_target_normals && !target.has_normals())
+    fail(
+        "align: the target cloud has no normals (needed by point_to_plane, symmetric, gicp and "
+        "max_normal_angle_deg)");
+  if (!target_boundary.empty() && target_boundary.size() != target.size())
+    fail("align: " + std::to_string(target_boundary.size()) + " boundary flags for a target of " +
+         std::to_string(target.size()) + " points");
+  const bool use_boundary = s.options.reject_boundaries && target.has_normals();
+  std::vector<uint8_t> computed_boundary;
+  if (use_boundary && target_boundary.empty())
+    computed_boundary =
+        boundary_points(target, target_tree, s.boundary_radius, s.options.boundary_angle_deg, threads);
+  const uint8_t* on_boundary =
+      use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
+  CloudPartners partners(target, target_tree, on_boundary);
+  return run_icp(source, partners, target.has_normals(), need_source_normals, use_normal_angle, initial_guess,
+                 s, cancel, start);
+}
+
+IcpResult align_to_mesh(const PointCloud& source, const MeshClosestPoints& mesh,
+                        const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
+                        const CancelToken* cancel) {
+  const auto start = std::chrono::steady_clock::now();
+  check(settings);
+  const ResolvedIcpOptions& s = settings;
+  if (source.empty()) fail("align_to_mesh: the source cloud is empty");
+  const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
+  const bool need_source_normals =
+      s.options.metric == Metric::kSymmetric || s.options.metric == Metric::kGeneralized || use_normal_angle;
+  if (need_source_normals && !source.has_normals())
+    fail(
+        "align_to_mesh: the source cloud has no normals (needed by the symmetric and gicp metrics and "
+        "max_normal_angle_deg)");
+  MeshPartners partners(mesh, s.options.reject_boundaries);
+  return run_icp(source, partners, true, need_source_normals, use_normal_angle, initial_guess, s, cancel,
+                 start);
 }
 
 }  // namespace s2m::icp

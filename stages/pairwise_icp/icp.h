@@ -13,6 +13,7 @@
 #include "config/vocabulary.h"
 #include "pipeline/core/icp_factor.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/mesh_closest.h"
 #include "pipeline/core/point_cloud.h"
 #include "pipeline/core/progress.h"
 #include "pipeline/core/rigid_fit.h"
@@ -175,6 +176,15 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
 IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree& target_tree,
                 const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
                 const std::vector<uint8_t>& target_boundary, const CancelToken* cancel = nullptr);
+
+// Refines `initial_guess` (source -> the mesh's frame) against a triangle mesh instead of a cloud:
+// each source point's partner is the closest point on the mesh's faces with that face's normal
+// (Besl & McKay's point-to-entity matching), so every metric works; reject_boundaries drops
+// partners on the mesh's open border. The result's fitness, RMSE and information matrices are
+// taken against those closest points. Needs source normals as align() does.
+IcpResult align_to_mesh(const PointCloud& source, const MeshClosestPoints& mesh,
+                        const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& settings,
+                        const CancelToken* cancel = nullptr);
 
 // Boundary flags of a cloud with normals (1 = boundary): a point is on the boundary when its
 // neighbours within `radius` (at most 16 nearest), projected into its tangent plane, leave an

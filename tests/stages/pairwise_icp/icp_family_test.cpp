@@ -6,12 +6,18 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "pipeline/core/conf.h"
+#include "pipeline/core/mesh_io.h"
+#include "pipeline/core/scan_io.h"
 #include "stages/pairwise_icp/icp.h"
+#include "stages/preprocess/preprocess.h"
 #include "tests/stages/pairwise_icp/surface.h"
 #include "tests/stages/registration/scan_set.h"
 #include "tests/test_support.h"
@@ -29,11 +35,20 @@ constexpr double kStartTranslationShare = 0.05;  // of the source scan's boundin
 constexpr double kMaxAngleDeg = 0.05;
 constexpr double kMaxTranslationResolutions = 0.1;
 
-// Eight ring views and one from above of a blob with 120 bumps, range noise 0.1 x resolution.
+// The scanned object: a blob with 120 bumps.
+const TriangleMesh& object() {
+  static const TriangleMesh mesh = [] {
+    TriangleMesh m = make_shape(Shape::kBlob, shape_params_for_size(Shape::kBlob, 1.0));
+    add_radial_bumps(&m, random_bumps(120, 0.06, 0.05, 0.12, 3));
+    return m;
+  }();
+  return mesh;
+}
+
+// Eight ring views and one from above of it, range noise 0.1 x resolution.
 const test::ScanSet& scans() {
   static const test::ScanSet set = [] {
-    TriangleMesh mesh = make_shape(Shape::kBlob, shape_params_for_size(Shape::kBlob, 1.0));
-    add_radial_bumps(&mesh, random_bumps(120, 0.06, 0.05, 0.12, 3));
+    const TriangleMesh& mesh = object();
     ScannerRig rig;
     rig.ring_views = 8;
     rig.elevation_deg = 25;
@@ -153,6 +168,121 @@ INSTANTIATE_TEST_SUITE_P(BumpyBlob, IcpFamily,
                            return "view" + std::to_string(info.param.first) + "_to_view" +
                                   std::to_string(info.param.second);
                          });
+
+// Registration to a model: each scan against the mesh it was simulated from, point-to-plane to
+// the closest points on the triangles. The partner is the true surface, so the fit is unbiased.
+constexpr double kMeshAngleDeg = 0.02;
+constexpr double kMeshTranslationResolutions = 0.05;
+
+TEST(IcpToMesh, EveryScanLandsOnItsTruePoseAgainstTheMeshItWasSimulatedFrom) {
+  const test::ScanSet& s = scans();
+  const MeshClosestPoints mesh(object());
+  const ResolvedIcpOptions o = resolve(options(Metric::kPointToPlane), s.resolution, 2);
+  double worst_angle = 0, worst_translation = 0;
+  int runs = 0;
+  for (size_t v = 0; v < s.clouds.size(); ++v) {
+    // Starts 0..19 for a ring view and the view from above, start 0 for the others.
+    const int starts = (v == 1 || v == 8) ? kStarts : 1;
+    Pair p;
+    p.source = &s.clouds[v];
+    p.truth = s.poses[v];
+    Eigen::AlignedBox3d box;
+    for (const auto& q : p.source->points) {
+      box.extend(q.cast<double>());
+      p.centroid += p.truth * q.cast<double>();
+    }
+    p.centroid /= static_cast<double>(p.source->size());
+    p.extent = box.sizes().norm();
+    for (int k = 0; k < starts; ++k) {
+      const IcpResult r = align_to_mesh(*p.source, mesh, start(p, k), o);
+      EXPECT_LE(angle_error_deg(r.transform, p.truth), kMeshAngleDeg)
+          << s.names[v] << " start " << k << ": " << describe(r, p, s.resolution);
+      EXPECT_LE(translation_error(r.transform, p.truth), kMeshTranslationResolutions * s.resolution)
+          << s.names[v] << " start " << k << ": " << describe(r, p, s.resolution);
+      EXPECT_GT(r.fitness, 0.95) << s.names[v];
+      worst_angle = std::max(worst_angle, angle_error_deg(r.transform, p.truth));
+      worst_translation = std::max(worst_translation, translation_error(r.transform, p.truth) / s.resolution);
+      ++runs;
+    }
+  }
+  std::printf("[ info ] %d registrations to the mesh: worst %.4f deg, %.4f x resolution\n", runs, worst_angle,
+              worst_translation);
+}
+
+TEST(IcpToMesh, PartnersBeyondTheMeshBorderAreRejected) {
+  // Half of a plane mesh: source points over the missing half find their closest point on the
+  // border edge, and with reject_boundaries they pull nothing.
+  TriangleMesh half;
+  for (int y = 0; y <= 10; ++y)
+    for (int x = 0; x <= 10; ++x) half.vertices.emplace_back(0.1 * x, 0.1 * y, 0);
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 5; ++x) {
+      const int a = y * 11 + x;
+      half.faces.push_back({a, a + 1, a + 12});
+      half.faces.push_back({a, a + 12, a + 11});
+    }
+  const MeshClosestPoints mesh(half);
+  const Eigen::Vector3f queries[] = {{0.25f, 0.5f, 0.01f}, {0.8f, 0.5f, 0.0f}};
+  std::vector<Eigen::Vector3f> points, normals;
+  std::vector<float> d2;
+  std::vector<uint8_t> border;
+  mesh.closest(queries, 2, &points, &normals, &d2, &border);
+  EXPECT_NEAR(points[0].x(), 0.25f, 1e-6f);
+  EXPECT_NEAR(d2[0], 1e-4f, 1e-7f);
+  EXPECT_NEAR(std::fabs(normals[0].z()), 1.0f, 1e-6f);
+  EXPECT_EQ(border[0], 0);
+  EXPECT_NEAR(points[1].x(), 0.5f, 1e-6f);  // on the border edge x = 0.5
+  EXPECT_NEAR(d2[1], 0.09f, 1e-6f);
+  EXPECT_EQ(border[1], 1);
+}
+
+// The real bunny scans against Stanford's own reconstruction, from bun.conf turned by 5 degrees
+// about a random axis through each scan's centroid and moved by 5 mm: every scan lands within
+// 0.05 degrees and 0.05 mm of where ICP started at bun.conf lands (bun.conf is itself a
+// measurement, 0.1-0.2 degrees off the scans' best fit, so it is the reference start, not the
+// truth).
+TEST(IcpToMesh, BunnyScansReturnToWhereIcpFromBunConfLandsOnBunZipper) {
+  const std::string bunny = test::bunny_dir();
+  if (bunny.empty()) GTEST_SKIP() << "shared bunny data not found";
+  const MeshClosestPoints zipper(read_mesh(bunny + "/reconstruction/bun_zipper.ply"));
+  const ConfFile conf = read_conf(bunny + "/bun.conf");
+  std::vector<PointCloud> raw;
+  std::vector<Eigen::Isometry3d> poses;
+  for (const auto& e : conf.entries) {
+    raw.push_back(read_point_cloud(bunny + "/" + e.file));
+    poses.push_back(e.pose);
+  }
+  const double resolution = test::project_resolution(raw, 2);
+  const ResolvedIcpOptions o = resolve(options(Metric::kPointToPlane), resolution, 2);
+  double worst_angle = 0, worst_mm = 0;
+  for (size_t v = 0; v < raw.size(); ++v) {
+    // Every 8th preprocessed point (~3,500 a scan): the closest-point queries on the 69,451
+    // triangles are the cost, and this many pin the pose to well within the bounds.
+    const PointCloud full =
+        preprocess::preprocess_scan(raw[v], preprocess::PreprocessOptions{}, resolution, 2).cloud;
+    PointCloud cloud;
+    for (size_t i = 0; i < full.size(); i += 8) {
+      cloud.points.push_back(full.points[i]);
+      cloud.normals.push_back(full.normals[i]);
+    }
+    Pair p;
+    p.source = &cloud;
+    p.truth = poses[v];
+    for (const auto& q : cloud.points) p.centroid += p.truth * q.cast<double>();
+    p.centroid /= static_cast<double>(cloud.size());
+    p.extent = 0.005 / kStartTranslationShare;  // start() moves by 5 mm
+    const IcpResult home = align_to_mesh(cloud, zipper, poses[v], o);
+    const IcpResult back = align_to_mesh(cloud, zipper, start(p, static_cast<int>(v)), o);
+    const double angle = angle_error_deg(back.transform, home.transform);
+    const double mm = 1000 * translation_error(back.transform, home.transform);
+    EXPECT_LE(angle, 0.05) << conf.entries[v].file << ": " << back.brief();
+    EXPECT_LE(mm, 0.05) << conf.entries[v].file << ": " << back.brief();
+    worst_angle = std::max(worst_angle, angle);
+    worst_mm = std::max(worst_mm, mm);
+  }
+  std::printf("[ info ] bunny scans to bun_zipper: worst %.4f deg, %.4f mm from ICP started at bun.conf\n",
+              worst_angle, worst_mm);
+}
 
 }  // namespace
 }  // namespace s2m::icp
