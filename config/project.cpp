@@ -41,6 +41,9 @@ const std::vector<ProjectKey>& project_keys() {
        "Stanford .conf with starting poses, matched to scans by file name"},
       {"ground_truth", "path", "none", false, "Stanford .conf with true poses (evaluation only)"},
       {"reference_mesh", "path", "none", false, "mesh to compare the result with (evaluation only)"},
+      {"model", "path", "none", false,
+       "mesh (PLY, OBJ, OFF, STL) the registered scans are fitted to: poses in its frame, each scan's "
+       "deviation from it in global_relaxation/model.yaml"},
       {"stages", "mapping", "all defaults", false, "options per stage: stage name -> {option: value}"},
   };
   return keys;
@@ -222,7 +225,8 @@ std::optional<Eigen::Isometry3d> Loader::pose(const YAML::Node& node, const std:
       why =
           "its rotation part is not orthonormal (max |R^T R - I| = " + format_number(orthonormal_error) + ")";
     } else if (std::abs(det - 1.0) > kRigidTolerance) {
-      why = "its rotation part has determinant " + format_number(det) + " (a reflection)";
+      why = "its rotation part has determinant " + format_number(det) +
+            (det < 0 ? " (a reflection)" : ", not 1");
     }
     if (!why.empty()) {
       issues.add(m, what + ".matrix: not a rigid transform: " + why);
@@ -710,6 +714,7 @@ Project load_project(const std::string& path, const std::vector<const SectionSch
     existing_file(&ld, values.at("reference_mesh"), "reference_mesh", "reference mesh",
                   &project.reference_mesh_file);
   }
+  if (has("model")) existing_file(&ld, values.at("model"), "model", "model mesh", &project.model_file);
   if (has("stages")) {
     check_stages(&ld, values.at("stages"), stage_schemas);
     project.stages.reset(values.at("stages"));

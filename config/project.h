@@ -43,6 +43,7 @@ struct Project {
   std::string initial_poses_file;     // absolute, or "" (Stanford .conf)
   std::string ground_truth_file;      // absolute, or "" (Stanford .conf; evaluation only)
   std::string reference_mesh_file;    // absolute, or "" (evaluation only)
+  std::string model_file;             // absolute, or "": the mesh the registered scans are fitted to
   YAML::Node stages;                  // the `stages` mapping as written (may be null)
 
   // The stage's section node (null when absent).

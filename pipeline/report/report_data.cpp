@@ -411,6 +411,23 @@ void collect_mesh(const Workspace& ws, const ReportOptions& options, double reso
   data->mesh = std::move(view);
 }
 
+void collect_model(const Workspace& ws, ReportData* data) {
+  const std::string path = relax::model_fit_path(ws);
+  if (!file_exists(path)) return;
+  const YAML::Node root = load_yaml(path);
+  ModelReport m;
+  m.model = root["model"].as<std::string>("");
+  m.start = root["start"].as<std::string>("");
+  m.fitness = root["fitness"].as<double>(0.0);
+  m.rmse = root["rmse"].as<double>(0.0);
+  m.icp_iterations = root["icp_iterations"].as<int>(0);
+  for (const YAML::Node& s : root["scans"]) {
+    m.scans.push_back({s["scan"].as<std::string>(""), s["median"].as<double>(0.0), s["rms"].as<double>(0.0),
+                       s["p95"].as<double>(0.0), s["mean_signed"].as<double>(0.0)});
+  }
+  data->model = std::move(m);
+}
+
 // What a user should look at first, each with the project change that addresses it.
 void add_findings(ReportData* data) {
   for (const StageRow& s : data->stages) {
@@ -477,6 +494,26 @@ void add_findings(ReportData* data) {
          "the pose graph holds them along the free motion by the other pairs; if a scan ends "
          "undetermined, add overlap across that direction"});
   }
+  if (data->model && !data->model->scans.empty()) {
+    // A scan whose median deviation is over 3 x the scans' typical one: the object differs from
+    // the model there, or the scan is misplaced.
+    std::vector<double> medians;
+    for (const ModelDeviation& m : data->model->scans) medians.push_back(m.median);
+    const double typical = median(medians);
+    for (const ModelDeviation& m : data->model->scans) {
+      if (!(typical > 0) || m.median <= 3 * typical) continue;
+      char ratio[32];
+      std::snprintf(ratio, sizeof ratio, "%.1f", m.median / typical);
+      data->findings.push_back({"warning",
+                                "scan " + m.scan + " deviates from the model " + ratio +
+                                    " x more than the typical scan (median " +
+                                    readable_length(m.median, data->units) + ", typical " +
+                                    readable_length(typical, data->units) + ")",
+                                "the object differs from the model where this scan sees it, or the scan is "
+                                "misplaced: compare its pairs "
+                                "in the table and the heat map"});
+    }
+  }
   if (data->findings.empty() && !data->pairs.empty()) {
     data->findings.push_back({"note",
                               "nothing stands out: every scan is registered and determined, no pair fits "
@@ -514,6 +551,10 @@ ReportData collect_report(const Project& project, const Workspace& ws,
   collect_pairs(ws, edges, &data);
   measure_fit(project, ws, options, &data);
   collect_mesh(ws, options, data.resolution, &data);
+  guarded(relax::model_fit_path(ws), [&] {
+    collect_model(ws, &data);
+    return 0;
+  });
   if (options.evaluate && !project.ground_truth_file.empty() && !data.pairs.empty()) {
     data.registration_evaluation = evaluate_registration(project, ws);
     if (data.mesh && file_exists(relax::global_poses_path(ws))) {

@@ -84,6 +84,19 @@ struct HeatMap {
   size_t overlapping = 0;
 };
 
+// The fit of the registered scans to the project's model (global_relaxation/model.yaml).
+struct ModelDeviation {
+  std::string scan;
+  double median = 0, rms = 0, p95 = 0, mean_signed = 0;  // distances to the model, scan units
+};
+struct ModelReport {
+  std::string model;  // the file
+  std::string start;  // "features" or "given poses"
+  double fitness = 0, rmse = 0;
+  int icp_iterations = 0;
+  std::vector<ModelDeviation> scans;
+};
+
 struct MeshView {
   std::vector<Eigen::Vector3f> vertices;
   std::vector<std::array<int32_t, 3>> faces;
@@ -111,6 +124,7 @@ struct ReportData {
   double scene_radius = 0;                                 // half its diagonal
   std::optional<HeatMap> heat;
   std::optional<MeshView> mesh;
+  std::optional<ModelReport> model;
   std::optional<RegistrationEvaluation> registration_evaluation;
   std::optional<MeshEvaluation> mesh_evaluation;
   std::vector<Finding> findings;

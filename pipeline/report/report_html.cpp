@@ -724,6 +724,23 @@ std::string render_report_html(const ReportData& d, const std::string& viewer) {
   }
   page << scan_table(d) << "</section>";
 
+  if (d.model) {
+    const ModelReport& m = *d.model;
+    page << "<section id=\"model\"><h2>Against the model</h2><p>The registered scans, as one rigid set, "
+            "fitted to <code>"
+         << esc(m.model) << "</code> (placed by " << esc(m.start) << ", then " << m.icp_iterations
+         << " ICP iterations against its triangles: fitness " << readable_percent(m.fitness) << ", RMS "
+         << esc(len(m.rmse))
+         << "). Each scan's distance to the model:</p><table><thead><tr><th>scan</th><th "
+            "class=\"n\">median</th><th class=\"n\">RMS</th><th class=\"n\">95th percentile</th><th "
+            "class=\"n\">mean signed (+ outside)</th></tr></thead><tbody>";
+    for (const ModelDeviation& s : m.scans) {
+      page << "<tr><td>" << esc(s.scan) << "</td><td class=\"n\">" << esc(len(s.median))
+           << "</td><td class=\"n\">" << esc(len(s.rms)) << "</td><td class=\"n\">" << esc(len(s.p95))
+           << "</td><td class=\"n\">" << esc(len(s.mean_signed)) << "</td></tr>";
+    }
+    page << "</tbody></table></section>";
+  }
   page << evaluation_section(d);
   page << "</main>";
   if (!viewer.empty()) {

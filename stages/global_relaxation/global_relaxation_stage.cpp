@@ -11,7 +11,9 @@
 #include "pipeline/core/coordinate_offset.h"
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
+#include "pipeline/core/mesh_io.h"
 #include "pipeline/core/pairs.h"
+#include "stages/global_relaxation/model_fit.h"
 #include "stages/global_relaxation/pose_graph.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
@@ -45,10 +47,13 @@ class GlobalRelaxationStage : public Stage {
     // The clouds are read only by multiview ICP, but inputs may not depend on the options.
     std::vector<std::string> in = preprocess::preprocess_outputs(project, ws);
     in.push_back(icp::refined_pairs_path(ws));
+    if (!project.model_file.empty()) in.push_back(project.model_file);
     return in;
   }
 
-  std::vector<std::string> outputs(const Project&, const Workspace& ws) const override {
+  std::vector<std::string> outputs(const Project& project, const Workspace& ws) const override {
+    if (!project.model_file.empty())
+      return {global_poses_report_path(ws), global_poses_path(ws), model_fit_path(ws)};
     return {global_poses_report_path(ws), global_poses_path(ws)};
   }
 
@@ -85,10 +90,27 @@ class GlobalRelaxationStage : public Stage {
       for (const PointCloud& c : clouds) refs.push_back(&c);
       multiview = relax::multiview_icp(refs, r.poses, r.fixed, settings, ctx.threads, ctx.cancel);
     }
-    const std::vector<std::optional<Eigen::Isometry3d>>& poses = multiview ? multiview->poses : r.poses;
+    std::vector<std::optional<Eigen::Isometry3d>> poses = multiview ? multiview->poses : r.poses;
 
     write_poses_yaml(global_poses_report_path(ws), project, graph, r, multiview ? &*multiview : nullptr,
                      all_given);
+    if (!project.model_file.empty()) {
+      // The model is in the scan files' frame; the scans were read in the local one.
+      TriangleMesh model = read_mesh(project.model_file);
+      const Eigen::Vector3d offset = preprocess::read_preprocess_offset(ws);
+      for (auto& v : model.vertices) v -= offset;
+      // Given poses place the fixed scan's frame in theirs, which a model given with them shares.
+      std::optional<Eigen::Isometry3d> given;
+      if (all_given) given = initial[r.fixed];
+      const relax::ModelFit fit =
+          relax::fit_to_model(preprocess::read_preprocessed_clouds(project, ws), names, poses, model, given,
+                              resolution, project.seed, ctx.threads, ctx.cancel);
+      for (auto& pose : poses)
+        if (pose) pose = fit.transform * *pose;
+      write_model_yaml(model_fit_path(ws), project, fit);
+      ctx.summary.push_back(fit.brief());
+      ctx.metrics["model_icp_iterations"] = fit.icp_iterations;
+    }
     ConfFile conf;
     for (size_t i = 0; i < names.size(); ++i) {
       if (poses[i])
@@ -276,6 +298,29 @@ class GlobalRelaxationStage : public Stage {
     atomic_write_text(path, std::string(out.c_str()) + "\n");
   }
 
+  static void write_model_yaml(const std::string& path, const Project& project, const relax::ModelFit& fit) {
+    YAML::Emitter out;
+    out << YAML::BeginMap;
+    out << YAML::Key << "model" << YAML::Value << project.model_file;
+    out << YAML::Key << "start" << YAML::Value << fit.start;
+    if (fit.start == "features") out << YAML::Key << "coarse_overlap" << YAML::Value << fit.coarse_overlap;
+    out << YAML::Key << "transform" << YAML::Value;
+    emit_matrix4(out, fit.transform.matrix());
+    out << YAML::Key << "icp_iterations" << YAML::Value << fit.icp_iterations;
+    out << YAML::Key << "fitness" << YAML::Value << fit.fitness;
+    out << YAML::Key << "rmse" << YAML::Value << fit.rmse;
+    out << YAML::Key << "scans" << YAML::Value << YAML::BeginSeq;
+    for (const relax::ScanDeviation& d : fit.scans) {
+      out << YAML::Flow << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << d.scan << YAML::Key
+          << "points" << YAML::Value << d.points << YAML::Key << "mean_signed" << YAML::Value << d.mean_signed
+          << YAML::Key << "median" << YAML::Value << d.median << YAML::Key << "rms" << YAML::Value << d.rms
+          << YAML::Key << "p95" << YAML::Value << d.p95 << YAML::Key << "max" << YAML::Value << d.max
+          << YAML::EndMap;
+    }
+    out << YAML::EndSeq << YAML::EndMap;
+    atomic_write_text(path, std::string(out.c_str()) + "\n");
+  }
+
   std::string name_ = relax::kStageName;
 };
 
@@ -285,6 +330,7 @@ std::unique_ptr<Stage> make_global_relaxation_stage() { return std::make_unique<
 
 std::string global_poses_path(const Workspace& ws) { return ws.file(relax::kStageName, "poses.conf"); }
 std::string global_poses_report_path(const Workspace& ws) { return ws.file(relax::kStageName, "poses.yaml"); }
+std::string model_fit_path(const Workspace& ws) { return ws.file(relax::kStageName, "model.yaml"); }
 ConfFile read_global_poses(const Workspace& ws) { return read_conf(global_poses_path(ws)); }
 
 }  // namespace s2m::relax

@@ -18,6 +18,10 @@ std::unique_ptr<Stage> make_global_relaxation_stage();
 // report with residuals, pruned edges and pose covariances (poses.yaml). read_global_poses throws
 // IoError for a missing or malformed file.
 std::string global_poses_path(const Workspace& ws);
+// With a project `model`: the fit of the registered scans to it (model_fit.h), its transform and
+// each scan's deviation. poses.conf then holds the poses in the model's frame, poses.yaml keeps
+// them in the fixed scan's.
+std::string model_fit_path(const Workspace& ws);
 std::string global_poses_report_path(const Workspace& ws);
 ConfFile read_global_poses(const Workspace& ws);
 

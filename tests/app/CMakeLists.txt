@@ -20,6 +20,8 @@ set_tests_properties(app_bunny_relaxation PROPERTIES SKIP_RETURN_CODE 77 ENVIRON
 
 # coordinate_offset end to end: simulated scans at UTM coordinates against the same near the origin.
 s2m_add_test(app_coordinate_offset_test SOURCES coordinate_offset_test.cpp LIBS s2m_app s2m_sim)
+# The project's model: scans fitted to a mesh by features or from given poses (~25 s).
+s2m_add_test(app_model_fit_test SOURCES model_fit_test.cpp LIBS s2m_app s2m_sim)
 
 # Simulated LiDAR street and symmetric corridor without poses: right, or never silently wrong (~45 s).
 add_test(NAME app_lidar_sequences
