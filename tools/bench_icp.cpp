@@ -2,7 +2,7 @@
 // by default): the number docs/stages/pairwise_icp.md reports. On an analytic surface
 // (point-to-plane), or on a real pair of preprocessed scans started at their pose in a Stanford
 // .conf (the default symmetric metric, boundary rejection included). BENCH_ICP_METRIC
-// (point_to_point, point_to_plane, symmetric, gicp) chooses another metric.
+// (point_to_point, point_to_plane, symmetric, gicp, ndt) chooses another metric.
 // Usage: bench_icp [points=40000] [threads=1] [repeats=7]
 //        bench_icp --pair SOURCE.ply TARGET.ply POSES.conf [threads=1] [repeats=7]
 #include <algorithm>
@@ -117,7 +117,8 @@ int main(int argc, char** argv) try {
         {"point_to_point", s2m::icp::Metric::kPointToPoint},
         {"point_to_plane", s2m::icp::Metric::kPointToPlane},
         {"symmetric", s2m::icp::Metric::kSymmetric},
-        {"gicp", s2m::icp::Metric::kGeneralized}};
+        {"gicp", s2m::icp::Metric::kGeneralized},
+        {"ndt", s2m::icp::Metric::kNdt}};
     bool known = false;
     metric_name = m;
     for (const auto& [name, metric] : names) {

@@ -23,6 +23,8 @@ enum class Metric {
   kSymmetric,     // sum ((T p - q) . (n_p + n_q))^2, Rusinkiewicz 2019 (needs both clouds' normals)
   kGeneralized,   // sum d^T (C_q + R C_p R^T)^-1 d, Segal et al. 2009 plane-to-plane (needs both clouds'
                   // normals)
+  kNdt,           // sum d^T M d to the nearest target voxel's mean, M its scaled inverse covariance
+                  // (Biber & Strasser 2003; the voxels are built by icp.cpp)
 };
 
 template <class T>
@@ -134,6 +136,8 @@ inline double residual(Metric metric, const Eigen::Vector3d& d, const Eigen::Vec
       return SymmetricFactor::residual(d, np, nq);
     case Metric::kGeneralized:
       return GeneralizedFactor::residual(d, np, nq);
+    case Metric::kNdt:  // needs the voxel's distribution, which only icp.cpp holds
+      break;
     case Metric::kPointToPoint:
       break;
   }

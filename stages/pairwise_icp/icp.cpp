@@ -4,6 +4,7 @@
 
 #include <omp.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -419,6 +420,8 @@ class Partners {
   virtual const std::vector<Eigen::Vector3f>& normals() const = 0;  // empty without normals
   // Per partner, 1 = on the target's border (rejected); nullptr when borders are not rejected.
   virtual const uint8_t* border() const = 0;
+  // Per partner, L with L L^T = the partner's information (ndt's voxels); nullptr otherwise.
+  virtual const Eigen::Matrix3f* whitening() const { return nullptr; }
 };
 
 // The nearest target point, through the target's KD-tree.
@@ -463,6 +466,71 @@ class MeshPartners final : public Partners {
   bool reject_border_;
   std::vector<Eigen::Vector3f> points_, normals_;
   std::vector<uint8_t> border_;
+};
+
+// The target as normal distributions (NDT, Biber & Strasser 2003): the cells of the voxel grid
+// (voxel_grid.h, so they move with the target) holding at least kNdtMinPoints points, each with its
+// points' mean and covariance. A source point's partner is the nearest cell mean within the
+// correspondence distance (and at least one cell edge). The covariance's eigenvalues are held to at
+// least kNdtMinEigen x the largest (a flat cell stays invertible), and its inverse is scaled by the
+// smallest of them, so that the residual is the offset across a flat cell in scan units. A cell's
+// normal (for the normal-angle check) is its points' mean normal.
+constexpr size_t kNdtMinPoints = 6;
+constexpr double kNdtMinEigen = 1e-3;
+
+class VoxelPartners final : public Partners {
+ public:
+  VoxelPartners(const PointCloud& target, double voxel, int threads) : voxel_(voxel) {
+    const VoxelGroups cells = voxel_groups(target.points, voxel, threads);
+    const bool normals = target.has_normals();
+    for (size_t g = 0; g < cells.size(); ++g) {
+      const size_t n = cells.begin[g + 1] - cells.begin[g];
+      if (n < kNdtMinPoints) continue;
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+      for (size_t k = cells.begin[g]; k < cells.begin[g + 1]; ++k) {
+        mean += target.points[cells.order[k]].cast<double>();
+        if (normals) normal += target.normals[cells.order[k]].cast<double>();
+      }
+      mean /= static_cast<double>(n);
+      Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+      for (size_t k = cells.begin[g]; k < cells.begin[g + 1]; ++k) {
+        const Eigen::Vector3d d = target.points[cells.order[k]].cast<double>() - mean;
+        cov += d * d.transpose();
+      }
+      cov /= static_cast<double>(n - 1);
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+      const double top = eig.eigenvalues()(2);
+      if (!(top > 0)) continue;
+      const Eigen::Vector3d held = eig.eigenvalues().cwiseMax(kNdtMinEigen * top);
+      // M = lambda_min Sigma^-1 = V diag(lambda_min / lambda_i) V^T, so L = V diag(sqrt(.)).
+      const Eigen::Vector3d scale = (held(0) * held.cwiseInverse()).cwiseSqrt();
+      const Eigen::Matrix3d l = eig.eigenvectors() * scale.asDiagonal();
+      means_.push_back(mean.cast<float>());
+      normals_.push_back(normal.norm() > 0 ? Eigen::Vector3f(normal.normalized().cast<float>())
+                                           : Eigen::Vector3f::Zero());
+      whitening_.push_back(l.cast<float>());
+    }
+    if (means_.empty())
+      throw StageError(kStageName, "align: ndt: no voxel of the target holds " +
+                                       std::to_string(kNdtMinPoints) +
+                                       " points (ndt_voxel too small for the scan)");
+    tree_ = std::make_unique<KdTree>(means_);
+  }
+  void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+              std::vector<float>* d2, int threads) override {
+    tree_->knn_within(moved.data(), moved.size(), 1, static_cast<float>(std::max(distance, voxel_)), nn, d2,
+                      threads);
+  }
+  const std::vector<Eigen::Vector3f>& points() const override { return means_; }
+  const std::vector<Eigen::Vector3f>& normals() const override { return normals_; }
+  const uint8_t* border() const override { return nullptr; }
+  const Eigen::Matrix3f* whitening() const override { return whitening_.data(); }
+
+ private:
+  double voxel_;
+  std::vector<Eigen::Vector3f> means_, normals_;
+  std::vector<Eigen::Matrix3f> whitening_;
+  std::unique_ptr<KdTree> tree_;
 };
 
 struct Problem {
@@ -524,6 +592,7 @@ size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d&
   const std::vector<Eigen::Vector3f>& sn = *src.normals;
   const std::vector<Eigen::Vector3f>& tp = pr.partners.points();
   const std::vector<Eigen::Vector3f>& tn = pr.partners.normals();
+  const Eigen::Matrix3f* wl = pr.partners.whitening();
   const Metric metric = s.options.metric;
   parallel_for(n, threads, [&](size_t i) {
     constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
@@ -538,7 +607,11 @@ size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d&
       res[i] = kNaN;
       return;
     }
-    // point_to_point's residual is the distance the search measured.
+    // point_to_point's residual is the distance the search measured; ndt's the whitened offset.
+    if (metric == Metric::kNdt) {
+      res[i] = static_cast<double>((wl[j].transpose() * (mv[i] - tp[j])).norm());
+      return;
+    }
     res[i] = metric == Metric::kPointToPoint
                  ? std::sqrt(static_cast<double>(d2[i]))
                  : residual(metric, (mv[i] - tp[j]).cast<double>(), np.cast<double>(), tn[j].cast<double>());
@@ -595,6 +668,7 @@ ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matr
   const std::vector<Eigen::Vector3f>& sn = *src.normals;
   const std::vector<Eigen::Vector3f>& tp = pr.partners.points();
   const std::vector<Eigen::Vector3f>& tn = pr.partners.normals();
+  const Eigen::Matrix3f* wl = pr.partners.whitening();
   ChunkSum* chunks = buf->chunks.data();
   parallel_for(buf->chunks.size(), s.threads, [&](size_t ci) {
     ChunkSum acc;
@@ -610,6 +684,13 @@ ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matr
       const Eigen::Vector3d q = tp[j].cast<double>() - c;
       if (metric == Metric::kPointToPoint) {
         acc.moments.add(p, q, w);
+      } else if (metric == Metric::kNdt) {
+        const Eigen::Matrix3d l = wl[j].cast<double>();
+        const Eigen::Vector3d d = p - q;
+        for (int k = 0; k < 3; ++k) {
+          const Eigen::Vector3d row = l.col(k);
+          acc.equations.add(PointToPlaneFactor::linearize(p, q, row, row), row.dot(d), w);
+        }
       } else if (metric == Metric::kGeneralized) {
         Eigen::Matrix3d l;
         const Eigen::Vector3d np = Eigen::Vector3f(rot * sn[i]).cast<double>();
@@ -681,9 +762,10 @@ struct Accelerator {
 namespace {
 
 // The ICP loop over any kind of partner, then the final evaluation at the pose reached.
-IcpResult run_icp(const PointCloud& source, Partners& partners, bool target_normals, bool need_source_normals,
-                  bool use_normal_angle, const Eigen::Isometry3d& initial_guess, const ResolvedIcpOptions& s,
-                  const CancelToken* cancel, std::chrono::steady_clock::time_point start) {
+IcpResult run_icp(const PointCloud& source, Partners& partners, Partners& evaluation, bool target_normals,
+                  bool need_source_normals, bool use_normal_angle, const Eigen::Isometry3d& initial_guess,
+                  const ResolvedIcpOptions& s, const CancelToken* cancel,
+                  std::chrono::steady_clock::time_point start) {
   const int threads = s.threads;
   const Problem pr{s, partners, need_source_normals, use_normal_angle,
                    std::cos(rad(s.options.max_normal_angle_deg))};
@@ -775,9 +857,9 @@ IcpResult run_icp(const PointCloud& source, Partners& partners, bool target_norm
 
   // Final evaluation on every source point at the final pose (Open3D's fitness, rmse, information).
   transform_points(source.points, pose, &buf.moved, threads);
-  partners.search(buf.moved, last_distance, &buf.nn, &buf.d2, threads);
+  evaluation.search(buf.moved, last_distance, &buf.nn, &buf.d2, threads);
   static const std::vector<Eigen::Vector3f> kNone;
-  const Evaluation eval = evaluate(partners.points(), target_normals ? partners.normals() : kNone, buf.nn,
+  const Evaluation eval = evaluate(evaluation.points(), target_normals ? evaluation.normals() : kNone, buf.nn,
                                    buf.d2, buf.moved.size(), last_distance, threads);
   result.transform = pose;
   result.max_distance = last_distance;
@@ -832,8 +914,15 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
   const uint8_t* on_boundary =
       use_boundary ? (target_boundary.empty() ? computed_boundary.data() : target_boundary.data()) : nullptr;
   CloudPartners partners(target, target_tree, on_boundary);
-  return run_icp(source, partners, target.has_normals(), need_source_normals, use_normal_angle, initial_guess,
-                 s, cancel, start);
+  if (s.options.metric == Metric::kNdt) {
+    // The loop pairs with the target's distributions; fitness, RMSE and the information matrices
+    // are taken against its points, as for every other metric.
+    VoxelPartners cells(target, s.ndt_voxel, threads);
+    return run_icp(source, cells, partners, target.has_normals(), need_source_normals, use_normal_angle,
+                   initial_guess, s, cancel, start);
+  }
+  return run_icp(source, partners, partners, target.has_normals(), need_source_normals, use_normal_angle,
+                 initial_guess, s, cancel, start);
 }
 
 IcpResult align_to_mesh(const PointCloud& source, const MeshClosestPoints& mesh,
@@ -850,9 +939,10 @@ IcpResult align_to_mesh(const PointCloud& source, const MeshClosestPoints& mesh,
     fail(
         "align_to_mesh: the source cloud has no normals (needed by the symmetric and gicp metrics and "
         "max_normal_angle_deg)");
+  if (s.options.metric == Metric::kNdt) fail("align_to_mesh: metric ndt needs a target cloud, not a mesh");
   MeshPartners partners(mesh, s.options.reject_boundaries);
-  return run_icp(source, partners, true, need_source_normals, use_normal_angle, initial_guess, s, cancel,
-                 start);
+  return run_icp(source, partners, partners, true, need_source_normals, use_normal_angle, initial_guess, s,
+                 cancel, start);
 }
 
 }  // namespace s2m::icp

@@ -51,6 +51,7 @@ struct IcpOptions {
   // surface's continuation, and pulls the pose (needs target normals; ignored without them).
   bool reject_boundaries = true;
   Length boundary_radius = Length::Auto(4.0);  // neighbourhood of the boundary test
+  Length ndt_voxel = Length::Auto(4.0);        // metric ndt: edge of the target's distribution cells
   double boundary_angle_deg = 90;  // a point is on the boundary when its neighbours leave a gap this wide
   bool ransac_rejection = false;   // keep only the largest rigidly consistent subset (PCL SampleConsensus)
   Length ransac_threshold = Length::Auto(3.0);  // inlier distance of the RANSAC model
@@ -94,6 +95,7 @@ struct ResolvedIcpOptions {
   double max_correspondence_distance = 0;  // finest level; +inf = no limit
   double min_correspondence_distance = 0;
   double boundary_radius = 0;
+  double ndt_voxel = 0;
   double ransac_threshold = 0;
   double kernel_scale = 0;
   double transformation_epsilon = 0;

@@ -30,12 +30,16 @@ const Schema<IcpOptions>& icp_schema() {
         {{"point_to_plane", Metric::kPointToPlane},
          {"point_to_point", Metric::kPointToPoint},
          {"symmetric", Metric::kSymmetric},
-         {"gicp", Metric::kGeneralized}},
+         {"gicp", Metric::kGeneralized},
+         {"ndt", Metric::kNdt}},
         "error minimised: point_to_plane (target normals), point_to_point, symmetric (both clouds' normals), "
-        "gicp (generalized ICP, plane-to-plane covariances from both clouds' normals)");
+        "gicp (generalized ICP, plane-to-plane covariances from both clouds' normals), ndt (normal "
+        "distributions of the target's voxels, ndt_voxel)");
     s.choice("point_to_point_solver", &O::point_to_point_solver,
              {{"svd", PointToPointSolver::kSvd}, {"horn", PointToPointSolver::kHorn}},
              "closed form of the point_to_point step: svd (Arun/Umeyama) or horn (unit quaternion)");
+    s.option("ndt_voxel", &O::ndt_voxel, Range::Positive(),
+             "metric ndt: edge of the cells whose points' mean and covariance stand for the target");
     s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),
              "iterations per pyramid level");
     s.option("max_correspondence_distance", &O::max_correspondence_distance, Range::AtLeast(0),
@@ -128,6 +132,7 @@ ResolvedIcpOptions resolve(const IcpOptions& o, double resolution, int threads) 
   if (s.max_correspondence_distance == 0) s.max_correspondence_distance = kInf;
   s.min_correspondence_distance = length(o.min_correspondence_distance, "min_correspondence_distance");
   s.boundary_radius = length(o.boundary_radius, "boundary_radius");
+  s.ndt_voxel = length(o.ndt_voxel, "ndt_voxel");
   s.ransac_threshold = length(o.ransac_threshold, "ransac_threshold");
   s.kernel_scale = length(o.kernel_scale, "kernel_scale");
   s.transformation_epsilon = length(o.transformation_epsilon, "transformation_epsilon");
@@ -155,6 +160,8 @@ void check(const ResolvedIcpOptions& s) {
   finite_at_least_zero(s.min_correspondence_distance, "min_correspondence_distance");
   finite_at_least_zero(s.kernel_scale, "kernel_scale");
   finite_at_least_zero(s.transformation_epsilon, "transformation_epsilon");
+  if (s.options.metric == Metric::kNdt && !(s.ndt_voxel > 0 && std::isfinite(s.ndt_voxel)))
+    fail("ndt_voxel: must be finite and > 0, got " + format_number(s.ndt_voxel));
   if (s.options.reject_boundaries && !(s.boundary_radius > 0 && std::isfinite(s.boundary_radius)))
     fail("boundary_radius: must be finite and > 0, got " + format_number(s.boundary_radius));
   if (s.options.ransac_rejection && !(s.ransac_threshold > 0 && std::isfinite(s.ransac_threshold)))

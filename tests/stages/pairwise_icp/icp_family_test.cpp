@@ -1,8 +1,8 @@
 // The ICP family on simulated range scans with a known answer: neighbouring views of a bumpy blob,
 // started from 20 seeded perturbations (5 degrees about a random axis through the source's
 // centroid, and 0.05 x the scan's extent along a random direction) of the true relative pose.
-// Each metric must recover the truth, and generalized ICP must converge from every start
-// point-to-plane converges from.
+// The point metrics must recover the truth, generalized ICP and NDT must converge from every start
+// point-to-plane converges from, and registration to a mesh must land on each scan's true pose.
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
@@ -148,6 +148,34 @@ TEST_P(IcpFamily, GeneralizedIcpRecoversTheTruthFromEveryStartPointToPlaneConver
         << "start " << k << ": point_to_plane " << describe(a, p, res) << "; gicp " << describe(b, p, res);
   }
   EXPECT_EQ(plane_converged, kStarts);  // the starts are within the plane metric's reach
+}
+
+// NDT converges from every start point-to-plane converges from, to the pose it reaches from the
+// truth itself; that pose is off the truth by the cells' discretisation: 0.03-0.09 degrees and
+// 0.11-0.20 x resolution on these pairs at the default 4 x resolution cells, outside the 0.05
+// degree / 0.1 x bound the point metrics meet (docs/stages/pairwise_icp.md).
+constexpr double kNdtAngleDeg = 0.15;
+constexpr double kNdtTranslationResolutions = 0.3;
+
+TEST_P(IcpFamily, NdtConvergesFromEveryStartPointToPlaneConvergesFrom) {
+  const auto [source, target] = GetParam();
+  const Pair p = make_pair(source, target);
+  const double res = scans().resolution;
+  const ResolvedIcpOptions plane = resolve(options(Metric::kPointToPlane), res, 2);
+  const ResolvedIcpOptions ndt = resolve(options(Metric::kNdt), res, 2);
+  const IcpResult plane_home = align(*p.source, *p.target, *p.tree, p.truth, plane);
+  const IcpResult ndt_home = align(*p.source, *p.target, *p.tree, p.truth, ndt);
+  EXPECT_LE(angle_error_deg(ndt_home.transform, p.truth), kNdtAngleDeg) << describe(ndt_home, p, res);
+  EXPECT_LE(translation_error(ndt_home.transform, p.truth), kNdtTranslationResolutions * res)
+      << describe(ndt_home, p, res);
+  for (int k = 0; k < kStarts; ++k) {
+    const Eigen::Isometry3d guess = start(p, k);
+    const IcpResult a = align(*p.source, *p.target, *p.tree, guess, plane);
+    if (!same_optimum(a, plane_home, res)) continue;
+    const IcpResult b = align(*p.source, *p.target, *p.tree, guess, ndt);
+    EXPECT_TRUE(same_optimum(b, ndt_home, res)) << "start " << k << ": ndt " << describe(b, p, res)
+                                                << "; from the truth " << describe(ndt_home, p, res);
+  }
 }
 
 TEST_P(IcpFamily, SymmetricRecoversTheTruthFromEveryStart) {
