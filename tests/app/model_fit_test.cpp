@@ -22,6 +22,7 @@
 #include "pipeline/core/scan_io.h"
 #include "pipeline/report/report_data.h"
 #include "pipeline/report/report_html.h"
+#include "tests/bumpy_blob.h"
 #include "tests/test_support.h"
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
@@ -39,17 +40,8 @@ struct Simulated {
 const Simulated& simulated() {
   static const Simulated s = [] {
     Simulated out;
-    out.mesh = make_shape(Shape::kBlob, shape_params_for_size(Shape::kBlob, 1.0));
-    add_radial_bumps(&out.mesh, random_bumps(120, 0.06, 0.05, 0.12, 3));
-    ScannerRig rig;
-    rig.ring_views = 8;
-    rig.elevation_deg = 25;
-    rig.top_view = true;
-    rig.rows = 120;
-    rig.cols = 160;
-    rig.noise_sigma = kNoise;
-    rig.seed = 5;
-    out.scans = simulate_scans(out.mesh, rig);
+    out.mesh = test::bumpy_blob();
+    out.scans = simulate_scans(out.mesh, test::nine_view_rig(kNoise));
     return out;
   }();
   return s;

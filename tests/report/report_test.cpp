@@ -24,6 +24,7 @@
 #include "stages/global_relaxation/global_relaxation_stage.h"
 #include "stages/pairwise_icp/pairwise_icp_stage.h"
 #include "stages/preprocess/preprocess_stage.h"
+#include "tests/bumpy_blob.h"
 #include "tests/test_support.h"
 #include "tools/simulator/shapes.h"
 #include "tools/simulator/simulator.h"
@@ -50,17 +51,7 @@ const Simulated& simulated() {
   static const Simulated s = [] {
     Simulated out;
     out.dir = test::scratch_dir("report_project");
-    ScannerRig rig;
-    rig.ring_views = 8;
-    rig.elevation_deg = 25;
-    rig.top_view = true;
-    rig.rows = 120;
-    rig.cols = 160;
-    rig.noise_sigma = kNoise;
-    rig.seed = 5;
-    TriangleMesh mesh = make_shape(Shape::kBlob, shape_params_for_size(Shape::kBlob, 1.0));
-    add_radial_bumps(&mesh, random_bumps(120, 0.06, 0.05, 0.12, 3));
-    const auto scans = simulate_scans(mesh, rig);
+    const auto scans = simulate_scans(test::bumpy_blob(), test::nine_view_rig(kNoise));
     std::string yaml = "name: report test\nseed: 1\nthreads: 2\nground_truth: truth.conf\nscans:\n";
     ConfFile truth;
     for (const auto& scan : scans) {

@@ -18,6 +18,7 @@
 #include "pipeline/core/scan_io.h"
 #include "stages/pairwise_icp/icp.h"
 #include "stages/preprocess/preprocess.h"
+#include "tests/bumpy_blob.h"
 #include "tests/stages/pairwise_icp/surface.h"
 #include "tests/stages/registration/scan_set.h"
 #include "tests/test_support.h"
@@ -37,26 +38,15 @@ constexpr double kMaxTranslationResolutions = 0.1;
 
 // The scanned object: a blob with 120 bumps.
 const TriangleMesh& object() {
-  static const TriangleMesh mesh = [] {
-    TriangleMesh m = make_shape(Shape::kBlob, shape_params_for_size(Shape::kBlob, 1.0));
-    add_radial_bumps(&m, random_bumps(120, 0.06, 0.05, 0.12, 3));
-    return m;
-  }();
+  static const TriangleMesh mesh = test::bumpy_blob();
   return mesh;
 }
 
 // Eight ring views and one from above of it, range noise 0.1 x resolution.
 const test::ScanSet& scans() {
   static const test::ScanSet set = [] {
-    const TriangleMesh& mesh = object();
-    ScannerRig rig;
-    rig.ring_views = 8;
-    rig.elevation_deg = 25;
-    rig.top_view = true;
-    rig.rows = 120;
-    rig.cols = 160;
-    rig.seed = 5;
-    return test::make_scan_set("bumpy_blob", mesh, rig, 0.1, 2);
+    // make_scan_set sets the noise to 0.1 x the resolution the rig gives.
+    return test::make_scan_set("bumpy_blob", object(), test::nine_view_rig(0), 0.1, 2);
   }();
   return set;
 }
