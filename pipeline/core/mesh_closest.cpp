@@ -10,6 +10,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <map>
 #include <stdexcept>
 #include <utility>
@@ -111,6 +112,18 @@ void MeshClosestPoints::closest(const Eigen::Vector3f* queries, size_t count,
     for (int k = 0; k < 3; ++k) flag |= (m.border[f][k] && bary[k] <= kEdgeShare) ? 1 : 0;
     (*on_border)[i] = flag;
   }
+}
+
+std::vector<double> MeshClosestPoints::distances(const std::vector<Eigen::Vector3f>& queries,
+                                                 int threads) const {
+  const Impl& m = *impl_;
+  std::vector<double> out(queries.size());
+#pragma omp parallel for schedule(dynamic, 512) num_threads(omp_threads(threads))
+  for (int64_t i = 0; i < static_cast<int64_t>(queries.size()); ++i) {
+    const Eigen::Vector3f& q = queries[i];
+    out[i] = std::sqrt(CGAL::to_double(m.tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z()))));
+  }
+  return out;
 }
 
 }  // namespace s2m

@@ -33,6 +33,10 @@ class MeshClosestPoints {
                std::vector<Eigen::Vector3f>* normals, std::vector<float>* squared_distances,
                std::vector<uint8_t>* on_border, int threads = 1) const;
 
+  // The distance from each query to the mesh, in double (CGAL's squared distance). Exact, and
+  // identical for any thread count.
+  std::vector<double> distances(const std::vector<Eigen::Vector3f>& queries, int threads = 1) const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;

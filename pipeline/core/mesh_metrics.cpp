@@ -1,12 +1,8 @@
 // Accuracy and completeness of a mesh against reference points: area-uniform sampling of the
 // mesh, nearest reference point per sample (KD-tree), nearest surface point per reference point
-// (CGAL AABB tree of the triangles).
+// (CGAL AABB tree of the triangles, mesh_closest.h).
 #include "pipeline/core/mesh_metrics.h"
 
-#include <CGAL/AABB_traits.h>
-#include <CGAL/AABB_tree.h>
-#include <CGAL/AABB_triangle_primitive.h>
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -15,17 +11,12 @@
 
 #include "pipeline/core/errors.h"
 #include "pipeline/core/kdtree.h"
+#include "pipeline/core/mesh_closest.h"
 #include "pipeline/core/parallel.h"
 
 namespace s2m {
 
 namespace {
-
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Triangle = Kernel::Triangle_3;
-using TriangleIterator = std::vector<Triangle>::const_iterator;
-using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleIterator>;
-using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
 void check_face_indices(const TriangleMesh& mesh) {
   const auto n = static_cast<int64_t>(mesh.vertices.size());
@@ -121,35 +112,11 @@ std::vector<Eigen::Vector3d> sample_mesh_surface(const TriangleMesh& mesh, size_
 std::vector<double> distances_to_mesh(const TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& queries,
                                       int threads) {
   check_face_indices(mesh);
-  std::vector<Triangle> triangles;
-  triangles.reserve(mesh.faces.size());
-  for (size_t f = 0; f < mesh.faces.size(); ++f) {
-    if (!(face_area(mesh, f) > 0)) continue;
-    const auto& t = mesh.faces[f];
-    const Eigen::Vector3d& a = mesh.vertices[t[0]];
-    const Eigen::Vector3d& b = mesh.vertices[t[1]];
-    const Eigen::Vector3d& c = mesh.vertices[t[2]];
-    triangles.emplace_back(Kernel::Point_3(a.x(), a.y(), a.z()), Kernel::Point_3(b.x(), b.y(), b.z()),
-                           Kernel::Point_3(c.x(), c.y(), c.z()));
-  }
-  std::vector<double> distances(queries.size(), std::numeric_limits<double>::infinity());
-  if (triangles.empty() || queries.empty()) return distances;
-
-  Tree tree(triangles.begin(), triangles.end());
-  tree.build();
-  tree.accelerate_distance_queries();
-  // The search structures are built lazily on the first query; make that happen here, on one
-  // thread, so the parallel queries below only read the tree.
-  const Eigen::Vector3f& q0 = queries.front();
-  distances[0] = std::sqrt(CGAL::to_double(tree.squared_distance(Kernel::Point_3(q0.x(), q0.y(), q0.z()))));
-
-#pragma omp parallel for schedule(dynamic, 512) num_threads(omp_threads(threads))
-  for (int64_t i = 1; i < static_cast<int64_t>(queries.size()); ++i) {
-    const Eigen::Vector3f& q = queries[i];
-    const double d2 = CGAL::to_double(tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z())));
-    distances[i] = std::sqrt(d2);
-  }
-  return distances;
+  bool any_area = false;
+  for (size_t f = 0; f < mesh.faces.size() && !any_area; ++f) any_area = face_area(mesh, f) > 0;
+  if (!any_area || queries.empty())
+    return std::vector<double>(queries.size(), std::numeric_limits<double>::infinity());
+  return MeshClosestPoints(mesh).distances(queries, threads);
 }
 
 MeshMetrics mesh_metrics(const TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& reference,
