@@ -291,6 +291,7 @@ namespace {
 // Buffers sized once for the largest level and reused by every iteration.
 struct Buffers {
   std::vector<Eigen::Vector3f> moved;
+  std::vector<Eigen::Vector3f> moved_normals;  // normal shooting only
   std::vector<int> nn;
   std::vector<float> d2;
   std::vector<double> residual;  // NaN = no correspondence or rejected
@@ -422,6 +423,9 @@ class Partners {
   virtual const uint8_t* border() const = 0;
   // Per partner, L with L L^T = the partner's information (ndt's voxels); nullptr otherwise.
   virtual const Eigen::Matrix3f* whitening() const { return nullptr; }
+  // Whether search() needs the moved source normals (given by use_normals before each search).
+  virtual bool needs_normals() const { return false; }
+  virtual void use_normals(const std::vector<Eigen::Vector3f>* /*moved_normals*/) {}
 };
 
 // The nearest target point, through the target's KD-tree.
@@ -441,6 +445,55 @@ class CloudPartners final : public Partners {
   const PointCloud& target_;
   const KdTree& tree_;
   const uint8_t* boundary_;
+};
+
+// Normal shooting (Chen & Medioni 1992, as a nearest-neighbour search): of the kShootNeighbors
+// target points nearest the moved source point within the distance, the one nearest the line
+// through it along its normal; ties go to the nearer point. Follows the surface where the closest
+// point slides along it (a source point off a curved target's edge).
+constexpr int kShootNeighbors = 8;
+
+class ShootingPartners final : public Partners {
+ public:
+  ShootingPartners(const PointCloud& target, const KdTree& tree, const uint8_t* boundary)
+      : target_(target), tree_(tree), boundary_(boundary) {}
+  bool needs_normals() const override { return true; }
+  void use_normals(const std::vector<Eigen::Vector3f>* moved_normals) override {
+    normals_in_ = moved_normals;
+  }
+  void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+              std::vector<float>* d2, int threads) override {
+    const size_t n = moved.size();
+    tree_.knn_within(moved.data(), n, kShootNeighbors, static_cast<float>(distance), &candidates_, &squared_,
+                     threads);
+    nn->resize(n);
+    d2->resize(n);
+    const std::vector<Eigen::Vector3f>& np = *normals_in_;
+    for (size_t i = 0; i < n; ++i) {
+      int best = -1;
+      float best_off = std::numeric_limits<float>::infinity(), best_d2 = 0;
+      for (int k = 0; k < kShootNeighbors; ++k) {
+        const int j = candidates_[i * kShootNeighbors + k];
+        if (j < 0) break;
+        const Eigen::Vector3f v = target_.points[j] - moved[i];
+        const float off = v.cross(np[i]).squaredNorm();  // squared distance to the line
+        if (off < best_off) best = j, best_off = off, best_d2 = squared_[i * kShootNeighbors + k];
+      }
+      (*nn)[i] = best;
+      (*d2)[i] = best < 0 ? std::numeric_limits<float>::infinity() : best_d2;
+    }
+  }
+  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
+  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
+  const uint8_t* border() const override { return boundary_; }
+
+ private:
+  const PointCloud& target_;
+  const KdTree& tree_;
+  const uint8_t* boundary_;
+  const std::vector<Eigen::Vector3f>* normals_in_ = nullptr;
+  std::vector<int> candidates_;
+  std::vector<float> squared_;
 };
 
 // The closest point on a mesh's triangles (Besl & McKay's point-to-entity matching): partner i is
@@ -581,6 +634,12 @@ size_t match(const Problem& pr, const LevelSource& src, const Eigen::Isometry3d&
   const int threads = s.threads;
   const size_t n = src.points->size();
   transform_points(*src.points, pose, &buf->moved, threads);
+  if (pr.partners.needs_normals()) {
+    const Eigen::Matrix3f r = pose.linear().cast<float>();
+    buf->moved_normals.resize(n);
+    for (size_t i = 0; i < n; ++i) buf->moved_normals[i] = r * (*src.normals)[i];
+    pr.partners.use_normals(&buf->moved_normals);
+  }
   pr.partners.search(buf->moved, distance, &buf->nn, &buf->d2, threads);
   const uint8_t* on_border = pr.partners.border();
   const float max_d2 = static_cast<float>(distance * distance);  // +inf without a limit
@@ -892,12 +951,14 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     fail("align: the KD-tree indexes " + std::to_string(target_tree.size()) + " points, the target has " +
          std::to_string(target.size()));
   const bool use_normal_angle = s.options.max_normal_angle_deg > 0 && s.options.max_normal_angle_deg < 180;
-  const bool need_source_normals =
-      s.options.metric == Metric::kSymmetric || s.options.metric == Metric::kGeneralized || use_normal_angle;
+  const bool need_source_normals = s.options.metric == Metric::kSymmetric ||
+                                   s.options.metric == Metric::kGeneralized ||
+                                   s.options.association == Association::kNormalShooting || use_normal_angle;
   const bool need_target_normals = s.options.metric != Metric::kPointToPoint || use_normal_angle;
   if (need_source_normals && !source.has_normals())
     fail(
-        "align: the source cloud has no normals (needed by the symmetric and gicp metrics and "
+        "align: the source cloud has no normals (needed by the symmetric and gicp metrics, normal_shooting "
+        "and "
         "max_normal_angle_deg)");
   if (need_target_normals && !target.has_normals())
     fail(
@@ -919,6 +980,11 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     // are taken against its points, as for every other metric.
     VoxelPartners cells(target, s.ndt_voxel, threads);
     return run_icp(source, cells, partners, target.has_normals(), need_source_normals, use_normal_angle,
+                   initial_guess, s, cancel, start);
+  }
+  if (s.options.association == Association::kNormalShooting) {
+    ShootingPartners shooting(target, target_tree, on_boundary);
+    return run_icp(source, shooting, partners, target.has_normals(), need_source_normals, use_normal_angle,
                    initial_guess, s, cancel, start);
   }
   return run_icp(source, partners, partners, target.has_normals(), need_source_normals, use_normal_angle,

@@ -23,6 +23,12 @@ namespace s2m::icp {
 
 inline constexpr const char* kStageName = "pairwise_icp";
 
+// How a moved source point finds its target partner.
+enum class Association {
+  kClosestPoint,    // the nearest target point
+  kNormalShooting,  // of the nearest target points, the one nearest the line along the source normal
+};
+
 enum class PointToPointSolver {
   kSvd,   // Arun / Umeyama with the reflection fix
   kHorn,  // Horn's unit quaternion
@@ -34,6 +40,7 @@ struct IcpOptions {
   // bias the fit along weakly constrained directions (docs/stages/pairwise_icp.md).
   Metric metric = Metric::kSymmetric;
   PointToPointSolver point_to_point_solver = PointToPointSolver::kSvd;  // closed form for point_to_point
+  Association association = Association::kClosestPoint;                 // partner search (not ndt's)
   int max_iterations = 50;                                              // per pyramid level
   // Correspondences farther apart than this are ignored (at the finest level; coarser levels
   // scale it by their voxel ratio). 0 = no limit.

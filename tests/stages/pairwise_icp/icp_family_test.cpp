@@ -168,6 +168,28 @@ TEST_P(IcpFamily, NdtConvergesFromEveryStartPointToPlaneConvergesFrom) {
   }
 }
 
+TEST_P(IcpFamily, NormalShootingRecoversTheTruthFromEveryStartClosestPointConvergesFrom) {
+  const auto [source, target] = GetParam();
+  const Pair p = make_pair(source, target);
+  const double res = scans().resolution;
+  // The default metric: point_to_plane's own bias on the curved top-view pair (0.11 x resolution)
+  // would hide what the association does.
+  const ResolvedIcpOptions closest = resolve(options(Metric::kSymmetric), res, 2);
+  IcpOptions o = options(Metric::kSymmetric);
+  o.association = Association::kNormalShooting;
+  const ResolvedIcpOptions shooting = resolve(o, res, 2);
+  const IcpResult closest_home = align(*p.source, *p.target, *p.tree, p.truth, closest);
+  const IcpResult shooting_home = align(*p.source, *p.target, *p.tree, p.truth, shooting);
+  for (int k = 0; k < kStarts; ++k) {
+    const Eigen::Isometry3d guess = start(p, k);
+    const IcpResult a = align(*p.source, *p.target, *p.tree, guess, closest);
+    if (!same_optimum(a, closest_home, res)) continue;
+    const IcpResult b = align(*p.source, *p.target, *p.tree, guess, shooting);
+    EXPECT_TRUE(same_optimum(b, shooting_home, res)) << "start " << k << ": " << describe(b, p, res);
+    EXPECT_TRUE(recovered(b, p, res)) << "start " << k << ": " << describe(b, p, res);
+  }
+}
+
 TEST_P(IcpFamily, SymmetricRecoversTheTruthFromEveryStart) {
   const auto [source, target] = GetParam();
   const Pair p = make_pair(source, target);
