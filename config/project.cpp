@@ -19,6 +19,7 @@
 #include "pipeline/core/errors.h"
 #include "pipeline/core/files.h"
 #include "pipeline/core/scan_io.h"
+#include "pipeline/core/text.h"
 
 namespace s2m {
 
@@ -714,7 +715,13 @@ Project load_project(const std::string& path, const std::vector<const SectionSch
     existing_file(&ld, values.at("reference_mesh"), "reference_mesh", "reference mesh",
                   &project.reference_mesh_file);
   }
-  if (has("model")) existing_file(&ld, values.at("model"), "model", "model mesh", &project.model_file);
+  if (has("model") && existing_file(&ld, values.at("model"), "model", "model mesh", &project.model_file)) {
+    const std::string ext = lower_extension(project.model_file);
+    if (ext != ".ply" && ext != ".obj" && ext != ".off" && ext != ".stl") {
+      ld.issues.add(values.at("model"),
+                    "model: '" + project.model_file + "' is not a mesh file (.ply, .obj, .off, .stl)");
+    }
+  }
   if (has("stages")) {
     check_stages(&ld, values.at("stages"), stage_schemas);
     project.stages.reset(values.at("stages"));

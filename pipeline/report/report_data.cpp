@@ -314,8 +314,24 @@ void measure_fit(const Project& project, const Workspace& ws, const ReportOption
     data->scans[i].position = sensors ? *merged.sensors[i] : (f.norm() > 0.2 ? c + size * f.normalized() : c);
     data->scans[i].has_position = true;
   }
-  data->scene_centre = extent.center();
-  data->scene_radius = 0.5 * size;
+  // The 3D view frames the 5th to 95th percentile of the points along each axis: an outdoor scan's
+  // few far returns would otherwise make the scene a speck in the middle of the view.
+  Eigen::AlignedBox3d framed;
+  for (int axis = 0; axis < 3; ++axis) {
+    std::vector<float> values;
+    for (size_t i = 0; i < merged.size(); i += std::max<size_t>(1, merged.size() / 100000))
+      values.push_back(merged.points[i][axis]);
+    const auto at = [&](double share) {
+      const size_t k =
+          std::min(values.size() - 1, static_cast<size_t>(share * static_cast<double>(values.size())));
+      std::nth_element(values.begin(), values.begin() + static_cast<long>(k), values.end());
+      return static_cast<double>(values[k]);
+    };
+    framed.min()[axis] = at(0.05);
+    framed.max()[axis] = at(0.95);
+  }
+  data->scene_centre = framed.center();
+  data->scene_radius = std::max(0.5 * framed.sizes().norm(), 1e-9 * size);
 
   // Heat map: the shown points, evenly spaced through the merged cloud (scan by scan).
   const double max_distance = kOverlapResolutions * data->resolution;

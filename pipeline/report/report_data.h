@@ -120,8 +120,9 @@ struct ReportData {
   std::vector<PairRow> pairs;
   size_t pose_graph_edges = 0;
   std::string relaxation_start;                            // "spanning tree" or "given poses"
-  Eigen::Vector3d scene_centre = Eigen::Vector3d::Zero();  // of the merged cloud's bounding box
-  double scene_radius = 0;                                 // half its diagonal
+  // Centre and half diagonal of the box holding the 5th-95th percentile of the merged points per axis.
+  Eigen::Vector3d scene_centre = Eigen::Vector3d::Zero();
+  double scene_radius = 0;
   std::optional<HeatMap> heat;
   std::optional<MeshView> mesh;
   std::optional<ModelReport> model;

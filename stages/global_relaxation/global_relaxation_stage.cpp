@@ -83,9 +83,13 @@ class GlobalRelaxationStage : public Stage {
 
     std::optional<relax::MultiviewResult> multiview;
     const double spacing = preprocess::read_preprocess_spacing(ws);
-    if (relax::multiview_runs(options.multiview_icp, resolution, spacing)) {
+    // The clouds are read once, for multiview ICP and the model fit, and only when one of them runs.
+    const bool run_multiview = relax::multiview_runs(options.multiview_icp, resolution, spacing);
+    std::vector<PointCloud> clouds;
+    if (run_multiview || !project.model_file.empty())
+      clouds = preprocess::read_preprocessed_clouds(project, ws);
+    if (run_multiview) {
       const relax::ResolvedMultiviewOptions settings = relax::resolve_multiview(options, resolution);
-      const std::vector<PointCloud> clouds = preprocess::read_preprocessed_clouds(project, ws);
       std::vector<const PointCloud*> refs;
       for (const PointCloud& c : clouds) refs.push_back(&c);
       multiview = relax::multiview_icp(refs, r.poses, r.fixed, settings, ctx.threads, ctx.cancel);
@@ -102,9 +106,8 @@ class GlobalRelaxationStage : public Stage {
       // Given poses place the fixed scan's frame in theirs, which a model given with them shares.
       std::optional<Eigen::Isometry3d> given;
       if (all_given) given = initial[r.fixed];
-      const relax::ModelFit fit =
-          relax::fit_to_model(preprocess::read_preprocessed_clouds(project, ws), names, poses, model, given,
-                              resolution, project.seed, ctx.threads, ctx.cancel);
+      const relax::ModelFit fit = relax::fit_to_model(clouds, names, poses, model, given, resolution,
+                                                      project.seed, ctx.threads, ctx.cancel);
       for (auto& pose : poses)
         if (pose) pose = fit.transform * *pose;
       write_model_yaml(model_fit_path(ws), project, fit);

@@ -128,6 +128,21 @@ TEST(Project, MinimalProjectGetsDefaults) {
   EXPECT_TRUE(p.stage_section("test").IsNull());
 }
 
+TEST(Project, ModelMustBeAnExistingMeshFile) {
+  const std::string dir = test::scratch_dir("config_model");
+  touch(dir, {"a.ply", "cad.stl"});
+  write(dir + "/poses.conf", "bmesh a.ply 0 0 0 0 0 0 1\n");
+  const Project p =
+      load_project(write(dir + "/ok.yaml", "name: m\nscans: [a.ply]\nmodel: cad.stl\n"), schemas());
+  EXPECT_EQ(p.model_file, dir + "/cad.stl");
+  EXPECT_TRUE(
+      has_issue(issues_of(write(dir + "/missing.yaml", "name: m\nscans: [a.ply]\nmodel: nosuch.ply\n")),
+                dir + "/missing.yaml:3:8: model mesh not found: " + dir + "/nosuch.ply"));
+  EXPECT_TRUE(has_issue(
+      issues_of(write(dir + "/conf.yaml", "name: m\nscans: [a.ply]\nmodel: poses.conf\n")),
+      dir + "/conf.yaml:3:8: model: '" + dir + "/poses.conf' is not a mesh file (.ply, .obj, .off, .stl)"));
+}
+
 TEST(Project, TopLevelKeysAreRead) {
   const std::string dir = test::scratch_dir("config_top");
   touch(dir, {"a.ply"});

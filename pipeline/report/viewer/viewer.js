@@ -103,7 +103,7 @@ function start() {
   scene.add(camera);
   // The scene's "up" (data.up) points up on screen; the camera looks along -data.view.
   camera.up.fromArray(data.up);
-  camera.position.fromArray(data.view).multiplyScalar(data.radius * 2.9);
+  camera.position.fromArray(data.view).multiplyScalar(data.radius * 3.8);
   camera.lookAt(0, 0, 0);
   const controls = new OrbitControls(camera, renderer.domElement);
   controls.addEventListener("change", () => renderer.render(scene, camera));
