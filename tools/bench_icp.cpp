@@ -2,7 +2,8 @@
 // by default): the number docs/stages/pairwise_icp.md reports. On an analytic surface
 // (point-to-plane), or on a real pair of preprocessed scans started at their pose in a Stanford
 // .conf (the default symmetric metric, boundary rejection included). BENCH_ICP_METRIC
-// (point_to_point, point_to_plane, symmetric, gicp, ndt) chooses another metric.
+// (point_to_point, point_to_plane, symmetric, gicp, ndt) chooses another metric and
+// BENCH_ICP_ASSOCIATION (closest_point, normal_shooting, projective) another association.
 // Usage: bench_icp [points=40000] [threads=1] [repeats=7]
 //        bench_icp --pair SOURCE.ply TARGET.ply POSES.conf [threads=1] [repeats=7]
 #include <algorithm>
@@ -125,6 +126,19 @@ int main(int argc, char** argv) try {
       if (metric_name == name) o.metric = metric, known = true;
     }
     if (!known) throw std::runtime_error(std::string("BENCH_ICP_METRIC: unknown metric '") + m + "'");
+  }
+  if (const char* a = std::getenv("BENCH_ICP_ASSOCIATION")) {
+    const std::pair<const char*, s2m::icp::Association> names[] = {
+        {"closest_point", s2m::icp::Association::kClosestPoint},
+        {"normal_shooting", s2m::icp::Association::kNormalShooting},
+        {"projective", s2m::icp::Association::kProjective}};
+    bool known = false;
+    for (const auto& [name, association] : names) {
+      if (std::string(a) == name) o.association = association, known = true;
+    }
+    if (!known)
+      throw std::runtime_error(std::string("BENCH_ICP_ASSOCIATION: unknown association '") + a + "'");
+    metric_name += std::string(", ") + a;
   }
   o.transformation_epsilon = s2m::Length::Absolute(0);
   o.rotation_epsilon_deg = 0;

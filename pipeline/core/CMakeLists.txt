@@ -14,6 +14,7 @@ add_library(s2m_core
   spanning_tree.cpp
   ply.cpp
   progress.cpp
+  projection.cpp
   ptx.cpp
   readable.cpp
   rigid_fit.cpp

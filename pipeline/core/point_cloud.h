@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "pipeline/core/projection.h"
+
 namespace s2m {
 
 // Organised scan layout: index[row * cols + col] is the point index of that grid cell, or -1
@@ -37,6 +39,9 @@ struct PointCloud {
   // a reference orientation for the preprocess stage. Other file normals are recomputed unused.
   bool mesh_normals = false;
   SensorInfo sensor;
+  // Scan frame -> the range grid's pixels, fitted from the grid (preprocess) and kept after the
+  // grid itself is gone.
+  std::optional<SensorProjection> projection;
 
   size_t size() const { return points.size(); }
   bool empty() const { return points.empty(); }

@@ -785,6 +785,14 @@ void finish_cloud(const PlyData& ply, const VertexColumns& c, size_t n, const st
   if (obj_info_values(ply, "view_direction", 3, &vals, path)) {
     cloud->sensor.view_direction = Eigen::Vector3d(vals[0], vals[1], vals[2]);
   }
+  for (const std::string& info : ply.obj_info) {
+    if (info.rfind("projection ", 0) != 0) continue;
+    try {
+      cloud->projection = SensorProjection::parse(info).shifted(offset);
+    } catch (const std::invalid_argument& e) {
+      throw IoError(path, std::string("obj_info ") + e.what());
+    }
+  }
 }
 
 void reserve_columns(const VertexColumns& c, size_t n, PointCloud* cloud) {
@@ -911,6 +919,7 @@ PlyData cloud_to_ply(const PointCloud& cloud) {
   if (cloud.sensor.origin) ply.obj_info.push_back("sensor_origin " + vec_text(*cloud.sensor.origin));
   if (cloud.sensor.view_direction)
     ply.obj_info.push_back("view_direction " + vec_text(*cloud.sensor.view_direction));
+  if (cloud.projection) ply.obj_info.push_back(cloud.projection->to_text());
   return ply;
 }
 

@@ -496,6 +496,89 @@ class ShootingPartners final : public Partners {
   std::vector<float> squared_;
 };
 
+// Projective association (Blais & Levine 1995; KinectFusion's): the moved source point is projected
+// into the target's range image (its SensorProjection) and its partner is the nearest target point
+// among those that project into the same bucket or the 8 around it; no KD-tree. A bucket is
+// sqrt(native cells / target points) pixels wide, so that it holds about one point of the
+// downsampled target.
+class ProjectivePartners final : public Partners {
+ public:
+  ProjectivePartners(const PointCloud& target, const uint8_t* boundary, int threads)
+      : target_(target), projection_(*target.projection), boundary_(boundary) {
+    const size_t n = target.size();
+    bucket_ = std::max(1.0, std::sqrt(static_cast<double>(projection_.cells) / static_cast<double>(n)));
+    bucket_cols_ = std::max(1, static_cast<int>(std::ceil(projection_.cols / bucket_)));
+    bucket_rows_ = std::max(1, static_cast<int>(std::ceil(projection_.rows / bucket_)));
+    std::vector<int64_t> home(n);
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (size_t i = 0; i < n; ++i) home[i] = bucket_of(target.points[i].cast<double>());
+    start_.assign(static_cast<size_t>(bucket_cols_) * bucket_rows_ + 1, 0);
+    for (const int64_t b : home)
+      if (b >= 0) ++start_[static_cast<size_t>(b) + 1];
+    for (size_t b = 1; b < start_.size(); ++b) start_[b] += start_[b - 1];
+    members_.resize(start_.back());
+    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (size_t i = 0; i < n; ++i)
+      if (home[i] >= 0) members_[fill[static_cast<size_t>(home[i])]++] = static_cast<int32_t>(i);
+  }
+  void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
+              std::vector<float>* d2, int threads) override {
+    const size_t n = moved.size();
+    nn->resize(n);
+    d2->resize(n);
+    const float max_d2 = std::isfinite(distance) ? static_cast<float>(distance * distance)
+                                                 : std::numeric_limits<float>::infinity();
+#pragma omp parallel for num_threads(threads) schedule(static)
+    for (size_t i = 0; i < n; ++i) {
+      int best = -1;
+      float best_d2 = std::numeric_limits<float>::infinity();
+      const std::optional<Eigen::Vector2d> uv = projection_.project(moved[i].cast<double>());
+      if (uv) {
+        const int bx = column_bucket(uv->x()), by = row_bucket(uv->y());
+        for (int y = std::max(by - 1, 0); y <= std::min(by + 1, bucket_rows_ - 1); ++y)
+          for (int dx = -1; dx <= 1; ++dx) {
+            int x = bx + dx;
+            if (projection_.periodic) x = (x + bucket_cols_) % bucket_cols_;
+            if (x < 0 || x >= bucket_cols_) continue;
+            const size_t b = static_cast<size_t>(y) * bucket_cols_ + x;
+            for (uint32_t k = start_[b]; k < start_[b + 1]; ++k) {
+              const int32_t j = members_[k];
+              const float q = (target_.points[j] - moved[i]).squaredNorm();
+              if (q < best_d2 || (q == best_d2 && j < best)) best = j, best_d2 = q;
+            }
+          }
+      }
+      if (best >= 0 && !(best_d2 <= max_d2)) best = -1;
+      (*nn)[i] = best;
+      (*d2)[i] = best < 0 ? std::numeric_limits<float>::infinity() : best_d2;
+    }
+  }
+  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
+  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
+  const uint8_t* border() const override { return boundary_; }
+
+ private:
+  int column_bucket(double u) const {
+    return std::clamp(static_cast<int>(std::floor((u + 0.5) / bucket_)), 0, bucket_cols_ - 1);
+  }
+  int row_bucket(double v) const {
+    return std::clamp(static_cast<int>(std::floor((v + 0.5) / bucket_)), 0, bucket_rows_ - 1);
+  }
+  int64_t bucket_of(const Eigen::Vector3d& p) const {
+    const std::optional<Eigen::Vector2d> uv = projection_.project(p);
+    if (!uv) return -1;
+    return static_cast<int64_t>(row_bucket(uv->y())) * bucket_cols_ + column_bucket(uv->x());
+  }
+
+  const PointCloud& target_;
+  const SensorProjection& projection_;
+  const uint8_t* boundary_;
+  double bucket_ = 1;
+  int bucket_cols_ = 1, bucket_rows_ = 1;
+  std::vector<uint32_t> start_;
+  std::vector<int32_t> members_;
+};
+
 // The closest point on a mesh's triangles (Besl & McKay's point-to-entity matching): partner i is
 // moved point i's, with its face's normal.
 class MeshPartners final : public Partners {
@@ -980,6 +1063,13 @@ IcpResult align(const PointCloud& source, const PointCloud& target, const KdTree
     // are taken against its points, as for every other metric.
     VoxelPartners cells(target, s.ndt_voxel, threads);
     return run_icp(source, cells, partners, target.has_normals(), need_source_normals, use_normal_angle,
+                   initial_guess, s, cancel, start);
+  }
+  if (s.options.association == Association::kProjective) {
+    if (!target.projection)
+      fail("align: association projective needs the target's sensor projection (a scan with a range grid)");
+    ProjectivePartners projective(target, on_boundary, threads);
+    return run_icp(source, projective, partners, target.has_normals(), need_source_normals, use_normal_angle,
                    initial_guess, s, cancel, start);
   }
   if (s.options.association == Association::kNormalShooting) {

@@ -27,6 +27,7 @@ inline constexpr const char* kStageName = "pairwise_icp";
 enum class Association {
   kClosestPoint,    // the nearest target point
   kNormalShooting,  // of the nearest target points, the one nearest the line along the source normal
+  kProjective,      // the nearest target point projecting near it in the target's range image
 };
 
 enum class PointToPointSolver {

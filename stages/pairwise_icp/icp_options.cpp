@@ -38,11 +38,14 @@ const Schema<IcpOptions>& icp_schema() {
     s.choice("point_to_point_solver", &O::point_to_point_solver,
              {{"svd", PointToPointSolver::kSvd}, {"horn", PointToPointSolver::kHorn}},
              "closed form of the point_to_point step: svd (Arun/Umeyama) or horn (unit quaternion)");
-    s.choice(
-        "association", &O::association,
-        {{"closest_point", Association::kClosestPoint}, {"normal_shooting", Association::kNormalShooting}},
-        "partner of a source point: closest_point (nearest target point) or normal_shooting (of its 8 "
-        "nearest, the one nearest the line along the source normal; needs source normals)");
+    s.choice("association", &O::association,
+             {{"closest_point", Association::kClosestPoint},
+              {"normal_shooting", Association::kNormalShooting},
+              {"projective", Association::kProjective}},
+             "partner of a source point: closest_point (nearest target point), normal_shooting (of its 8 "
+             "nearest, the one nearest the line along the source normal; needs source normals) or projective "
+             "(the nearest of the target points in its 3 x 3 cells of the target's range image; needs scans "
+             "with a range grid, and no KD-tree)");
     s.option("ndt_voxel", &O::ndt_voxel, Range::Positive(),
              "metric ndt: edge of the cells whose points' mean and covariance stand for the target");
     s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),

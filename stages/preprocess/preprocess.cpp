@@ -294,6 +294,7 @@ VoxelResult voxel_downsample(PointCloud& cloud, double voxel_size, int threads) 
   const bool has_intensity = cloud.intensity.size() == n;
   PointCloud out;
   out.sensor = cloud.sensor;
+  out.projection = cloud.projection;
   out.points.resize(voxels);
   if (has_normals) out.normals.resize(voxels);
   if (has_colors) out.colors.resize(voxels);
@@ -476,6 +477,14 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
   if (!mesh_reference) cloud.normals.clear();
 
   const bool has_grid = cloud.grid && !cloud.grid->empty();
+  // The grid's projection outlives the grid (downsampling drops it) for projective association.
+  if (has_grid) {
+    const RangeGrid& g = *cloud.grid;
+    ProjectionFit fit = fit_projection(cloud.points, g.rows, g.cols, g.index,
+                                       cloud.sensor.origin.value_or(Eigen::Vector3d::Zero()));
+    cloud.projection = fit.projection;
+    s.projection = fit.projection ? fit.projection->brief() : "none: " + fit.failure;
+  }
   const Eigen::Vector3d view =
       (cloud.sensor.view_direction && cloud.sensor.view_direction->norm() > 0 ? *cloud.sensor.view_direction
                                                                               : options.view_direction)

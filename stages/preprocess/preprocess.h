@@ -185,6 +185,9 @@ struct PreprocessSummary {
   double normal_radius = 0;
   double max_edge = 0;
   std::string orientation;  // rule applied: grid, sensor or view_direction
+  // The grid's projection as fitted ("rational, 0.0021 px"), or why none ("none: ..."); empty
+  // without a grid.
+  std::string projection;
   GridNormalResult grid;    // zero when the grid was not used
   NormalResult normals;
   double seconds = 0;  // wall time (varies between runs: metrics only)

@@ -312,6 +312,7 @@ std::string record_text(const ScanRecord& r) {
   out << YAML::Key << "turned_by_grid" << YAML::Value << s.normals.flipped_by_reference;
   out << YAML::Key << "grid_normals" << YAML::Value << s.grid.with_normal;
   out << YAML::Key << "grid_long_triangles" << YAML::Value << s.grid.long_triangles;
+  if (!s.projection.empty()) out << YAML::Key << "projection" << YAML::Value << s.projection;
   if (!r.skipped.empty()) out << YAML::Key << "skipped" << YAML::Value << r.skipped;
   out << YAML::EndMap;
   return std::string(out.c_str()) + "\n";
@@ -339,6 +340,7 @@ ScanRecord read_record(const std::string& path) {
     s.normals.flipped_by_reference = root["turned_by_grid"].as<size_t>();
     s.grid.with_normal = root["grid_normals"].as<size_t>();
     s.grid.long_triangles = root["grid_long_triangles"].as<size_t>();
+    if (root["projection"]) s.projection = root["projection"].as<std::string>();
     if (root["skipped"]) r.skipped = root["skipped"].as<std::string>();
     return r;
   } catch (const YAML::Exception& e) {

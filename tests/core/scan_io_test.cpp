@@ -146,6 +146,8 @@ TEST(ScanIo, RangeGridErrors) {
   expect_read_error(variant("two.ply", "1 3\n", "2 3 1\n"), "lists 2 vertices");
   expect_read_error(variant("origin.ply", "sensor_origin 0 0.5 -1", "sensor_origin 0 0.5"),
                     "sensor_origin needs 3");
+  expect_read_error(variant("projection.ply", "sensor_origin 0 0.5 -1", "projection rational 3 4 12 0 1"),
+                    "obj_info projection");
   // A side beyond int with no cells (0 x 3e9) was converted to int anyway (UBSan in the fuzz build).
   write_file(dir + "/side.ply",
              "ply\nformat ascii 1.0\nobj_info num_cols 0\nobj_info num_rows 3000000000\nelement vertex 0\n"
@@ -420,6 +422,30 @@ TEST(ScanIoOffset, EveryReaderSubtractsTheOffsetBeforeRounding) {
   // A zero offset reads what the plain reader reads, bit for bit.
   EXPECT_EQ(read_point_cloud(dir + "/a.xyz", Eigen::Vector3d::Zero()).points,
             read_point_cloud(dir + "/a.xyz").points);
+}
+
+TEST(ScanIo, PlyKeepsTheSensorProjectionAndMovesItWithTheOffset) {
+  const std::string dir = test::scratch_dir("scan_io_projection");
+  PointCloud c = full_cloud();
+  SensorProjection proj;
+  proj.rows = 3;
+  proj.cols = 4;
+  proj.cells = 12;
+  proj.rms_pixels = 0.125;
+  // A pinhole looking along -z: u = 2 - 10 x / z, v = 1 + 10 y / z.
+  proj.rational << 10, 0, -2, 0, 0, 0, -1, 0, 0, -10, -1, 0, 0, 0, -1, 0;
+  c.projection = proj;
+  write_point_cloud(dir + "/c.ply", c);
+  const PointCloud r = read_point_cloud(dir + "/c.ply");
+  ASSERT_TRUE(r.projection);
+  EXPECT_EQ(r.projection->rational, proj.rational);
+  EXPECT_EQ(r.projection->cells, 12u);
+  const Eigen::Vector3d p(0.05, -0.02, -1);
+  EXPECT_TRUE(proj.project(p)->isApprox(Eigen::Vector2d(2.5, 1.2)));
+  // Read with an offset, the same point in local coordinates keeps its pixel.
+  const Eigen::Vector3d offset(1000, -20, 3);
+  const PointCloud moved = read_point_cloud(dir + "/c.ply", offset);
+  EXPECT_LT((*moved.projection->project(p - offset) - *proj.project(p)).norm(), 1e-9);
 }
 
 TEST(ScanIoXyz, RoundTrip) {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "pipeline/core/conf.h"
+#include "pipeline/core/errors.h"
 #include "pipeline/core/mesh_io.h"
 #include "pipeline/core/scan_io.h"
 #include "stages/pairwise_icp/icp.h"
@@ -188,6 +189,50 @@ TEST_P(IcpFamily, NormalShootingRecoversTheTruthFromEveryStartClosestPointConver
     EXPECT_TRUE(same_optimum(b, shooting_home, res)) << "start " << k << ": " << describe(b, p, res);
     EXPECT_TRUE(recovered(b, p, res)) << "start " << k << ": " << describe(b, p, res);
   }
+}
+
+// Projective association looks partners up in the target's range image (the projection preprocess
+// fitted to the simulated pinhole grid) and must land within 0.02 degrees / 0.05 x resolution of
+// closest-point association from the same start, and on the truth.
+constexpr double kProjectiveAngleDeg = 0.02;
+constexpr double kProjectiveTranslationResolutions = 0.05;
+
+TEST_P(IcpFamily, ProjectiveLandsWhereClosestPointLandsFromEveryStart) {
+  const auto [source, target] = GetParam();
+  const Pair p = make_pair(source, target);
+  ASSERT_TRUE(p.target->projection);
+  EXPECT_EQ(p.target->projection->kind, SensorProjection::Kind::kRational);
+  const double res = scans().resolution;
+  const ResolvedIcpOptions closest = resolve(options(Metric::kSymmetric), res, 2);
+  IcpOptions o = options(Metric::kSymmetric);
+  o.association = Association::kProjective;
+  const ResolvedIcpOptions projective = resolve(o, res, 2);
+  int compared = 0;
+  for (int k = 0; k < kStarts; ++k) {
+    const Eigen::Isometry3d guess = start(p, k);
+    const IcpResult a = align(*p.source, *p.target, *p.tree, guess, closest);
+    if (!recovered(a, p, res)) continue;
+    ++compared;
+    const IcpResult b = align(*p.source, *p.target, *p.tree, guess, projective);
+    EXPECT_LE(angle_error_deg(b.transform, a.transform), kProjectiveAngleDeg)
+        << "start " << k << ": projective " << describe(b, p, res) << "; closest_point "
+        << describe(a, p, res);
+    EXPECT_LE(translation_error(b.transform, a.transform), kProjectiveTranslationResolutions * res)
+        << "start " << k << ": projective " << describe(b, p, res) << "; closest_point "
+        << describe(a, p, res);
+    EXPECT_TRUE(recovered(b, p, res)) << "start " << k << ": " << describe(b, p, res);
+  }
+  EXPECT_EQ(compared, kStarts);  // closest-point association recovers the truth from every start
+}
+
+TEST(IcpProjective, TargetWithoutProjectionIsRefused) {
+  const Pair p = make_pair(1, 0);
+  PointCloud target = *p.target;
+  target.projection.reset();
+  IcpOptions o = options(Metric::kSymmetric);
+  o.association = Association::kProjective;
+  const ResolvedIcpOptions projective = resolve(o, scans().resolution, 2);
+  EXPECT_THROW(align(*p.source, target, *p.tree, p.truth, projective), StageError);
 }
 
 TEST_P(IcpFamily, SymmetricRecoversTheTruthFromEveryStart) {
