@@ -17,6 +17,9 @@ constexpr size_t kMinCells = 12;
 // and its least-squares minimum this far below the next one (else other solutions fit as well).
 constexpr double kMinThickness = 0.01;
 constexpr double kMinEigenGap = 100;
+// A LiDAR ring's elevations span less than this share of the gaps to the rings beside it.
+constexpr double kMaxRingWidth = 0.5;
+constexpr int kMinRingPoints = 32;  // the median ring's points
 
 double wrap_angle(double a) {
   a = std::fmod(a + kPi, 2 * kPi);
@@ -283,8 +286,10 @@ SensorProjection SensorProjection::parse(const std::string& words) {
     throw std::invalid_argument("projection: kind '" + std::string(w[1]) + "' is not rational or spherical");
   }
   const double rows = number(2), cols = number(3), cells = number(4);
-  if (rows < 1 || cols < 1 || rows != std::floor(rows) || cols != std::floor(cols) || cells < 0)
-    throw std::invalid_argument("projection: rows, cols and cells must be whole and positive");
+  if (rows < 1 || cols < 1 || rows > 1e7 || cols > 1e7 || rows != std::floor(rows) ||
+      cols != std::floor(cols) || cells < 0 || cells > 1e15)
+    throw std::invalid_argument(
+        "projection: rows and cols must be whole, in [1, 1e7], and cells in [0, 1e15]");
   p.rows = static_cast<int>(rows);
   p.cols = static_cast<int>(cols);
   p.cells = static_cast<size_t>(cells);
@@ -332,6 +337,109 @@ ProjectionFit fit_projection(const std::vector<Eigen::Vector3f>& points, int row
     return {std::nullopt, why.str()};
   }
   return best;
+}
+
+ProjectionFit fit_ring_projection(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d& origin,
+                                  double max_rms_pixels) {
+  struct Polar {
+    double elevation, azimuth;
+  };
+  std::vector<Polar> polar;
+  polar.reserve(points.size());
+  for (const Eigen::Vector3f& q : points) {
+    const Eigen::Vector3d d = q.cast<double>() - origin;
+    const double flat = std::hypot(d.x(), d.y());
+    if (flat > 0) polar.push_back({std::atan2(d.z(), flat), std::atan2(d.y(), d.x())});
+  }
+  if (polar.size() < kMinCells)
+    return {std::nullopt, "rings: fewer than " + std::to_string(kMinCells) + " points"};
+  std::sort(polar.begin(), polar.end(), [](const Polar& a, const Polar& b) {
+    return a.elevation > b.elevation || (a.elevation == b.elevation && a.azimuth < b.azimuth);
+  });
+  // The gaps between consecutive elevations, highest first: the between-ring gaps are the few
+  // largest, far above every gap inside a ring.
+  const size_t n = polar.size();
+  std::vector<double> gaps(n - 1);
+  for (size_t i = 0; i + 1 < n; ++i) gaps[i] = polar[i].elevation - polar[i + 1].elevation;
+  std::vector<double> sorted = gaps;
+  std::sort(sorted.begin(), sorted.end(), std::greater<double>());
+  const size_t max_rings = std::min<size_t>(4096, n / 4);
+  size_t splits = 0;
+  double best_ratio = 0;
+  for (size_t k = 1; k < max_rings && k < sorted.size(); ++k) {
+    if (!(sorted[k] > 0)) {
+      if (sorted[k - 1] > 0) splits = k, best_ratio = INFINITY;
+      break;
+    }
+    const double ratio = sorted[k - 1] / sorted[k];
+    if (ratio > best_ratio) best_ratio = ratio, splits = k;
+  }
+  if (splits == 0 || best_ratio < kRingGapRatio) {
+    std::ostringstream why;
+    why.precision(3);
+    why << "rings: the elevations fall into no rings (largest gap jump " << best_ratio << " x, below "
+        << kRingGapRatio << " x)";
+    return {std::nullopt, why.str()};
+  }
+  const double threshold = sorted[splits - 1];
+  SensorProjection proj;
+  proj.kind = SensorProjection::Kind::kSpherical;
+  proj.origin = origin;
+  proj.periodic = true;
+  std::vector<size_t> ring_of(n);
+  std::vector<double> ring;
+  std::vector<double> steps;
+  size_t begin = 0;
+  for (size_t i = 0; i < n; ++i) {
+    if (i + 1 < n && gaps[i] < threshold) continue;
+    // Ring [begin, i]: thin against the gaps around it, its median elevation, and the azimuth gaps
+    // between its neighbours.
+    const double around = std::min(begin > 0 ? gaps[begin - 1] : INFINITY, i + 1 < n ? gaps[i] : INFINITY);
+    if (!(polar[begin].elevation - polar[i].elevation < kMaxRingWidth * around))
+      return {std::nullopt,
+              "rings: the elevations fall into no rings (a ring as wide as the gaps around it)"};
+    for (size_t j = begin; j <= i; ++j)
+      ring.push_back(polar[j].elevation), ring_of[j] = proj.row_elevation.size();
+    proj.row_elevation.push_back(median_of(ring));
+    ring.clear();
+    std::vector<double> azimuths;
+    for (size_t j = begin; j <= i; ++j) azimuths.push_back(polar[j].azimuth);
+    std::sort(azimuths.begin(), azimuths.end());
+    for (size_t j = 1; j < azimuths.size(); ++j)
+      if (azimuths[j] > azimuths[j - 1]) steps.push_back(azimuths[j] - azimuths[j - 1]);
+    begin = i + 1;
+  }
+  if (proj.row_elevation.size() < 2) return {std::nullopt, "rings: fewer than two rings"};
+  // A beam sweeps a full turn of points; a camera's pixels at one radius from its axis (which
+  // share an elevation) are a handful.
+  std::vector<double> sizes(proj.row_elevation.size(), 0);
+  for (const size_t r : ring_of) sizes[r] += 1;
+  if (median_of(sizes) < kMinRingPoints)
+    return {std::nullopt, "rings: the median ring holds " +
+                              std::to_string(static_cast<int>(median_of(sizes))) +
+                              " points, fewer than a beam's sweep (" + std::to_string(kMinRingPoints) + ")"};
+  if (steps.empty()) return {std::nullopt, "rings: no two points of a ring differ in azimuth"};
+  const double step = median_of(steps);
+  proj.cols = std::max(1, static_cast<int>(std::lround(2 * kPi / step)));
+  proj.col_scale = proj.cols / (2 * kPi);
+  proj.rows = static_cast<int>(proj.row_elevation.size());
+  proj.cells = n;
+  // The residual is the rows' (a ring's points against their row); columns have no cells to miss.
+  double sum = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const std::optional<double> row = row_of(proj.row_elevation, polar[i].elevation);
+    const double d = row ? *row - static_cast<double>(ring_of[i]) : 1.0;
+    sum += d * d;
+  }
+  proj.rms_pixels = std::sqrt(sum / static_cast<double>(n));
+  if (!(proj.rms_pixels <= max_rms_pixels)) {
+    std::ostringstream why;
+    why.precision(3);
+    why << "rings: the points lie " << proj.rms_pixels << " rows RMS off their rings, above "
+        << max_rms_pixels;
+    return {std::nullopt, why.str()};
+  }
+  return {proj, ""};
 }
 
 }  // namespace s2m

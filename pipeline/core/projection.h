@@ -66,4 +66,15 @@ ProjectionFit fit_projection(const std::vector<Eigen::Vector3f>& points, int row
                              const std::vector<int32_t>& index, const Eigen::Vector3d& origin,
                              double max_rms_pixels = 0.5);
 
+// The spherical kind for a spinning multi-beam LiDAR delivered without its grid: the points'
+// elevations about `origin` fall into rings, one per beam, told apart by the gaps between them
+// (the largest jump in the sorted elevation gaps, at least kRingGapRatio x the widest gap inside a
+// ring); each ring is a row at its median elevation, and the columns step by the median azimuth
+// gap between neighbours along a ring, over a full turn. Refused when the elevations do not fall
+// into at least 2 such rings, each narrower than half the gaps beside it and the median holding at
+// least 32 points (a camera's points, a scan moved off its sensor, merged scans).
+inline constexpr double kRingGapRatio = 4.0;
+ProjectionFit fit_ring_projection(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3d& origin,
+                                  double max_rms_pixels = 0.5);
+
 }  // namespace s2m

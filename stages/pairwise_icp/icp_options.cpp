@@ -44,8 +44,8 @@ const Schema<IcpOptions>& icp_schema() {
               {"projective", Association::kProjective}},
              "partner of a source point: closest_point (nearest target point), normal_shooting (of its 8 "
              "nearest, the one nearest the line along the source normal; needs source normals) or projective "
-             "(the nearest of the target points in its 3 x 3 cells of the target's range image; needs scans "
-             "with a range grid, and no KD-tree)");
+             "(the nearest of the target points in its 3 x 3 cells of the target's range image, no KD-tree; "
+             "needs scans with a range grid or a spinning LiDAR's rings)");
     s.option("ndt_voxel", &O::ndt_voxel, Range::Positive(),
              "metric ndt: edge of the cells whose points' mean and covariance stand for the target");
     s.option("max_iterations", &O::max_iterations, "", Range::Closed(1, 100000),

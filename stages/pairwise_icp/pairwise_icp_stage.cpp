@@ -382,8 +382,8 @@ PairSetRefinement refine_pairs(const std::vector<PointCloud>& clouds, const std:
     prepare(t);
     if (settings.options.association == icp::Association::kProjective && !clouds[t].projection)
       throw StageError(stage, "association projective: scan '" + in.target +
-                                  "' has no sensor projection (it has no range grid, or its grid fits "
-                                  "none: see its preprocess record, preprocess/scans/" +
+                                  "' has no sensor projection (neither a range grid nor LiDAR rings fit "
+                                  "one: see `projection` in preprocess/scans/" +
                                   in.target + ".yaml)");
     const icp::IcpResult r =
         icp::align(clouds[s], clouds[t], *trees[t], in.transform, settings, boundaries[t], cancel);

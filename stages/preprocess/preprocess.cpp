@@ -512,6 +512,12 @@ PreprocessResult preprocess_scan(PointCloud input, const PreprocessOptions& opti
       normal_options.use_sensor = false;
       break;
   }
+  // A scan without a grid seen from a known sensor origin may still be a spinning LiDAR's rings.
+  if (!has_grid && !mesh_reference && cloud.sensor.origin) {
+    ProjectionFit fit = fit_ring_projection(cloud.points, *cloud.sensor.origin);
+    cloud.projection = fit.projection;
+    s.projection = fit.projection ? fit.projection->brief() + " (rings)" : "none: " + fit.failure;
+  }
   // The winding orients a mesh scan under auto only; the explicit rules keep their meaning.
   const bool use_mesh = mesh_reference && options.orientation == NormalOrientation::kAuto;
   if (mesh_reference && !use_mesh) cloud.normals.clear();

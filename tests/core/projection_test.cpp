@@ -1,7 +1,7 @@
 // Tests of the projection recovered from a range grid: the virtual turntable scanner and depth
 // camera (pinholes) give the rational kind and the virtual LiDAR the spherical kind, each putting
-// every point back on its own cell; text round trip, offsets, and the refusals (a flat wall, a
-// scrambled grid).
+// every point back on its own cell, and a LiDAR without its grid gives its beams as rings; text
+// round trip, offsets, and the refusals (a flat wall, a scrambled grid, points off the sensor).
 #include "pipeline/core/projection.h"
 
 #include <gtest/gtest.h>
@@ -91,6 +91,43 @@ TEST(ProjectionTest, LidarInAStreetFitsTheSphericalKindWithItsBeamTable) {
   // Row 0 is the highest beam (15 degrees), the last row the lowest (-16).
   EXPECT_NEAR(f.projection->row_elevation.front(), 15 * M_PI / 180, 1e-4);
   EXPECT_NEAR(f.projection->row_elevation.back(), -16 * M_PI / 180, 1e-4);
+}
+
+// A LiDAR scan delivered without its grid (no-returns omitted, noise, dropout): the rings are
+// its beams, each point on its own beam's row, and the columns one azimuth step each.
+TEST(ProjectionTest, RingsOfALidarScanWithoutItsGridAreItsBeams) {
+  LidarModel lidar;
+  lidar.beams = 16;
+  lidar.azimuth_steps = 900;
+  lidar.no_return = NoReturn::kOmit;
+  lidar.dropout = 0.2;
+  lidar.keep_grid = true;  // to know each point's beam; the fit never sees the grid
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = Eigen::Vector3d(5, 0, 1.8);
+  const PointCloud cloud = simulate_lidar(make_street(StreetParams()), lidar, {pose})[0].cloud;
+  const ProjectionFit f = fit_ring_projection(cloud.points, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(f.projection) << f.failure;
+  const SensorProjection& p = *f.projection;
+  EXPECT_EQ(p.kind, SensorProjection::Kind::kSpherical);
+  EXPECT_EQ(p.rows, 16);
+  EXPECT_EQ(p.cols, 900);
+  EXPECT_LT(p.rms_pixels, 1e-3);
+  for (int r = 0; r < cloud.grid->rows; ++r)
+    for (int c = 0; c < cloud.grid->cols; ++c) {
+      const int32_t i = cloud.grid->at(r, c);
+      if (i < 0) continue;
+      const std::optional<Eigen::Vector2d> uv = p.project(cloud.points[i].cast<double>());
+      ASSERT_TRUE(uv);
+      ASSERT_NEAR(uv->y(), r, 1e-3);
+    }
+  // The same points moved off the sensor, or a camera's, fall into no rings.
+  std::vector<Eigen::Vector3f> moved = cloud.points;
+  for (auto& q : moved) q += Eigen::Vector3f(0.7f, -0.4f, 0.9f);
+  EXPECT_FALSE(fit_ring_projection(moved, Eigen::Vector3d::Zero()).projection);
+  const std::vector<SimulatedScan> views = simulate_scans(test::bumpy_blob(), test::nine_view_rig(0.004));
+  const ProjectionFit camera = fit_ring_projection(views[0].cloud.points, Eigen::Vector3d::Zero());
+  EXPECT_FALSE(camera.projection);
+  EXPECT_NE(camera.failure.find("rings"), std::string::npos) << camera.failure;
 }
 
 TEST(ProjectionTest, TextRoundTripAndOffsetsKeepEveryPixel) {

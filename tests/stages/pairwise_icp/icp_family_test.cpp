@@ -23,6 +23,8 @@
 #include "tests/stages/pairwise_icp/surface.h"
 #include "tests/stages/registration/scan_set.h"
 #include "tests/test_support.h"
+#include "tools/simulator/lidar.h"
+#include "tools/simulator/scenes.h"
 #include "tools/simulator/shapes.h"
 
 namespace s2m::icp {
@@ -223,6 +225,47 @@ TEST_P(IcpFamily, ProjectiveLandsWhereClosestPointLandsFromEveryStart) {
     EXPECT_TRUE(recovered(b, p, res)) << "start " << k << ": " << describe(b, p, res);
   }
   EXPECT_EQ(compared, kStarts);  // closest-point association recovers the truth from every start
+}
+
+// Two frames of a 32-beam LiDAR 1.5 m apart in a street, delivered without their grid: preprocess
+// finds the rings, and projective association lands within the same bound of closest-point
+// association, from the truth and from 10 starts 1 degree / 0.2 m off it.
+TEST(IcpProjective, LidarRingsWithoutAGridLandWhereClosestPointLands) {
+  LidarModel lidar;
+  lidar.no_return = NoReturn::kOmit;
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity(), b = Eigen::Isometry3d::Identity();
+  a.translation() = Eigen::Vector3d(40, 0, 1.8);
+  b.translation() = Eigen::Vector3d(41.5, 0.2, 1.8);
+  b.linear() = Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const std::vector<SimulatedScan> frames = simulate_lidar(make_street(StreetParams()), lidar, {a, b});
+  std::vector<PointCloud> clouds;
+  for (const SimulatedScan& f : frames) {
+    clouds.push_back(preprocess::preprocess_scan(f.cloud, preprocess::PreprocessOptions{}, 0, 2).cloud);
+    ASSERT_TRUE(clouds.back().projection);
+    EXPECT_EQ(clouds.back().projection->rows, lidar.beams);
+  }
+  const double res = preprocess::scan_resolution(clouds[1], 2);
+  const Eigen::Isometry3d truth = b.inverse() * a;  // frame 0 -> frame 1
+  const KdTree tree(clouds[1].points);
+  const ResolvedIcpOptions closest = resolve(IcpOptions(), res, 2);
+  IcpOptions o;
+  o.association = Association::kProjective;
+  const ResolvedIcpOptions projective = resolve(o, res, 2);
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal;
+  for (int k = 0; k <= 10; ++k) {
+    Eigen::Isometry3d guess = truth;
+    if (k > 0) {
+      const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      const Eigen::Vector3d direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+      guess = Eigen::Translation3d(0.2 * direction) * Eigen::AngleAxisd(M_PI / 180, axis) * truth;
+    }
+    const IcpResult x = align(clouds[0], clouds[1], tree, guess, closest);
+    const IcpResult y = align(clouds[0], clouds[1], tree, guess, projective);
+    EXPECT_LE(angle_error_deg(y.transform, x.transform), kProjectiveAngleDeg) << "start " << k;
+    EXPECT_LE(translation_error(y.transform, x.transform), kProjectiveTranslationResolutions * res)
+        << "start " << k << ": projective " << y.brief() << "; closest_point " << x.brief();
+  }
 }
 
 TEST(IcpProjective, TargetWithoutProjectionIsRefused) {
