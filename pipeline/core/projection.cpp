@@ -6,12 +6,12 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "pipeline/core/math.h"
 #include "pipeline/core/text.h"
 
 namespace s2m {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr size_t kMinCells = 12;
 // A rational fit needs its cells' smallest principal spread at least this share of the largest,
 // and its least-squares minimum this far below the next one (else other solutions fit as well).

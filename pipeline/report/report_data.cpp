@@ -439,8 +439,10 @@ void collect_model(const Workspace& ws, ReportData* data) {
   m.icp_iterations = root["icp_iterations"].as<int>(0);
   for (const YAML::Node& s : root["scans"]) {
     m.scans.push_back({s["scan"].as<std::string>(""), s["median"].as<double>(0.0), s["rms"].as<double>(0.0),
-                       s["p95"].as<double>(0.0), s["mean_signed"].as<double>(0.0)});
+                       s["p95"].as<double>(0.0), s["mean_signed"].as<double>(0.0),
+                       s["placed"].as<std::string>("set")});
   }
+  for (const YAML::Node& s : root["unplaced"]) m.unplaced.push_back(s["scan"].as<std::string>(""));
   data->model = std::move(m);
 }
 

@@ -88,6 +88,7 @@ struct HeatMap {
 struct ModelDeviation {
   std::string scan;
   double median = 0, rms = 0, p95 = 0, mean_signed = 0;  // distances to the model, scan units
+  std::string placed;                                    // "set", "refined" or "alone" (model_fit.h)
 };
 struct ModelReport {
   std::string model;  // the file
@@ -95,6 +96,7 @@ struct ModelReport {
   double fitness = 0, rmse = 0;
   int icp_iterations = 0;
   std::vector<ModelDeviation> scans;
+  std::vector<std::string> unplaced;  // scans no placement was found for
 };
 
 struct MeshView {

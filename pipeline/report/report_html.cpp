@@ -731,13 +731,20 @@ std::string render_report_html(const ReportData& d, const std::string& viewer) {
          << esc(m.model) << "</code> (placed by " << esc(m.start) << ", then " << m.icp_iterations
          << " ICP iterations against its triangles: fitness " << readable_percent(m.fitness) << ", RMS "
          << esc(len(m.rmse))
-         << "). Each scan's distance to the model:</p><table><thead><tr><th>scan</th><th "
+         << "). Each scan's distance to the model, and how it was placed (with the set; refined alone "
+            "after it; alone, the registration having left it unposed):</p>";
+    if (!m.unplaced.empty()) {
+      page << "<p>Not placed (their features found no placement on the model):";
+      for (const std::string& s : m.unplaced) page << " " << esc(s);
+      page << "</p>";
+    }
+    page << "<table><thead><tr><th>scan</th><th>placed</th><th "
             "class=\"n\">median</th><th class=\"n\">RMS</th><th class=\"n\">95th percentile</th><th "
             "class=\"n\">mean signed (+ outside)</th></tr></thead><tbody>";
     for (const ModelDeviation& s : m.scans) {
-      page << "<tr><td>" << esc(s.scan) << "</td><td class=\"n\">" << esc(len(s.median))
-           << "</td><td class=\"n\">" << esc(len(s.rms)) << "</td><td class=\"n\">" << esc(len(s.p95))
-           << "</td><td class=\"n\">" << esc(len(s.mean_signed)) << "</td></tr>";
+      page << "<tr><td>" << esc(s.scan) << "</td><td>" << esc(s.placed) << "</td><td class=\"n\">"
+           << esc(len(s.median)) << "</td><td class=\"n\">" << esc(len(s.rms)) << "</td><td class=\"n\">"
+           << esc(len(s.p95)) << "</td><td class=\"n\">" << esc(len(s.mean_signed)) << "</td></tr>";
     }
     page << "</tbody></table></section>";
   }

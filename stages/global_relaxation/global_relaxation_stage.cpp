@@ -106,10 +106,10 @@ class GlobalRelaxationStage : public Stage {
       // Given poses place the fixed scan's frame in theirs, which a model given with them shares.
       std::optional<Eigen::Isometry3d> given;
       if (all_given) given = initial[r.fixed];
-      const relax::ModelFit fit = relax::fit_to_model(clouds, names, poses, model, given, resolution,
-                                                      project.seed, ctx.threads, ctx.cancel);
-      for (auto& pose : poses)
-        if (pose) pose = fit.transform * *pose;
+      const relax::ModelFit fit =
+          relax::fit_to_model(clouds, names, poses, model, given, resolution, project.seed, ctx.threads,
+                              options.model_fit == relax::ModelFitMode::kPerScan, ctx.cancel);
+      poses = fit.poses;
       write_model_yaml(model_fit_path(ws), project, fit);
       ctx.summary.push_back(fit.brief());
       ctx.metrics["model_icp_iterations"] = fit.icp_iterations;
@@ -318,9 +318,18 @@ class GlobalRelaxationStage : public Stage {
           << "points" << YAML::Value << d.points << YAML::Key << "mean_signed" << YAML::Value << d.mean_signed
           << YAML::Key << "median" << YAML::Value << d.median << YAML::Key << "rms" << YAML::Value << d.rms
           << YAML::Key << "p95" << YAML::Value << d.p95 << YAML::Key << "max" << YAML::Value << d.max
-          << YAML::EndMap;
+          << YAML::Key << "placed" << YAML::Value << d.placed << YAML::Key << "fitness" << YAML::Value
+          << d.fitness << YAML::EndMap;
     }
-    out << YAML::EndSeq << YAML::EndMap;
+    out << YAML::EndSeq;
+    if (!fit.unplaced.empty()) {
+      out << YAML::Key << "unplaced" << YAML::Value << YAML::BeginSeq;
+      for (const auto& [scan, why] : fit.unplaced)
+        out << YAML::Flow << YAML::BeginMap << YAML::Key << "scan" << YAML::Value << scan << YAML::Key
+            << "reason" << YAML::Value << why << YAML::EndMap;
+      out << YAML::EndSeq;
+    }
+    out << YAML::EndMap;
     atomic_write_text(path, std::string(out.c_str()) + "\n");
   }
 

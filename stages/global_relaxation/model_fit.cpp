@@ -64,6 +64,49 @@ PointCloud model_sample(const TriangleMesh& model, const MeshClosestPoints& clos
   return out;
 }
 
+// The model fits: point-to-plane (the model's faces are the exact surface), reaching kFitReach
+// resolutions from the start and narrowing to the default.
+icp::IcpOptions fit_options() {
+  icp::IcpOptions o;
+  o.metric = icp::Metric::kPointToPlane;
+  o.max_iterations = 100;
+  o.max_correspondence_distance = Length::Auto(kFitReach);
+  o.correspondence_distance_decay = 0.85;
+  return o;
+}
+
+// Every k-th point of one cloud with its normal, at most `limit`.
+PointCloud sampled(const PointCloud& cloud, size_t limit) {
+  return merged_sample({cloud}, {Eigen::Isometry3d::Identity()}, limit);
+}
+
+// How far the cloud under `pose` lies from the model, over all its points.
+ScanDeviation deviation(const PointCloud& cloud, const Eigen::Isometry3d& pose,
+                        const MeshClosestPoints& closest, int threads) {
+  const Eigen::Isometry3f t = pose.cast<float>();
+  std::vector<Eigen::Vector3f> moved(cloud.size());
+  for (size_t j = 0; j < moved.size(); ++j) moved[j] = t * cloud.points[j];
+  std::vector<Eigen::Vector3f> on, normals;
+  std::vector<float> d2;
+  closest.closest(moved.data(), moved.size(), &on, &normals, &d2, nullptr, threads);
+  std::vector<double> distance(moved.size());
+  double sum2 = 0, signed_sum = 0;
+  for (size_t j = 0; j < moved.size(); ++j) {
+    distance[j] = std::sqrt(static_cast<double>(d2[j]));
+    sum2 += d2[j];
+    signed_sum += normals[j].dot(moved[j] - on[j]);
+  }
+  const DistanceStats s = distance_stats(distance);
+  ScanDeviation d;
+  d.points = moved.size();
+  d.mean_signed = signed_sum / static_cast<double>(moved.size());
+  d.median = s.median;
+  d.p95 = s.p95;
+  d.max = s.max;
+  d.rms = std::sqrt(sum2 / static_cast<double>(moved.size()));
+  return d;
+}
+
 }  // namespace
 
 std::string ModelFit::brief() const {
@@ -71,33 +114,47 @@ std::string ModelFit::brief() const {
   std::string worst_scan;
   for (const auto& s : scans)
     if (s.median >= worst) worst = s.median, worst_scan = s.scan;
-  char buf[256];
+  size_t alone = 0, refined = 0;
+  for (const auto& s : scans) {
+    alone += s.placed == "alone" ? 1 : 0;
+    refined += s.placed == "refined" ? 1 : 0;
+  }
+  char buf[384];
   std::snprintf(
       buf, sizeof buf,
       "fitted to the model (start: %s): %d ICP iterations, fitness %.3f, rmse %.3g; median deviation "
-      "largest for %s (%.3g)",
-      start.c_str(), icp_iterations, fitness, rmse, worst_scan.c_str(), worst);
+      "largest for %s (%.3g)%s%s%s",
+      start.c_str(), icp_iterations, fitness, rmse, worst_scan.c_str(), worst,
+      refined ? ("; " + std::to_string(refined) + " scan(s) refined alone").c_str() : "",
+      alone ? ("; " + std::to_string(alone) + " unposed scan(s) placed alone").c_str() : "",
+      unplaced.empty() ? "" : ("; " + std::to_string(unplaced.size()) + " not placed").c_str());
   return buf;
 }
 
 ModelFit fit_to_model(const std::vector<PointCloud>& clouds, const std::vector<std::string>& names,
                       const std::vector<std::optional<Eigen::Isometry3d>>& poses, const TriangleMesh& model,
                       const std::optional<Eigen::Isometry3d>& given, double resolution, uint64_t seed,
-                      int threads, const CancelToken* cancel) {
+                      int threads, bool per_scan, const CancelToken* cancel) {
   if (!(resolution > 0)) throw StageError(kStage, "model: the resolution is not positive");
   const MeshClosestPoints closest(model);
   const PointCloud merged = merged_sample(clouds, poses, kFitPoints);
   if (merged.empty()) throw StageError(kStage, "model: no registered scan has points with normals to fit");
+  std::optional<PointCloud> samples;  // of the model, for feature placements
+  const auto model_samples = [&]() -> const PointCloud& {
+    if (!samples) samples = model_sample(model, closest, resolution, seed);
+    return *samples;
+  };
+  align::AlignOptions features;
+  features.method = align::AlignMethod::kFpfh;
+  const icp::ResolvedIcpOptions icp_settings = icp::resolve(fit_options(), resolution, threads);
 
   ModelFit fit;
   if (given) {
     fit.transform = *given;
     fit.start = "given poses";
   } else {
-    align::AlignOptions a;
-    a.method = align::AlignMethod::kFpfh;
-    const PointCloud samples = model_sample(model, closest, resolution, seed);
-    const align::PairAlignment coarse = align::align_pair(merged, samples, a, resolution, seed, threads);
+    const align::PairAlignment coarse =
+        align::align_pair(merged, model_samples(), features, resolution, seed, threads);
     if (!coarse.accepted)
       throw StageError(kStage, "model: the registered scans could not be placed on the model by features (" +
                                    coarse.reason + "); give the scans' poses in the model's frame");
@@ -106,43 +163,44 @@ ModelFit fit_to_model(const std::vector<PointCloud>& clouds, const std::vector<s
     fit.coarse_overlap = coarse.overlap;
   }
   if (cancel) cancel->check();
-
-  icp::IcpOptions o;
-  o.metric = icp::Metric::kPointToPlane;  // the model's faces are the exact surface
-  o.max_iterations = 100;
-  o.max_correspondence_distance = Length::Auto(kFitReach);
-  o.correspondence_distance_decay = 0.85;
-  const icp::IcpResult r =
-      icp::align_to_mesh(merged, closest, fit.transform, icp::resolve(o, resolution, threads), cancel);
+  const icp::IcpResult r = icp::align_to_mesh(merged, closest, fit.transform, icp_settings, cancel);
   fit.transform = r.transform;
   fit.icp_iterations = r.iterations;
   fit.fitness = r.fitness;
   fit.rmse = r.inlier_rmse;
 
+  fit.poses.resize(clouds.size());
   for (size_t i = 0; i < clouds.size(); ++i) {
-    if (!poses[i] || clouds[i].empty()) continue;
-    ScanDeviation d;
-    d.scan = names[i];
-    const Eigen::Isometry3f t = (fit.transform * *poses[i]).cast<float>();
-    std::vector<Eigen::Vector3f> moved(clouds[i].size());
-    for (size_t j = 0; j < moved.size(); ++j) moved[j] = t * clouds[i].points[j];
-    std::vector<Eigen::Vector3f> on, normals;
-    std::vector<float> d2;
-    closest.closest(moved.data(), moved.size(), &on, &normals, &d2, nullptr, threads);
-    std::vector<double> distance(moved.size());
-    double sum2 = 0, signed_sum = 0;
-    for (size_t j = 0; j < moved.size(); ++j) {
-      distance[j] = std::sqrt(static_cast<double>(d2[j]));
-      sum2 += d2[j];
-      signed_sum += normals[j].dot(moved[j] - on[j]);
+    if (clouds[i].empty() || !clouds[i].has_normals()) continue;
+    if (cancel) cancel->check();
+    std::string placed = "set";
+    double fitness = r.fitness;
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    if (poses[i]) {
+      pose = fit.transform * *poses[i];
+    } else {
+      const align::PairAlignment coarse =
+          align::align_pair(clouds[i], model_samples(), features, resolution, seed, threads);
+      if (!coarse.accepted) {
+        fit.unplaced.emplace_back(names[i], coarse.reason);
+        continue;
+      }
+      pose = coarse.transform;
+      placed = "alone";
     }
-    const DistanceStats s = distance_stats(distance);
-    d.points = moved.size();
-    d.mean_signed = signed_sum / static_cast<double>(moved.size());
-    d.median = s.median;
-    d.p95 = s.p95;
-    d.max = s.max;
-    d.rms = std::sqrt(sum2 / static_cast<double>(moved.size()));
+    if (placed == "alone" || per_scan) {
+      const icp::IcpResult own =
+          icp::align_to_mesh(sampled(clouds[i], kFitPoints), closest, pose, icp_settings, cancel);
+      pose = own.transform;
+      fitness = own.fitness;
+      fit.icp_iterations += own.iterations;
+      if (placed == "set") placed = "refined";
+    }
+    fit.poses[i] = pose;
+    ScanDeviation d = deviation(clouds[i], pose, closest, threads);
+    d.scan = names[i];
+    d.placed = placed;
+    d.fitness = fitness;
     fit.scans.push_back(d);
   }
   return fit;

@@ -33,6 +33,12 @@ enum class OnDisconnected {
 enum class MultiviewMode { kAuto, kOn, kOff };
 bool multiview_runs(MultiviewMode mode, double resolution, double spacing);
 
+// How the scans meet the project's model (global_relaxation, `model_fit`).
+enum class ModelFitMode {
+  kSet,      // one rigid motion for all registered scans
+  kPerScan,  // that, then each scan refined alone against the model
+};
+
 struct RelaxOptions {
   std::string fixed_scan;  // scan whose pose stays identity; "" = the first one
   OnDisconnected on_disconnected = OnDisconnected::kFail;  // what a graph in several pieces does
@@ -64,6 +70,9 @@ struct RelaxOptions {
   // the scans it overlaps, at the point level. `auto` runs it on noise-limited scans only
   // (multiview_runs()); docs/stages/global_relaxation.md has the figures on both kinds.
   MultiviewMode multiview_icp = MultiviewMode::kAuto;
+  // With the project's `model`: fit the registered scans to it as one rigid set (their poses
+  // relative to each other kept), or then each scan alone from there (model_fit.h).
+  ModelFitMode model_fit = ModelFitMode::kSet;
   icp::Metric multiview_metric = icp::Metric::kPointToPlane;          // residual of a correspondence
   int multiview_rounds = 10;                                          // re-association rounds at most
   Length multiview_max_distance = Length::Auto(4.0);  // correspondence distance of the first round

@@ -48,6 +48,10 @@ const Schema<RelaxOptions>& relax_schema() {
              {{"auto", MultiviewMode::kAuto}, {"true", MultiviewMode::kOn}, {"false", MultiviewMode::kOff}},
              "after the graph solve, refine all poses at once by point-level ICP against every overlapping "
              "scan; auto = when the scans are noise-limited (preprocess resolution > spacing)");
+    s.choice(
+        "model_fit", &O::model_fit, {{"set", ModelFitMode::kSet}, {"per_scan", ModelFitMode::kPerScan}},
+        "with a project model: fit the registered scans to it as one rigid set (set), or then each "
+        "scan alone from there (per_scan); scans the pose graph left unposed are placed alone either way");
     s.choice("multiview_metric", &O::multiview_metric,
              {{"point_to_plane", icp::Metric::kPointToPlane}, {"symmetric", icp::Metric::kSymmetric}},
              "multiview ICP residual: distance along the target normal, or along the sum of both normals");

@@ -429,22 +429,33 @@ class Partners {
 };
 
 // The nearest target point, through the target's KD-tree.
-class CloudPartners final : public Partners {
+// Partners among the target cloud's own points, with its boundary flags (nullptr: not rejected).
+class TargetPointPartners : public Partners {
+ public:
+  TargetPointPartners(const PointCloud& target, const uint8_t* boundary)
+      : target_(target), boundary_(boundary) {}
+  const std::vector<Eigen::Vector3f>& points() const final { return target_.points; }
+  const std::vector<Eigen::Vector3f>& normals() const final { return target_.normals; }
+  const uint8_t* border() const final { return boundary_; }
+
+ protected:
+  const PointCloud& target_;
+
+ private:
+  const uint8_t* boundary_;
+};
+
+class CloudPartners final : public TargetPointPartners {
  public:
   CloudPartners(const PointCloud& target, const KdTree& tree, const uint8_t* boundary)
-      : target_(target), tree_(tree), boundary_(boundary) {}
+      : TargetPointPartners(target, boundary), tree_(tree) {}
   void search(const std::vector<Eigen::Vector3f>& moved, double distance, std::vector<int>* nn,
               std::vector<float>* d2, int threads) override {
     tree_.knn_within(moved.data(), moved.size(), 1, static_cast<float>(distance), nn, d2, threads);
   }
-  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
-  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
-  const uint8_t* border() const override { return boundary_; }
 
  private:
-  const PointCloud& target_;
   const KdTree& tree_;
-  const uint8_t* boundary_;
 };
 
 // Normal shooting (Chen & Medioni 1992, as a nearest-neighbour search): of the kShootNeighbors
@@ -453,10 +464,10 @@ class CloudPartners final : public Partners {
 // point slides along it (a source point off a curved target's edge).
 constexpr int kShootNeighbors = 8;
 
-class ShootingPartners final : public Partners {
+class ShootingPartners final : public TargetPointPartners {
  public:
   ShootingPartners(const PointCloud& target, const KdTree& tree, const uint8_t* boundary)
-      : target_(target), tree_(tree), boundary_(boundary) {}
+      : TargetPointPartners(target, boundary), tree_(tree) {}
   bool needs_normals() const override { return true; }
   void use_normals(const std::vector<Eigen::Vector3f>* moved_normals) override {
     normals_in_ = moved_normals;
@@ -483,14 +494,9 @@ class ShootingPartners final : public Partners {
       (*d2)[i] = best < 0 ? std::numeric_limits<float>::infinity() : best_d2;
     }
   }
-  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
-  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
-  const uint8_t* border() const override { return boundary_; }
 
  private:
-  const PointCloud& target_;
   const KdTree& tree_;
-  const uint8_t* boundary_;
   const std::vector<Eigen::Vector3f>* normals_in_ = nullptr;
   std::vector<int> candidates_;
   std::vector<float> squared_;
@@ -501,10 +507,10 @@ class ShootingPartners final : public Partners {
 // among those that project into the same bucket or the 8 around it; no KD-tree. A bucket is
 // sqrt(native cells / target points) pixels wide, so that it holds about one point of the
 // downsampled target.
-class ProjectivePartners final : public Partners {
+class ProjectivePartners final : public TargetPointPartners {
  public:
   ProjectivePartners(const PointCloud& target, const uint8_t* boundary, int threads)
-      : target_(target), projection_(*target.projection), boundary_(boundary) {
+      : TargetPointPartners(target, boundary), projection_(*target.projection) {
     const size_t n = target.size();
     bucket_ = std::max(1.0, std::sqrt(static_cast<double>(projection_.cells) / static_cast<double>(n)));
     bucket_cols_ = std::max(1, static_cast<int>(std::ceil(projection_.cols / bucket_)));
@@ -553,9 +559,6 @@ class ProjectivePartners final : public Partners {
       (*d2)[i] = best < 0 ? std::numeric_limits<float>::infinity() : best_d2;
     }
   }
-  const std::vector<Eigen::Vector3f>& points() const override { return target_.points; }
-  const std::vector<Eigen::Vector3f>& normals() const override { return target_.normals; }
-  const uint8_t* border() const override { return boundary_; }
 
  private:
   int column_bucket(double u) const {
@@ -570,9 +573,7 @@ class ProjectivePartners final : public Partners {
     return static_cast<int64_t>(row_bucket(uv->y())) * bucket_cols_ + column_bucket(uv->x());
   }
 
-  const PointCloud& target_;
   const SensorProjection& projection_;
-  const uint8_t* boundary_;
   double bucket_ = 1;
   int bucket_cols_ = 1, bucket_rows_ = 1;
   std::vector<uint32_t> start_;

@@ -2,3 +2,4 @@
 s2m_add_test(stages_global_relaxation_pose_graph_test SOURCES pose_graph_test.cpp LIBS s2m_global_relaxation)
 s2m_add_test(stages_global_relaxation_multiview_icp_test SOURCES multiview_icp_test.cpp LIBS s2m_global_relaxation s2m_sim)
 s2m_add_test(stages_global_relaxation_degenerate_graph_test SOURCES degenerate_graph_test.cpp LIBS s2m_global_relaxation)
+s2m_add_test(stages_global_relaxation_model_fit_test SOURCES model_fit_test.cpp LIBS s2m_global_relaxation s2m_sim)
