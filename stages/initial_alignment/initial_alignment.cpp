@@ -231,6 +231,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
     mo.max_correspondence_distance = len.overlap_distance;
     mo.normal_angle_deg = std::max(options.normal_angle_deg, 45.0);
     mo.fine_iterations = std::max(options.refine_iterations, 10);
+    mo.metric = options.polish_metric;
     const MultistartResult ms =
         multistart_registration(source.keypoints, source.keypoint_normals, target_cloud.points,
                                 target_cloud.normals, target_tree, mo, threads);
@@ -243,6 +244,7 @@ PairAlignment align_scans(const ScanFeatures& source, const ScanFeatures& target
   }
 
   RefineOptions polish;
+  polish.metric = options.polish_metric;
   polish.iterations = options.method == AlignMethod::kMultistart ? 0 : options.refine_iterations;
   polish.max_correspondence_distance = len.overlap_distance;
   polish.initial_distance = std::max(len.max_correspondence_distance, len.overlap_distance);

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "config/vocabulary.h"
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/kdtree.h"
 #include "pipeline/core/point_cloud.h"
 #include "stages/initial_alignment/fpfh.h"
@@ -46,6 +47,9 @@ struct AlignOptions {
   // Point-to-plane ICP iterations polishing each hypothesis before the decision (0 = none); the
   // pairwise_icp stage does the real refinement.
   int refine_iterations = 15;
+  // The polish's (and multistart's) ICP factor: point_to_plane, symmetric or gicp (the pairwise
+  // stage's metrics, through the same factors).
+  icp::Metric polish_metric = icp::Metric::kPointToPlane;
   int multistart_rotations = 64;  // multistart: start rotations (24 = the cube group)
   // How far a prior pose (initial_poses, a scan's pose) may be off, per pair, odometry-grade by
   // default: the polish from the prior starts pairing points this far apart (translation plus

@@ -68,6 +68,11 @@ const Schema<AlignOptions>& align_schema() {
              "RANSAC stops once a better sample is less likely than 1 - confidence");
     s.option("refine_iterations", &O::refine_iterations, "", Range::Closed(0, 1000),
              "point-to-plane ICP iterations polishing each hypothesis before the decision; 0 = none");
+    s.choice("polish_metric", &O::polish_metric,
+             {{"point_to_plane", icp::Metric::kPointToPlane},
+              {"symmetric", icp::Metric::kSymmetric},
+              {"gicp", icp::Metric::kGeneralized}},
+             "ICP factor of the polish and of multistart's local search (pairwise_icp's metrics)");
     s.option("multistart_rotations", &O::multistart_rotations, "", Range::Closed(24, 100000),
              "multistart: start rotations (24 = the cube group, more = a Super-Fibonacci set)");
     s.option("prior_translation", &O::prior_translation, Range::Positive(),

@@ -106,6 +106,7 @@ MultistartResult multistart_registration(const std::vector<Eigen::Vector3f>& sou
   std::vector<Ranked> coarse(rotations.size());
 
   RefineOptions coarse_options;
+  coarse_options.metric = options.metric;
   coarse_options.iterations = options.coarse_iterations;
   coarse_options.max_correspondence_distance = options.max_correspondence_distance;
   // A pairing bound of the whole extent would let the non-overlapping parts drag a partial
@@ -140,6 +141,7 @@ MultistartResult multistart_registration(const std::vector<Eigen::Vector3f>& sou
     if (!same) picks.push_back(c);
   }
   RefineOptions fine_options;
+  fine_options.metric = options.metric;
   fine_options.iterations = options.fine_iterations;
   fine_options.max_correspondence_distance = options.max_correspondence_distance;
   fine_options.initial_distance = 2 * options.max_correspondence_distance;

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <vector>
 
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/kdtree.h"
 
 namespace s2m::align {
@@ -31,6 +32,7 @@ struct MultistartOptions {
   int max_points = 800;                    // source points used by the coarse round (evenly spaced)
   double normal_angle_deg = 60;            // pairing gate for normals (also on the fitness count)
   double distinct_angle_deg = 10;          // results closer than this count as the same solution
+  icp::Metric metric = icp::Metric::kPointToPlane;  // the ICP step's factor (refine.h)
 };
 
 struct MultistartResult {

@@ -103,6 +103,8 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
   const int shrink_steps = std::max(1, (2 * options.iterations) / 3);
   const double shrink = std::pow(final_d / start_d, 1.0 / shrink_steps);
   std::vector<Eigen::Vector3f> moved, moved_normals;
+  const bool with_normals = !source_normals.empty() && source_normals.size() == source_points.size();
+  const icp::Metric metric = with_normals ? options.metric : icp::Metric::kPointToPlane;
   RefineResult result;
   int it = 0;
   for (; it < options.iterations; ++it) {
@@ -111,16 +113,30 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
     const Pairing p =
         pair_points(moved, moved_normals, target_normals, target_tree, d, options.normal_angle_deg, threads);
     if (p.source.size() < 6) break;
-    // One Gauss-Newton step of the point-to-plane factor about the moved source's centroid.
+    // One Gauss-Newton step of the metric's factor about the moved source's centroid.
     const Eigen::Vector3d c = t * centroid;
     icp::NormalEquations6 equations;
+    const Eigen::Vector3d none = Eigen::Vector3d::Zero();
     for (size_t k = 0; k < p.source.size(); ++k) {
       const Eigen::Vector3d ps = moved[p.source[k]].cast<double>();
       const Eigen::Vector3d q = target_points[p.target[k]].cast<double>();
       const Eigen::Vector3d n = target_normals[p.target[k]].cast<double>();
-      const Eigen::Vector3d none = Eigen::Vector3d::Zero();
-      equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, n),
-                    icp::PointToPlaneFactor::residual<double>(ps - q, none, n), 1.0);
+      if (metric == icp::Metric::kSymmetric) {
+        const Eigen::Vector3d np = moved_normals[p.source[k]].cast<double>();
+        const double r = icp::SymmetricFactor::residual<double>(ps - q, np, n);
+        if (std::isfinite(r)) equations.add(icp::SymmetricFactor::linearize(ps - c, q - c, np, n), r, 1.0);
+      } else if (metric == icp::Metric::kGeneralized) {
+        // Three whitened rows per pair, each linearised as point_to_plane with the row as normal.
+        Eigen::Matrix3d l;
+        if (!icp::GeneralizedFactor::whitening(moved_normals[p.source[k]].cast<double>(), n, &l)) continue;
+        for (int row = 0; row < 3; ++row) {
+          const Eigen::Vector3d w = l.col(row);
+          equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, w), w.dot(ps - q), 1.0);
+        }
+      } else {
+        equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, n),
+                      icp::PointToPlaneFactor::residual<double>(ps - q, none, n), 1.0);
+      }
     }
     Vector6d x = icp::solve_normal_equations(equations);
     if (!x.allFinite()) break;
@@ -128,7 +144,7 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
     // unclamped step overshoots and loses every pair.
     x *= std::min({1.0, kMaxStepAngle / std::max(x.head<3>().norm(), 1e-300),
                    d / std::max(x.tail<3>().norm(), 1e-300)});
-    const Eigen::Isometry3d step = icp::about(icp::PointToPlaneFactor::motion(x), c);
+    const Eigen::Isometry3d step = icp::about(icp::step_motion(metric, x), c);
     t = step * t;
     // Largest displacement of a point of the source's extent under the step.
     if (options.convergence_distance > 0 && d <= final_d) {

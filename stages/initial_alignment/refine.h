@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <vector>
 
+#include "pipeline/core/icp_factor.h"
 #include "pipeline/core/kdtree.h"
 
 namespace s2m::align {
@@ -20,6 +21,9 @@ struct RefineOptions {
   double normal_angle_deg = 60;  // pairs whose normals differ by more are skipped; >= 180 = off
   // Stop when an iteration moves every point by less than this, scan units (0 = never early).
   double convergence_distance = 0;
+  // The step's factor (icp_factor.h): point_to_plane, symmetric or gicp; the last two need the
+  // source normals and fall back to point_to_plane without them.
+  icp::Metric metric = icp::Metric::kPointToPlane;
 };
 
 struct RefineResult {
@@ -31,7 +35,8 @@ struct RefineResult {
   int iterations = 0;
 };
 
-// Point-to-plane ICP of source points (with normals, may be empty: no normal test) onto a target
+// ICP (point-to-plane unless options.metric says otherwise) of source points (with normals, may
+// be empty: no normal test) onto a target
 // cloud with normals and its KD-tree; each step is clamped to a trust region (a few degrees, the
 // pairing bound) so that starts far from the answer do not overshoot. Sequential and deterministic; `threads`
 // only parallelises the exact nearest-neighbour queries.

@@ -1,5 +1,5 @@
-// Tests of the compact ICP: exact convergence, the surface between grid points, and the fitness
-// of a known partial overlap.
+// Tests of the compact ICP: exact convergence and the surface between grid points for each factor
+// (point_to_plane, symmetric, gicp), and the fitness of a known partial overlap.
 #include "stages/initial_alignment/refine.h"
 
 #include <gtest/gtest.h>
@@ -9,7 +9,9 @@
 namespace s2m::align {
 namespace {
 
-TEST(Refine, ConvergesExactlyOnASubsetOfTheTarget) {
+class Refine : public ::testing::TestWithParam<icp::Metric> {};
+
+TEST_P(Refine, ConvergesExactlyOnASubsetOfTheTarget) {
   // Every third target point, moved: the answer is exact, with zero residual.
   const PointCloud target = test::sample_height_field(-1, 1, -1, 1, 0.02);
   PointCloud subset;
@@ -22,6 +24,7 @@ TEST(Refine, ConvergesExactlyOnASubsetOfTheTarget) {
   const KdTree tree(target.points);
   const Eigen::Isometry3d start = test::make_transform(4, {0, 1, 1}, {0.03, 0.02, -0.02}) * truth;
   RefineOptions o;
+  o.metric = GetParam();
   o.iterations = 40;
   o.max_correspondence_distance = 0.03;
   o.initial_distance = 0.2;
@@ -35,7 +38,12 @@ TEST(Refine, ConvergesExactlyOnASubsetOfTheTarget) {
   EXPECT_LT(r.iterations, 40);  // stopped on convergence
 }
 
-TEST(Refine, PointToPlaneFindsTheSurfaceBetweenGridPoints) {
+// The plane factors only: gicp's in-plane term (weight 1e-3 of the normal's) pulls a lattice offset
+// by half a cell toward the target's points along the height field's weakly held slides, 0.18
+// degrees / 4.4 mm here; an offset the same for every point is what it cannot average out.
+class RefinePlane : public Refine {};
+
+TEST_P(RefinePlane, FindsTheSurfaceBetweenGridPoints) {
   // Source grid offset by (0.01, 0.01) from the target's 0.02 grid: at the answer every source
   // point lies on the surface, sqrt(2) * 0.01 from its nearest target point.
   const PointCloud target = test::sample_height_field(-1, 1, -1, 1, 0.02);
@@ -44,6 +52,7 @@ TEST(Refine, PointToPlaneFindsTheSurfaceBetweenGridPoints) {
   const PointCloud source = test::transformed(grid, truth.inverse());
   const KdTree tree(target.points);
   RefineOptions o;
+  o.metric = GetParam();
   o.iterations = 40;
   o.max_correspondence_distance = 0.03;
   o.initial_distance = 0.2;
@@ -54,6 +63,19 @@ TEST(Refine, PointToPlaneFindsTheSurfaceBetweenGridPoints) {
   EXPECT_NEAR(r.rmse, std::sqrt(2.0) * 0.01, 0.001);
   EXPECT_LT(r.plane_rmse, 0.001);  // the tangent planes' sag over 0.014 is below 1e-3
 }
+
+std::string metric_name(const ::testing::TestParamInfo<icp::Metric>& info) {
+  return info.param == icp::Metric::kPointToPlane ? "point_to_plane"
+         : info.param == icp::Metric::kSymmetric  ? "symmetric"
+                                                  : "gicp";
+}
+
+INSTANTIATE_TEST_SUITE_P(Factors, Refine,
+                         ::testing::Values(icp::Metric::kPointToPlane, icp::Metric::kSymmetric,
+                                           icp::Metric::kGeneralized),
+                         metric_name);
+INSTANTIATE_TEST_SUITE_P(Factors, RefinePlane,
+                         ::testing::Values(icp::Metric::kPointToPlane, icp::Metric::kSymmetric), metric_name);
 
 TEST(EvaluateAlignment, FitnessIsTheOverlappingShare) {
   // Target plane x, y in [0, 3] on a 0.01 grid; source 200 x 50 points at x = -0.995 .. 0.995,
