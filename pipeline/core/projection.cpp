@@ -13,6 +13,9 @@ namespace s2m {
 namespace {
 
 constexpr size_t kMinCells = 12;
+// Fits read at most about this many cells or points, evenly spread (a 36 M-point terrestrial scan
+// would otherwise hold several copies of itself); the counts they report are the full ones.
+constexpr size_t kMaxFitSamples = 400000;
 // A rational fit needs its cells' smallest principal spread at least this share of the largest,
 // and its least-squares minimum this far below the next one (else other solutions fit as well).
 constexpr double kMinThickness = 0.01;
@@ -86,7 +89,7 @@ std::optional<Eigen::Matrix<double, 2, 4>> fit_rational_axis(const std::vector<C
   return ab;
 }
 
-ProjectionFit fit_rational(const std::vector<Cell>& cells, int rows, int cols) {
+ProjectionFit fit_rational(const std::vector<Cell>& cells, size_t valid, int rows, int cols) {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const Cell& c : cells) centroid += c.p;
   centroid /= static_cast<double>(cells.size());
@@ -106,14 +109,14 @@ ProjectionFit fit_rational(const std::vector<Cell>& cells, int rows, int cols) {
   proj.kind = SensorProjection::Kind::kRational;
   proj.rows = rows;
   proj.cols = cols;
-  proj.cells = cells.size();
+  proj.cells = valid;
   proj.rational.topRows<2>() = *u;
   proj.rational.bottomRows<2>() = *v;
   proj.rms_pixels = rms_error(proj, cells);
   return {proj, ""};
 }
 
-ProjectionFit fit_spherical(const std::vector<Cell>& cells, const std::vector<int32_t>& index,
+ProjectionFit fit_spherical(const std::vector<Cell>& cells, size_t valid, const std::vector<int32_t>& index,
                             const std::vector<Eigen::Vector3f>& points, int rows, int cols,
                             const Eigen::Vector3d& origin) {
   const auto azimuth = [&](const Eigen::Vector3d& p) {
@@ -123,9 +126,11 @@ ProjectionFit fit_spherical(const std::vector<Cell>& cells, const std::vector<in
     const Eigen::Vector3d d = p - origin;
     return std::atan2(d.z(), std::hypot(d.x(), d.y()));
   };
-  // Columns: the median azimuth step between horizontally adjacent cells.
+  // Columns: the median azimuth step between horizontally adjacent cells (of every k-th row).
   std::vector<double> steps;
-  for (int r = 0; r < rows; ++r)
+  const int row_step = static_cast<int>(
+      std::max<size_t>(1, static_cast<size_t>(rows) * static_cast<size_t>(cols) / kMaxFitSamples));
+  for (int r = 0; r < rows; r += row_step)
     for (int c = 0; c + 1 < cols; ++c) {
       const int32_t i = index[static_cast<size_t>(r) * cols + c];
       const int32_t j = index[static_cast<size_t>(r) * cols + c + 1];
@@ -139,7 +144,7 @@ ProjectionFit fit_spherical(const std::vector<Cell>& cells, const std::vector<in
   proj.kind = SensorProjection::Kind::kSpherical;
   proj.rows = rows;
   proj.cols = cols;
-  proj.cells = cells.size();
+  proj.cells = valid;
   proj.origin = origin;
   proj.col_scale = 1 / step;
   proj.col_offset = 0.5 * (cols - 1);
@@ -315,16 +320,21 @@ SensorProjection SensorProjection::parse(const std::string& words) {
 ProjectionFit fit_projection(const std::vector<Eigen::Vector3f>& points, int rows, int cols,
                              const std::vector<int32_t>& index, const Eigen::Vector3d& origin,
                              double max_rms_pixels) {
+  size_t valid = 0;
+  for (const int32_t i : index) valid += i >= 0 ? 1 : 0;
+  if (valid < kMinCells)
+    return {std::nullopt, "fewer than " + std::to_string(kMinCells) + " valid grid cells"};
+  const size_t stride = std::max<size_t>(1, (valid + kMaxFitSamples - 1) / kMaxFitSamples);
   std::vector<Cell> cells;
+  size_t seen = 0;
   for (int r = 0; r < rows; ++r)
     for (int c = 0; c < cols; ++c) {
       const int32_t i = index[static_cast<size_t>(r) * cols + c];
-      if (i >= 0) cells.push_back({points[static_cast<size_t>(i)].cast<double>(), double(c), double(r)});
+      if (i >= 0 && seen++ % stride == 0)
+        cells.push_back({points[static_cast<size_t>(i)].cast<double>(), double(c), double(r)});
     }
-  if (cells.size() < kMinCells)
-    return {std::nullopt, "fewer than " + std::to_string(kMinCells) + " valid grid cells"};
-  ProjectionFit rational = fit_rational(cells, rows, cols);
-  ProjectionFit spherical = fit_spherical(cells, index, points, rows, cols, origin);
+  ProjectionFit rational = fit_rational(cells, valid, rows, cols);
+  ProjectionFit spherical = fit_spherical(cells, valid, index, points, rows, cols, origin);
   const double ra = rational.projection ? rational.projection->rms_pixels : INFINITY;
   const double sp = spherical.projection ? spherical.projection->rms_pixels : INFINITY;
   ProjectionFit& best = sp < ra ? spherical : rational;
@@ -344,10 +354,13 @@ ProjectionFit fit_ring_projection(const std::vector<Eigen::Vector3f>& points, co
   struct Polar {
     double elevation, azimuth;
   };
+  // Every k-th point: in a file in firing order each ring keeps every k-th of its points, and the
+  // azimuth step found between them is k times the sensor's.
+  const size_t stride = std::max<size_t>(1, (points.size() + kMaxFitSamples - 1) / kMaxFitSamples);
   std::vector<Polar> polar;
-  polar.reserve(points.size());
-  for (const Eigen::Vector3f& q : points) {
-    const Eigen::Vector3d d = q.cast<double>() - origin;
+  polar.reserve(points.size() / stride + 1);
+  for (size_t k = 0; k < points.size(); k += stride) {
+    const Eigen::Vector3d d = points[k].cast<double>() - origin;
     const double flat = std::hypot(d.x(), d.y());
     if (flat > 0) polar.push_back({std::atan2(d.z(), flat), std::atan2(d.y(), d.x())});
   }
@@ -419,11 +432,11 @@ ProjectionFit fit_ring_projection(const std::vector<Eigen::Vector3f>& points, co
                               std::to_string(static_cast<int>(median_of(sizes))) +
                               " points, fewer than a beam's sweep (" + std::to_string(kMinRingPoints) + ")"};
   if (steps.empty()) return {std::nullopt, "rings: no two points of a ring differ in azimuth"};
-  const double step = median_of(steps);
+  const double step = median_of(steps) / static_cast<double>(stride);
   proj.cols = std::max(1, static_cast<int>(std::lround(2 * kPi / step)));
   proj.col_scale = proj.cols / (2 * kPi);
   proj.rows = static_cast<int>(proj.row_elevation.size());
-  proj.cells = n;
+  proj.cells = points.size();
   // The residual is the rows' (a ring's points against their row); columns have no cells to miss.
   double sum = 0;
   for (size_t i = 0; i < n; ++i) {

@@ -130,6 +130,25 @@ TEST(ProjectionTest, RingsOfALidarScanWithoutItsGridAreItsBeams) {
   EXPECT_NE(camera.failure.find("rings"), std::string::npos) << camera.failure;
 }
 
+// Past 400,000 points the fits read every k-th: a 64 x 8192 LiDAR still gives its beams and steps.
+TEST(ProjectionTest, RingsOfALargeScanFromEveryKthPoint) {
+  LidarModel lidar;
+  lidar.beams = 64;
+  lidar.lowest_elevation_deg = -24;
+  lidar.highest_elevation_deg = 2;
+  lidar.azimuth_steps = 8192;
+  lidar.no_return = NoReturn::kOmit;
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.translation() = Eigen::Vector3d(5, 0, 1.8);
+  const PointCloud cloud = simulate_lidar(make_street(StreetParams()), lidar, {pose})[0].cloud;
+  ASSERT_GT(cloud.size(), 400000u);
+  const ProjectionFit f = fit_ring_projection(cloud.points, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(f.projection) << f.failure;
+  EXPECT_EQ(f.projection->rows, 64);
+  EXPECT_EQ(f.projection->cols, 8192);
+  EXPECT_EQ(f.projection->cells, cloud.size());
+}
+
 TEST(ProjectionTest, TextRoundTripAndOffsetsKeepEveryPixel) {
   const std::vector<SimulatedScan> scans = simulate_scans(test::bumpy_blob(), test::nine_view_rig(0));
   const PointCloud& cloud = scans[0].cloud;
