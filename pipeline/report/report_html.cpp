@@ -726,9 +726,11 @@ std::string render_report_html(const ReportData& d, const std::string& viewer) {
 
   if (d.model) {
     const ModelReport& m = *d.model;
-    page << "<section id=\"model\"><h2>Against the model</h2><p>The registered scans, as one rigid set, "
-            "fitted to <code>"
-         << esc(m.model) << "</code> (placed by " << esc(m.start) << ", then " << m.icp_iterations
+    const bool refined = std::any_of(m.scans.begin(), m.scans.end(),
+                                     [](const ModelDeviation& s) { return s.placed == "refined"; });
+    page << "<section id=\"model\"><h2>Against the model</h2><p>The registered scans, as one rigid set"
+         << (refined ? " and then each alone" : "") << ", fitted to <code>" << esc(m.model)
+         << "</code> (placed by " << esc(m.start) << ", then " << m.icp_iterations
          << " ICP iterations against its triangles: fitness " << readable_percent(m.fitness) << ", RMS "
          << esc(len(m.rmse))
          << "). Each scan's distance to the model, and how it was placed (with the set; refined alone "

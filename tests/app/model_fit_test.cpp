@@ -52,8 +52,9 @@ double angle_deg(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b) {
 }
 
 // Runs the project through global_relaxation; `pose_lines` (one per scan, "" = none) follow each
-// scan's file entry. Returns the workspace.
-std::string run(const std::string& name, const std::vector<std::string>& pose_lines) {
+// scan's file entry, `extra` is appended to the project. Returns the workspace.
+std::string run(const std::string& name, const std::vector<std::string>& pose_lines,
+                const std::string& extra = "") {
   const Simulated& sim = simulated();
   const std::string dir = test::scratch_dir(name);
   write_mesh(dir + "/model.ply", sim.mesh);
@@ -63,6 +64,7 @@ std::string run(const std::string& name, const std::vector<std::string>& pose_li
               PlyFormat::kBinaryLittleEndian);
     yaml += "  - {file: " + sim.scans[i].name + ".ply" + pose_lines[i] + "}\n";
   }
+  yaml += extra;
   atomic_write_text(dir + "/project.yaml", yaml);
   std::vector<std::string> args = {"scan2mesh",          "run", "-q", "--until", "global_relaxation",
                                    dir + "/project.yaml"};
@@ -102,6 +104,17 @@ void check(const std::string& ws, const std::string& start) {
 TEST(ModelFit, ScansWithoutPosesLandOnTheirTruePosesInTheModelsFrameByFeatures) {
   const std::string ws = run("model_fit_features", std::vector<std::string>(simulated().scans.size(), ""));
   check(ws, "features");
+}
+
+TEST(ModelFit, PerScanRefinesEveryScanAloneAndSaysSo) {
+  const std::string ws = run("model_fit_per_scan", std::vector<std::string>(simulated().scans.size(), ""),
+                             "stages:\n  global_relaxation:\n    model_fit: per_scan\n");
+  check(ws, "features");
+  const YAML::Node model = YAML::LoadFile(ws + "/global_relaxation/model.yaml");
+  for (const YAML::Node& s : model["scans"]) {
+    EXPECT_EQ(s["placed"].as<std::string>(), "refined") << s["scan"].as<std::string>();
+    EXPECT_GT(s["fitness"].as<double>(), 0.99) << s["scan"].as<std::string>();
+  }
 }
 
 TEST(ModelFit, TheReportShowsEachScansDeviationAsModelYamlHasIt) {
