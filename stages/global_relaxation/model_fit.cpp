@@ -24,22 +24,25 @@ constexpr double kSamplesPerCell = 1.0;
 // From the coarse placement, ICP reaches this many resolutions and narrows to the default.
 constexpr double kFitReach = 10.0;
 
+struct Posed {
+  const PointCloud* cloud;
+  Eigen::Isometry3d pose;  // scan -> the frame the sample is in
+};
+
 // Every k-th point of the posed clouds (normals rotated), k such that at most `limit` are kept.
-PointCloud merged_sample(const std::vector<PointCloud>& clouds,
-                         const std::vector<std::optional<Eigen::Isometry3d>>& poses, size_t limit) {
+PointCloud merged_sample(const std::vector<Posed>& posed, size_t limit) {
   size_t total = 0;
-  for (size_t i = 0; i < clouds.size(); ++i)
-    if (poses[i]) total += clouds[i].size();
+  for (const Posed& p : posed) total += p.cloud->size();
   const size_t stride = std::max<size_t>(1, (total + limit - 1) / std::max<size_t>(1, limit));
   PointCloud out;
   size_t k = 0;
-  for (size_t i = 0; i < clouds.size(); ++i) {
-    if (!poses[i]) continue;
-    const Eigen::Isometry3f t = poses[i]->cast<float>();
-    for (size_t j = 0; j < clouds[i].size(); ++j, ++k) {
-      if (k % stride != 0 || !clouds[i].has_normals()) continue;
-      out.points.push_back(t * clouds[i].points[j]);
-      out.normals.push_back(t.linear() * clouds[i].normals[j]);
+  for (const Posed& p : posed) {
+    const PointCloud& c = *p.cloud;
+    const Eigen::Isometry3f t = p.pose.cast<float>();
+    for (size_t j = 0; j < c.size(); ++j, ++k) {
+      if (k % stride != 0 || !c.has_normals()) continue;
+      out.points.push_back(t * c.points[j]);
+      out.normals.push_back(t.linear() * c.normals[j]);
     }
   }
   return out;
@@ -73,11 +76,6 @@ icp::IcpOptions fit_options() {
   o.max_correspondence_distance = Length::Auto(kFitReach);
   o.correspondence_distance_decay = 0.85;
   return o;
-}
-
-// Every k-th point of one cloud with its normal, at most `limit`.
-PointCloud sampled(const PointCloud& cloud, size_t limit) {
-  return merged_sample({cloud}, {Eigen::Isometry3d::Identity()}, limit);
 }
 
 // How far the cloud under `pose` lies from the model, over all its points.
@@ -137,7 +135,10 @@ ModelFit fit_to_model(const std::vector<PointCloud>& clouds, const std::vector<s
                       int threads, bool per_scan, const CancelToken* cancel) {
   if (!(resolution > 0)) throw StageError(kStage, "model: the resolution is not positive");
   const MeshClosestPoints closest(model);
-  const PointCloud merged = merged_sample(clouds, poses, kFitPoints);
+  std::vector<Posed> registered;
+  for (size_t i = 0; i < clouds.size(); ++i)
+    if (poses[i]) registered.push_back({&clouds[i], *poses[i]});
+  const PointCloud merged = merged_sample(registered, kFitPoints);
   if (merged.empty()) throw StageError(kStage, "model: no registered scan has points with normals to fit");
   std::optional<PointCloud> samples;  // of the model, for feature placements
   const auto model_samples = [&]() -> const PointCloud& {
@@ -171,13 +172,15 @@ ModelFit fit_to_model(const std::vector<PointCloud>& clouds, const std::vector<s
 
   fit.poses.resize(clouds.size());
   for (size_t i = 0; i < clouds.size(); ++i) {
+    if (poses[i]) fit.poses[i] = fit.transform * *poses[i];
+    // A scan without points with normals has nothing to fit or measure (it keeps the set's pose).
     if (clouds[i].empty() || !clouds[i].has_normals()) continue;
     if (cancel) cancel->check();
     std::string placed = "set";
     double fitness = r.fitness;
     Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
     if (poses[i]) {
-      pose = fit.transform * *poses[i];
+      pose = *fit.poses[i];
     } else {
       const align::PairAlignment coarse =
           align::align_pair(clouds[i], model_samples(), features, resolution, seed, threads);
@@ -190,7 +193,8 @@ ModelFit fit_to_model(const std::vector<PointCloud>& clouds, const std::vector<s
     }
     if (placed == "alone" || per_scan) {
       const icp::IcpResult own =
-          icp::align_to_mesh(sampled(clouds[i], kFitPoints), closest, pose, icp_settings, cancel);
+          icp::align_to_mesh(merged_sample({{&clouds[i], Eigen::Isometry3d::Identity()}}, kFitPoints),
+                             closest, pose, icp_settings, cancel);
       pose = own.transform;
       fitness = own.fitness;
       fit.icp_iterations += own.iterations;
