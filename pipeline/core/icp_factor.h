@@ -124,6 +124,16 @@ struct GeneralizedFactor {
     *l = llt.matrixL();
     return true;
   }
+  // Adds a pair's three whitened rows (columns of l; p, q about the linearisation centre), each
+  // linearised as point_to_plane's with the row in place of the normal. NDT's cells use it too.
+  static void add_rows(NormalEquations6* equations, const Eigen::Vector3d& p, const Eigen::Vector3d& q,
+                       const Eigen::Matrix3d& l, double w) {
+    const Eigen::Vector3d d = p - q;
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d row = l.col(k);
+      equations->add(PointToPlaneFactor::linearize(p, q, row, row), row.dot(d), w);
+    }
+  }
 };
 
 // The metric's residual: |d| for point_to_point, else the factor's (NaN where it has none).

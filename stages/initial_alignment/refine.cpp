@@ -126,13 +126,9 @@ RefineResult refine_icp(const std::vector<Eigen::Vector3f>& source_points,
         const double r = icp::SymmetricFactor::residual<double>(ps - q, np, n);
         if (std::isfinite(r)) equations.add(icp::SymmetricFactor::linearize(ps - c, q - c, np, n), r, 1.0);
       } else if (metric == icp::Metric::kGeneralized) {
-        // Three whitened rows per pair, each linearised as point_to_plane with the row as normal.
         Eigen::Matrix3d l;
         if (!icp::GeneralizedFactor::whitening(moved_normals[p.source[k]].cast<double>(), n, &l)) continue;
-        for (int row = 0; row < 3; ++row) {
-          const Eigen::Vector3d w = l.col(row);
-          equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, w), w.dot(ps - q), 1.0);
-        }
+        icp::GeneralizedFactor::add_rows(&equations, ps - c, q - c, l, 1.0);
       } else {
         equations.add(icp::PointToPlaneFactor::linearize(ps - c, q - c, none, n),
                       icp::PointToPlaneFactor::residual<double>(ps - q, none, n), 1.0);

@@ -828,21 +828,12 @@ ChunkSum accumulate(const Problem& pr, const LevelSource& src, const Eigen::Matr
       if (metric == Metric::kPointToPoint) {
         acc.moments.add(p, q, w);
       } else if (metric == Metric::kNdt) {
-        const Eigen::Matrix3d l = wl[j].cast<double>();
-        const Eigen::Vector3d d = p - q;
-        for (int k = 0; k < 3; ++k) {
-          const Eigen::Vector3d row = l.col(k);
-          acc.equations.add(PointToPlaneFactor::linearize(p, q, row, row), row.dot(d), w);
-        }
+        GeneralizedFactor::add_rows(&acc.equations, p, q, wl[j].cast<double>(), w);
       } else if (metric == Metric::kGeneralized) {
         Eigen::Matrix3d l;
         const Eigen::Vector3d np = Eigen::Vector3f(rot * sn[i]).cast<double>();
         if (!GeneralizedFactor::whitening(np, tn[j].cast<double>(), &l)) continue;
-        const Eigen::Vector3d d = p - q;
-        for (int k = 0; k < 3; ++k) {
-          const Eigen::Vector3d row = l.col(k);
-          acc.equations.add(PointToPlaneFactor::linearize(p, q, np, row), row.dot(d), w);
-        }
+        GeneralizedFactor::add_rows(&acc.equations, p, q, l, w);
       } else {
         Eigen::Vector3d np = Eigen::Vector3d::Zero();
         if (metric == Metric::kSymmetric) np = Eigen::Vector3f(rot * sn[i]).cast<double>();
